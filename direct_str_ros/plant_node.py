@@ -1,0 +1,85 @@
+"""The ``plant`` node: simulates ``dy/dt = a*y + b*u`` and publishes only its output.
+
+Subscribes ``control`` (u), publishes ``plant_output`` (y). ``a`` and ``b`` stay inside this
+node: nothing it publishes carries them.
+"""
+
+from typing import Any, Optional
+
+from direct_str_ros.plant import FirstOrderPlant, PlantConfig
+from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode, WARN
+
+
+class PlantNode(SampledNode):
+    """The simulated uncertain plant with piecewise-constant coefficients.
+
+    :param kwargs: passed on to :class:`rclpy.node.Node`
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('plant', inputs=['control'], **kwargs)
+        default = PlantConfig()
+        self.declare_parameter('initial_output', default.initial_output, describe(
+            'Plant output y at start.', read_only=True, constraints='finite'))
+        self.declare_parameter('schedule_times', list(default.schedule_times), describe(
+            'Times (s since start) from which each (a, b) pair holds.',
+            constraints='first entry 0.0, strictly increasing, same length as schedule_a/b'))
+        self.declare_parameter('schedule_a', list(default.schedule_a), describe(
+            'Plant coefficient a in each interval, 1/s (hidden from the controller).',
+            constraints='finite, same length as schedule_times'))
+        self.declare_parameter('schedule_b', list(default.schedule_b), describe(
+            'Plant input gain b in each interval (hidden from the controller).',
+            constraints='finite and nonzero, same length as schedule_times'))
+        self._plant: Optional[FirstOrderPlant] = None
+        self._output_pub = self.output('plant_output')
+        self.start()
+
+    def build_config(self, values: dict[str, Any]) -> PlantConfig:
+        """Build the plant's configuration from parameter values.
+
+        :param values: every declared parameter's value
+        :return: the validated configuration
+        """
+        return PlantConfig(
+            initial_output=values['initial_output'], schedule_times=values['schedule_times'],
+            schedule_a=values['schedule_a'], schedule_b=values['schedule_b'])
+
+    def apply_config(self, config: PlantConfig) -> None:
+        """Use a new schedule; the plant's state is kept.
+
+        :param config: the validated configuration
+        """
+        if self._plant is None:
+            self._plant = FirstOrderPlant(config)
+        else:
+            self._plant.reconfigure(config)
+
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+        """Advance the plant over the last interval with the held control, publish y.
+
+        :param now_ns: this tick's time
+        :param previous_ns: the previous tick's time
+        :param inputs: ``[u]``, None before the first control sample (then u = 0)
+        """
+        (control,) = inputs
+        y = self._plant.advance(
+            0.0 if control is None else control, self.elapsed(previous_ns), self.elapsed(now_ns))
+        self._output_pub.publish(self.float64(y))
+
+    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+        """Report whether control has arrived.
+
+        :return: level, message and key-values
+        """
+        if self.inputs[0].value is None:
+            return WARN, 'no control received yet: input held at u = 0', []
+        return OK, 'simulating', []
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    """Run the plant node.
+
+    :param args: command-line arguments
+    :return: the exit code
+    """
+    return run_node(PlantNode, args)

@@ -1,0 +1,76 @@
+"""The ``reference_model`` node: ``dy_m/dt = a_m*y_m + b_m*r``, from ``reference`` to ``model_output``."""
+
+from typing import Any, Optional
+
+from direct_str_ros.reference_model import ReferenceModel, ReferenceModelConfig
+from direct_str_ros.sample_period import seconds
+from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode, WARN
+
+
+class ReferenceModelNode(SampledNode):
+    """The stable reference model the closed loop should follow.
+
+    :param kwargs: passed on to :class:`rclpy.node.Node`
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('reference_model', inputs=['reference'], **kwargs)
+        default = ReferenceModelConfig()
+        self.declare_parameter('a_m', default.a_m, describe(
+            'Model pole a_m, 1/s.', constraints='a_m < 0 (stable)'))
+        self.declare_parameter('b_m', default.b_m, describe(
+            'Model input gain b_m.', constraints='finite'))
+        self.declare_parameter('initial_output', default.initial_output, describe(
+            'Model output y_m at start.', read_only=True, constraints='finite'))
+        self._model: Optional[ReferenceModel] = None
+        self._output_pub = self.output('model_output')
+        self.start()
+
+    def build_config(self, values: dict[str, Any]) -> ReferenceModelConfig:
+        """Build the model's configuration from parameter values.
+
+        :param values: every declared parameter's value
+        :return: the validated configuration
+        """
+        return ReferenceModelConfig(
+            a_m=values['a_m'], b_m=values['b_m'], initial_output=values['initial_output'])
+
+    def apply_config(self, config: ReferenceModelConfig) -> None:
+        """Use new coefficients; the model's state is kept.
+
+        :param config: the validated configuration
+        """
+        if self._model is None:
+            self._model = ReferenceModel(config)
+        else:
+            self._model.reconfigure(config)
+
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+        """Advance the model over the last interval with the held command, publish y_m.
+
+        :param now_ns: this tick's time
+        :param previous_ns: the previous tick's time
+        :param inputs: ``[r]``, None before the first command (then r = 0)
+        """
+        (reference,) = inputs
+        y_m = self._model.advance(
+            0.0 if reference is None else reference, seconds(now_ns - previous_ns))
+        self._output_pub.publish(self.float64(y_m))
+
+    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+        """Report whether the command has arrived.
+
+        :return: level, message and key-values
+        """
+        if self.inputs[0].value is None:
+            return WARN, 'no reference received yet: command held at r = 0', []
+        return OK, 'running', []
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    """Run the reference model node.
+
+    :param args: command-line arguments
+    :return: the exit code
+    """
+    return run_node(ReferenceModelNode, args)

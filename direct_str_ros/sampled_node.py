@@ -1,0 +1,354 @@
+"""The shell every sampled-data node shares: rate, lockstep, inputs, parameters, diagnostics.
+
+A :class:`SampledNode` runs one timer at ``rate_hz`` on its node clock. At each tick it hands
+the values of its input topics to :meth:`SampledNode.on_tick`, which calls the pure core and
+publishes. In lockstep mode (``lockstep:=true`` with ``use_sim_time:=true`` and the
+``lockstep_clock``), tick ``k`` uses exactly the inputs of tick ``k - 1`` and waits for them
+if they are still in flight, so the result does not depend on callback order; the clock only
+advances once every node has published tick ``k``.
+
+Parameters are validated by the node's :meth:`SampledNode.build_config`, which builds the pure
+core's configuration objects and raises :class:`~direct_str_ros.validation.ParameterError`
+naming the broken rule: at start the node stops with that message, at runtime the change is
+refused with it as the reason and the node keeps its old values.
+"""
+
+import sys
+from typing import Any, Callable, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64
+
+from direct_str_ros.qos import DATA_QOS
+from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.sampled_input import SampledInput
+from direct_str_ros.validation import ParameterError
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+
+#: Period of the ``/diagnostics`` report, seconds of node time.
+DIAGNOSTICS_PERIOD = 1.0
+
+
+def describe(description: str, *, read_only: bool = False, constraints: str = '',
+             float_range: Optional[tuple[float, float]] = None,
+             int_range: Optional[tuple[int, int, int]] = None) -> ParameterDescriptor:
+    """Build a :class:`ParameterDescriptor` the ros2 CLI shows with ``ros2 param describe``.
+
+    :param description: what the parameter means, with its unit
+    :param read_only: True if changing it at runtime makes no sense
+    :param constraints: the validation rule, in words
+    :param float_range: inclusive ``(from, to)`` for a double parameter
+    :param int_range: inclusive ``(from, to, step)`` for an integer parameter
+    :return: the descriptor
+    """
+    descriptor = ParameterDescriptor(
+        description=description, read_only=read_only, additional_constraints=constraints)
+    if float_range is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
+    if int_range is not None:
+        descriptor.integer_range = [
+            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=int_range[2])]
+    return descriptor
+
+
+class SampledNode(Node):
+    """Base of the plant, reference generator, reference model and controller nodes.
+
+    A subclass declares its own parameters, then calls :meth:`start`; it implements
+    :meth:`build_config`, :meth:`apply_config` and :meth:`on_tick`.
+
+    :param node_name: the node's default name (the executable's name)
+    :param inputs: the relative names of the Float64 topics the node subscribes to
+    :param kwargs: passed on to :class:`rclpy.node.Node` (context, parameter_overrides, ...)
+    """
+
+    def __init__(self, node_name: str, inputs: Sequence[str], **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.declare_parameter('rate_hz', 100.0, describe(
+            'Sample rate of the node timer, Hz (node clock: simulated time with '
+            'use_sim_time). Can change at runtime only outside lockstep.',
+            constraints=f'0 < rate_hz <= {MAX_RATE_HZ:g}', float_range=(0.0, MAX_RATE_HZ)))
+        self.declare_parameter('lockstep', False, describe(
+            'Run in lockstep with the lockstep_clock: tick k uses exactly the inputs of tick '
+            'k - 1 and waits for them. Requires use_sim_time:=true.', read_only=True))
+        self._input_names = tuple(inputs)
+        self._inputs: list[SampledInput] = []
+        self._timer = None
+        self._tick = 0
+        self._pending_ns: Optional[int] = None
+        self._last_tick_ns: Optional[int] = None
+        self._overruns = 0
+        self._window_ticks = 0
+        self._window_start_ns: Optional[int] = None
+        self._rejected_reported = 0
+
+    # -- set-up ------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Validate every parameter, then create the subscriptions and timers.
+
+        :raises ParameterError: if a parameter breaks a rule (the node must not run)
+        """
+        values = self._parameter_values()
+        self._check_common(values, values)
+        self.apply_config(self.build_config(values))
+        self.lockstep = bool(values['lockstep'])
+        self._period_ns = period_ns(values['rate_hz'])
+        self._start_ns = self.get_clock().now().nanoseconds
+        self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
+        for sampled_input in self._inputs:
+            self.create_subscription(
+                Float64, sampled_input.name, self._receiver(sampled_input), DATA_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+    def output(self, topic: str):
+        """Create a Float64 publisher with the data QoS profile.
+
+        :param topic: the relative topic name
+        :return: the publisher
+        """
+        return self.create_publisher(Float64, topic, DATA_QOS)
+
+    @staticmethod
+    def float64(value: float) -> Float64:
+        """Wrap a value in a Float64 message.
+
+        :param value: the value
+        :return: the message
+        """
+        return Float64(data=value)
+
+    # -- what a subclass provides ------------------------------------------------------------
+
+    def build_config(self, values: dict[str, Any]) -> Any:
+        """Build the core configuration from parameter values; raise ParameterError if bad.
+
+        :param values: every declared parameter's value, by name
+        :return: whatever :meth:`apply_config` takes
+        """
+        raise NotImplementedError
+
+    def apply_config(self, config: Any) -> None:
+        """Put a validated configuration into effect.
+
+        :param config: the result of :meth:`build_config`
+        """
+        raise NotImplementedError
+
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+        """Run one sample: compute with the core and publish.
+
+        :param now_ns: this tick's time, node clock nanoseconds
+        :param previous_ns: the previous tick's time (the start time at the first tick)
+        :param inputs: the held value of each input topic, None before its first good sample
+        """
+        raise NotImplementedError
+
+    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+        """Return the node's own diagnostic level, message and key-values.
+
+        :return: ``(level, message, [(key, value), ...])``
+        """
+        return OK, 'running', []
+
+    # -- ticking -----------------------------------------------------------------------------
+
+    @property
+    def inputs(self) -> list[SampledInput]:
+        """The node's input topics, in the order given to the constructor."""
+        return self._inputs
+
+    @property
+    def period(self) -> float:
+        """The nominal sample period, seconds."""
+        return seconds(self._period_ns)
+
+    @property
+    def ticks(self) -> int:
+        """The number of ticks run so far."""
+        return self._tick
+
+    def elapsed(self, now_ns: int) -> float:
+        """Return seconds of node time since the node started.
+
+        :param now_ns: a node clock time in nanoseconds
+        :return: ``now - start`` in seconds
+        """
+        return seconds(now_ns - self._start_ns)
+
+    def _on_timer(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if not self.lockstep:
+            self._run_tick(now_ns, consume=False)
+            return
+        if self._pending_ns is not None:
+            # The lockstep clock advanced while a tick still waited for inputs: only possible
+            # if a node outside the clock's sync topics publishes into this one.
+            self._overruns += 1
+            self.get_logger().error(
+                f'lockstep overrun at t={seconds(now_ns):.6f}: tick still waiting for '
+                f'{self._waiting_for()}', throttle_duration_sec=1.0)
+        self._pending_ns = now_ns
+        self._run_pending()
+
+    def _run_pending(self) -> None:
+        if self._pending_ns is None:
+            return
+        first = self._tick == 0
+        if not first and not all(sampled_input.ready() for sampled_input in self._inputs):
+            return
+        now_ns, self._pending_ns = self._pending_ns, None
+        # Tick 1 has no inputs of tick 0: nothing is consumed, held values stay None.
+        self._run_tick(now_ns, consume=not first)
+
+    def _run_tick(self, now_ns: int, consume: bool) -> None:
+        previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
+        if consume:
+            values = [sampled_input.take() for sampled_input in self._inputs]
+        else:
+            values = [sampled_input.value for sampled_input in self._inputs]
+        self.on_tick(now_ns, previous_ns, values)
+        self._tick += 1
+        self._window_ticks += 1
+        self._last_tick_ns = now_ns
+
+    def _waiting_for(self) -> list[str]:
+        return [sampled_input.name for sampled_input in self._inputs if not sampled_input.ready()]
+
+    def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
+        def receive(message: Float64) -> None:
+            now = seconds(self.get_clock().now().nanoseconds)
+            if not sampled_input.offer(message.data, now):
+                self.get_logger().warning(
+                    f"discarded non-finite sample {message.data!r} on '{sampled_input.name}' "
+                    f'({sampled_input.rejected} so far); holding the last good value',
+                    throttle_duration_sec=1.0)
+            if self.lockstep:
+                self._run_pending()
+        return receive
+
+    # -- parameters --------------------------------------------------------------------------
+
+    def _parameter_values(self) -> dict[str, Any]:
+        return {name: parameter.value
+                for name, parameter in self.get_parameters_by_prefix('').items()}
+
+    def _check_common(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
+        period_ns(values['rate_hz'])
+        if values['lockstep'] and not values['use_sim_time']:
+            raise ParameterError(
+                'lockstep', True, 'requires use_sim_time:=true (the lockstep_clock drives time)')
+        if self._timer is not None and self.lockstep and 'rate_hz' in changed:
+            raise ParameterError(
+                'rate_hz', changed['rate_hz'],
+                'cannot change in lockstep mode (the lockstep_clock fixes the period)')
+        if self._timer is not None and self.lockstep and 'use_sim_time' in changed:
+            raise ParameterError(
+                'use_sim_time', changed['use_sim_time'], 'cannot change in lockstep mode')
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        changed = {parameter.name: parameter.value for parameter in parameters}
+        values = self._parameter_values()
+        values.update(changed)
+        try:
+            self._check_common(values, changed)
+            self.build_config(values)
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        values = self._parameter_values()
+        self.apply_config(self.build_config(values))
+        new_period = period_ns(values['rate_hz'])
+        if new_period != self._period_ns:
+            self._period_ns = new_period
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(seconds(new_period), self._on_timer)
+        self.get_logger().info(
+            'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
+
+    # -- diagnostics -------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        achieved = 0.0
+        if self._window_start_ns is not None and now_ns > self._window_start_ns:
+            achieved = self._window_ticks / seconds(now_ns - self._window_start_ns)
+        self._window_start_ns = now_ns
+        self._window_ticks = 0
+        level, message, values = self.status()
+        rejected = sum(sampled_input.rejected for sampled_input in self._inputs)
+        if rejected > self._rejected_reported and level < WARN:
+            level, message = WARN, f'discarded {rejected - self._rejected_reported} ' \
+                'non-finite input samples since the last report'
+        self._rejected_reported = rejected
+        if self._overruns and level < WARN:
+            level, message = WARN, f'{self._overruns} lockstep overruns'
+        now = seconds(now_ns)
+        pairs = [
+            ('rate_hz', f'{1.0 / self.period:g}'),
+            ('achieved_rate_hz', f'{achieved:.3f}'),
+            ('ticks', str(self._tick)),
+            ('lockstep', str(self.lockstep).lower()),
+            ('lockstep_overruns', str(self._overruns)),
+        ]
+        for sampled_input in self._inputs:
+            pairs += [
+                (f'{sampled_input.name}.received', str(sampled_input.received)),
+                (f'{sampled_input.name}.rejected', str(sampled_input.rejected)),
+                (f'{sampled_input.name}.age_s', f'{sampled_input.age(now):.6f}'),
+            ]
+        pairs += values
+        status = DiagnosticStatus(
+            level=level, name=f'direct_str_ros: {self.get_fully_qualified_name()}',
+            message=message, hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=key, value=value) for key, value in pairs])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(array)
+
+
+def run_node(node_class: Callable[[], Node], args: Optional[list[str]] = None,
+             until: Optional[Callable[[Any], bool]] = None) -> int:
+    """Run one node the Jazzy way: init, spin, stop on Ctrl-C or shutdown, clean up.
+
+    :param node_class: builds the node (called after ``rclpy.init``)
+    :param args: command-line arguments (``sys.argv`` when None), ``--ros-args`` included
+    :param until: stop spinning once this returns True for the node (None: spin forever)
+    :return: the process exit code: 0, or 2 for an invalid parameter
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        if until is None:
+            rclpy.spin(node)
+        else:
+            while rclpy.ok() and not until(node):
+                rclpy.spin_once(node, timeout_sec=0.5)
+    except (ParameterError, ParameterException) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

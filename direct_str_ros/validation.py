@@ -1,0 +1,71 @@
+"""Errors and checks shared by every configuration object of the package.
+
+Every configuration error names the offending parameter, its value and the rule it breaks,
+so a node can refuse a value at start or at runtime with a reason a user can act on.
+"""
+
+import math
+from typing import Sequence
+
+
+class ParameterError(ValueError):
+    """A parameter value breaks a rule.
+
+    :param name: the parameter's name, as the node declares it
+    :param value: the offending value
+    :param rule: the rule, in words (for example ``'must be < 0'``)
+    """
+
+    def __init__(self, name: str, value: object, rule: str) -> None:
+        self.name = name
+        self.value = value
+        self.rule = rule
+        super().__init__(f"parameter '{name}' = {value!r} is invalid: {rule}")
+
+
+def require_finite(name: str, value: float) -> float:
+    """Return ``value`` as a float if it is finite, else raise :class:`ParameterError`.
+
+    :param name: the parameter's name
+    :param value: the value to check
+    :return: ``float(value)``
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, 'must be a number') from None
+    if not math.isfinite(number):
+        raise ParameterError(name, value, 'must be finite')
+    return number
+
+
+def require_positive(name: str, value: float) -> float:
+    """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`.
+
+    :param name: the parameter's name
+    :param value: the value to check
+    :return: ``float(value)``
+    """
+    number = require_finite(name, value)
+    if number <= 0.0:
+        raise ParameterError(name, value, 'must be > 0')
+    return number
+
+
+def require_finite_sequence(name: str, values: Sequence[float]) -> tuple[float, ...]:
+    """Return ``values`` as a tuple of floats if every entry is finite.
+
+    :param name: the parameter's name
+    :param values: the sequence to check
+    :return: the values as a tuple of floats
+    """
+    result = []
+    for value in values:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(name, list(values), 'every entry must be a number') from None
+        if not math.isfinite(number):
+            raise ParameterError(name, list(values), 'every entry must be finite')
+        result.append(number)
+    return tuple(result)
