@@ -1,0 +1,385 @@
+"""``run_scenario``: a whole scenario on the real nodes, in one process, on simulated time.
+
+The four nodes and the lockstep clock share one executor; the clock records every sample of
+the data topics and of the controller's gains as it gates time on them, so nothing recorded
+can be lost. The run is deterministic and as fast as the machine allows. Results: a CSV with
+the lesson's columns, the lesson's four-panel figure, a JSON summary, and on stdout the RMS
+tracking error and the final gains beside the ideal gains of each plant interval (computed
+here from the plant's configuration, for interpretation only).
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from direct_str_ros.controller_node import ControllerNode
+from direct_str_ros.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
+from direct_str_ros.matching import ideal_gains
+from direct_str_ros.params_file import (
+    load_parameters, parameters_for, ParametersFileError, WILDCARD)
+from direct_str_ros.plant import PlantConfig
+from direct_str_ros.plant_node import PlantNode
+from direct_str_ros.reference_generator_node import ReferenceGeneratorNode
+from direct_str_ros.reference_model import ReferenceModelConfig
+from direct_str_ros.reference_model_node import ReferenceModelNode
+from direct_str_ros.results import plot, write_csv
+from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.sampled_loop import COLUMNS, rms_after
+from direct_str_ros.validation import ParameterError
+
+#: The scenario's nodes by name, in the order they are created.
+NODES = {
+    'reference_generator': ReferenceGeneratorNode,
+    'reference_model': ReferenceModelNode,
+    'plant': PlantNode,
+    'controller': ControllerNode,
+}
+CLOCK = 'lockstep_clock'
+
+#: What the clock records: topic -> results column.
+RECORDED = {
+    'reference': 'reference',
+    'plant_output': 'plant_output',
+    'model_output': 'model_output',
+    'control': 'control',
+    'controller/gain_y': 'gain_y',
+    'controller/gain_r': 'gain_r',
+}
+
+DEFAULT_RATE_HZ = 500.0
+DEFAULT_DURATION = 40.0
+DEFAULT_RMS_FROM = 25.0
+
+
+class ScenarioError(RuntimeError):
+    """The scenario cannot run as configured, or the run stalled."""
+
+
+@dataclass
+class ScenarioRun:
+    """A finished run."""
+
+    #: one array per name in :data:`~direct_str_ros.sampled_loop.COLUMNS`
+    columns: dict[str, np.ndarray]
+    #: every node's parameter values as the run used them
+    parameters: dict[str, dict[str, Any]]
+    #: wall-clock seconds the lockstep loop took
+    wall_seconds: float
+
+
+def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) -> float:
+    """Return the one sample rate of a lockstep run: explicit, else the file's, else 500 Hz.
+
+    :param table: the parsed parameter file
+    :param rate_hz: the rate given on the command line, or None
+    :return: the rate, Hz
+    :raises ScenarioError: if the file gives different rates to different nodes
+    """
+    if rate_hz is not None:
+        return float(rate_hz)
+    rates = {name: parameters_for(table, name)['rate_hz']
+             for name in (*NODES, CLOCK) if 'rate_hz' in parameters_for(table, name)}
+    if len(set(rates.values())) > 1:
+        raise ScenarioError(
+            f'rate_hz differs between nodes ({rates}): a lockstep run needs one rate; '
+            'set it once under /** or pass --rate')
+    return float(next(iter(rates.values()))) if rates else DEFAULT_RATE_HZ
+
+
+def _check_sections(table: dict[str, dict[str, Any]]) -> None:
+    known = {WILDCARD, CLOCK, *NODES}
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise ScenarioError(
+            f'parameter file has sections for unknown nodes {unknown}; '
+            f'known: {sorted(known - {WILDCARD})} and {WILDCARD}')
+
+
+def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
+              progress: Optional[Callable[[float, float, float], None]] = None,
+              stall_timeout: float = 30.0) -> ScenarioRun:
+    """Run the four nodes and the lockstep clock in one executor and record the run.
+
+    :param table: parameters per node name (a parsed parameter file; may be empty)
+    :param duration: simulated seconds to run
+    :param rate_hz: the sample rate of every node and of the clock
+    :param progress: called with ``(simulated time, duration, wall seconds)`` every 5% of the run
+    :param stall_timeout: wall seconds without a completed tick before the run is abandoned
+    :return: the recorded run
+    :raises ScenarioError: on a bad configuration or a stalled run
+    """
+    _check_sections(table)
+    recorded: dict[str, list[float]] = {topic: [] for topic in RECORDED}
+
+    def record(topic: str, index: int, value: float) -> None:
+        recorded[topic].append(value)
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    nodes = []
+    try:
+        forced = [Parameter('use_sim_time', value=True), Parameter('lockstep', value=True),
+                  Parameter('rate_hz', value=float(rate_hz))]
+        wildcard_used = set()
+        for name, node_class in NODES.items():
+            given = parameters_for(table, name)
+            overrides = [Parameter(k, value=v) for k, v in given.items()
+                         if k not in ('use_sim_time', 'lockstep', 'rate_hz')]
+            try:
+                node = node_class(context=context, parameter_overrides=overrides + forced)
+            except (ParameterError, ParameterException) as error:
+                raise ScenarioError(f"node '{name}': {error}") from None
+            nodes.append(node)
+            unknown = sorted(k for k in table.get(name, {}) if not node.has_parameter(k))
+            if unknown:
+                raise ScenarioError(f"node '{name}' has no parameters {unknown}")
+            wildcard_used.update(k for k in table.get(WILDCARD, {}) if node.has_parameter(k))
+        unused = sorted(set(table.get(WILDCARD, {})) - wildcard_used - {'rate_hz'})
+        if unused:
+            raise ScenarioError(f'no node has the {WILDCARD} parameters {unused}')
+        try:
+            clock = LockstepClock(on_sample=record, context=context, parameter_overrides=[
+                Parameter('rate_hz', value=float(rate_hz)),
+                Parameter('duration', value=float(duration)),
+                Parameter('sync_topics', value=sorted({*DEFAULT_SYNC_TOPICS, *RECORDED})),
+            ])
+        except (ParameterError, ParameterException) as error:
+            raise ScenarioError(f"node '{CLOCK}': {error}") from None
+        nodes.append(clock)
+        parameters = {node.get_name(): {n: p.value for n, p in
+                                        node.get_parameters_by_prefix('').items()}
+                      for node in nodes}
+        wall = _spin(context, nodes, clock, duration, progress, stall_timeout)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+    ticks, step_ns = clock.last_tick, period_ns(rate_hz)
+    columns = {'time': np.array([seconds(k * step_ns) for k in range(1, ticks + 1)])}
+    for topic, column in RECORDED.items():
+        columns[column] = np.array(recorded[topic][:ticks])
+    columns['tracking_error'] = columns['plant_output'] - columns['model_output']
+    return ScenarioRun({name: columns[name] for name in COLUMNS}, parameters, wall)
+
+
+def _spin(context: Context, nodes: list, clock: LockstepClock, duration: float,
+          progress: Optional[Callable[[float, float, float], None]],
+          stall_timeout: float) -> float:
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    start = last_change = time.monotonic()
+    last_tick, reported = clock.tick, 0.0
+    try:
+        while not clock.finished:
+            executor.spin_once(timeout_sec=0.2)
+            now = time.monotonic()
+            if clock.tick != last_tick:
+                last_tick, last_change = clock.tick, now
+            elif now - last_change > stall_timeout:
+                raise ScenarioError(
+                    f'lockstep run stalled at t = {clock.time:g} s: no tick completed for '
+                    f'{stall_timeout:g} s, waiting for {clock.waiting_for()}')
+            if progress is not None and clock.time - reported >= 0.05 * duration:
+                reported = clock.time
+                progress(clock.time, duration, now - start)
+    finally:
+        executor.shutdown()
+    return time.monotonic() - start
+
+
+def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[dict[str, float]]:
+    """Return the ideal gains of each plant interval (for interpretation only).
+
+    :param plant: the plant's schedule
+    :param model: the reference model
+    :return: one ``{'from', 'to', 'gain_y', 'gain_r'}`` per interval (``to`` is inf last)
+    """
+    times = list(plant.schedule_times) + [math.inf]
+    table = []
+    for index, (a, b) in enumerate(zip(plant.schedule_a, plant.schedule_b)):
+        gain_y, gain_r = ideal_gains(a, b, model.a_m, model.b_m)
+        table.append({'from': times[index], 'to': times[index + 1],
+                      'gain_y': gain_y, 'gain_r': gain_r})
+    return table
+
+
+def summarize(run: ScenarioRun, rms_from: float) -> dict[str, Any]:
+    """Return the run's summary: RMS error, final gains, ideal gains, timing.
+
+    :param run: the finished run
+    :param rms_from: the RMS covers samples with ``time >= rms_from``
+    :return: a JSON-ready summary
+    """
+    columns = run.columns
+    plant = run.parameters['plant']
+    model = run.parameters['reference_model']
+    ideal = ideal_gain_table(
+        PlantConfig(schedule_times=plant['schedule_times'], schedule_a=plant['schedule_a'],
+                    schedule_b=plant['schedule_b']),
+        ReferenceModelConfig(a_m=model['a_m'], b_m=model['b_m']))
+    simulated = float(columns['time'][-1])
+    return {
+        'rms_from': rms_from,
+        'rms_tracking_error': rms_after(columns['time'], columns['tracking_error'], rms_from),
+        'final_gain_y': float(columns['gain_y'][-1]),
+        'final_gain_r': float(columns['gain_r'][-1]),
+        'ideal_gains': ideal,
+        'rate_hz': run.parameters['controller']['rate_hz'],
+        'duration': simulated,
+        'samples': int(columns['time'].size),
+        'wall_seconds': run.wall_seconds,
+        'real_time_factor': simulated / run.wall_seconds if run.wall_seconds > 0 else math.inf,
+    }
+
+
+def report(summary: dict[str, Any]) -> str:
+    """Format the summary the way the lesson prints it, with the ideal gains beside.
+
+    :param summary: the result of :func:`summarize`
+    :return: the text to print
+    """
+    rms = summary['rms_tracking_error']
+    rms_text = 'n/a (no samples)' if math.isnan(rms) else f'{rms:.6e}'
+    lines = [
+        f"RMS tracking error for t >= {summary['rms_from']:g} s: {rms_text}",
+        f"Final direct gains: gain_y={summary['final_gain_y']:.6f}, "
+        f"gain_r={summary['final_gain_r']:.6f}",
+        'Ideal gains of each plant interval (interpretation only; the controller never '
+        'computes them):',
+    ]
+    for row in summary['ideal_gains']:
+        span = (f"{row['from']:g} <= t < {row['to']:g} s" if math.isfinite(row['to'])
+                else f"t >= {row['from']:g} s")
+        lines.append(f"  {span:<20} k_y* = {row['gain_y']:.6f}, k_r* = {row['gain_r']:.6f}")
+    lines.append(
+        f"{summary['samples']} samples at {summary['rate_hz']:g} Hz in "
+        f"{summary['wall_seconds']:.1f} s wall ({summary['real_time_factor']:.2f}x real time)")
+    return '\n'.join(lines)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f'{text!r} must be a finite number > 0')
+    return value
+
+
+def _rate(text: str) -> float:
+    value = _positive(text)
+    if value > MAX_RATE_HZ:
+        raise argparse.ArgumentTypeError(f'{text!r} must be <= {MAX_RATE_HZ:g}')
+    return value
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not math.isfinite(value) or value < 0.0:
+        raise argparse.ArgumentTypeError(f'{text!r} must be a finite number >= 0')
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser of ``run_scenario``.
+
+    :return: the parser
+    """
+    parser = argparse.ArgumentParser(
+        prog='run_scenario',
+        description='Run the direct self-tuning regulator scenario on the real nodes in '
+                    'lockstep on simulated time; write results.csv, results.png and '
+                    'summary.json. Without options: the lesson\'s study (40 s at 500 Hz, '
+                    'plant change at t = 20 s).')
+    parser.add_argument('--params-file', type=Path, metavar='FILE',
+                        help='ROS 2 parameter file (sections per node name with '
+                             'ros__parameters), e.g. config/lesson_study.yaml')
+    parser.add_argument('--duration', type=_positive, metavar='SECONDS',
+                        help='simulated seconds (default: lockstep_clock duration in the '
+                             f'file, else {DEFAULT_DURATION:g})')
+    parser.add_argument('--rate', type=_rate, metavar='HZ',
+                        help=f'sample rate of every node (default: rate_hz in the file, else '
+                             f'{DEFAULT_RATE_HZ:g})')
+    parser.add_argument('--output-dir', type=Path, default=Path('.'), metavar='DIR',
+                        help='where to write the results (default: the current directory)')
+    parser.add_argument('--rms-from', type=_non_negative, default=DEFAULT_RMS_FROM,
+                        metavar='SECONDS',
+                        help=f'RMS error over t >= this (default {DEFAULT_RMS_FROM:g})')
+    parser.add_argument('--no-plot', action='store_true', help='skip results.png')
+    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    return parser
+
+
+def _print_progress(simulated: float, duration: float, wall: float) -> None:
+    remaining = wall * (duration - simulated) / simulated if simulated > 0 else math.inf
+    print(f'[run_scenario] t = {simulated:7.2f} / {duration:g} s '
+          f'({100.0 * simulated / duration:3.0f}%), {wall:6.1f} s wall, '
+          f'about {remaining:.0f} s to go', file=sys.stderr, flush=True)
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    """Run a scenario from the command line.
+
+    :param args: command-line arguments (``sys.argv[1:]`` when None)
+    :return: the exit code: 0, 1 if the run failed, 2 for a bad configuration
+    """
+    options = build_parser().parse_args(rclpy.utilities.remove_ros_args(
+        sys.argv if args is None else ['run_scenario', *args])[1:])
+    # One process talks only to itself: keep its DDS traffic on the loopback by default.
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        table = load_parameters(options.params_file) if options.params_file else {}
+        rate = scenario_rate(table, options.rate)
+        duration = options.duration
+        if duration is None:
+            duration = float(parameters_for(table, CLOCK).get('duration', 0.0)) \
+                or DEFAULT_DURATION
+        options.output_dir.mkdir(parents=True, exist_ok=True)
+    except (ParametersFileError, ScenarioError, OSError) as error:
+        print(f'run_scenario: error: {error}', file=sys.stderr)
+        return 2
+    if not options.quiet:
+        print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time',
+              file=sys.stderr, flush=True)
+    try:
+        run = run_nodes(table, duration, rate, None if options.quiet else _print_progress)
+    except ScenarioError as error:
+        print(f'run_scenario: error: {error}', file=sys.stderr)
+        return 2 if 'stalled' not in str(error) else 1
+    summary = summarize(run, options.rms_from)
+    csv_path = options.output_dir / 'results.csv'
+    write_csv(csv_path, run.columns)
+    written = [csv_path]
+    if not options.no_plot:
+        png_path = options.output_dir / 'results.png'
+        plot(png_path, run.columns, 'Direct adaptive control on ROS 2 nodes (lockstep, '
+             f'{rate:g} Hz): no estimates of a or b')
+        written.append(png_path)
+    json_path = options.output_dir / 'summary.json'
+    json_path.write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
+    written.append(json_path)
+    print(report(summary))
+    print('Wrote ' + ', '.join(str(path) for path in written))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
