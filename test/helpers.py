@@ -1,0 +1,128 @@
+"""Shared helpers for the integration tests: contexts, bounded spins, a manual /clock."""
+
+import time
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+
+from direct_str_ros.qos import DATA_QOS
+
+#: Wall seconds any single wait may take before a test fails (a hang is a failure).
+WAIT = 20.0
+
+
+@contextmanager
+def ros_context() -> Iterator[Context]:
+    """Yield a fresh, initialised rclpy context, shut down afterwards."""
+    context = Context()
+    rclpy.init(context=context, args=[])
+    try:
+        yield context
+    finally:
+        context.try_shutdown()
+
+
+def spin_until(executor, condition: Callable[[], bool], timeout: float = WAIT,
+               what: str = 'condition') -> None:
+    """Spin until ``condition()`` holds; fail the test after ``timeout`` wall seconds.
+
+    :param executor: the executor to spin
+    :param condition: the explicit condition waited for
+    :param timeout: the bound on the wait
+    :param what: the condition in words, for the failure message
+    """
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+        executor.spin_once(timeout_sec=0.05)
+
+
+def sim_params(**values) -> list[Parameter]:
+    """Return parameter overrides: simulated time plus ``values``.
+
+    :param values: parameter values by name
+    :return: the overrides
+    """
+    return [Parameter('use_sim_time', value=True)] + [
+        Parameter(name, value=value) for name, value in values.items()]
+
+
+class Driver(Node):
+    """A test node that publishes /clock and Float64 inputs and records Float64 outputs.
+
+    :param context: the rclpy context
+    :param publish_to: topics it can publish on
+    :param listen_to: topics it records
+    """
+
+    def __init__(self, context: Context, publish_to=(), listen_to=()) -> None:
+        super().__init__('test_driver', context=context)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.pubs = {topic: self.create_publisher(Float64, topic, DATA_QOS)
+                     for topic in publish_to}
+        self.received: dict[str, list[float]] = {topic: [] for topic in listen_to}
+        for topic in listen_to:
+            self.create_subscription(
+                Float64, topic, lambda msg, t=topic: self.received[t].append(msg.data),
+                DATA_QOS)
+
+    def publish_time(self, nanoseconds: int) -> None:
+        """Publish a simulated time.
+
+        :param nanoseconds: the time
+        """
+        message = Clock()
+        message.clock.sec, message.clock.nanosec = divmod(nanoseconds, 10**9)
+        self.clock_pub.publish(message)
+
+    def publish(self, topic: str, value: float) -> None:
+        """Publish one Float64 sample.
+
+        :param topic: one of ``publish_to``
+        :param value: the sample
+        """
+        self.pubs[topic].publish(Float64(data=value))
+
+
+def make_executor(context: Context, *nodes: Node) -> SingleThreadedExecutor:
+    """Return a single-threaded executor on ``context`` holding ``nodes``.
+
+    :param context: the rclpy context
+    :param nodes: the nodes to add
+    :return: the executor
+    """
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    return executor
+
+
+def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
+    """Set simulated time and spin until ``node`` has run its tick at that time.
+
+    The /clock subscription of rclpy is best effort, so the time is re-published while
+    waiting (the same time never fires a timer twice).
+
+    :param executor: the executor spinning ``driver`` and ``node``
+    :param driver: publishes /clock
+    :param node: a :class:`~direct_str_ros.sampled_node.SampledNode`
+    :param nanoseconds: the new time; a multiple of the node's period
+    """
+    before = node.ticks
+    deadline = time.monotonic() + WAIT
+    while node.ticks == before:
+        if time.monotonic() > deadline:
+            raise AssertionError(f'node did not tick at t = {nanoseconds} ns')
+        driver.publish_time(nanoseconds)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+            if node.ticks != before:
+                break

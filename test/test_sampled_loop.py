@@ -1,0 +1,82 @@
+"""The offline sampled-data loop against the lesson's continuous-time study."""
+
+import math
+
+import numpy as np
+import pytest
+
+from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
+
+LESSON_RMS = 1.81e-2
+LESSON_GAINS = (-0.0404, 1.2213)
+
+
+def lesson_rk4(step=0.002, final=40.0):
+    """The lesson's continuous-time study, integrated with RK4 as its program does."""
+    def derivative(t, s):
+        y, y_m, k_y, k_r = s
+        a, b = (-0.6, 1.2) if t < 20.0 else (-1.0, 0.8)
+        r = 1.0 + 0.35 * math.sin(0.6 * t)
+        e = y - y_m
+        return np.array([a * y + b * (k_y * y + k_r * r), -1.5 * y_m + 1.5 * r,
+                         -1.5 * y * e, -1.5 * r * e])
+
+    time = np.arange(0.0, final + step, step)
+    state = np.zeros((time.size, 4))
+    for k in range(time.size - 1):
+        t, s = time[k], state[k]
+        k1 = derivative(t, s)
+        k2 = derivative(t + step / 2, s + step / 2 * k1)
+        k3 = derivative(t + step / 2, s + step / 2 * k2)
+        k4 = derivative(t + step, s + step * k3)
+        state[k + 1] = s + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return time, state
+
+
+@pytest.fixture(scope='module')
+def study():
+    return simulate(Scenario())
+
+
+def test_study_matches_the_lesson(study):
+    rms = rms_after(study['time'], study['tracking_error'], 25.0)
+    assert abs(rms - LESSON_RMS) <= 0.02 * LESSON_RMS
+    assert abs(study['gain_y'][-1] - LESSON_GAINS[0]) <= 0.02
+    assert abs(study['gain_r'][-1] - LESSON_GAINS[1]) <= 0.02
+
+
+def test_study_matches_an_independent_continuous_time_integration(study):
+    time, state = lesson_rk4()
+    reference_rms = rms_after(time, state[:, 0] - state[:, 1], 25.0)
+    assert reference_rms == pytest.approx(LESSON_RMS, rel=0.01)
+    rms = rms_after(study['time'], study['tracking_error'], 25.0)
+    assert rms == pytest.approx(reference_rms, rel=0.02)
+    assert np.interp(study['time'], time, state[:, 0]) == pytest.approx(
+        study['plant_output'], abs=0.01)
+
+
+def test_sampled_loop_converges_to_the_continuous_study_as_the_rate_grows():
+    time, state = lesson_rk4()
+    errors = []
+    for rate in (100.0, 500.0, 2500.0):
+        run = simulate(Scenario(rate_hz=rate))
+        errors.append(abs(run['gain_y'][-1] - state[-1, 2]))
+    assert errors[0] > errors[1] > errors[2]
+
+
+def test_first_tick_has_no_inputs_yet(study):
+    assert study['time'][0] == 0.002
+    assert study['control'][0] == 0.0
+    assert study['model_output'][0] == 0.0
+    assert study['plant_output'][0] == 0.0
+    assert study['model_output'][1] > 0.0
+
+
+def test_tick_count_and_timing(study):
+    assert study['time'].size == 20000
+    assert study['time'][-1] == 40.0
+    assert np.all(np.diff(study['time']) > 0)
+
+
+def test_rms_of_an_empty_window_is_nan():
+    assert math.isnan(rms_after(np.array([1.0, 2.0]), np.array([1.0, 1.0]), 3.0))
