@@ -1,4 +1,5 @@
-"""Direct self-tuning regulator (direct model-reference adaptive control) as ROS 2 nodes.
+"""
+Direct self-tuning regulator (direct model-reference adaptive control) as ROS 2 nodes.
 
 The mathematics lives in modules without any rclpy import (:mod:`.plant`,
 :mod:`.reference_signal`, :mod:`.reference_model`, :mod:`.adaptive_law`, :mod:`.matching`,

@@ -1,4 +1,5 @@
-"""The direct adaptive law: controller gains adapted from the tracking error alone.
+"""
+The direct adaptive law: controller gains adapted from the tracking error alone.
 
 The controller is ``u = k_y*y + k_r*r = theta^T phi`` with ``phi = [y, r]``, and its gains
 follow ``d(theta)/dt = -sgn(b) * Gamma * phi * e`` with ``e = y - y_m`` and
@@ -10,8 +11,8 @@ they slot in as :data:`RateModification` callables passed to :class:`DirectAdapt
 so the nodes do not change when one is added.
 """
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Callable, Sequence
 
 from direct_str_ros.validation import ParameterError, require_finite
@@ -68,7 +69,8 @@ class ControllerStep:
 
 
 def clamp_integration_step(measured: float, nominal: float) -> float:
-    """Return the step to integrate the gains over: the measured interval, clamped.
+    """
+    Return the step to integrate the gains over: the measured interval, clamped.
 
     :param measured: the measured time since the previous tick, seconds
     :param nominal: the nominal sample period, seconds
@@ -78,7 +80,8 @@ def clamp_integration_step(measured: float, nominal: float) -> float:
 
 
 class DirectAdaptiveLaw:
-    """The adjustable controller ``u = k_y*y + k_r*r`` and its direct update law.
+    """
+    The adjustable controller ``u = k_y*y + k_r*r`` and its direct update law.
 
     :param config: adaptation gains, control direction and initial gains
     :param modifications: gain-rate modifications applied in order after the nominal law
@@ -93,16 +96,17 @@ class DirectAdaptiveLaw:
 
     @property
     def config(self) -> AdaptiveLawConfig:
-        """The configuration in force."""
+        """Return the configuration in force."""
         return self._config
 
     @property
     def gains(self) -> tuple[float, float]:
-        """The current gains ``(k_y, k_r)``."""
+        """Return the current gains ``(k_y, k_r)``."""
         return self._gain_y, self._gain_r
 
     def reconfigure(self, config: AdaptiveLawConfig) -> None:
-        """Use new adaptation gains and control direction; the current gains are kept.
+        """
+        Use new adaptation gains and control direction; the current gains are kept.
 
         :param config: the new configuration (its initial gains apply at the next reset)
         """
@@ -114,7 +118,8 @@ class DirectAdaptiveLaw:
         self._gain_r = self._config.initial_gain_r
 
     def control(self, y: float, r: float) -> float:
-        """Return ``u = k_y*y + k_r*r`` with the current gains.
+        """
+        Return ``u = k_y*y + k_r*r`` with the current gains.
 
         :param y: the measured plant output
         :param r: the reference command
@@ -123,7 +128,8 @@ class DirectAdaptiveLaw:
         return self._gain_y * y + self._gain_r * r
 
     def gain_rate(self, y: float, r: float, e: float) -> tuple[float, float]:
-        """Return ``(dk_y/dt, dk_r/dt)``: the nominal law, then every modification.
+        """
+        Return ``(dk_y/dt, dk_r/dt)``: the nominal law, then every modification.
 
         :param y: the measured plant output (first regressor entry)
         :param r: the reference command (second regressor entry)
@@ -137,7 +143,8 @@ class DirectAdaptiveLaw:
         return rate
 
     def step(self, y: float, r: float, y_m: float, dt: float) -> ControllerStep:
-        """Compute the control from the current gains, then integrate the gains over ``dt``.
+        """
+        Compute the control from the current gains, then integrate the gains over ``dt``.
 
         :param y: the measured plant output
         :param r: the reference command

@@ -1,4 +1,5 @@
-"""The ``controller`` node: the direct adaptive controller ``u = k_y*y + k_r*r``.
+"""
+The ``controller`` node: the direct adaptive controller ``u = k_y*y + k_r*r``.
 
 Subscribes ``reference`` (r), ``plant_output`` (y) and ``model_output`` (y_m); publishes
 ``control`` (u) and, every tick, ``~/tracking_error``, ``~/gain_y`` and ``~/gain_r``; reports
@@ -11,22 +12,23 @@ Safe behaviour: while an input has never arrived (waiting, WARN) or has been sil
 """
 
 import math
+import sys
 from typing import Any, Optional
-
-from std_srvs.srv import Trigger
 
 from direct_str_ros.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, DirectAdaptiveLaw, MAX_STEP_PERIODS)
 from direct_str_ros.sample_period import period_ns, seconds
 from direct_str_ros.sampled_node import describe, ERROR, OK, run_node, SampledNode, WARN
 from direct_str_ros.validation import ParameterError, require_finite
+from std_srvs.srv import Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.on_tick` receives them.
 INPUTS = ('reference', 'plant_output', 'model_output')
 
 
 class ControllerNode(SampledNode):
-    """The direct adaptive controller with its safety and diagnostics shell.
+    """
+    The direct adaptive controller with its safety and diagnostics shell.
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
@@ -65,7 +67,8 @@ class ControllerNode(SampledNode):
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> tuple[AdaptiveLawConfig, float, float]:
-        """Build the adaptive law's configuration and the safety settings.
+        """
+        Build the adaptive law's configuration and the safety settings.
 
         :param values: every declared parameter's value
         :return: ``(law configuration, input_timeout, safe_control)``
@@ -83,7 +86,8 @@ class ControllerNode(SampledNode):
         return law, timeout, require_finite('safe_control', values['safe_control'])
 
     def apply_config(self, config: tuple[AdaptiveLawConfig, float, float]) -> None:
-        """Use new settings; the current gains are kept.
+        """
+        Use new settings; the current gains are kept.
 
         :param config: the result of :meth:`build_config`
         """
@@ -95,16 +99,17 @@ class ControllerNode(SampledNode):
 
     @property
     def gains(self) -> tuple[float, float]:
-        """The current gains ``(k_y, k_r)``."""
+        """Return the current gains ``(k_y, k_r)``."""
         return self._law.gains
 
     @property
     def state(self) -> str:
-        """``'waiting'``, ``'stale'`` or ``'adapting'``, as of the last tick."""
+        """Return ``'waiting'``, ``'stale'`` or ``'adapting'``, as of the last tick."""
         return self._state
 
     def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
-        """Compute and publish the control, then adapt the gains if the inputs are fresh.
+        """
+        Compute and publish the control, then adapt the gains if the inputs are fresh.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time
@@ -158,7 +163,8 @@ class ControllerNode(SampledNode):
         return response
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
-        """Report the adaptation state, the gains and the safety counters.
+        """
+        Report the adaptation state, the gains and the safety counters.
 
         :return: level, message and key-values
         """
@@ -182,9 +188,14 @@ class ControllerNode(SampledNode):
 
 
 def main(args: Optional[list[str]] = None) -> int:
-    """Run the controller node.
+    """
+    Run the controller node.
 
     :param args: command-line arguments
     :return: the exit code
     """
     return run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

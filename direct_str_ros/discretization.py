@@ -1,4 +1,5 @@
-"""Exact zero-order-hold discretization of a scalar linear system.
+"""
+Exact zero-order-hold discretization of a scalar linear system.
 
 For ``dx/dt = a*x + b*v`` with ``v`` held constant over a step of length ``h``, the exact
 solution is ``x(t + h) = phi*x(t) + gamma*v`` with ``phi = exp(a*h)`` and
@@ -10,7 +11,8 @@ import math
 
 
 def zoh_coefficients(a: float, b: float, h: float) -> tuple[float, float]:
-    """Return ``(phi, gamma)`` of the exact discretization of ``dx/dt = a*x + b*v``.
+    """
+    Return ``(phi, gamma)`` of the exact discretization of ``dx/dt = a*x + b*v``.
 
     :param a: the system coefficient
     :param b: the input coefficient
@@ -26,7 +28,8 @@ def zoh_coefficients(a: float, b: float, h: float) -> tuple[float, float]:
 
 
 def zoh_step(a: float, b: float, x: float, v: float, h: float) -> float:
-    """Advance ``x`` exactly by ``h`` seconds under ``dx/dt = a*x + b*v`` with ``v`` held.
+    """
+    Advance ``x`` exactly by ``h`` seconds under ``dx/dt = a*x + b*v`` with ``v`` held.
 
     :param a: the system coefficient
     :param b: the input coefficient

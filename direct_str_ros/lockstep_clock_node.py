@@ -1,4 +1,5 @@
-"""The ``lockstep_clock`` node: drives ``/clock`` one sample at a time for lockstep runs.
+"""
+The ``lockstep_clock`` node: drives ``/clock`` one sample at a time for lockstep runs.
 
 It publishes ``t_k = k * period`` on ``/clock`` and advances to ``t_(k+1)`` only once every
 topic in ``sync_topics`` has delivered its ``k``-th sample, so each node runs every tick
@@ -9,18 +10,18 @@ that matched ``/clock`` late, or a best-effort ``/clock`` sample that was droppe
 gets it; re-publishing the same time fires no timer twice).
 """
 
+import sys
 from typing import Any, Callable, Optional
-
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
 
 from direct_str_ros.qos import DATA_QOS
 from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
 from direct_str_ros.sampled_node import describe, run_node
 from direct_str_ros.validation import ParameterError, require_finite, require_positive
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
 
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick.
 DEFAULT_SYNC_TOPICS = ('reference', 'model_output', 'plant_output', 'control')
@@ -30,7 +31,8 @@ SampleCallback = Callable[[str, int, float], None]
 
 
 class LockstepClock(Node):
-    """Publishes simulated time one tick at a time, gated on the nodes' outputs.
+    """
+    Publishes simulated time one tick at a time, gated on the nodes' outputs.
 
     :param on_sample: called with every sample received on a sync topic, in arrival order
     :param kwargs: passed on to :class:`rclpy.node.Node`
@@ -39,7 +41,7 @@ class LockstepClock(Node):
     def __init__(self, on_sample: Optional[SampleCallback] = None, **kwargs: Any) -> None:
         super().__init__('lockstep_clock', **kwargs)
         self.declare_parameter('rate_hz', 100.0, describe(
-            'Tick rate, Hz of simulated time; must equal the nodes\' rate_hz.', read_only=True,
+            "Tick rate, Hz of simulated time; must equal the nodes' rate_hz.", read_only=True,
             constraints=f'0 < rate_hz <= {MAX_RATE_HZ:g}', float_range=(0.0, MAX_RATE_HZ)))
         self.declare_parameter('sync_topics', list(DEFAULT_SYNC_TOPICS), describe(
             'Topics that must each deliver one sample per tick before time advances.',
@@ -64,7 +66,7 @@ class LockstepClock(Node):
             raise ParameterError(
                 'use_sim_time', True, 'must be false: the lockstep clock defines simulated time')
         self._on_sample = on_sample
-        self._counts = {topic: 0 for topic in topics}
+        self._counts = dict.fromkeys(topics, 0)
         self._tick = 0
         self._progressed = False
         self.finished = False
@@ -76,21 +78,22 @@ class LockstepClock(Node):
 
     @property
     def tick(self) -> int:
-        """The index of the tick whose time was last published (0 before the start)."""
+        """Return the index of the tick whose time was last published (0 before the start)."""
         return self._tick
 
     @property
     def time(self) -> float:
-        """The simulated time last published, seconds."""
+        """Return the simulated time last published, seconds."""
         return seconds(self._tick * self._period_ns)
 
     @property
     def last_tick(self) -> Optional[int]:
-        """The tick at which the run ends, None for no end."""
+        """Return the tick at which the run ends, None for no end."""
         return self._last_tick
 
     def waiting_for(self) -> list[str]:
-        """Return the sync topics that have not delivered the current tick yet.
+        """
+        Return the sync topics that have not delivered the current tick yet.
 
         :return: topic names
         """
@@ -136,9 +139,14 @@ class LockstepClock(Node):
 
 
 def main(args: Optional[list[str]] = None) -> int:
-    """Run the lockstep clock until its duration is over (or forever with duration 0).
+    """
+    Run the lockstep clock until its duration is over (or forever with duration 0).
 
     :param args: command-line arguments
     :return: the exit code: 0, or 2 for an invalid parameter
     """
     return run_node(LockstepClock, args, until=lambda clock: clock.finished)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

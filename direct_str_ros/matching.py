@@ -1,4 +1,5 @@
-"""The matching equations: the ideal gains that make the plant behave like the model.
+"""
+The matching equations: the ideal gains that make the plant behave like the model.
 
 Substituting ``u = k_y*y + k_r*r`` into ``dy/dt = a*y + b*u`` and matching
 ``dy_m/dt = a_m*y_m + b_m*r`` gives ``a + b*k_y = a_m`` and ``b*k_r = b_m``. These gains
@@ -7,7 +8,8 @@ exist for analysis and interpretation only: the controller never computes them.
 
 
 def ideal_gains(a: float, b: float, a_m: float, b_m: float) -> tuple[float, float]:
-    """Return ``(k_y*, k_r*) = ((a_m - a)/b, b_m/b)``.
+    """
+    Return ``(k_y*, k_r*) = ((a_m - a)/b, b_m/b)``.
 
     :param a: the plant coefficient
     :param b: the plant input gain, nonzero

@@ -1,4 +1,5 @@
-"""Reading ROS 2 parameter files (the ``--params-file`` format) without ROS.
+"""
+Reading ROS 2 parameter files (the ``--params-file`` format) without ROS.
 
 The format is the one ``ros2 run ... --ros-args --params-file FILE`` takes::
 
@@ -35,7 +36,8 @@ def _flatten(prefix: str, values: dict, out: dict[str, Any]) -> None:
 
 
 def parse_parameters(text: str, source: str = '<text>') -> dict[str, dict[str, Any]]:
-    """Parse parameter-file text into ``{node name: {parameter: value}}``.
+    """
+    Parse parameter-file text into ``{node name: {parameter: value}}``.
 
     Node names lose their namespace and leading slash; the wildcard section is ``'/**'``.
 
@@ -75,7 +77,8 @@ def parse_parameters(text: str, source: str = '<text>') -> dict[str, dict[str, A
 
 
 def load_parameters(path: Path) -> dict[str, dict[str, Any]]:
-    """Read a parameter file; see :func:`parse_parameters`.
+    """
+    Read a parameter file; see :func:`parse_parameters`.
 
     :param path: the file
     :return: the parameters of each section
@@ -89,7 +92,8 @@ def load_parameters(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def parameters_for(table: dict[str, dict[str, Any]], node: str) -> dict[str, Any]:
-    """Return the parameters a node takes from a parsed file: the wildcard, then its own.
+    """
+    Return the parameters a node takes from a parsed file: the wildcard, then its own.
 
     :param table: the result of :func:`parse_parameters`
     :param node: the node's name

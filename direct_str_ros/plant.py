@@ -1,4 +1,5 @@
-"""The simulated uncertain plant ``dy/dt = a*y + b*u`` with piecewise-constant ``a`` and ``b``.
+"""
+The simulated uncertain plant ``dy/dt = a*y + b*u`` with piecewise-constant ``a`` and ``b``.
 
 The plant is the only place where ``a`` and ``b`` exist. Its input ``u`` is held over each
 sample (zero-order hold) and its output is advanced with the exact discretization, split at
@@ -15,7 +16,8 @@ from direct_str_ros.validation import ParameterError, require_finite, require_fi
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Configuration of the plant; field names are the plant node's parameter names.
+    """
+    Configuration of the plant; field names are the plant node's parameter names.
 
     ``schedule_times[i]`` is the time (seconds since the plant started) from which
     ``a = schedule_a[i]`` and ``b = schedule_b[i]`` hold, until the next entry.
@@ -60,7 +62,8 @@ class PlantConfig:
         object.__setattr__(self, 'schedule_b', b)
 
     def coefficients_at(self, t: float) -> tuple[float, float]:
-        """Return ``(a, b)`` in force at time ``t`` (the first interval before time 0).
+        """
+        Return ``(a, b)`` in force at time ``t`` (the first interval before time 0).
 
         :param t: seconds since the plant started
         :return: the plant coefficients ``(a, b)``
@@ -70,7 +73,8 @@ class PlantConfig:
 
 
 class FirstOrderPlant:
-    """State of the simulated plant, advanced exactly over each held-input interval.
+    """
+    State of the simulated plant, advanced exactly over each held-input interval.
 
     :param config: the plant's coefficients schedule and initial output
     """
@@ -81,16 +85,17 @@ class FirstOrderPlant:
 
     @property
     def config(self) -> PlantConfig:
-        """The configuration in force."""
+        """Return the configuration in force."""
         return self._config
 
     @property
     def output(self) -> float:
-        """The current plant output ``y``."""
+        """Return the current plant output ``y``."""
         return self._output
 
     def reconfigure(self, config: PlantConfig) -> None:
-        """Use a new schedule from now on; the current output is kept.
+        """
+        Use a new schedule from now on; the current output is kept.
 
         :param config: the new configuration (its ``initial_output`` applies at the next reset)
         """
@@ -101,7 +106,8 @@ class FirstOrderPlant:
         self._output = self._config.initial_output
 
     def advance(self, u: float, t_start: float, t_end: float) -> float:
-        """Hold ``u`` over ``[t_start, t_end]`` and return the output at ``t_end``.
+        """
+        Hold ``u`` over ``[t_start, t_end]`` and return the output at ``t_end``.
 
         The interval is split at every schedule breakpoint inside it, so the result is the
         exact solution even when ``a`` and ``b`` change between two samples.

@@ -1,9 +1,11 @@
-"""The ``plant`` node: simulates ``dy/dt = a*y + b*u`` and publishes only its output.
+"""
+The ``plant`` node: simulates ``dy/dt = a*y + b*u`` and publishes only its output.
 
 Subscribes ``control`` (u), publishes ``plant_output`` (y). ``a`` and ``b`` stay inside this
 node: nothing it publishes carries them.
 """
 
+import sys
 from typing import Any, Optional
 
 from direct_str_ros.plant import FirstOrderPlant, PlantConfig
@@ -11,7 +13,8 @@ from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode, WAR
 
 
 class PlantNode(SampledNode):
-    """The simulated uncertain plant with piecewise-constant coefficients.
+    """
+    The simulated uncertain plant with piecewise-constant coefficients.
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
@@ -35,7 +38,8 @@ class PlantNode(SampledNode):
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> PlantConfig:
-        """Build the plant's configuration from parameter values.
+        """
+        Build the plant's configuration from parameter values.
 
         :param values: every declared parameter's value
         :return: the validated configuration
@@ -45,7 +49,8 @@ class PlantNode(SampledNode):
             schedule_a=values['schedule_a'], schedule_b=values['schedule_b'])
 
     def apply_config(self, config: PlantConfig) -> None:
-        """Use a new schedule; the plant's state is kept.
+        """
+        Use a new schedule; the plant's state is kept.
 
         :param config: the validated configuration
         """
@@ -55,7 +60,8 @@ class PlantNode(SampledNode):
             self._plant.reconfigure(config)
 
     def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
-        """Advance the plant over the last interval with the held control, publish y.
+        """
+        Advance the plant over the last interval with the held control, publish y.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time
@@ -67,7 +73,8 @@ class PlantNode(SampledNode):
         self._output_pub.publish(self.float64(y))
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
-        """Report whether control has arrived.
+        """
+        Report whether control has arrived.
 
         :return: level, message and key-values
         """
@@ -77,9 +84,14 @@ class PlantNode(SampledNode):
 
 
 def main(args: Optional[list[str]] = None) -> int:
-    """Run the plant node.
+    """
+    Run the plant node.
 
     :param args: command-line arguments
     :return: the exit code
     """
     return run_node(PlantNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

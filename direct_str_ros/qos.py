@@ -1,4 +1,5 @@
-"""The one QoS profile used on every data endpoint (publishers and subscriptions).
+"""
+The one QoS profile used on every data endpoint (publishers and subscriptions).
 
 - reliable: a control loop must not silently lose samples on loopback, and the lockstep
   protocol counts every sample;

@@ -1,5 +1,6 @@
 """The ``reference_generator`` node: publishes the command ``r`` on ``reference``."""
 
+import sys
 from typing import Any, Optional
 
 from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig, WAVEFORMS
@@ -7,7 +8,8 @@ from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode
 
 
 class ReferenceGeneratorNode(SampledNode):
-    """Publishes a sine, square, step or constant command at the sample rate.
+    """
+    Publishes a sine, square, step or constant command at the sample rate.
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
@@ -33,7 +35,8 @@ class ReferenceGeneratorNode(SampledNode):
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> ReferenceSignalConfig:
-        """Build the waveform's configuration from parameter values.
+        """
+        Build the waveform's configuration from parameter values.
 
         :param values: every declared parameter's value
         :return: the validated configuration
@@ -44,14 +47,16 @@ class ReferenceGeneratorNode(SampledNode):
             step_time=values['step_time'])
 
     def apply_config(self, config: ReferenceSignalConfig) -> None:
-        """Use a new waveform from the next tick on.
+        """
+        Use a new waveform from the next tick on.
 
         :param config: the validated configuration
         """
         self._signal = ReferenceSignal(config)
 
     def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
-        """Publish ``r`` at this tick's time.
+        """
+        Publish ``r`` at this tick's time.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time (unused: the command is memoryless)
@@ -60,7 +65,8 @@ class ReferenceGeneratorNode(SampledNode):
         self._reference_pub.publish(self.float64(self._signal.value(self.elapsed(now_ns))))
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
-        """Report the waveform.
+        """
+        Report the waveform.
 
         :return: level, message and key-values
         """
@@ -68,9 +74,14 @@ class ReferenceGeneratorNode(SampledNode):
 
 
 def main(args: Optional[list[str]] = None) -> int:
-    """Run the reference generator node.
+    """
+    Run the reference generator node.
 
     :param args: command-line arguments
     :return: the exit code
     """
     return run_node(ReferenceGeneratorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

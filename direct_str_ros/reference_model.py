@@ -18,7 +18,8 @@ class ReferenceModelConfig:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
         a_m = require_finite('a_m', self.a_m)
         if a_m >= 0.0:
-            raise ParameterError('a_m', self.a_m, 'must be < 0 (the reference model must be stable)')
+            raise ParameterError(
+                'a_m', self.a_m, 'must be < 0 (the reference model must be stable)')
         object.__setattr__(self, 'a_m', a_m)
         object.__setattr__(self, 'b_m', require_finite('b_m', self.b_m))
         object.__setattr__(
@@ -26,7 +27,8 @@ class ReferenceModelConfig:
 
 
 class ReferenceModel:
-    """State of the reference model, advanced exactly with the command held over each step.
+    """
+    State of the reference model, advanced exactly with the command held over each step.
 
     :param config: the model's coefficients and initial output
     """
@@ -37,16 +39,17 @@ class ReferenceModel:
 
     @property
     def config(self) -> ReferenceModelConfig:
-        """The configuration in force."""
+        """Return the configuration in force."""
         return self._config
 
     @property
     def output(self) -> float:
-        """The current model output ``y_m``."""
+        """Return the current model output ``y_m``."""
         return self._output
 
     def reconfigure(self, config: ReferenceModelConfig) -> None:
-        """Use new coefficients from now on; the current output is kept.
+        """
+        Use new coefficients from now on; the current output is kept.
 
         :param config: the new configuration (its ``initial_output`` applies at the next reset)
         """
@@ -57,7 +60,8 @@ class ReferenceModel:
         self._output = self._config.initial_output
 
     def advance(self, r: float, h: float) -> float:
-        """Hold the command ``r`` for ``h`` seconds and return the new model output.
+        """
+        Hold the command ``r`` for ``h`` seconds and return the new model output.
 
         :param r: the reference command, held over the step
         :param h: the step length in seconds, >= 0

@@ -1,5 +1,10 @@
-"""The ``reference_model`` node: ``dy_m/dt = a_m*y_m + b_m*r``, from ``reference`` to ``model_output``."""
+"""
+The ``reference_model`` node: ``dy_m/dt = a_m*y_m + b_m*r``.
 
+Subscribes ``reference`` (r), publishes ``model_output`` (y_m).
+"""
+
+import sys
 from typing import Any, Optional
 
 from direct_str_ros.reference_model import ReferenceModel, ReferenceModelConfig
@@ -8,7 +13,8 @@ from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode, WAR
 
 
 class ReferenceModelNode(SampledNode):
-    """The stable reference model the closed loop should follow.
+    """
+    The stable reference model the closed loop should follow.
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
@@ -27,7 +33,8 @@ class ReferenceModelNode(SampledNode):
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> ReferenceModelConfig:
-        """Build the model's configuration from parameter values.
+        """
+        Build the model's configuration from parameter values.
 
         :param values: every declared parameter's value
         :return: the validated configuration
@@ -36,7 +43,8 @@ class ReferenceModelNode(SampledNode):
             a_m=values['a_m'], b_m=values['b_m'], initial_output=values['initial_output'])
 
     def apply_config(self, config: ReferenceModelConfig) -> None:
-        """Use new coefficients; the model's state is kept.
+        """
+        Use new coefficients; the model's state is kept.
 
         :param config: the validated configuration
         """
@@ -46,7 +54,8 @@ class ReferenceModelNode(SampledNode):
             self._model.reconfigure(config)
 
     def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
-        """Advance the model over the last interval with the held command, publish y_m.
+        """
+        Advance the model over the last interval with the held command, publish y_m.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time
@@ -58,7 +67,8 @@ class ReferenceModelNode(SampledNode):
         self._output_pub.publish(self.float64(y_m))
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
-        """Report whether the command has arrived.
+        """
+        Report whether the command has arrived.
 
         :return: level, message and key-values
         """
@@ -68,9 +78,14 @@ class ReferenceModelNode(SampledNode):
 
 
 def main(args: Optional[list[str]] = None) -> int:
-    """Run the reference model node.
+    """
+    Run the reference model node.
 
     :param args: command-line arguments
     :return: the exit code
     """
     return run_node(ReferenceModelNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

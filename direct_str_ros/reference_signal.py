@@ -1,7 +1,7 @@
 """The reference command ``r(t)``: sine, square, step or constant."""
 
-import math
 from dataclasses import dataclass
+import math
 
 from direct_str_ros.validation import ParameterError, require_finite
 
@@ -11,7 +11,8 @@ WAVEFORMS = ('sine', 'square', 'step', 'constant')
 
 @dataclass(frozen=True)
 class ReferenceSignalConfig:
-    """Configuration of the command; field names are the generator node's parameter names.
+    """
+    Configuration of the command; field names are the generator node's parameter names.
 
     - ``sine``: ``offset + amplitude*sin(angular_frequency*t)``
     - ``square``: ``offset + amplitude*sgn(sin(angular_frequency*t))``, ``+amplitude`` in the
@@ -43,7 +44,8 @@ class ReferenceSignalConfig:
 
 
 class ReferenceSignal:
-    """Evaluates the configured command at a time.
+    """
+    Evaluates the configured command at a time.
 
     :param config: the waveform and its shape parameters
     """
@@ -52,7 +54,8 @@ class ReferenceSignal:
         self.config = config
 
     def value(self, t: float) -> float:
-        """Return ``r(t)``.
+        """
+        Return ``r(t)``.
 
         :param t: seconds since the generator started
         :return: the command at ``t``

@@ -3,13 +3,13 @@
 import csv
 from pathlib import Path
 
-import numpy as np
-
 from direct_str_ros.sampled_loop import COLUMNS
+import numpy as np
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write the run's columns as CSV, every value with full double precision.
+    """
+    Write the run's columns as CSV, every value with full double precision.
 
     :param path: the file to write
     :param columns: one array per name in :data:`~direct_str_ros.sampled_loop.COLUMNS`
@@ -22,7 +22,8 @@ def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """Read a CSV written by :func:`write_csv`.
+    """
+    Read a CSV written by :func:`write_csv`.
 
     :param path: the file
     :return: one array per column
@@ -34,7 +35,8 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 
 
 def plot(path: Path, columns: dict[str, np.ndarray], title: str) -> None:
-    """Draw the lesson's four panels (outputs, error, gains, control) into a PNG.
+    """
+    Draw the lesson's four panels (outputs, error, gains, control) into a PNG.
 
     :param path: the PNG file to write
     :param columns: the run's columns

@@ -1,4 +1,5 @@
-"""The sample period: one integer number of nanoseconds shared by every node and the clock.
+"""
+The sample period: one integer number of nanoseconds shared by every node and the clock.
 
 ROS time is kept in integer nanoseconds, so every node's timer, the lockstep clock and the
 offline loop use the same rounded period and the same conversion to seconds; a lockstep run
@@ -12,7 +13,8 @@ MAX_RATE_HZ = 100000.0
 
 
 def period_ns(rate_hz: float) -> int:
-    """Return the sample period of ``rate_hz`` in whole nanoseconds.
+    """
+    Return the sample period of ``rate_hz`` in whole nanoseconds.
 
     :param rate_hz: the sample rate, 0 < rate_hz <= :data:`MAX_RATE_HZ`
     :return: ``round(1e9 / rate_hz)``
@@ -24,7 +26,8 @@ def period_ns(rate_hz: float) -> int:
 
 
 def seconds(nanoseconds: int) -> float:
-    """Convert integer nanoseconds to seconds, the one conversion used everywhere.
+    """
+    Convert integer nanoseconds to seconds, the one conversion used everywhere.
 
     :param nanoseconds: a time or duration in nanoseconds
     :return: the same in seconds
@@ -33,7 +36,8 @@ def seconds(nanoseconds: int) -> float:
 
 
 def tick_count(duration: float, rate_hz: float) -> int:
-    """Return the number of ticks in ``duration`` seconds at ``rate_hz``.
+    """
+    Return the number of ticks in ``duration`` seconds at ``rate_hz``.
 
     :param duration: the run length in seconds, > 0
     :param rate_hz: the sample rate

@@ -1,4 +1,5 @@
-"""One input topic of a sampled-data node: sample validation, hold, staleness, lockstep order.
+"""
+One input topic of a sampled-data node: sample validation, hold, staleness, lockstep order.
 
 A non-finite sample is discarded and counted; the last good value stays in use. In lockstep
 mode every received sample (good or not) is queued, and the node takes exactly one per tick,
@@ -7,13 +8,14 @@ order in which an executor delivers messages and runs timers. Outside lockstep t
 good sample is used.
 """
 
-import math
 from collections import deque
+import math
 from typing import Optional
 
 
 class SampledInput:
-    """Samples received on one topic.
+    """
+    Samples received on one topic.
 
     :param name: the topic name, for reports
     :param lockstep: queue every sample and hand out one per :meth:`take`
@@ -35,11 +37,12 @@ class SampledInput:
 
     @property
     def value(self) -> Optional[float]:
-        """The value in use: the last good sample taken, None before the first."""
+        """Return the value in use: the last good sample taken, None before the first."""
         return self._current
 
     def offer(self, value: float, now: float) -> bool:
-        """Receive a sample; return False if it was discarded as non-finite.
+        """
+        Receive a sample; return False if it was discarded as non-finite.
 
         :param value: the sample
         :param now: its arrival time in seconds
@@ -65,7 +68,8 @@ class SampledInput:
         return not self.lockstep or bool(self._queue)
 
     def take(self) -> Optional[float]:
-        """Return the value to use this tick (lockstep: consume the next queued sample).
+        """
+        Return the value to use this tick (lockstep: consume the next queued sample).
 
         :return: the value, or None if no good sample has arrived yet
         """
@@ -76,7 +80,8 @@ class SampledInput:
         return self._current
 
     def age(self, now: float) -> float:
-        """Return seconds since the last good sample arrived (infinite before the first).
+        """
+        Return seconds since the last good sample arrived (infinite before the first).
 
         :param now: the current time in seconds
         :return: the age of the held value

@@ -1,4 +1,5 @@
-"""The node suite's sampled-data loop, run offline with the pure core (no ROS).
+"""
+The node suite's sampled-data loop, run offline with the pure core (no ROS).
 
 It reproduces, tick for tick and bit for bit, what the four nodes compute in a lockstep run:
 at tick ``k`` (time ``k * period``) every node uses the samples its inputs published at tick
@@ -8,10 +9,8 @@ It serves as the reference the node suite is tested against, and as the fast way
 scenario without ROS.
 """
 
-import math
 from dataclasses import dataclass
-
-import numpy as np
+import math
 
 from direct_str_ros.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, DirectAdaptiveLaw)
@@ -19,6 +18,7 @@ from direct_str_ros.plant import FirstOrderPlant, PlantConfig
 from direct_str_ros.reference_model import ReferenceModel, ReferenceModelConfig
 from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig
 from direct_str_ros.sample_period import period_ns, seconds, tick_count
+import numpy as np
 
 #: The columns of a run, in the order of the results CSV.
 COLUMNS = ('time', 'reference', 'plant_output', 'model_output', 'tracking_error', 'control',
@@ -39,7 +39,8 @@ class Scenario:
 
 
 def simulate(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Run the sampled-data loop of the node suite offline.
+    """
+    Run the sampled-data loop of the node suite offline.
 
     Row ``k - 1`` holds what was published at tick ``k``; ``tracking_error`` is
     ``plant_output - model_output`` of the same row (the controller publishes that error one
@@ -75,7 +76,8 @@ def simulate(scenario: Scenario) -> dict[str, np.ndarray]:
 
 
 def rms_after(time: np.ndarray, error: np.ndarray, start: float) -> float:
-    """Return the RMS of ``error`` over the samples with ``time >= start``.
+    """
+    Return the RMS of ``error`` over the samples with ``time >= start``.
 
     :param time: sample times, seconds
     :param error: the tracking error at those times

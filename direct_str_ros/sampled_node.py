@@ -1,4 +1,5 @@
-"""The shell every sampled-data node shares: rate, lockstep, inputs, parameters, diagnostics.
+"""
+The shell every sampled-data node shares: rate, lockstep, inputs, parameters, diagnostics.
 
 A :class:`SampledNode` runs one timer at ``rate_hz`` on its node clock. At each tick it hands
 the values of its input topics to :meth:`SampledNode.on_tick`, which calls the pure core and
@@ -17,6 +18,10 @@ import sys
 from typing import Any, Callable, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from direct_str_ros.qos import DATA_QOS
+from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.sampled_input import SampledInput
+from direct_str_ros.validation import ParameterError, require_positive
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 import rclpy
@@ -26,23 +31,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
-from direct_str_ros.qos import DATA_QOS
-from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
-from direct_str_ros.sampled_input import SampledInput
-from direct_str_ros.validation import ParameterError
-
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
-
-#: Period of the ``/diagnostics`` report, seconds of node time.
-DIAGNOSTICS_PERIOD = 1.0
 
 
 def describe(description: str, *, read_only: bool = False, constraints: str = '',
              float_range: Optional[tuple[float, float]] = None,
              int_range: Optional[tuple[int, int, int]] = None) -> ParameterDescriptor:
-    """Build a :class:`ParameterDescriptor` the ros2 CLI shows with ``ros2 param describe``.
+    """
+    Build a :class:`ParameterDescriptor` the ros2 CLI shows with ``ros2 param describe``.
 
     :param description: what the parameter means, with its unit
     :param read_only: True if changing it at runtime makes no sense
@@ -63,7 +61,8 @@ def describe(description: str, *, read_only: bool = False, constraints: str = ''
 
 
 class SampledNode(Node):
-    """Base of the plant, reference generator, reference model and controller nodes.
+    """
+    Base of the plant, reference generator, reference model and controller nodes.
 
     A subclass declares its own parameters, then calls :meth:`start`; it implements
     :meth:`build_config`, :meth:`apply_config` and :meth:`on_tick`.
@@ -82,6 +81,9 @@ class SampledNode(Node):
         self.declare_parameter('lockstep', False, describe(
             'Run in lockstep with the lockstep_clock: tick k uses exactly the inputs of tick '
             'k - 1 and waits for them. Requires use_sim_time:=true.', read_only=True))
+        self.declare_parameter('diagnostics_period', 1.0, describe(
+            'Period of the report on /diagnostics, seconds of node time.', read_only=True,
+            constraints='> 0'))
         self._input_names = tuple(inputs)
         self._inputs: list[SampledInput] = []
         self._timer = None
@@ -96,7 +98,8 @@ class SampledNode(Node):
     # -- set-up ------------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Validate every parameter, then create the subscriptions and timers.
+        """
+        Validate every parameter, then create the subscriptions and timers.
 
         :raises ParameterError: if a parameter breaks a rule (the node must not run)
         """
@@ -111,13 +114,14 @@ class SampledNode(Node):
             self.create_subscription(
                 Float64, sampled_input.name, self._receiver(sampled_input), DATA_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.create_timer(values['diagnostics_period'], self._publish_diagnostics)
         self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
     def output(self, topic: str):
-        """Create a Float64 publisher with the data QoS profile.
+        """
+        Create a Float64 publisher with the data QoS profile.
 
         :param topic: the relative topic name
         :return: the publisher
@@ -126,7 +130,8 @@ class SampledNode(Node):
 
     @staticmethod
     def float64(value: float) -> Float64:
-        """Wrap a value in a Float64 message.
+        """
+        Wrap a value in a Float64 message.
 
         :param value: the value
         :return: the message
@@ -136,7 +141,8 @@ class SampledNode(Node):
     # -- what a subclass provides ------------------------------------------------------------
 
     def build_config(self, values: dict[str, Any]) -> Any:
-        """Build the core configuration from parameter values; raise ParameterError if bad.
+        """
+        Build the core configuration from parameter values; raise ParameterError if bad.
 
         :param values: every declared parameter's value, by name
         :return: whatever :meth:`apply_config` takes
@@ -144,14 +150,16 @@ class SampledNode(Node):
         raise NotImplementedError
 
     def apply_config(self, config: Any) -> None:
-        """Put a validated configuration into effect.
+        """
+        Put a validated configuration into effect.
 
         :param config: the result of :meth:`build_config`
         """
         raise NotImplementedError
 
     def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
-        """Run one sample: compute with the core and publish.
+        """
+        Run one sample: compute with the core and publish.
 
         :param now_ns: this tick's time, node clock nanoseconds
         :param previous_ns: the previous tick's time (the start time at the first tick)
@@ -160,7 +168,8 @@ class SampledNode(Node):
         raise NotImplementedError
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
-        """Return the node's own diagnostic level, message and key-values.
+        """
+        Return the node's own diagnostic level, message and key-values.
 
         :return: ``(level, message, [(key, value), ...])``
         """
@@ -170,21 +179,22 @@ class SampledNode(Node):
 
     @property
     def inputs(self) -> list[SampledInput]:
-        """The node's input topics, in the order given to the constructor."""
+        """Return the node's input topics, in the order given to the constructor."""
         return self._inputs
 
     @property
     def period(self) -> float:
-        """The nominal sample period, seconds."""
+        """Return the nominal sample period, seconds."""
         return seconds(self._period_ns)
 
     @property
     def ticks(self) -> int:
-        """The number of ticks run so far."""
+        """Return the number of ticks run so far."""
         return self._tick
 
     def elapsed(self, now_ns: int) -> float:
-        """Return seconds of node time since the node started.
+        """
+        Return seconds of node time since the node started.
 
         :param now_ns: a node clock time in nanoseconds
         :return: ``now - start`` in seconds
@@ -250,6 +260,7 @@ class SampledNode(Node):
 
     def _check_common(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
         period_ns(values['rate_hz'])
+        require_positive('diagnostics_period', values['diagnostics_period'])
         if values['lockstep'] and not values['use_sim_time']:
             raise ParameterError(
                 'lockstep', True, 'requires use_sim_time:=true (the lockstep_clock drives time)')
@@ -326,7 +337,8 @@ class SampledNode(Node):
 
 def run_node(node_class: Callable[[], Node], args: Optional[list[str]] = None,
              until: Optional[Callable[[Any], bool]] = None) -> int:
-    """Run one node the Jazzy way: init, spin, stop on Ctrl-C or shutdown, clean up.
+    """
+    Run one node the Jazzy way: init, spin, stop on Ctrl-C or shutdown, clean up.
 
     :param node_class: builds the node (called after ``rclpy.init``)
     :param args: command-line arguments (``sys.argv`` when None), ``--ros-args`` included

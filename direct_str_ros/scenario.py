@@ -1,4 +1,5 @@
-"""``run_scenario``: a whole scenario on the real nodes, in one process, on simulated time.
+"""
+``run_scenario``: a whole scenario on the real nodes, in one process, on simulated time.
 
 The four nodes and the lockstep clock share one executor; the clock records every sample of
 the data topics and of the controller's gains as it gates time on them, so nothing recorded
@@ -9,21 +10,14 @@ here from the plant's configuration, for interpretation only).
 """
 
 import argparse
+from dataclasses import dataclass
 import json
 import math
 import os
+from pathlib import Path
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Callable, Optional
-
-import numpy as np
-import rclpy
-from rclpy.context import Context
-from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
+from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.controller_node import ControllerNode
 from direct_str_ros.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
@@ -39,6 +33,12 @@ from direct_str_ros.results import plot, write_csv
 from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.sampled_loop import COLUMNS, rms_after
 from direct_str_ros.validation import ParameterError
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
 #: The scenario's nodes by name, in the order they are created.
 NODES = {
@@ -81,7 +81,8 @@ class ScenarioRun:
 
 
 def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) -> float:
-    """Return the one sample rate of a lockstep run: explicit, else the file's, else 500 Hz.
+    """
+    Return the one sample rate of a lockstep run: explicit, else the file's, else 500 Hz.
 
     :param table: the parsed parameter file
     :param rate_hz: the rate given on the command line, or None
@@ -110,17 +111,23 @@ def _check_sections(table: dict[str, dict[str, Any]]) -> None:
 
 def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
               progress: Optional[Callable[[float, float, float], None]] = None,
-              stall_timeout: float = 30.0) -> ScenarioRun:
-    """Run the four nodes and the lockstep clock in one executor and record the run.
+              stall_timeout: float = 30.0,
+              node_order: Sequence[str] = tuple(NODES)) -> ScenarioRun:
+    """
+    Run the four nodes and the lockstep clock in one executor and record the run.
 
     :param table: parameters per node name (a parsed parameter file; may be empty)
     :param duration: simulated seconds to run
     :param rate_hz: the sample rate of every node and of the clock
     :param progress: called with ``(simulated time, duration, wall seconds)`` every 5% of the run
     :param stall_timeout: wall seconds without a completed tick before the run is abandoned
+    :param node_order: the order in which the nodes are created and added to the executor
+        (the result does not depend on it)
     :return: the recorded run
     :raises ScenarioError: on a bad configuration or a stalled run
     """
+    if sorted(node_order) != sorted(NODES):
+        raise ValueError(f'node_order must order exactly the nodes {list(NODES)}')
     _check_sections(table)
     recorded: dict[str, list[float]] = {topic: [] for topic in RECORDED}
 
@@ -134,7 +141,8 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
         forced = [Parameter('use_sim_time', value=True), Parameter('lockstep', value=True),
                   Parameter('rate_hz', value=float(rate_hz))]
         wildcard_used = set()
-        for name, node_class in NODES.items():
+        for name in node_order:
+            node_class = NODES[name]
             given = parameters_for(table, name)
             overrides = [Parameter(k, value=v) for k, v in given.items()
                          if k not in ('use_sim_time', 'lockstep', 'rate_hz')]
@@ -202,7 +210,8 @@ def _spin(context: Context, nodes: list, clock: LockstepClock, duration: float,
 
 
 def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[dict[str, float]]:
-    """Return the ideal gains of each plant interval (for interpretation only).
+    """
+    Return the ideal gains of each plant interval (for interpretation only).
 
     :param plant: the plant's schedule
     :param model: the reference model
@@ -218,7 +227,8 @@ def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[di
 
 
 def summarize(run: ScenarioRun, rms_from: float) -> dict[str, Any]:
-    """Return the run's summary: RMS error, final gains, ideal gains, timing.
+    """
+    Return the run's summary: RMS error, final gains, ideal gains, timing.
 
     :param run: the finished run
     :param rms_from: the RMS covers samples with ``time >= rms_from``
@@ -247,7 +257,8 @@ def summarize(run: ScenarioRun, rms_from: float) -> dict[str, Any]:
 
 
 def report(summary: dict[str, Any]) -> str:
-    """Format the summary the way the lesson prints it, with the ideal gains beside.
+    """
+    Format the summary the way the lesson prints it, with the ideal gains beside.
 
     :param summary: the result of :func:`summarize`
     :return: the text to print
@@ -299,7 +310,8 @@ def _non_negative(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Return the command-line parser of ``run_scenario``.
+    """
+    Return the command-line parser of ``run_scenario``.
 
     :return: the parser
     """
@@ -307,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog='run_scenario',
         description='Run the direct self-tuning regulator scenario on the real nodes in '
                     'lockstep on simulated time; write results.csv, results.png and '
-                    'summary.json. Without options: the lesson\'s study (40 s at 500 Hz, '
+                    "summary.json. Without options: the lesson's study (40 s at 500 Hz, "
                     'plant change at t = 20 s).')
     parser.add_argument('--params-file', type=Path, metavar='FILE',
                         help='ROS 2 parameter file (sections per node name with '
@@ -336,7 +348,8 @@ def _print_progress(simulated: float, duration: float, wall: float) -> None:
 
 
 def main(args: Optional[list[str]] = None) -> int:
-    """Run a scenario from the command line.
+    """
+    Run a scenario from the command line.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None)
     :return: the exit code: 0, 1 if the run failed, 2 for a bad configuration

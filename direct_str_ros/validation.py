@@ -1,4 +1,5 @@
-"""Errors and checks shared by every configuration object of the package.
+"""
+Errors and checks shared by every configuration object of the package.
 
 Every configuration error names the offending parameter, its value and the rule it breaks,
 so a node can refuse a value at start or at runtime with a reason a user can act on.
@@ -9,7 +10,8 @@ from typing import Sequence
 
 
 class ParameterError(ValueError):
-    """A parameter value breaks a rule.
+    """
+    A parameter value breaks a rule.
 
     :param name: the parameter's name, as the node declares it
     :param value: the offending value
@@ -24,7 +26,8 @@ class ParameterError(ValueError):
 
 
 def require_finite(name: str, value: float) -> float:
-    """Return ``value`` as a float if it is finite, else raise :class:`ParameterError`.
+    """
+    Return ``value`` as a float if it is finite, else raise :class:`ParameterError`.
 
     :param name: the parameter's name
     :param value: the value to check
@@ -40,7 +43,8 @@ def require_finite(name: str, value: float) -> float:
 
 
 def require_positive(name: str, value: float) -> float:
-    """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`.
+    """
+    Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`.
 
     :param name: the parameter's name
     :param value: the value to check
@@ -53,7 +57,8 @@ def require_positive(name: str, value: float) -> float:
 
 
 def require_finite_sequence(name: str, values: Sequence[float]) -> tuple[float, ...]:
-    """Return ``values`` as a tuple of floats if every entry is finite.
+    """
+    Return ``values`` as a tuple of floats if every entry is finite.
 
     :param name: the parameter's name
     :param values: the sequence to check

@@ -1,4 +1,5 @@
-"""Test configuration: keep every DDS participant on the loopback, in a domain of its own.
+"""
+Test configuration: keep every DDS participant on the loopback, in a domain of its own.
 
 Both variables must be set before rclpy creates a context, so they are set here, before any
 test module is imported. Subprocesses started by the tests inherit them.

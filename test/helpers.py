@@ -1,9 +1,10 @@
 """Shared helpers for the integration tests: contexts, bounded spins, a manual /clock."""
 
-import time
 from contextlib import contextmanager
+import time
 from typing import Callable, Iterator
 
+from direct_str_ros.qos import DATA_QOS
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -11,8 +12,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
-
-from direct_str_ros.qos import DATA_QOS
 
 #: Wall seconds any single wait may take before a test fails (a hang is a failure).
 WAIT = 20.0
@@ -31,7 +30,8 @@ def ros_context() -> Iterator[Context]:
 
 def spin_until(executor, condition: Callable[[], bool], timeout: float = WAIT,
                what: str = 'condition') -> None:
-    """Spin until ``condition()`` holds; fail the test after ``timeout`` wall seconds.
+    """
+    Spin until ``condition()`` holds; fail the test after ``timeout`` wall seconds.
 
     :param executor: the executor to spin
     :param condition: the explicit condition waited for
@@ -46,7 +46,8 @@ def spin_until(executor, condition: Callable[[], bool], timeout: float = WAIT,
 
 
 def sim_params(**values) -> list[Parameter]:
-    """Return parameter overrides: simulated time plus ``values``.
+    """
+    Return parameter overrides: simulated time plus ``values``.
 
     :param values: parameter values by name
     :return: the overrides
@@ -56,7 +57,8 @@ def sim_params(**values) -> list[Parameter]:
 
 
 class Driver(Node):
-    """A test node that publishes /clock and Float64 inputs and records Float64 outputs.
+    """
+    A test node that publishes /clock and Float64 inputs and records Float64 outputs.
 
     :param context: the rclpy context
     :param publish_to: topics it can publish on
@@ -75,7 +77,8 @@ class Driver(Node):
                 DATA_QOS)
 
     def publish_time(self, nanoseconds: int) -> None:
-        """Publish a simulated time.
+        """
+        Publish a simulated time.
 
         :param nanoseconds: the time
         """
@@ -84,7 +87,8 @@ class Driver(Node):
         self.clock_pub.publish(message)
 
     def publish(self, topic: str, value: float) -> None:
-        """Publish one Float64 sample.
+        """
+        Publish one Float64 sample.
 
         :param topic: one of ``publish_to``
         :param value: the sample
@@ -93,7 +97,8 @@ class Driver(Node):
 
 
 def make_executor(context: Context, *nodes: Node) -> SingleThreadedExecutor:
-    """Return a single-threaded executor on ``context`` holding ``nodes``.
+    """
+    Return a single-threaded executor on ``context`` holding ``nodes``.
 
     :param context: the rclpy context
     :param nodes: the nodes to add
@@ -106,7 +111,8 @@ def make_executor(context: Context, *nodes: Node) -> SingleThreadedExecutor:
 
 
 def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
-    """Set simulated time and spin until ``node`` has run its tick at that time.
+    """
+    Set simulated time and spin until ``node`` has run its tick at that time.
 
     The /clock subscription of rclpy is best effort, so the time is re-published while
     waiting (the same time never fires a timer twice).

@@ -2,13 +2,12 @@
 
 import math
 
-import pytest
-
 from direct_str_ros.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, DirectAdaptiveLaw, MAX_STEP_PERIODS)
 from direct_str_ros.discretization import zoh_step
 from direct_str_ros.matching import ideal_gains
 from direct_str_ros.validation import ParameterError
+import pytest
 
 
 def test_one_step_by_hand():
@@ -33,7 +32,8 @@ def test_negative_control_direction_reverses_the_update():
 
 
 def largest_lyapunov_growth(a, b, sign_b, h=1e-4, steps=20000):
-    """Simulate the loop; return the largest one-step increase of V and V's total change.
+    """
+    Simulate the loop; return the largest one-step increase of V and V's total change.
 
     V = e^2/2 + |b|/2 * sum(k~^2/gamma); in continuous time dV/dt = a_m e^2 <= 0, so with
     exact sampling of the plant and the model V may grow only by O(h^2) per step.

@@ -2,9 +2,8 @@
 
 import math
 
-import pytest
-
 from direct_str_ros.discretization import zoh_coefficients, zoh_step
+import pytest
 
 
 @pytest.mark.parametrize('a, b, h', [(-0.6, 1.2, 0.002), (-1.5, 1.5, 0.5), (0.3, -2.0, 1.0),

@@ -2,14 +2,13 @@
 
 from pathlib import Path
 
-import pytest
-
 from direct_str_ros.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.params_file import (
-    load_parameters, parameters_for, parse_parameters, ParametersFileError)
+    load_parameters, parameters_for, ParametersFileError, parse_parameters)
 from direct_str_ros.plant import PlantConfig
 from direct_str_ros.reference_model import ReferenceModelConfig
 from direct_str_ros.reference_signal import ReferenceSignalConfig
+import pytest
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'lesson_study.yaml'
 

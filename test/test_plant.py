@@ -2,10 +2,9 @@
 
 import math
 
-import pytest
-
 from direct_str_ros.plant import FirstOrderPlant, PlantConfig
 from direct_str_ros.validation import ParameterError
+import pytest
 
 
 def analytic(a, b, y0, u, t):

@@ -2,10 +2,9 @@
 
 import math
 
-import pytest
-
 from direct_str_ros.reference_model import ReferenceModel, ReferenceModelConfig
 from direct_str_ros.validation import ParameterError
+import pytest
 
 
 def test_constant_command_follows_the_analytic_step_response():

@@ -2,10 +2,9 @@
 
 import math
 
-import pytest
-
 from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig
 from direct_str_ros.validation import ParameterError
+import pytest
 
 
 def signal(**kwargs):

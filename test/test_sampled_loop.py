@@ -2,17 +2,16 @@
 
 import math
 
+from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
 import numpy as np
 import pytest
-
-from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
 
 LESSON_RMS = 1.81e-2
 LESSON_GAINS = (-0.0404, 1.2213)
 
 
 def lesson_rk4(step=0.002, final=40.0):
-    """The lesson's continuous-time study, integrated with RK4 as its program does."""
+    """Integrate the lesson's continuous-time study with RK4, as the lesson's program does."""
     def derivative(t, s):
         y, y_m, k_y, k_r = s
         a, b = (-0.6, 1.2) if t < 20.0 else (-1.0, 0.8)

@@ -1,0 +1,187 @@
+"""
+The controller node on manually stepped simulated time: bad samples, stale inputs, reset.
+
+The test plays the other three nodes: it publishes r, y and y_m, steps /clock one period at a
+time, and checks what the controller publishes on its topics and on /diagnostics.
+"""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from direct_str_ros.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+from direct_str_ros.controller_node import ControllerNode
+from helpers import advance_clock, Driver, make_executor, ros_context, sim_params, spin_until
+import pytest
+from std_srvs.srv import Trigger
+
+PERIOD_NS = 10_000_000  # 100 Hz
+OUTPUTS = ('control', 'controller/tracking_error', 'controller/gain_y', 'controller/gain_r')
+
+
+class Loop:
+    """A controller, a driver that feeds it, and the controller's reports."""
+
+    def __init__(self, context, **parameters):
+        values = {'rate_hz': 100.0, 'input_timeout': 0.05, 'safe_control': 0.25,
+                  'diagnostics_period': 0.1}
+        values.update(parameters)
+        self.controller = ControllerNode(context=context, parameter_overrides=sim_params(**values))
+        self.driver = Driver(context, publish_to=('reference', 'plant_output', 'model_output'),
+                             listen_to=OUTPUTS)
+        self.diagnostics: list[DiagnosticStatus] = []
+        self.driver.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda msg: self.diagnostics.extend(
+                s for s in msg.status if s.name.endswith('/controller')), 10)
+        self.executor = make_executor(context, self.controller, self.driver)
+        self.tick = 0
+        spin_until(self.executor, lambda: all(
+            self.driver.pubs[t].get_subscription_count() > 0 for t in self.driver.pubs) and all(
+            self.driver.count_publishers(t) > 0 for t in OUTPUTS), what='topics to match')
+
+    def feed(self, **samples: float) -> None:
+        """Publish samples (r, y, y_m by topic name) and wait until the controller has them."""
+        inputs = {i.name: i for i in self.controller.inputs}
+        before = {topic: inputs[topic].received for topic in samples}
+        for topic, value in samples.items():
+            self.driver.publish(topic, value)
+        spin_until(self.executor, lambda: all(
+            inputs[t].received > before[t] for t in samples), what=f'samples {samples}')
+
+    def step(self) -> dict[str, float]:
+        """Advance one period; return what the controller published at that tick."""
+        counts = {topic: len(self.driver.received[topic]) for topic in OUTPUTS}
+        self.tick += 1
+        advance_clock(self.executor, self.driver, self.controller, self.tick * PERIOD_NS)
+        spin_until(self.executor, lambda: all(
+            len(self.driver.received[t]) > counts[t] for t in OUTPUTS), what='outputs')
+        return {topic.split('/')[-1]: self.driver.received[topic][-1] for topic in OUTPUTS}
+
+    def fresh_step(self, r=1.0, y=0.5, y_m=0.4) -> dict[str, float]:
+        self.feed(reference=r, plant_output=y, model_output=y_m)
+        return self.step()
+
+    def latest_status(self, feed=None) -> DiagnosticStatus:
+        """Step to the next diagnostics period (0.1 s) and return the report made there."""
+        count = len(self.diagnostics)
+        for _ in range(10 - self.tick % 10):
+            if feed is not None:
+                feed()
+            self.step()
+        spin_until(self.executor, lambda: len(self.diagnostics) > count, what='diagnostics')
+        return self.diagnostics[-1]
+
+    def close(self):
+        self.executor.shutdown()
+        self.controller.destroy_node()
+        self.driver.destroy_node()
+
+
+@pytest.fixture
+def loop():
+    with ros_context() as context:
+        loop = Loop(context)
+        yield loop
+        loop.close()
+
+
+def values_of(status: DiagnosticStatus) -> dict[str, str]:
+    return {pair.key: pair.value for pair in status.values}
+
+
+def test_waits_with_safe_control_until_every_input_arrived(loop):
+    loop.feed(reference=1.0, model_output=0.4)
+    out = loop.step()
+    assert out['control'] == 0.25
+    assert math.isnan(out['tracking_error'])
+    assert (out['gain_y'], out['gain_r']) == (0.0, 0.0)
+    assert loop.controller.state == 'waiting'
+    status = loop.latest_status()
+    assert status.level == DiagnosticStatus.WARN
+    assert 'waiting for inputs: plant_output' in status.message
+
+
+def test_adapts_with_the_direct_law_each_tick(loop):
+    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    for y in (0.5, 0.6, 0.7):
+        out = loop.fresh_step(r=1.0, y=y, y_m=0.4)
+        expected = law.step(y, 1.0, 0.4, 0.01)
+        assert out['control'] == expected.control
+        assert out['tracking_error'] == expected.tracking_error
+        assert (out['gain_y'], out['gain_r']) == (expected.gain_y, expected.gain_r)
+    assert loop.controller.state == 'adapting'
+
+
+def test_non_finite_samples_are_discarded_counted_and_reported(loop):
+    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    loop.fresh_step(r=1.0, y=0.5, y_m=0.4)
+    law.step(0.5, 1.0, 0.4, 0.01)
+    loop.feed(plant_output=math.nan, reference=math.inf)
+    loop.feed(model_output=0.3)
+    out = loop.step()
+    expected = law.step(0.5, 1.0, 0.3, 0.01)
+    assert out['control'] == expected.control
+    assert all(math.isfinite(out[k]) for k in ('gain_y', 'gain_r', 'tracking_error'))
+    inputs = {i.name: i for i in loop.controller.inputs}
+    assert inputs['plant_output'].rejected == 1
+    assert inputs['reference'].rejected == 1
+    status = loop.latest_status(feed=lambda: loop.feed(
+        reference=1.0, plant_output=0.5, model_output=0.4))
+    assert status.level == DiagnosticStatus.WARN
+    assert 'non-finite' in status.message
+    assert values_of(status)['plant_output.rejected'] == '1'
+
+
+def test_stale_inputs_freeze_adaptation_report_error_and_recover(loop):
+    for _ in range(3):
+        out = loop.fresh_step()
+    adapted = (out['gain_y'], out['gain_r'])
+    # y goes silent; r and y_m keep coming. Stale once its sample is older than 0.05 s.
+    stale_outputs = []
+    for _ in range(8):
+        loop.feed(reference=1.0, model_output=0.4)
+        stale_outputs.append(loop.step())
+    assert loop.controller.state == 'stale'
+    frozen = [o for o in stale_outputs if o['control'] == 0.25]
+    assert len(frozen) >= 3
+    assert all((o['gain_y'], o['gain_r']) == (frozen[0]['gain_y'], frozen[0]['gain_r'])
+               for o in frozen)
+    status = loop.latest_status()
+    assert status.level == DiagnosticStatus.ERROR
+    assert 'plant_output' in status.message
+    assert values_of(status)['stale_events'] == '1'
+    out = loop.fresh_step()
+    assert loop.controller.state == 'adapting'
+    assert out['control'] != 0.25
+    assert (out['gain_y'], out['gain_r']) != (frozen[0]['gain_y'], frozen[0]['gain_r'])
+    assert adapted != (out['gain_y'], out['gain_r'])
+    status = loop.latest_status(feed=lambda: loop.feed(
+        reference=1.0, plant_output=0.5, model_output=0.4))
+    assert status.level == DiagnosticStatus.OK
+    assert values_of(status)['state'] == 'adapting'
+
+
+def test_reset_service_restores_the_initial_gains(loop):
+    for _ in range(3):
+        loop.fresh_step()
+    assert loop.controller.gains != (0.0, 0.0)
+    client = loop.driver.create_client(Trigger, '/controller/reset')
+    spin_until(loop.executor, client.service_is_ready, what='the reset service')
+    future = client.call_async(Trigger.Request())
+    spin_until(loop.executor, future.done, what='the reset response')
+    assert future.result().success
+    assert loop.controller.gains == (0.0, 0.0)
+
+
+def test_gain_integration_step_is_clamped_after_a_stall():
+    with ros_context() as context:
+        loop = Loop(context, input_timeout=10.0)
+        law = DirectAdaptiveLaw(AdaptiveLawConfig())
+        loop.fresh_step()
+        law.step(0.5, 1.0, 0.4, 0.01)
+        loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
+        loop.tick += 49  # the next tick comes 0.5 s (50 periods) late
+        out = loop.step()
+        expected = law.step(0.5, 1.0, 0.4, 0.02)  # clamped to two periods
+        assert (out['gain_y'], out['gain_r']) == (expected.gain_y, expected.gain_r)
+        loop.close()

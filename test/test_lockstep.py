@@ -1,0 +1,114 @@
+"""Lockstep runs of the real nodes on simulated time: the study, determinism, processes."""
+
+import os
+import signal
+import subprocess
+import sys
+
+from direct_str_ros.lockstep_clock_node import LockstepClock
+from direct_str_ros.results import write_csv
+from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.scenario import NODES, run_nodes, ScenarioError
+from helpers import make_executor, ros_context, spin_until
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+
+LESSON_RMS = 1.81e-2
+LESSON_GAINS = (-0.0404, 1.2213)
+
+
+def test_lessons_study_on_the_nodes_matches_the_lesson_and_the_offline_loop():
+    run = run_nodes({}, duration=40.0, rate_hz=500.0)
+    columns = run.columns
+    assert columns['time'].size == 20000
+    rms = rms_after(columns['time'], columns['tracking_error'], 25.0)
+    assert abs(rms - LESSON_RMS) <= 0.02 * LESSON_RMS
+    assert abs(columns['gain_y'][-1] - LESSON_GAINS[0]) <= 0.02
+    assert abs(columns['gain_r'][-1] - LESSON_GAINS[1]) <= 0.02
+    offline = simulate(Scenario())
+    for name, values in columns.items():
+        assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
+
+
+def test_runs_are_byte_identical_whatever_the_node_order(tmp_path):
+    table = {'reference_generator': {'waveform': 'square', 'angular_frequency': 2.0}}
+    paths = []
+    for index, order in enumerate([tuple(NODES), tuple(reversed(NODES))]):
+        run = run_nodes(table, duration=2.0, rate_hz=500.0, node_order=order)
+        paths.append(tmp_path / f'run{index}.csv')
+        write_csv(paths[-1], run.columns)
+    first, second = (path.read_bytes() for path in paths)
+    assert len(first.splitlines()) == 1001
+    assert first == second
+
+
+def test_bad_scenario_configuration_is_refused_with_the_reason():
+    with pytest.raises(ScenarioError, match="node 'reference_model'.*'a_m'"):
+        run_nodes({'reference_model': {'a_m': 1.0}}, duration=0.1, rate_hz=100.0)
+    with pytest.raises(ScenarioError, match=r"node 'plant' has no parameters \['gain'\]"):
+        run_nodes({'plant': {'gain': 1.0}}, duration=0.1, rate_hz=100.0)
+    with pytest.raises(ScenarioError, match='unknown nodes'):
+        run_nodes({'plantt': {'rate_hz': 1.0}}, duration=0.1, rate_hz=100.0)
+
+
+def start_node(module: str, rate_hz: float) -> subprocess.Popen:
+    """Start one node in its own process, as ``ros2 run`` would, in lockstep mode."""
+    return subprocess.Popen(
+        [sys.executable, '-m', f'direct_str_ros.{module}', '--ros-args',
+         '-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', f'rate_hz:={rate_hz}'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def stop(processes: list[subprocess.Popen]) -> list[int]:
+    """Interrupt every process like Ctrl-C; kill whatever does not exit in time."""
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    codes = []
+    for process in processes:
+        try:
+            codes.append(process.wait(timeout=15))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            codes.append(process.wait())
+    return codes
+
+
+def test_lockstep_across_processes_reproduces_the_offline_loop():
+    rate, duration = 100.0, 1.0
+    modules = ['plant_node', 'reference_generator_node', 'reference_model_node',
+               'controller_node']
+    processes = [start_node(module, rate) for module in modules]
+    recorded = {topic: [] for topic in ('reference', 'plant_output', 'model_output', 'control')}
+    try:
+        with ros_context() as context:
+            clock = LockstepClock(
+                on_sample=lambda topic, index, value: recorded[topic].append(value),
+                context=context, parameter_overrides=[
+                    Parameter('rate_hz', value=rate), Parameter('duration', value=duration)])
+            executor = make_executor(context, clock)
+            spin_until(executor, lambda: clock.finished, timeout=120.0,
+                       what='the lockstep run across processes to finish')
+            executor.shutdown()
+            clock.destroy_node()
+    finally:
+        codes = stop(processes)
+        outputs = [process.stdout.read() for process in processes]
+    assert codes == [0, 0, 0, 0], outputs
+    offline = simulate(Scenario(rate_hz=rate, duration=duration))
+    for topic, values in recorded.items():
+        assert np.array_equal(np.array(values), offline[topic]), topic
+
+
+def test_invalid_parameter_stops_a_node_process_with_the_rule():
+    result = subprocess.run(
+        [sys.executable, '-m', 'direct_str_ros.controller_node', '--ros-args',
+         '-p', 'gamma_y:=-1.0'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "'gamma_y' = -1.0 is invalid: must be > 0" in result.stderr
+
+
+def test_environment_keeps_dds_on_the_loopback():
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert 0 <= int(os.environ['ROS_DOMAIN_ID']) <= 101

@@ -1,0 +1,139 @@
+"""
+Parameters: declared with descriptors, refused at start and at runtime with the rule.
+
+Runtime changes go through the node's set_parameters service with rclpy's parameter
+client, exactly the path ``ros2 param set`` takes.
+"""
+
+from direct_str_ros.controller_node import ControllerNode
+from direct_str_ros.plant_node import PlantNode
+from direct_str_ros.reference_generator_node import ReferenceGeneratorNode
+from direct_str_ros.reference_model_node import ReferenceModelNode
+from direct_str_ros.validation import ParameterError
+from helpers import advance_clock, Driver, make_executor, ros_context, sim_params, spin_until
+import pytest
+from rclpy.exceptions import ParameterException
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+BAD_AT_START = [
+    (ReferenceModelNode, {'a_m': 0.0}, "'a_m' = 0.0 is invalid: must be < 0"),
+    (ReferenceModelNode, {'a_m': 2.0}, "'a_m' = 2.0 is invalid: must be < 0"),
+    (ControllerNode, {'gamma_y': 0.0}, "'gamma_y' = 0.0 is invalid: must be > 0"),
+    (ControllerNode, {'gamma_r': -1.5}, "'gamma_r' = -1.5 is invalid: must be > 0"),
+    (ControllerNode, {'sign_b': 0}, 'sign_b'),
+    (ControllerNode, {'sign_b': 3}, 'sign_b'),
+    (ControllerNode, {'input_timeout': 0.01}, "'input_timeout' = 0.01 is invalid"),
+    (PlantNode, {'schedule_b': [1.2, 0.0]}, "'schedule_b' = [1.2, 0.0] is invalid"),
+    (PlantNode, {'schedule_a': [-0.6]}, "'schedule_a' = [-0.6] is invalid: must have as many"),
+    (PlantNode, {'schedule_times': [0.0, 30.0, 20.0], 'schedule_a': [1.0, 1.0, 1.0],
+                 'schedule_b': [1.0, 1.0, 1.0]}, 'must be strictly increasing'),
+    (PlantNode, {'rate_hz': -5.0}, 'rate_hz'),
+    (PlantNode, {'rate_hz': 0.0}, "'rate_hz' = 0.0 is invalid: must be > 0"),
+    (ReferenceGeneratorNode, {'waveform': 'triangle'}, "'waveform' = 'triangle' is invalid"),
+    (ReferenceGeneratorNode, {'lockstep': True}, "'lockstep' = True is invalid: requires"),
+]
+
+
+@pytest.mark.parametrize('node_class, values, message', BAD_AT_START)
+def test_invalid_value_at_start_stops_the_node_with_the_rule(node_class, values, message):
+    with ros_context() as context:
+        overrides = [Parameter(name, value=value) for name, value in values.items()]
+        with pytest.raises((ParameterError, ParameterException)) as caught:
+            node_class(context=context, parameter_overrides=overrides)
+        assert message in str(caught.value)
+
+
+def test_wrong_type_at_start_is_refused():
+    with ros_context() as context:
+        with pytest.raises(ParameterException, match='gamma_y'):
+            ControllerNode(context=context,
+                           parameter_overrides=[Parameter('gamma_y', value='fast')])
+
+
+def set_remote(executor, client, **values):
+    future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+    spin_until(executor, future.done, what='set_parameters response')
+    return future.result().results[0]
+
+
+def get_remote(executor, client, name):
+    future = client.get_parameters([name])
+    spin_until(executor, future.done, what='get_parameters response')
+    value = parameter_value_to_python(future.result().values[0])
+    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
+        else value
+
+
+RUNTIME = [
+    (ReferenceModelNode, 'reference_model', {'a_m': 0.5}, 'a_m', -1.5, 'must be < 0'),
+    (ControllerNode, 'controller', {'gamma_y': -1.0}, 'gamma_y', 1.5, 'must be > 0'),
+    (ControllerNode, 'controller', {'sign_b': 0}, 'sign_b', 1, 'sign_b'),
+    (PlantNode, 'plant', {'schedule_b': [1.2, 0.0]}, 'schedule_b', [1.2, 0.8], 'nonzero'),
+    (PlantNode, 'plant', {'schedule_times': [0.0]}, 'schedule_a', [-0.6, -1.0],
+     'as many entries'),
+    (ReferenceGeneratorNode, 'reference_generator', {'waveform': 'saw'}, 'waveform', 'sine',
+     'must be one of'),
+    (ReferenceModelNode, 'reference_model', {'rate_hz': -1.0}, 'rate_hz', 100.0, 'rate_hz'),
+    (PlantNode, 'plant', {'initial_output': 3.0}, 'initial_output', 0.0, 'read-only'),
+]
+
+
+@pytest.mark.parametrize('node_class, name, change, check, kept, reason', RUNTIME)
+def test_invalid_value_at_runtime_is_refused_and_the_node_keeps_running(
+        node_class, name, change, check, kept, reason):
+    with ros_context() as context:
+        node = node_class(context=context, parameter_overrides=sim_params(rate_hz=100.0))
+        driver = Driver(context)
+        executor = make_executor(context, node, driver)
+        client = AsyncParameterClient(driver, name)
+        spin_until(executor, lambda: client.services_are_ready(), what='parameter services')
+        result = set_remote(executor, client, **change)
+        assert not result.successful
+        assert reason in result.reason
+        assert get_remote(executor, client, check) == kept
+        for tick in range(1, 4):
+            advance_clock(executor, driver, node, tick * 10_000_000)
+        assert node.ticks == 3
+        executor.shutdown()
+        node.destroy_node()
+        driver.destroy_node()
+
+
+def test_valid_runtime_change_takes_effect():
+    with ros_context() as context:
+        node = ControllerNode(context=context, parameter_overrides=sim_params(rate_hz=100.0))
+        driver = Driver(context)
+        executor = make_executor(context, node, driver)
+        client = AsyncParameterClient(driver, 'controller')
+        spin_until(executor, lambda: client.services_are_ready(), what='parameter services')
+        assert set_remote(executor, client, gamma_y=3.0, sign_b=-1).successful
+        assert node._law.config.gamma_y == 3.0
+        assert node._law.config.sign_b == -1
+        assert set_remote(executor, client, rate_hz=200.0).successful
+        assert node.period == 0.005
+        executor.shutdown()
+        node.destroy_node()
+        driver.destroy_node()
+
+
+def test_rate_cannot_change_in_lockstep():
+    with ros_context() as context:
+        node = PlantNode(context=context,
+                         parameter_overrides=sim_params(rate_hz=100.0, lockstep=True))
+        result = node.set_parameters([Parameter('rate_hz', value=200.0)])[0]
+        assert not result.successful
+        assert 'cannot change in lockstep mode' in result.reason
+        node.destroy_node()
+
+
+def test_every_parameter_has_a_description():
+    with ros_context() as context:
+        for node_class in (PlantNode, ReferenceGeneratorNode, ReferenceModelNode,
+                           ControllerNode):
+            node = node_class(context=context)
+            for name in node.get_parameters_by_prefix(''):
+                if name == 'use_sim_time':
+                    continue
+                assert node.describe_parameter(name).description, (node.get_name(), name)
+            node.destroy_node()
