@@ -1,6 +1,9 @@
 """Shared helpers for the integration tests: contexts, bounded spins, a manual /clock."""
 
 from contextlib import contextmanager
+import signal
+import subprocess
+import sys
 import time
 from typing import Callable, Iterator
 
@@ -132,3 +135,34 @@ def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
             executor.spin_once(timeout_sec=0.01)
             if node.ticks != before:
                 break
+
+
+def start_node(module: str, *ros_args: str) -> subprocess.Popen:
+    """Start one node in a process of its own, as ``ros2 run`` would.
+
+    :param module: the node's module in direct_str_ros, e.g. ``'plant_node'``
+    :param ros_args: arguments after ``--ros-args``
+    :return: the process, its output captured
+    """
+    return subprocess.Popen(
+        [sys.executable, '-m', f'direct_str_ros.{module}', '--ros-args', *ros_args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def stop_processes(processes: list[subprocess.Popen]) -> list[int]:
+    """Interrupt every process like Ctrl-C; kill whatever does not exit within 15 s.
+
+    :param processes: the processes
+    :return: their exit codes
+    """
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    codes = []
+    for process in processes:
+        try:
+            codes.append(process.wait(timeout=15))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            codes.append(process.wait())
+    return codes

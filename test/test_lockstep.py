@@ -1,7 +1,6 @@
 """Lockstep runs of the real nodes on simulated time: the study, determinism, processes."""
 
 import os
-import signal
 import subprocess
 import sys
 
@@ -9,7 +8,7 @@ from direct_str_ros.lockstep_clock_node import LockstepClock
 from direct_str_ros.results import write_csv
 from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
 from direct_str_ros.scenario import NODES, run_nodes, ScenarioError
-from helpers import make_executor, ros_context, spin_until
+from helpers import make_executor, ros_context, spin_until, start_node, stop_processes
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -52,34 +51,12 @@ def test_bad_scenario_configuration_is_refused_with_the_reason():
         run_nodes({'plantt': {'rate_hz': 1.0}}, duration=0.1, rate_hz=100.0)
 
 
-def start_node(module: str, rate_hz: float) -> subprocess.Popen:
-    """Start one node in its own process, as ``ros2 run`` would, in lockstep mode."""
-    return subprocess.Popen(
-        [sys.executable, '-m', f'direct_str_ros.{module}', '--ros-args',
-         '-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', f'rate_hz:={rate_hz}'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def stop(processes: list[subprocess.Popen]) -> list[int]:
-    """Interrupt every process like Ctrl-C; kill whatever does not exit in time."""
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    codes = []
-    for process in processes:
-        try:
-            codes.append(process.wait(timeout=15))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            codes.append(process.wait())
-    return codes
-
-
 def test_lockstep_across_processes_reproduces_the_offline_loop():
     rate, duration = 100.0, 1.0
     modules = ['plant_node', 'reference_generator_node', 'reference_model_node',
                'controller_node']
-    processes = [start_node(module, rate) for module in modules]
+    processes = [start_node(module, '-p', 'use_sim_time:=true', '-p', 'lockstep:=true',
+                            '-p', f'rate_hz:={rate}') for module in modules]
     recorded = {topic: [] for topic in ('reference', 'plant_output', 'model_output', 'control')}
     try:
         with ros_context() as context:
@@ -93,7 +70,7 @@ def test_lockstep_across_processes_reproduces_the_offline_loop():
             executor.shutdown()
             clock.destroy_node()
     finally:
-        codes = stop(processes)
+        codes = stop_processes(processes)
         outputs = [process.stdout.read() for process in processes]
     assert codes == [0, 0, 0, 0], outputs
     offline = simulate(Scenario(rate_hz=rate, duration=duration))
