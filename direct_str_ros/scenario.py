@@ -215,9 +215,9 @@ def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[di
 
     :param plant: the plant's schedule
     :param model: the reference model
-    :return: one ``{'from', 'to', 'gain_y', 'gain_r'}`` per interval (``to`` is inf last)
+    :return: one ``{'from', 'to', 'gain_y', 'gain_r'}`` per interval (``to`` is None last)
     """
-    times = list(plant.schedule_times) + [math.inf]
+    times = list(plant.schedule_times) + [None]
     table = []
     for index, (a, b) in enumerate(zip(plant.schedule_a, plant.schedule_b)):
         gain_y, gain_r = ideal_gains(a, b, model.a_m, model.b_m)
@@ -242,9 +242,10 @@ def summarize(run: ScenarioRun, rms_from: float) -> dict[str, Any]:
                     schedule_b=plant['schedule_b']),
         ReferenceModelConfig(a_m=model['a_m'], b_m=model['b_m']))
     simulated = float(columns['time'][-1])
+    rms = rms_after(columns['time'], columns['tracking_error'], rms_from)
     return {
         'rms_from': rms_from,
-        'rms_tracking_error': rms_after(columns['time'], columns['tracking_error'], rms_from),
+        'rms_tracking_error': None if math.isnan(rms) else rms,
         'final_gain_y': float(columns['gain_y'][-1]),
         'final_gain_r': float(columns['gain_r'][-1]),
         'ideal_gains': ideal,
@@ -252,7 +253,7 @@ def summarize(run: ScenarioRun, rms_from: float) -> dict[str, Any]:
         'duration': simulated,
         'samples': int(columns['time'].size),
         'wall_seconds': run.wall_seconds,
-        'real_time_factor': simulated / run.wall_seconds if run.wall_seconds > 0 else math.inf,
+        'real_time_factor': simulated / run.wall_seconds if run.wall_seconds > 0 else None,
     }
 
 
@@ -264,7 +265,7 @@ def report(summary: dict[str, Any]) -> str:
     :return: the text to print
     """
     rms = summary['rms_tracking_error']
-    rms_text = 'n/a (no samples)' if math.isnan(rms) else f'{rms:.6e}'
+    rms_text = 'n/a (the run ends before then)' if rms is None else f'{rms:.6e}'
     lines = [
         f"RMS tracking error for t >= {summary['rms_from']:g} s: {rms_text}",
         f"Final direct gains: gain_y={summary['final_gain_y']:.6f}, "
@@ -273,12 +274,13 @@ def report(summary: dict[str, Any]) -> str:
         'computes them):',
     ]
     for row in summary['ideal_gains']:
-        span = (f"{row['from']:g} <= t < {row['to']:g} s" if math.isfinite(row['to'])
-                else f"t >= {row['from']:g} s")
+        span = (f"t >= {row['from']:g} s" if row['to'] is None
+                else f"{row['from']:g} <= t < {row['to']:g} s")
         lines.append(f"  {span:<20} k_y* = {row['gain_y']:.6f}, k_r* = {row['gain_r']:.6f}")
     lines.append(
         f"{summary['samples']} samples at {summary['rate_hz']:g} Hz in "
-        f"{summary['wall_seconds']:.1f} s wall ({summary['real_time_factor']:.2f}x real time)")
+        f"{summary['wall_seconds']:.1f} s wall "
+        f"({summary['duration'] / max(summary['wall_seconds'], 1e-9):.2f}x real time)")
     return '\n'.join(lines)
 
 
@@ -387,7 +389,7 @@ def main(args: Optional[list[str]] = None) -> int:
              f'{rate:g} Hz): no estimates of a or b')
         written.append(png_path)
     json_path = options.output_dir / 'summary.json'
-    json_path.write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
+    json_path.write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8')
     written.append(json_path)
     print(report(summary))
     print('Wrote ' + ', '.join(str(path) for path in written))

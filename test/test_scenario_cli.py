@@ -1,0 +1,66 @@
+"""``run_scenario`` from the command line: results files, summary, and refused input."""
+
+import json
+
+import pytest
+
+from direct_str_ros.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.results import read_csv
+from direct_str_ros.sampled_loop import COLUMNS, Scenario, simulate
+from direct_str_ros.scenario import main
+
+
+def test_short_run_writes_csv_plot_and_summary(tmp_path, capsys):
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    rate_hz: 200.0\n'
+                      'lockstep_clock:\n  ros__parameters:\n    duration: 1.5\n'
+                      'controller:\n  ros__parameters:\n    gamma_y: 3.0\n')
+    assert main(['--params-file', str(params), '--output-dir', str(tmp_path / 'out'),
+                 '--rms-from', '0.5']) == 0
+    out = capsys.readouterr()
+    assert 'RMS tracking error for t >= 0.5 s: ' in out.out
+    assert 'k_y* = -0.750000, k_r* = 1.250000' in out.out
+    assert '[run_scenario] t = ' in out.err  # progress
+    columns = read_csv(tmp_path / 'out' / 'results.csv')
+    assert tuple(columns) == COLUMNS
+    offline = simulate(Scenario(rate_hz=200.0, duration=1.5, law=AdaptiveLawConfig(gamma_y=3.0)))
+    assert (columns['gain_y'] == offline['gain_y']).all()
+    assert (tmp_path / 'out' / 'results.png').stat().st_size > 10000
+    summary = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert summary['samples'] == 300
+    assert summary['rate_hz'] == 200.0
+    assert summary['final_gain_y'] == offline['gain_y'][-1]
+    assert summary['ideal_gains'][1] == {'from': 20.0, 'to': None, 'gain_y': -0.625,
+                                         'gain_r': 1.875}
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--rate', '-5'], "'-5' must be a finite number > 0"),
+    (['--duration', 'nan'], "'nan' must be a finite number > 0"),
+    (['--rate', '1e9'], 'must be <= 100000'),
+])
+def test_bad_command_line_is_refused(args, message, capsys):
+    with pytest.raises(SystemExit) as caught:
+        main(args)
+    assert caught.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('text, message', [
+    ('plant:\n  ros__parameters:\n    schedule_b: [1.0, 0.0]\n', "'schedule_b'"),
+    ('plant: [\n', 'not valid YAML'),
+    ('plant:\n  ros__parameters:\n    rate_hz: 100.0\n'
+     'controller:\n  ros__parameters:\n    rate_hz: 200.0\n', 'rate_hz differs'),
+    ('/**:\n  ros__parameters:\n    colour: 1\n', "no node has the /** parameters ['colour']"),
+])
+def test_bad_parameter_file_is_refused_with_the_reason(tmp_path, capsys, text, message):
+    params = tmp_path / 'bad.yaml'
+    params.write_text(text)
+    assert main(['--params-file', str(params), '--output-dir', str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / 'results.csv').exists()
+
+
+def test_missing_parameter_file_is_refused(tmp_path, capsys):
+    assert main(['--params-file', str(tmp_path / 'nope.yaml')]) == 2
+    assert 'cannot read parameter file' in capsys.readouterr().err
