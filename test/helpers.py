@@ -138,7 +138,8 @@ def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
 
 
 def start_node(module: str, *ros_args: str) -> subprocess.Popen:
-    """Start one node in a process of its own, as ``ros2 run`` would.
+    """
+    Start one node in a process of its own, as ``ros2 run`` would.
 
     :param module: the node's module in direct_str_ros, e.g. ``'plant_node'``
     :param ros_args: arguments after ``--ros-args``
@@ -150,7 +151,8 @@ def start_node(module: str, *ros_args: str) -> subprocess.Popen:
 
 
 def stop_processes(processes: list[subprocess.Popen]) -> list[int]:
-    """Interrupt every process like Ctrl-C; kill whatever does not exit within 15 s.
+    """
+    Interrupt every process like Ctrl-C; kill whatever does not exit within 15 s.
 
     :param processes: the processes
     :return: their exit codes

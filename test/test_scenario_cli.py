@@ -2,12 +2,11 @@
 
 import json
 
-import pytest
-
 from direct_str_ros.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.results import read_csv
 from direct_str_ros.sampled_loop import COLUMNS, Scenario, simulate
 from direct_str_ros.scenario import main
+import pytest
 
 
 def test_short_run_writes_csv_plot_and_summary(tmp_path, capsys):

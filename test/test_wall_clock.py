@@ -1,4 +1,5 @@
-"""The four nodes in separate processes on wall-clock time, as ``ros2 run`` starts them.
+"""
+The four nodes in separate processes on wall-clock time, as ``ros2 run`` starts them.
 
 Nothing here is timed: the test waits (bounded) for the controller to report that it is
 adapting with every input fresh, then checks what the loop published.
