@@ -173,15 +173,22 @@ def test_reset_service_restores_the_initial_gains(loop):
     assert loop.controller.gains == (0.0, 0.0)
 
 
-def test_gain_integration_step_is_clamped_after_a_stall():
+def test_gains_integrate_over_the_measured_interval_clamped_after_a_stall():
     with ros_context() as context:
         loop = Loop(context, input_timeout=10.0)
         law = DirectAdaptiveLaw(AdaptiveLawConfig())
         loop.fresh_step()
         law.step(0.5, 1.0, 0.4, 0.01)
+        # The next tick comes 1.5 periods after the last one: integrate over 0.015 s.
         loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
-        loop.tick += 49  # the next tick comes 0.5 s (50 periods) late
-        out = loop.step()
-        expected = law.step(0.5, 1.0, 0.4, 0.02)  # clamped to two periods
-        assert (out['gain_y'], out['gain_r']) == (expected.gain_y, expected.gain_r)
+        ticks = loop.controller.ticks
+        advance_clock(loop.executor, loop.driver, loop.controller, 25_000_000)
+        assert loop.controller.ticks == ticks + 1
+        expected = law.step(0.5, 1.0, 0.4, 0.015)
+        assert loop.controller.gains == (expected.gain_y, expected.gain_r)
+        # A stall of 0.5 s: the step is clamped to two periods, 0.02 s.
+        loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
+        advance_clock(loop.executor, loop.driver, loop.controller, 525_000_000)
+        expected = law.step(0.5, 1.0, 0.4, 0.02)
+        assert loop.controller.gains == (expected.gain_y, expected.gain_r)
         loop.close()

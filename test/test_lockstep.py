@@ -78,6 +78,21 @@ def test_lockstep_across_processes_reproduces_the_offline_loop():
         assert np.array_equal(np.array(values), offline[topic]), topic
 
 
+def test_lockstep_clock_executable_runs_its_duration_and_exits():
+    lockstep = ('-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', 'rate_hz:=100.0')
+    nodes = [start_node(module, *lockstep) for module in (
+        'plant_node', 'reference_generator_node', 'reference_model_node', 'controller_node')]
+    clock = start_node('lockstep_clock_node', '-p', 'rate_hz:=100.0', '-p', 'duration:=0.5')
+    try:
+        clock_code = clock.wait(timeout=120)
+    finally:
+        codes = stop_processes(nodes + [clock])
+    output = clock.stdout.read()
+    assert clock_code == 0, output
+    assert 'lockstep run finished at t = 0.5 s' in output
+    assert codes[:4] == [0, 0, 0, 0]
+
+
 def test_invalid_parameter_stops_a_node_process_with_the_rule():
     result = subprocess.run(
         [sys.executable, '-m', 'direct_str_ros.controller_node', '--ros-args',
