@@ -5,6 +5,8 @@ Runtime changes go through the node's set_parameters service with rclpy's parame
 client, exactly the path ``ros2 param set`` takes.
 """
 
+from contextlib import contextmanager
+
 from direct_str_ros.controller_node import ControllerNode
 from direct_str_ros.plant_node import PlantNode
 from direct_str_ros.reference_generator_node import ReferenceGeneratorNode
@@ -79,15 +81,25 @@ RUNTIME = [
 ]
 
 
-@pytest.mark.parametrize('node_class, name, change, check, kept, reason', RUNTIME)
-def test_invalid_value_at_runtime_is_refused_and_the_node_keeps_running(
-        node_class, name, change, check, kept, reason):
+@contextmanager
+def remote(node_class, name):
+    """Yield a running node, an executor, a driver and a parameter client for the node."""
     with ros_context() as context:
         node = node_class(context=context, parameter_overrides=sim_params(rate_hz=100.0))
         driver = Driver(context)
         executor = make_executor(context, node, driver)
         client = AsyncParameterClient(driver, name)
         spin_until(executor, lambda: client.services_are_ready(), what='parameter services')
+        yield node, executor, driver, client
+        executor.shutdown()
+        node.destroy_node()
+        driver.destroy_node()
+
+
+@pytest.mark.parametrize('node_class, name, change, check, kept, reason', RUNTIME)
+def test_invalid_value_at_runtime_is_refused_and_the_node_keeps_running(
+        node_class, name, change, check, kept, reason):
+    with remote(node_class, name) as (node, executor, driver, client):
         result = set_remote(executor, client, **change)
         assert not result.successful
         assert reason in result.reason
@@ -95,26 +107,15 @@ def test_invalid_value_at_runtime_is_refused_and_the_node_keeps_running(
         for tick in range(1, 4):
             advance_clock(executor, driver, node, tick * 10_000_000)
         assert node.ticks == 3
-        executor.shutdown()
-        node.destroy_node()
-        driver.destroy_node()
 
 
 def test_valid_runtime_change_takes_effect():
-    with ros_context() as context:
-        node = ControllerNode(context=context, parameter_overrides=sim_params(rate_hz=100.0))
-        driver = Driver(context)
-        executor = make_executor(context, node, driver)
-        client = AsyncParameterClient(driver, 'controller')
-        spin_until(executor, lambda: client.services_are_ready(), what='parameter services')
+    with remote(ControllerNode, 'controller') as (node, executor, driver, client):
         assert set_remote(executor, client, gamma_y=3.0, sign_b=-1).successful
         assert node._law.config.gamma_y == 3.0
         assert node._law.config.sign_b == -1
         assert set_remote(executor, client, rate_hz=200.0).successful
         assert node.period == 0.005
-        executor.shutdown()
-        node.destroy_node()
-        driver.destroy_node()
 
 
 def test_rate_cannot_change_in_lockstep():
