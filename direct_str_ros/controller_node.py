@@ -132,10 +132,10 @@ class ControllerNode(SampledNode):
         self._last_error = error
         self._last_control = control
         gain_y, gain_r = self._law.gains
-        self._control_pub.publish(self.float64(control))
-        self._error_pub.publish(self.float64(error))
-        self._gain_y_pub.publish(self.float64(gain_y))
-        self._gain_r_pub.publish(self.float64(gain_r))
+        self._control_pub.publish(control)
+        self._error_pub.publish(error)
+        self._gain_y_pub.publish(gain_y)
+        self._gain_r_pub.publish(gain_r)
 
     def _log_transition(self, state: str) -> None:
         if state == self._state:

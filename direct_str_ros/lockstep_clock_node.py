@@ -13,6 +13,7 @@ gets it; re-publishing the same time fires no timer twice).
 import sys
 from typing import Any, Callable, Optional
 
+from direct_str_ros.executors import publish
 from direct_str_ros.qos import DATA_QOS
 from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
 from direct_str_ros.sampled_node import describe, run_node
@@ -20,6 +21,7 @@ from direct_str_ros.validation import ParameterError, require_finite, require_po
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
@@ -70,7 +72,11 @@ class LockstepClock(Node):
         self._tick = 0
         self._progressed = False
         self.finished = False
+        #: completed with the last tick once the run is over
+        self.done = Future()
+        self._checkpoint: Optional[tuple[int, Future]] = None
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self._message = Clock()
         for topic in topics:
             self.create_subscription(Float64, topic, self._receiver(topic), DATA_QOS)
         self.create_timer(retry, self._retry)
@@ -90,6 +96,23 @@ class LockstepClock(Node):
     def last_tick(self) -> Optional[int]:
         """Return the tick at which the run ends, None for no end."""
         return self._last_tick
+
+    def checkpoint(self, tick: int) -> Future:
+        """
+        Return a future completed once tick ``tick`` has been published, or the run is over.
+
+        An executor's ``spin_until_future_complete`` on it returns there even while the run
+        keeps it busy (EventsExecutor honours its timeout only when idle).
+
+        :param tick: the tick to wait for
+        :return: the future, completed with the tick reached
+        """
+        future = Future()
+        if self._tick >= tick or self.finished:
+            future.set_result(self._tick)
+        else:
+            self._checkpoint = (tick, future)
+        return future
 
     def waiting_for(self) -> list[str]:
         """
@@ -112,16 +135,25 @@ class LockstepClock(Node):
         while not self.finished and all(c >= self._tick for c in self._counts.values()):
             if self._tick == self._last_tick:
                 self.finished = True
+                self.done.set_result(self._tick)
+                self._reach_checkpoint()
                 self.get_logger().info(f'lockstep run finished at t = {self.time:g} s')
                 return
             self._tick += 1
             self._progressed = True
             self._publish_time()
+            if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
+                self._reach_checkpoint()
+
+    def _reach_checkpoint(self) -> None:
+        if self._checkpoint is not None:
+            self._checkpoint[1].set_result(self._tick)
+            self._checkpoint = None
 
     def _publish_time(self) -> None:
-        message = Clock()
-        message.clock.sec, message.clock.nanosec = divmod(self._tick * self._period_ns, 10**9)
-        self._clock_pub.publish(message)
+        stamp = self._message.clock
+        stamp.sec, stamp.nanosec = divmod(self._tick * self._period_ns, 10**9)
+        publish(self._clock_pub, self._message, self.context)
 
     def _retry(self) -> None:
         if self.finished:

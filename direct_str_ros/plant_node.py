@@ -70,7 +70,7 @@ class PlantNode(SampledNode):
         (control,) = inputs
         y = self._plant.advance(
             0.0 if control is None else control, self.elapsed(previous_ns), self.elapsed(now_ns))
-        self._output_pub.publish(self.float64(y))
+        self._output_pub.publish(y)
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -62,7 +62,7 @@ class ReferenceGeneratorNode(SampledNode):
         :param previous_ns: the previous tick's time (unused: the command is memoryless)
         :param inputs: empty
         """
-        self._reference_pub.publish(self.float64(self._signal.value(self.elapsed(now_ns))))
+        self._reference_pub.publish(self._signal.value(self.elapsed(now_ns)))
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -64,7 +64,7 @@ class ReferenceModelNode(SampledNode):
         (reference,) = inputs
         y_m = self._model.advance(
             0.0 if reference is None else reference, seconds(now_ns - previous_ns))
-        self._output_pub.publish(self.float64(y_m))
+        self._output_pub.publish(y_m)
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

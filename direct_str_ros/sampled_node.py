@@ -14,10 +14,14 @@ naming the broken rule: at start the node stops with that message, at runtime th
 refused with it as the reason and the node keeps its old values.
 """
 
+import argparse
+from pathlib import Path
 import sys
 from typing import Any, Callable, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from direct_str_ros.executors import (
+    create_executor, DEFAULT_EXECUTOR, EXECUTORS, publish, quiet_interrupts, spin)
 from direct_str_ros.qos import DATA_QOS
 from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.sampled_input import SampledInput
@@ -25,10 +29,13 @@ from direct_str_ros.validation import ParameterError, require_positive
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 import rclpy
+from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64
 
 OK = DiagnosticStatus.OK
@@ -58,6 +65,32 @@ def describe(description: str, *, read_only: bool = False, constraints: str = ''
         descriptor.integer_range = [
             IntegerRange(from_value=int_range[0], to_value=int_range[1], step=int_range[2])]
     return descriptor
+
+
+class Float64Output:
+    """
+    A Float64 publisher that reuses one message for every sample.
+
+    ``publish`` serializes the message at once, so reusing it is safe, and it saves building
+    a message object per topic per tick on the hot path.
+
+    :param publisher: the rclpy publisher
+    :param context: the publisher's context
+    """
+
+    def __init__(self, publisher: Publisher, context: Context) -> None:
+        self.publisher = publisher
+        self._context = context
+        self._message = Float64()
+
+    def publish(self, value: float) -> None:
+        """
+        Publish one sample.
+
+        :param value: the sample
+        """
+        self._message.data = value
+        publish(self.publisher, self._message, self._context)
 
 
 class SampledNode(Node):
@@ -108,7 +141,8 @@ class SampledNode(Node):
         self.apply_config(self.build_config(values))
         self.lockstep = bool(values['lockstep'])
         self._period_ns = period_ns(values['rate_hz'])
-        self._start_ns = self.get_clock().now().nanoseconds
+        self._node_clock = self.get_clock()
+        self._start_ns = self._node_clock.now().nanoseconds
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
         for sampled_input in self._inputs:
             self.create_subscription(
@@ -119,24 +153,14 @@ class SampledNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-    def output(self, topic: str):
+    def output(self, topic: str) -> 'Float64Output':
         """
         Create a Float64 publisher with the data QoS profile.
 
         :param topic: the relative topic name
-        :return: the publisher
+        :return: the publisher, taking plain floats
         """
-        return self.create_publisher(Float64, topic, DATA_QOS)
-
-    @staticmethod
-    def float64(value: float) -> Float64:
-        """
-        Wrap a value in a Float64 message.
-
-        :param value: the value
-        :return: the message
-        """
-        return Float64(data=value)
+        return Float64Output(self.create_publisher(Float64, topic, DATA_QOS), self.context)
 
     # -- what a subclass provides ------------------------------------------------------------
 
@@ -202,7 +226,7 @@ class SampledNode(Node):
         return seconds(now_ns - self._start_ns)
 
     def _on_timer(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self._node_clock.now().nanoseconds
         if not self.lockstep:
             self._run_tick(now_ns, consume=False)
             return
@@ -242,7 +266,7 @@ class SampledNode(Node):
 
     def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
         def receive(message: Float64) -> None:
-            now = seconds(self.get_clock().now().nanoseconds)
+            now = seconds(self._node_clock.now().nanoseconds)
             if not sampled_input.offer(message.data, now):
                 self.get_logger().warning(
                     f"discarded non-finite sample {message.data!r} on '{sampled_input.name}' "
@@ -332,7 +356,7 @@ class SampledNode(Node):
             values=[KeyValue(key=key, value=value) for key, value in pairs])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics_pub.publish(array)
+        publish(self._diagnostics_pub, array, self.context)
 
 
 def run_node(node_class: Callable[[], Node], args: Optional[list[str]] = None,
@@ -340,27 +364,39 @@ def run_node(node_class: Callable[[], Node], args: Optional[list[str]] = None,
     """
     Run one node the Jazzy way: init, spin, stop on Ctrl-C or shutdown, clean up.
 
+    Besides ``--ros-args ...`` the command line takes ``--executor {events,single}``.
+
     :param node_class: builds the node (called after ``rclpy.init``)
     :param args: command-line arguments (``sys.argv`` when None), ``--ros-args`` included
     :param until: stop spinning once this returns True for the node (None: spin forever)
-    :return: the process exit code: 0, or 2 for an invalid parameter
+    :return: the process exit code: 0, or 2 for an invalid parameter or option
     """
-    rclpy.init(args=args)
-    node = None
+    argv = sys.argv if args is None else ['node', *args]
+    parser = argparse.ArgumentParser(
+        prog=Path(argv[0]).name, description='Run the node; ROS arguments follow --ros-args.')
+    parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
+                        help=f'rclpy executor (default: {DEFAULT_EXECUTOR})')
+    options = parser.parse_args(remove_ros_args(argv)[1:])
+    # The default context: rclpy then installs its SIGINT/SIGTERM handlers, which shut the
+    # context down, and the spin loop ends with ExternalShutdownException.
+    quiet_interrupts()
+    rclpy.init(args=argv)
+    context = rclpy.get_default_context()
+    node = executor = None
     try:
-        node = node_class()
-        if until is None:
-            rclpy.spin(node)
-        else:
-            while rclpy.ok() and not until(node):
-                rclpy.spin_once(node, timeout_sec=0.5)
+        node = node_class(context=context)
+        executor = create_executor(options.executor, context)
+        executor.add_node(node)
+        spin(executor, context, None if until is None else lambda: until(node))
     except (ParameterError, ParameterException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        context.try_shutdown()
     return 0

@@ -20,6 +20,7 @@ import time
 from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.controller_node import ControllerNode
+from direct_str_ros.executors import create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts
 from direct_str_ros.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
 from direct_str_ros.matching import ideal_gains
 from direct_str_ros.params_file import (
@@ -37,8 +38,8 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 #: The scenario's nodes by name, in the order they are created.
 NODES = {
@@ -112,7 +113,8 @@ def _check_sections(table: dict[str, dict[str, Any]]) -> None:
 def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
               progress: Optional[Callable[[float, float, float], None]] = None,
               stall_timeout: float = 30.0,
-              node_order: Sequence[str] = tuple(NODES)) -> ScenarioRun:
+              node_order: Sequence[str] = tuple(NODES),
+              executor: str = DEFAULT_EXECUTOR, handle_signals: bool = False) -> ScenarioRun:
     """
     Run the four nodes and the lockstep clock in one executor and record the run.
 
@@ -123,8 +125,12 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     :param stall_timeout: wall seconds without a completed tick before the run is abandoned
     :param node_order: the order in which the nodes are created and added to the executor
         (the result does not depend on it)
+    :param executor: the rclpy executor, one of
+        :data:`~direct_str_ros.executors.EXECUTORS` (the result does not depend on it)
+    :param handle_signals: install rclpy's SIGINT/SIGTERM handlers (for a process's main)
     :return: the recorded run
     :raises ScenarioError: on a bad configuration or a stalled run
+    :raises KeyboardInterrupt: if interrupted (with ``handle_signals``)
     """
     if sorted(node_order) != sorted(NODES):
         raise ValueError(f'node_order must order exactly the nodes {list(NODES)}')
@@ -135,7 +141,8 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
         recorded[topic].append(value)
 
     context = Context()
-    rclpy.init(context=context, args=[])
+    rclpy.init(context=context, args=[], signal_handler_options=(
+        SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO))
     nodes = []
     try:
         forced = [Parameter('use_sim_time', value=True), Parameter('lockstep', value=True),
@@ -170,7 +177,7 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
         parameters = {node.get_name(): {n: p.value for n, p in
                                         node.get_parameters_by_prefix('').items()}
                       for node in nodes}
-        wall = _spin(context, nodes, clock, duration, progress, stall_timeout)
+        wall = _spin(context, nodes, clock, duration, progress, stall_timeout, executor)
     finally:
         for node in nodes:
             node.destroy_node()
@@ -185,15 +192,29 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
 
 def _spin(context: Context, nodes: list, clock: LockstepClock, duration: float,
           progress: Optional[Callable[[float, float, float], None]],
-          stall_timeout: float) -> float:
-    executor = SingleThreadedExecutor(context=context)
+          stall_timeout: float, executor_name: str) -> float:
+    executor = create_executor(executor_name, context)
     for node in nodes:
         executor.add_node(node)
     start = last_change = time.monotonic()
     last_tick, reported = clock.tick, 0.0
+    stride = max(1, clock.last_tick // 50)
     try:
         while not clock.finished:
-            executor.spin_once(timeout_sec=0.2)
+            if not context.ok():
+                raise KeyboardInterrupt
+            # The loop runs inside the executor; come back every 2% of the run (or after
+            # 0.5 s without progress) for the progress report and the stall check.
+            try:
+                executor.spin_until_future_complete(
+                    clock.checkpoint(clock.tick + stride), timeout_sec=0.5)
+            except Exception:
+                # Ctrl-C shut the context down under the executor (SingleThreadedExecutor
+                # then fails to create its wait timer, EventsExecutor raises
+                # ExternalShutdownException): report it as the interruption it is.
+                if not context.ok():
+                    raise KeyboardInterrupt from None
+                raise
             now = time.monotonic()
             if clock.tick != last_tick:
                 last_tick, last_change = clock.tick, now
@@ -337,6 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--rms-from', type=_non_negative, default=DEFAULT_RMS_FROM,
                         metavar='SECONDS',
                         help=f'RMS error over t >= this (default {DEFAULT_RMS_FROM:g})')
+    parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
+                        help=f'rclpy executor (default: {DEFAULT_EXECUTOR}; the result does '
+                             'not depend on it)')
     parser.add_argument('--no-plot', action='store_true', help='skip results.png')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     return parser
@@ -374,8 +398,13 @@ def main(args: Optional[list[str]] = None) -> int:
     if not options.quiet:
         print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time',
               file=sys.stderr, flush=True)
+    quiet_interrupts()
     try:
-        run = run_nodes(table, duration, rate, None if options.quiet else _print_progress)
+        run = run_nodes(table, duration, rate, None if options.quiet else _print_progress,
+                        executor=options.executor, handle_signals=True)
+    except KeyboardInterrupt:
+        print('run_scenario: interrupted; no results written', file=sys.stderr)
+        return 130
     except ScenarioError as error:
         print(f'run_scenario: error: {error}', file=sys.stderr)
         return 2 if 'stalled' not in str(error) else 1

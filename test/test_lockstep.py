@@ -8,7 +8,7 @@ from direct_str_ros.lockstep_clock_node import LockstepClock
 from direct_str_ros.results import write_csv
 from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
 from direct_str_ros.scenario import NODES, run_nodes, ScenarioError
-from helpers import make_executor, ros_context, spin_until, start_node, stop_processes
+from helpers import Driver, make_executor, ros_context, spin_until, start_node, stop_processes
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -30,11 +30,13 @@ def test_lessons_study_on_the_nodes_matches_the_lesson_and_the_offline_loop():
         assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
 
 
-def test_runs_are_byte_identical_whatever_the_node_order(tmp_path):
+def test_runs_are_byte_identical_whatever_the_node_order_and_executor(tmp_path):
     table = {'reference_generator': {'waveform': 'square', 'angular_frequency': 2.0}}
     paths = []
-    for index, order in enumerate([tuple(NODES), tuple(reversed(NODES))]):
-        run = run_nodes(table, duration=2.0, rate_hz=500.0, node_order=order)
+    runs = [(tuple(NODES), 'events'), (tuple(reversed(NODES)), 'single')]
+    for index, (order, executor) in enumerate(runs):
+        run = run_nodes(table, duration=2.0, rate_hz=500.0, node_order=order,
+                        executor=executor)
         paths.append(tmp_path / f'run{index}.csv')
         write_csv(paths[-1], run.columns)
     first, second = (path.read_bytes() for path in paths)
@@ -91,6 +93,48 @@ def test_lockstep_clock_executable_runs_its_duration_and_exits():
     assert clock_code == 0, output
     assert 'lockstep run finished at t = 0.5 s' in output
     assert codes[:4] == [0, 0, 0, 0]
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_node_process_stops_cleanly_on_ctrl_c_with_either_executor(executor):
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'direct_str_ros.plant_node', '--executor', executor,
+         '--ros-args', '-r', f'__ns:=/ctrl_c_{executor}'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        with ros_context() as context:
+            driver = Driver(context, listen_to=(f'/ctrl_c_{executor}/plant_output',))
+            executor_ = make_executor(context, driver)
+            spin_until(executor_, lambda: driver.received[f'/ctrl_c_{executor}/plant_output'],
+                       timeout=60.0, what='the node to run')
+            executor_.shutdown()
+            driver.destroy_node()
+    finally:
+        codes = stop_processes([process])
+    assert codes == [0], process.stdout.read()
+
+
+def test_run_scenario_stops_on_ctrl_c_without_writing_results(tmp_path):
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'direct_str_ros.scenario', '--output-dir', str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stderr:  # bounded by the test's hard timeout in CI
+            if line.startswith('[run_scenario] t ='):
+                break
+    finally:
+        codes = stop_processes([process])
+    assert codes == [130]
+    assert 'interrupted; no results written' in process.stderr.read()
+    assert not (tmp_path / 'results.csv').exists()
+
+
+def test_unknown_executor_is_refused():
+    result = subprocess.run(
+        [sys.executable, '-m', 'direct_str_ros.plant_node', '--executor', 'multi'],
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "invalid choice: 'multi'" in result.stderr
 
 
 def test_invalid_parameter_stops_a_node_process_with_the_rule():
