@@ -107,13 +107,14 @@ class ControllerNode(SampledNode):
         """Return ``'waiting'``, ``'stale'`` or ``'adapting'``, as of the last tick."""
         return self._state
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
         """
         Compute and publish the control, then adapt the gains if the inputs are fresh.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time
         :param inputs: ``[r, y, y_m]``, None for an input that has not arrived yet
+        :return: the control u
         """
         r, y, y_m = inputs
         now = seconds(now_ns)
@@ -136,6 +137,7 @@ class ControllerNode(SampledNode):
         self._error_pub.publish(error)
         self._gain_y_pub.publish(gain_y)
         self._gain_r_pub.publish(gain_r)
+        return control
 
     def _log_transition(self, state: str) -> None:
         if state == self._state:

@@ -59,18 +59,20 @@ class PlantNode(SampledNode):
         else:
             self._plant.reconfigure(config)
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
         """
         Advance the plant over the last interval with the held control, publish y.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time
         :param inputs: ``[u]``, None before the first control sample (then u = 0)
+        :return: y
         """
         (control,) = inputs
         y = self._plant.advance(
             0.0 if control is None else control, self.elapsed(previous_ns), self.elapsed(now_ns))
         self._output_pub.publish(y)
+        return y
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -54,15 +54,18 @@ class ReferenceGeneratorNode(SampledNode):
         """
         self._signal = ReferenceSignal(config)
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
         """
         Publish ``r`` at this tick's time.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time (unused: the command is memoryless)
         :param inputs: empty
+        :return: r
         """
-        self._reference_pub.publish(self._signal.value(self.elapsed(now_ns)))
+        r = self._signal.value(self.elapsed(now_ns))
+        self._reference_pub.publish(r)
+        return r
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

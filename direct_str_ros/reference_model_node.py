@@ -53,18 +53,20 @@ class ReferenceModelNode(SampledNode):
         else:
             self._model.reconfigure(config)
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
         """
         Advance the model over the last interval with the held command, publish y_m.
 
         :param now_ns: this tick's time
         :param previous_ns: the previous tick's time
         :param inputs: ``[r]``, None before the first command (then r = 0)
+        :return: y_m
         """
         (reference,) = inputs
         y_m = self._model.advance(
             0.0 if reference is None else reference, seconds(now_ns - previous_ns))
         self._output_pub.publish(y_m)
+        return y_m
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -17,6 +17,7 @@ refused with it as the reason and the node keeps its old values.
 import argparse
 from pathlib import Path
 import sys
+import time
 from typing import Any, Callable, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -25,7 +26,8 @@ from direct_str_ros.executors import (
 from direct_str_ros.qos import DATA_QOS
 from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.sampled_input import SampledInput
-from direct_str_ros.validation import ParameterError, require_positive
+from direct_str_ros.tick_log import TickLog
+from direct_str_ros.validation import ParameterError, require_finite, require_positive
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 import rclpy
@@ -117,8 +119,17 @@ class SampledNode(Node):
         self.declare_parameter('diagnostics_period', 1.0, describe(
             'Period of the report on /diagnostics, seconds of node time.', read_only=True,
             constraints='> 0'))
+        self.declare_parameter('tick_offset', 0.0, describe(
+            'Phase of the ticks in the period, s: outside lockstep the node ticks at '
+            'k/rate_hz + tick_offset of its clock, so nodes in a chain can be phased (the '
+            'controller just after the plant publishes) to shorten the sensor-to-actuation '
+            'latency.', read_only=True, constraints='0 <= tick_offset < 1/rate_hz; 0 in lockstep'))
+        self.declare_parameter('timing_log', '', describe(
+            'File (.npz) the node writes its per-tick wall-clock timings to when it is '
+            'destroyed, for the benchmark; empty: no timings are kept.', read_only=True))
         self._input_names = tuple(inputs)
         self._inputs: list[SampledInput] = []
+        self._tick_log: Optional[TickLog] = None
         self._timer = None
         self._tick = 0
         self._pending_ns: Optional[int] = None
@@ -149,7 +160,10 @@ class SampledNode(Node):
                 Float64, sampled_input.name, self._receiver(sampled_input), DATA_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics)
-        self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
+        self._offset_ns = round(values['tick_offset'] * 1e9)
+        if values['timing_log']:
+            self._tick_log = TickLog(self._input_names)
+        self._schedule_ticks()
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -181,13 +195,14 @@ class SampledNode(Node):
         """
         raise NotImplementedError
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> None:
+    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
         """
         Run one sample: compute with the core and publish.
 
         :param now_ns: this tick's time, node clock nanoseconds
         :param previous_ns: the previous tick's time (the start time at the first tick)
         :param inputs: the held value of each input topic, None before its first good sample
+        :return: the main output published (for the timing log)
         """
         raise NotImplementedError
 
@@ -225,10 +240,31 @@ class SampledNode(Node):
         """
         return seconds(now_ns - self._start_ns)
 
+    def _schedule_ticks(self) -> None:
+        """Create the tick timer so that ticks fall on ``k * period + tick_offset``."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        wait_ns = 0
+        if not self.lockstep:
+            wait_ns = (self._offset_ns - self._node_clock.now().nanoseconds) % self._period_ns
+        if wait_ns == 0:
+            self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
+        else:
+            self._timer = self.create_timer(seconds(wait_ns), self._on_aligned)
+
+    def _on_aligned(self) -> None:
+        # The first grid point: tick now, and every period from now on.
+        self.destroy_timer(self._timer)
+        self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
+        self._on_timer()
+
     def _on_timer(self) -> None:
         now_ns = self._node_clock.now().nanoseconds
         if not self.lockstep:
-            self._run_tick(now_ns, consume=False)
+            if self._tick_log is None:
+                self._run_tick(now_ns, consume=False)
+            else:
+                self._run_logged_tick(now_ns)
             return
         if self._pending_ns is not None:
             # The lockstep clock advanced while a tick still waited for inputs: only possible
@@ -250,22 +286,46 @@ class SampledNode(Node):
         # Tick 1 has no inputs of tick 0: nothing is consumed, held values stay None.
         self._run_tick(now_ns, consume=not first)
 
-    def _run_tick(self, now_ns: int, consume: bool) -> None:
+    def _run_tick(self, now_ns: int, consume: bool) -> tuple[float, list[Optional[float]]]:
         previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
         if consume:
             values = [sampled_input.take() for sampled_input in self._inputs]
         else:
             values = [sampled_input.value for sampled_input in self._inputs]
-        self.on_tick(now_ns, previous_ns, values)
+        output = self.on_tick(now_ns, previous_ns, values)
         self._tick += 1
         self._window_ticks += 1
         self._last_tick_ns = now_ns
+        return output, values
+
+    def _run_logged_tick(self, now_ns: int) -> None:
+        started, cpu = time.monotonic_ns(), time.thread_time_ns()
+        output, values = self._run_tick(now_ns, consume=False)
+        self._tick_log.record(started, time.monotonic_ns(), output, values)
+        self._tick_log.callback_cpu_ns += time.thread_time_ns() - cpu
+
+    def destroy_node(self) -> None:
+        """Write the timing log, if one is kept, then destroy the node."""
+        if self._tick_log is not None:
+            self._tick_log.save(
+                Path(self.get_parameter('timing_log').value), rate_hz=1e9 / self._period_ns,
+                tick_offset=self._offset_ns / 1e9)
+            self._tick_log = None
+        super().destroy_node()
 
     def _waiting_for(self) -> list[str]:
         return [sampled_input.name for sampled_input in self._inputs if not sampled_input.ready()]
 
     def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
         def receive(message: Float64) -> None:
+            if self._tick_log is not None:
+                cpu = time.thread_time_ns()
+                offer(message)
+                self._tick_log.callback_cpu_ns += time.thread_time_ns() - cpu
+            else:
+                offer(message)
+
+        def offer(message: Float64) -> None:
             now = seconds(self._node_clock.now().nanoseconds)
             if not sampled_input.offer(message.data, now):
                 self.get_logger().warning(
@@ -283,8 +343,14 @@ class SampledNode(Node):
                 for name, parameter in self.get_parameters_by_prefix('').items()}
 
     def _check_common(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
-        period_ns(values['rate_hz'])
+        period = seconds(period_ns(values['rate_hz']))
         require_positive('diagnostics_period', values['diagnostics_period'])
+        offset = require_finite('tick_offset', values['tick_offset'])
+        if not 0.0 <= offset < period:
+            raise ParameterError('tick_offset', offset, f'must be in [0, {period:g}) s, one '
+                                 f"period at rate_hz = {values['rate_hz']:g}")
+        if offset and values['lockstep']:
+            raise ParameterError('tick_offset', offset, 'must be 0 in lockstep mode')
         if values['lockstep'] and not values['use_sim_time']:
             raise ParameterError(
                 'lockstep', True, 'requires use_sim_time:=true (the lockstep_clock drives time)')
@@ -313,8 +379,7 @@ class SampledNode(Node):
         new_period = period_ns(values['rate_hz'])
         if new_period != self._period_ns:
             self._period_ns = new_period
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(seconds(new_period), self._on_timer)
+            self._schedule_ticks()
         self.get_logger().info(
             'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
 

@@ -1,0 +1,79 @@
+"""Tick phase (``tick_offset``) and the per-tick timing log used by the benchmark."""
+
+from direct_str_ros.plant_node import PlantNode
+from direct_str_ros.tick_log import load, TickLog
+from direct_str_ros.validation import ParameterError
+from helpers import advance_clock, Driver, make_executor, ros_context, sim_params
+import numpy as np
+import pytest
+from rclpy.exceptions import ParameterException
+from rclpy.parameter import Parameter
+
+
+def test_ticks_fall_on_the_phased_grid():
+    with ros_context() as context:
+        plant = PlantNode(context=context,
+                          parameter_overrides=sim_params(rate_hz=100.0, tick_offset=0.003))
+        driver = Driver(context, listen_to=('plant_output',))
+        executor = make_executor(context, plant, driver)
+        advance_clock(executor, driver, plant, 3_000_000)
+        assert plant._last_tick_ns == 3_000_000
+        advance_clock(executor, driver, plant, 13_000_000)
+        assert plant._last_tick_ns == 13_000_000
+        assert plant.ticks == 2
+        executor.shutdown()
+        plant.destroy_node()
+        driver.destroy_node()
+
+
+@pytest.mark.parametrize('values, message', [
+    ({'tick_offset': 0.01}, "'tick_offset' = 0.01 is invalid: must be in [0, 0.01) s"),
+    ({'tick_offset': -0.001}, 'tick_offset'),
+    ({'tick_offset': 0.001, 'lockstep': True}, 'must be 0 in lockstep mode'),
+])
+def test_invalid_offset_is_refused(values, message):
+    with ros_context() as context:
+        with pytest.raises((ParameterError, ParameterException)) as caught:
+            PlantNode(context=context, parameter_overrides=sim_params(rate_hz=100.0, **values))
+        assert message in str(caught.value)
+
+
+def test_timing_log_records_every_tick_and_is_written_at_destruction(tmp_path):
+    path = tmp_path / 'plant.npz'
+    with ros_context() as context:
+        plant = PlantNode(context=context, parameter_overrides=sim_params(
+            rate_hz=100.0, timing_log=str(path)))
+        driver = Driver(context, publish_to=('control',), listen_to=('plant_output',))
+        executor = make_executor(context, plant, driver)
+        for tick in range(1, 6):
+            advance_clock(executor, driver, plant, tick * 10_000_000)
+        published = list(driver.received['plant_output'])
+        executor.shutdown()
+        plant.destroy_node()
+        driver.destroy_node()
+    log = load(path)
+    assert log['started_ns'].size == 5
+    assert np.all(np.diff(log['started_ns']) > 0)
+    assert np.all(log['published_ns'] >= log['started_ns'])
+    assert list(log['output'][:len(published)]) == published
+    assert list(log['inputs']) == ['control']
+    assert np.isnan(log['used']).all()  # no control was ever received
+    assert float(log['rate_hz']) == 100.0
+    assert int(log['callback_cpu_ns']) > 0
+
+
+def test_tick_log_counts_ticks_beyond_its_capacity():
+    log = TickLog(['a'], capacity=2)
+    for k in range(3):
+        log.record(k, k + 1, 0.5, [None])
+    assert (log.count, log.dropped) == (2, 1)
+
+
+def test_rate_change_keeps_the_phase_rule():
+    with ros_context() as context:
+        plant = PlantNode(context=context,
+                          parameter_overrides=sim_params(rate_hz=100.0, tick_offset=0.008))
+        result = plant.set_parameters([Parameter('rate_hz', value=200.0)])[0]
+        assert not result.successful
+        assert 'tick_offset' in result.reason
+        plant.destroy_node()
