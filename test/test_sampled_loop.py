@@ -2,6 +2,7 @@
 
 import math
 
+from direct_str_ros.continuous_study import simulate_continuous
 from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
 import numpy as np
 import pytest
@@ -10,26 +11,11 @@ LESSON_RMS = 1.81e-2
 LESSON_GAINS = (-0.0404, 1.2213)
 
 
-def lesson_rk4(step=0.002, final=40.0):
-    """Integrate the lesson's continuous-time study with RK4, as the lesson's program does."""
-    def derivative(t, s):
-        y, y_m, k_y, k_r = s
-        a, b = (-0.6, 1.2) if t < 20.0 else (-1.0, 0.8)
-        r = 1.0 + 0.35 * math.sin(0.6 * t)
-        e = y - y_m
-        return np.array([a * y + b * (k_y * y + k_r * r), -1.5 * y_m + 1.5 * r,
-                         -1.5 * y * e, -1.5 * r * e])
-
-    time = np.arange(0.0, final + step, step)
-    state = np.zeros((time.size, 4))
-    for k in range(time.size - 1):
-        t, s = time[k], state[k]
-        k1 = derivative(t, s)
-        k2 = derivative(t + step / 2, s + step / 2 * k1)
-        k3 = derivative(t + step / 2, s + step / 2 * k2)
-        k4 = derivative(t + step, s + step * k3)
-        state[k + 1] = s + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return time, state
+def lesson_rk4():
+    run = simulate_continuous(Scenario())
+    names = ('plant_output', 'model_output', 'gain_y', 'gain_r')
+    state = np.column_stack([run[name] for name in names])
+    return run['time'], state
 
 
 @pytest.fixture(scope='module')
@@ -48,6 +34,8 @@ def test_study_matches_an_independent_continuous_time_integration(study):
     time, state = lesson_rk4()
     reference_rms = rms_after(time, state[:, 0] - state[:, 1], 25.0)
     assert reference_rms == pytest.approx(LESSON_RMS, rel=0.01)
+    assert state[-1, 2] == pytest.approx(LESSON_GAINS[0], abs=1e-4)
+    assert state[-1, 3] == pytest.approx(LESSON_GAINS[1], abs=1e-4)
     rms = rms_after(study['time'], study['tracking_error'], 25.0)
     assert rms == pytest.approx(reference_rms, rel=0.02)
     assert np.interp(study['time'], time, state[:, 0]) == pytest.approx(
