@@ -11,6 +11,7 @@ gets it; re-publishing the same time fires no timer twice).
 """
 
 import sys
+import time
 from typing import Any, Callable, Optional
 
 from direct_str_ros.executors import publish
@@ -75,6 +76,9 @@ class LockstepClock(Node):
         #: completed with the last tick once the run is over
         self.done = Future()
         self._checkpoint: Optional[tuple[int, Future]] = None
+        #: monotonic seconds when every node had published tick 1, and when the run ended
+        self.first_tick_done: Optional[float] = None
+        self.finished_at: Optional[float] = None
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
         for topic in topics:
@@ -133,8 +137,11 @@ class LockstepClock(Node):
 
     def _advance(self) -> None:
         while not self.finished and all(c >= self._tick for c in self._counts.values()):
+            if self._tick == 1:
+                self.first_tick_done = time.monotonic()
             if self._tick == self._last_tick:
                 self.finished = True
+                self.finished_at = time.monotonic()
                 self.done.set_result(self._tick)
                 self._reach_checkpoint()
                 self.get_logger().info(f'lockstep run finished at t = {self.time:g} s')

@@ -177,7 +177,7 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
         parameters = {node.get_name(): {n: p.value for n, p in
                                         node.get_parameters_by_prefix('').items()}
                       for node in nodes}
-        wall = _spin(context, nodes, clock, duration, progress, stall_timeout, executor)
+        wall = spin_lockstep(context, nodes, clock, progress, stall_timeout, executor)
     finally:
         for node in nodes:
             node.destroy_node()
@@ -190,9 +190,25 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     return ScenarioRun({name: columns[name] for name in COLUMNS}, parameters, wall)
 
 
-def _spin(context: Context, nodes: list, clock: LockstepClock, duration: float,
-          progress: Optional[Callable[[float, float, float], None]],
-          stall_timeout: float, executor_name: str) -> float:
+def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
+                  progress: Optional[Callable[[float, float, float], None]] = None,
+                  stall_timeout: float = 30.0, executor_name: str = DEFAULT_EXECUTOR) -> float:
+    """
+    Spin ``nodes`` (the clock among them) until the clock's run is over.
+
+    :param context: the nodes' context
+    :param nodes: the nodes to spin in one executor
+    :param clock: the lockstep clock, with a duration
+    :param progress: called with ``(simulated time, duration, wall seconds)`` every 5%
+    :param stall_timeout: wall seconds without a completed tick before giving up
+    :param executor_name: one of :data:`~direct_str_ros.executors.EXECUTORS`
+    :return: the wall seconds the run took
+    :raises ScenarioError: if the run stalls
+    :raises KeyboardInterrupt: if the context was shut down (Ctrl-C)
+    """
+    if clock.last_tick is None:
+        raise ValueError('spin_lockstep needs a lockstep clock with a duration')
+    duration = seconds(clock.last_tick * period_ns(clock.get_parameter('rate_hz').value))
     executor = create_executor(executor_name, context)
     for node in nodes:
         executor.add_node(node)
