@@ -59,6 +59,7 @@ setup(
             'controller = direct_str_ros.controller_node:main',
             'lockstep_clock = direct_str_ros.lockstep_clock_node:main',
             'run_scenario = direct_str_ros.scenario:main',
+            'benchmark = direct_str_ros.benchmark:main',
         ],
     },
 )

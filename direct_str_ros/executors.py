@@ -20,6 +20,7 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.publisher import Publisher
+from rclpy.task import Future
 
 RCLError = _rclpy.RCLError
 
@@ -54,18 +55,26 @@ def create_executor(name: str, context: Context) -> Executor:
     raise ValueError(f'unknown executor {name!r}: must be one of {list(EXECUTORS)}')
 
 
-def spin(executor: Executor, context: Context,
-         until: Optional[Callable[[], bool]] = None) -> None:
+def spin(executor: Executor, context: Context, until: Optional[Callable[[], bool]] = None,
+         progress: Optional[Callable[[], Future]] = None) -> None:
     """
     Spin from the calling (main) thread until the context shuts down or ``until()`` holds.
 
+    With ``progress``, the executor runs uninterrupted until the future it returns completes
+    (or 0.5 s pass idle): EventsExecutor then dispatches every callback from C++, instead of
+    returning to Python after each one as ``spin_once`` does.
+
     :param executor: the executor holding the nodes
     :param context: its context (Ctrl-C shuts it down)
-    :param until: an optional stop condition, checked after every callback
+    :param until: an optional stop condition
+    :param progress: returns a future completed after a while of the nodes' progress
     """
     while context.ok() and (until is None or not until()):
         try:
-            executor.spin_once(timeout_sec=0.5)
+            if progress is None:
+                executor.spin_once(timeout_sec=0.5)
+            else:
+                executor.spin_until_future_complete(progress(), timeout_sec=0.5)
         except Exception:
             if context.ok():
                 raise

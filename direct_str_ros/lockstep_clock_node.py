@@ -118,6 +118,14 @@ class LockstepClock(Node):
             self._checkpoint = (tick, future)
         return future
 
+    def progress_future(self) -> Future:
+        """
+        Return a future completed after about half a second of simulated time, or the end.
+
+        :return: the future
+        """
+        return self.checkpoint(self._tick + max(1, round(0.5e9 / self._period_ns)))
+
     def waiting_for(self) -> list[str]:
         """
         Return the sync topics that have not delivered the current tick yet.

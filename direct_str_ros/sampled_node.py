@@ -37,8 +37,15 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
+from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64
+
+#: A node's first tick may come this late after its grid point (1% of the period, at least
+#: 50 us); a timer that fires later is re-aimed at the next grid point (see ``tick_offset``),
+#: so that nodes phased against each other keep their phases within that much.
+ALIGN_TOLERANCE_NS = 50_000
+ALIGN_TOLERANCE = 0.01
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -130,6 +137,7 @@ class SampledNode(Node):
         self._input_names = tuple(inputs)
         self._inputs: list[SampledInput] = []
         self._tick_log: Optional[TickLog] = None
+        self._checkpoint: Optional[tuple[int, Future]] = None
         self._timer = None
         self._tick = 0
         self._pending_ns: Optional[int] = None
@@ -231,6 +239,19 @@ class SampledNode(Node):
         """Return the number of ticks run so far."""
         return self._tick
 
+    def progress_future(self) -> Future:
+        """
+        Return a future completed once the node has run about half a second of ticks.
+
+        Spinning until it completes (with a timeout for when the node is idle) lets the
+        executor run its loop uninterrupted while the caller still checks for shutdown.
+
+        :return: the future
+        """
+        future = Future()
+        self._checkpoint = (self._tick + max(1, round(0.5e9 / self._period_ns)), future)
+        return future
+
     def elapsed(self, now_ns: int) -> float:
         """
         Return seconds of node time since the node started.
@@ -247,14 +268,24 @@ class SampledNode(Node):
         wait_ns = 0
         if not self.lockstep:
             wait_ns = (self._offset_ns - self._node_clock.now().nanoseconds) % self._period_ns
+        self._align_attempts = 0
         if wait_ns == 0:
             self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
         else:
             self._timer = self.create_timer(seconds(wait_ns), self._on_aligned)
 
     def _on_aligned(self) -> None:
-        # The first grid point: tick now, and every period from now on.
         self.destroy_timer(self._timer)
+        late_ns = (self._node_clock.now().nanoseconds - self._offset_ns) % self._period_ns
+        self._align_attempts += 1
+        tolerance = max(ALIGN_TOLERANCE_NS, ALIGN_TOLERANCE * self._period_ns)
+        if late_ns > tolerance and self._align_attempts < 10:
+            # Fired late (the executor was busy, or not spinning yet): aim at the next grid
+            # point rather than fix a wrong phase for good. Only before the first tick.
+            self._timer = self.create_timer(
+                seconds(self._period_ns - late_ns), self._on_aligned)
+            return
+        # On the grid: tick now, and every period from now on.
         self._timer = self.create_timer(seconds(self._period_ns), self._on_timer)
         self._on_timer()
 
@@ -296,6 +327,9 @@ class SampledNode(Node):
         self._tick += 1
         self._window_ticks += 1
         self._last_tick_ns = now_ns
+        if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
+            self._checkpoint[1].set_result(self._tick)
+            self._checkpoint = None
         return output, values
 
     def _run_logged_tick(self, now_ns: int) -> None:
@@ -452,7 +486,8 @@ def run_node(node_class: Callable[[], Node], args: Optional[list[str]] = None,
         node = node_class(context=context)
         executor = create_executor(options.executor, context)
         executor.add_node(node)
-        spin(executor, context, None if until is None else lambda: until(node))
+        spin(executor, context, None if until is None else lambda: until(node),
+             node.progress_future)
     except (ParameterError, ParameterException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2

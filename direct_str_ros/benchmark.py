@@ -1,0 +1,691 @@
+"""
+``benchmark``: the measured speed of the control loop, on the real nodes.
+
+Sections (each can be chosen with ``--sections``):
+
+- ``core``: one controller tick of the pure core, the offline 40 s loop, and the lesson's own
+  Python program (its RK4 loop, read from the lesson's text with ``--lesson``, else the same
+  method from :mod:`~direct_str_ros.continuous_study`) timed in the same run;
+- ``lockstep``: the lesson's 40 s study at 500 Hz in lockstep on simulated time, all nodes in
+  one process (each executor) and one process per node;
+- ``wall``: the loop on wall-clock time at several rates, all nodes in one process and one
+  process per node (as ``ros2 run`` starts them): achieved rate of ``control``, tick-period
+  error, missed ticks, sensor-to-actuation latency and CPU time per node, from the nodes' own
+  timing logs (``timing_log``);
+- ``profile``: where the time of a lockstep run goes (cProfile, top functions).
+
+It prints Markdown tables, writes everything as JSON (``--output``), and optionally the
+Markdown report to a file (``--markdown``). Every DDS participant it starts stays on the
+loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set).
+"""
+
+import argparse
+import cProfile
+from datetime import datetime, timezone
+import importlib.metadata
+import io
+import json
+import math
+import os
+from pathlib import Path
+import platform
+import pstats
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import timeit
+import types
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+#: The wall-clock rates measured by default, Hz.
+DEFAULT_RATES = (100.0, 250.0, 500.0, 1000.0)
+NODE_MODULES = {
+    'reference_generator': 'reference_generator_node',
+    'reference_model': 'reference_model_node',
+    'plant': 'plant_node',
+    'controller': 'controller_node',
+}
+#: The controller ticks this fraction of a period after the plant: late enough that the
+#: plant's sample has arrived despite timer jitter (measured: p99 of several percent of the
+#: period, hundreds of microseconds), so it is used in the same period.
+CONTROLLER_LAG = 0.25
+
+
+def log(message: str) -> None:
+    """
+    Report progress on stderr.
+
+    :param message: the text
+    """
+    print(f'[benchmark] {message}', file=sys.stderr, flush=True)
+
+
+def machine() -> dict[str, Any]:
+    """
+    Describe the machine and the software the numbers were measured with.
+
+    :return: a JSON-ready description
+    """
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+
+    def version(distribution: str) -> str:
+        try:
+            return importlib.metadata.version(distribution)
+        except importlib.metadata.PackageNotFoundError:
+            return 'not a pip distribution'
+
+    return {
+        'date': datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
+        'cpu': model,
+        'cores': os.cpu_count(),
+        'system': f'{platform.system()} {platform.release()}',
+        'python': platform.python_version(),
+        'rclpy': version('ros-jazzy-rclpy'),
+        'rmw': os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp (default)'),
+        'numpy': np.__version__,
+    }
+
+
+# -- core ------------------------------------------------------------------------------------
+
+def find_lesson(path: Optional[Path]) -> Optional[Path]:
+    """
+    Return the lesson's text file: ``path``, else one found in ``../shared/seed``.
+
+    :param path: the file given on the command line, or None
+    :return: the file, or None if there is none
+    """
+    if path is not None:
+        return path
+    for candidate in sorted((Path.cwd().parent / 'shared' / 'seed').glob('*.txt')):
+        if 'Chapter13_Lesson1.py' in candidate.read_text(errors='replace'):
+            return candidate
+    return None
+
+
+def lesson_program(path: Path) -> Callable[[], np.ndarray]:
+    """
+    Load the lesson's Python program from its text and return its integration loop.
+
+    The loop is the program's ``main()`` up to the results (the CSV and the plot are left
+    out): ``rk4_step`` over ``Configuration``'s 40 s at 2 ms, the program's own functions.
+
+    :param path: the lesson's text
+    :return: a function running the loop and returning the final state
+    """
+    text = path.read_text(errors='replace')
+    start = text.index('# Chapter13_Lesson1.py')
+    end = text.index('\n12. C++ Implementation', start)
+    import matplotlib
+    matplotlib.use('Agg')
+    # A module of its own (its dataclass looks itself up in sys.modules); its main() is
+    # not run, since __name__ is not '__main__'.
+    module = types.ModuleType('chapter13_lesson1')
+    sys.modules[module.__name__] = module
+    exec(compile(text[start:end], str(path), 'exec'), module.__dict__)
+    namespace = module.__dict__
+
+    def run() -> np.ndarray:
+        cfg = namespace['Configuration']()
+        grid = np.arange(0.0, cfg.final_time + cfg.step, cfg.step)
+        state = np.zeros((grid.size, 4), dtype=float)
+        for k in range(grid.size - 1):
+            state[k + 1] = namespace['rk4_step'](grid[k], state[k], cfg)
+        return state[-1]
+
+    return run
+
+
+def median_time(function: Callable[[], Any], repeats: int) -> float:
+    """
+    Return the median wall time of ``repeats`` calls.
+
+    :param function: what to time
+    :param repeats: how many calls
+    :return: seconds
+    """
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def bench_core(repeats: int, lesson: Optional[Path]) -> dict[str, Any]:
+    """
+    Time the pure core: one controller tick, the offline loop, and the lesson's program.
+
+    :param repeats: runs of each measurement (the median is reported)
+    :param lesson: the lesson's text, or None for the built-in RK4 stand-in
+    :return: the measurements
+    """
+    from direct_str_ros.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+    from direct_str_ros.continuous_study import simulate_continuous
+    from direct_str_ros.sampled_loop import Scenario, simulate
+
+    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    calls = 200000
+    tick = min(timeit.repeat(lambda: law.step(0.9, 1.1, 0.85, 0.002), number=calls,
+                             repeat=max(repeats, 3))) / calls
+    log('core: offline 40 s loop')
+    offline = median_time(lambda: simulate(Scenario()), repeats)
+    if lesson is not None:
+        reference_name = f"the lesson's program ({lesson.name}), its RK4 loop"
+        reference = lesson_program(lesson)
+    else:
+        reference_name = "the lesson's method (RK4, NumPy per step; lesson text not found)"
+
+        def reference() -> dict:
+            return simulate_continuous(Scenario())
+    log(f'core: {reference_name}')
+    lesson_seconds = median_time(reference, max(1, repeats // 2))
+    return {
+        'controller_tick_us': tick * 1e6,
+        'offline_run_s': offline,
+        'offline_ticks': 20000,
+        'lesson_reference': reference_name,
+        'lesson_run_s': lesson_seconds,
+        'speedup': lesson_seconds / offline,
+    }
+
+
+# -- lockstep --------------------------------------------------------------------------------
+
+def bench_lockstep_one_process(executor: str, duration: float, rate: float) -> float:
+    """
+    Run the study on the nodes in one process; return wall seconds from tick 1 to the end.
+
+    :param executor: the executor name
+    :param duration: simulated seconds
+    :param rate: sample rate, Hz
+    :return: wall seconds
+    """
+    from direct_str_ros.scenario import run_nodes
+    return run_nodes({}, duration, rate, executor=executor).wall_seconds
+
+
+def start_node(name: str, *ros_args: str, executor: str = 'events') -> subprocess.Popen:
+    """
+    Start one node in a process of its own, as ``ros2 run`` would.
+
+    :param name: the node's name
+    :param ros_args: arguments after ``--ros-args``
+    :param executor: the executor the process spins with
+    :return: the process
+    """
+    return subprocess.Popen(
+        [sys.executable, '-m', f'direct_str_ros.{NODE_MODULES[name]}', '--executor', executor,
+         '--ros-args', *ros_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def stop(processes: list[subprocess.Popen]) -> None:
+    """
+    Stop processes like Ctrl-C; kill what does not exit within 15 s.
+
+    :param processes: the processes
+    """
+    import signal
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process in processes:
+        try:
+            process.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def bench_lockstep_processes(executor: str, duration: float, rate: float) -> float:
+    """
+    Run the study with one process per node and the clock here; return wall s of the run.
+
+    The time counts from the first tick every node completed to the end, so process start-up
+    and discovery are left out; it is scaled to the whole run.
+
+    :param executor: the executor every process spins with
+    :param duration: simulated seconds
+    :param rate: sample rate, Hz
+    :return: wall seconds
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from direct_str_ros.lockstep_clock_node import LockstepClock
+    from direct_str_ros.scenario import spin_lockstep
+
+    lockstep = ('-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', f'rate_hz:={rate}')
+    processes = [start_node(name, *lockstep, executor=executor) for name in NODE_MODULES]
+    context = Context()
+    rclpy.init(context=context, args=[])
+    try:
+        clock = LockstepClock(context=context, parameter_overrides=[
+            Parameter('rate_hz', value=rate), Parameter('duration', value=duration),
+            Parameter('retry_period', value=0.05)])
+        spin_lockstep(context, [clock], clock, stall_timeout=60.0, executor_name=executor)
+        ticks = clock.last_tick
+        wall = (clock.finished_at - clock.first_tick_done) * ticks / (ticks - 1)
+        clock.destroy_node()
+    finally:
+        context.try_shutdown()
+        stop(processes)
+    return wall
+
+
+# -- wall clock ------------------------------------------------------------------------------
+
+def offsets(rate: float) -> dict[str, float]:
+    """
+    Return the tick phase of each node: the controller just after the plant.
+
+    :param rate: sample rate, Hz
+    :return: ``tick_offset`` by node name
+    """
+    lag = CONTROLLER_LAG / rate
+    return {'reference_generator': 0.0, 'reference_model': 0.0, 'plant': 0.0,
+            'controller': lag}
+
+
+def process_cpu_seconds(pid: int) -> float:
+    """
+    Return the CPU time (user + system) a process has used.
+
+    :param pid: the process id
+    :return: seconds
+    """
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int],
+                 rate: float) -> dict[str, float]:
+    """
+    Compute the loop's timing from the nodes' timing logs over a window.
+
+    :param logs: each node's log (see :mod:`~direct_str_ros.tick_log`)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: achieved rate, period error percentiles, missed ticks, latency percentiles
+    """
+    period_ns = 1e9 / rate
+    start, end = window
+
+    def ticks_of(name: str) -> np.ndarray:
+        started = logs[name]['started_ns']
+        return started[(started >= start) & (started <= end)]
+
+    controller = ticks_of('controller')
+    gaps = np.diff(controller).astype(float)
+    error = np.abs(gaps - period_ns)
+    missed = np.clip(np.rint(gaps / period_ns) - 1, 0, None).sum()
+    result = {
+        'achieved_rate_hz': (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
+        'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
+        'period_error_p99_pct': 100 * float(np.percentile(error, 99)) / period_ns,
+        'period_error_max_pct': 100 * float(error.max()) / period_ns,
+        'missed_ticks_pct': 100 * float(missed) / (controller.size + missed),
+        'worst_node_missed_ticks_pct': 0.0,
+    }
+    for name in logs:
+        node_gaps = np.diff(ticks_of(name)).astype(float)
+        node_missed = np.clip(np.rint(node_gaps / period_ns) - 1, 0, None).sum()
+        result['worst_node_missed_ticks_pct'] = max(
+            result['worst_node_missed_ticks_pct'],
+            100 * float(node_missed) / (node_gaps.size + 1 + node_missed))
+    # Sensor-to-actuation: from the plant having published y to the controller having
+    # published the control computed from that y (matched by value).
+    plant, ctrl = logs['plant'], logs['controller']
+    published: dict[float, list[int]] = {}
+    for value, at in zip(plant['output'], plant['published_ns']):
+        published.setdefault(float(value), []).append(int(at))
+    column = list(ctrl['inputs']).index('plant_output')
+    latencies = []
+    for used, started, done in zip(ctrl['used'][:, column], ctrl['started_ns'],
+                                   ctrl['published_ns']):
+        if not start <= started <= end or math.isnan(used):
+            continue
+        times = [t for t in published.get(float(used), ()) if t <= done]
+        if times:
+            latencies.append(done - max(times))
+    lat = np.array(latencies, dtype=float) / 1e3
+    result['latency_p50_us'] = float(np.percentile(lat, 50)) if lat.size else math.nan
+    result['latency_p99_us'] = float(np.percentile(lat, 99)) if lat.size else math.nan
+    result['latency_samples'] = int(lat.size)
+    return result
+
+
+def bench_wall_one_process(rate: float, duration: float, executor: str,
+                           directory: Path) -> dict[str, Any]:
+    """
+    Run the four nodes in one process on wall-clock time and measure the loop.
+
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: where the timing logs go
+    :return: the loop's metrics, CPU per node, offsets used
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from direct_str_ros.executors import create_executor
+    from direct_str_ros.scenario import NODES
+
+    phase = offsets(rate)
+    context = Context()
+    rclpy.init(context=context, args=[])
+    nodes, logs = {}, {}
+    try:
+        for name, node_class in NODES.items():
+            nodes[name] = node_class(context=context, parameter_overrides=[
+                Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
+                Parameter('timing_log', value=str(directory / f'{name}.npz'))])
+        executor_ = create_executor(executor, context)
+        for node in nodes.values():
+            executor_.add_node(node)
+
+        def spin_for(duration: float) -> None:
+            # As run_node spins: until the controller's progress future, checking between.
+            end = time.monotonic() + duration
+            while time.monotonic() < end:
+                executor_.spin_until_future_complete(
+                    nodes['controller'].progress_future(), timeout_sec=0.5)
+
+        spin_for(1.0)
+        cpu0, window0 = time.process_time(), time.monotonic_ns()
+        spin_for(duration)
+        cpu1, window1 = time.process_time(), time.monotonic_ns()
+        executor_.shutdown()
+    finally:
+        for node in nodes.values():
+            node.destroy_node()
+        context.try_shutdown()
+    from direct_str_ros.tick_log import load
+    for name in nodes:
+        logs[name] = load(directory / f'{name}.npz')
+    span = (window1 - window0) / 1e9
+    result = loop_metrics(logs, (window0, window1), rate)
+    result['cpu_process_s_per_s'] = (cpu1 - cpu0) / span
+    result['cpu_callbacks_s_per_s'] = {
+        name: float(logs[name]['callback_cpu_ns']) / 1e9 / (span + 1.0) for name in logs}
+    result['controller_offset_us'] = phase['controller'] * 1e6
+    return result
+
+
+def bench_wall_processes(rate: float, duration: float, executor: str,
+                         directory: Path) -> dict[str, Any]:
+    """
+    Run one process per node on wall-clock time and measure the loop.
+
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after the nodes run and one second of warm-up)
+    :param executor: the executor every process spins with
+    :param directory: where the timing logs go
+    :return: the loop's metrics, CPU per process, offsets used
+    """
+    from direct_str_ros.tick_log import load
+
+    phase = offsets(rate)
+    processes = {name: start_node(
+        name, '-p', f'rate_hz:={rate}', '-p', f'tick_offset:={phase[name]}',
+        '-p', f'timing_log:={directory / (name + ".npz")}', executor=executor)
+        for name in NODE_MODULES}
+    try:
+        time.sleep(3.0)  # start-up (imports, discovery) and warm-up; not measured
+        for name, process in processes.items():
+            if process.poll() is not None:
+                raise RuntimeError(f'{name} exited: {process.stderr.read()}')
+        cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+        window0 = time.monotonic_ns()
+        time.sleep(duration)
+        window1 = time.monotonic_ns()
+        cpu1 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+    finally:
+        stop(list(processes.values()))
+    logs = {name: load(directory / f'{name}.npz') for name in processes}
+    span = (window1 - window0) / 1e9
+    result = loop_metrics(logs, (window0, window1), rate)
+    result['cpu_process_s_per_s'] = {name: (cpu1[name] - cpu0[name]) / span
+                                     for name in processes}
+    result['controller_offset_us'] = phase['controller'] * 1e6
+    return result
+
+
+# -- profile ---------------------------------------------------------------------------------
+
+def bench_profile(duration: float) -> list[dict[str, Any]]:
+    """
+    Profile a short lockstep run in one process (EventsExecutor); return the top functions.
+
+    :param duration: simulated seconds at 500 Hz
+    :return: the 12 functions with the most own time
+    """
+    from direct_str_ros.scenario import run_nodes
+    profile = cProfile.Profile()
+    profile.enable()
+    run_nodes({}, duration, 500.0)
+    profile.disable()
+    stats = pstats.Stats(profile, stream=io.StringIO())
+    total = sum(entry[2] for entry in stats.stats.values())
+    rows = []
+    for (filename, line, function), entry in sorted(
+            stats.stats.items(), key=lambda item: -item[1][2])[:12]:
+        where = function if filename == '~' else f'{Path(filename).name}:{line} {function}'
+        rows.append({'function': where, 'calls': entry[1], 'own_s': entry[2],
+                     'cumulative_s': entry[3], 'own_pct': 100 * entry[2] / total})
+    return rows
+
+
+# -- report ----------------------------------------------------------------------------------
+
+def markdown(results: dict[str, Any]) -> str:
+    """
+    Format the results as Markdown tables.
+
+    :param results: what :func:`main` measured
+    :return: the report
+    """
+    m = results['machine']
+    lines = ['# direct_str_ros benchmark', '',
+             f"{m['date']}; {m['cpu']}, {m['cores']} cores; {m['system']}; Python "
+             f"{m['python']}; rclpy {m['rclpy']}; {m['rmw']}. Medians of "
+             f"{results['repeat']} runs where repeated.", '']
+    core = results.get('core')
+    if core:
+        lines += ['## Pure core', '', '| measurement | value |', '| --- | --- |',
+                  '| one controller tick (`DirectAdaptiveLaw.step`) | '
+                  f"{core['controller_tick_us']:.2f} us |",
+                  '| offline sampled loop, 40 s at 500 Hz (20,000 ticks) | '
+                  f"{core['offline_run_s'] * 1e3:.1f} ms |",
+                  f"| {core['lesson_reference']}, 20,000 RK4 steps | "
+                  f"{core['lesson_run_s'] * 1e3:.1f} ms |",
+                  f"| offline loop speed-up over the lesson's program | "
+                  f"{core['speedup']:.0f}x |", '']
+    lockstep = results.get('lockstep')
+    if lockstep:
+        lines += ['## Lockstep on simulated time (the study: 40 s at 500 Hz)', '',
+                  '| nodes | executor | wall s | simulated s per wall s |',
+                  '| --- | --- | --- | --- |']
+        for row in lockstep:
+            lines.append(f"| {row['mode']} | {row['executor']} | {row['wall_s']:.2f} | "
+                         f"{row['real_time_factor']:.2f} |")
+        lines.append('')
+    wall = results.get('wall')
+    if wall:
+        lines += ['## Wall-clock loop', '',
+                  'Controller tick period error |actual - nominal| and missed ticks from the '
+                  "controller's own log; latency from the plant having published y to the "
+                  'controller having published the control computed from it; the controller '
+                  'ticks `tick_offset` after the plant.', '',
+                  '| nodes | executor | rate Hz | achieved Hz | period error p50 / p99 / max '
+                  '(% of period) | missed % (worst node) | latency p50 / p99 us | offset us | '
+                  'CPU s/s |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+        for row in wall:
+            cpu = row['cpu_process_s_per_s']
+            cpu_text = (f'{cpu:.2f} (process)' if isinstance(cpu, float) else
+                        ', '.join(f"{name.split('_')[-1]} {value:.2f}"
+                                  for name, value in cpu.items()))
+            lines.append(
+                f"| {row['mode']} | {row['executor']} | {row['rate_hz']:g} | "
+                f"{row['achieved_rate_hz']:.1f} | {row['period_error_p50_pct']:.1f} / "
+                f"{row['period_error_p99_pct']:.1f} / {row['period_error_max_pct']:.1f} | "
+                f"{row['missed_ticks_pct']:.2f} ({row['worst_node_missed_ticks_pct']:.2f}) | "
+                f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
+                f"{row['controller_offset_us']:.0f} | {cpu_text} |")
+        lines.append('')
+    profile = results.get('profile')
+    if profile:
+        lines += ['## Where a lockstep tick goes (cProfile, one process, EventsExecutor)', '',
+                  '| function | calls | own s | own % | cumulative s |',
+                  '| --- | --- | --- | --- | --- |']
+        for row in profile:
+            lines.append(f"| `{row['function']}` | {row['calls']} | {row['own_s']:.3f} | "
+                         f"{row['own_pct']:.1f} | {row['cumulative_s']:.3f} |")
+        lines.append('')
+    return '\n'.join(lines)
+
+
+def _rates(text: str) -> list[float]:
+    try:
+        rates = [float(part) for part in text.split(',') if part]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a comma-separated list of Hz') \
+            from None
+    if not rates or any(not math.isfinite(r) or not 0 < r <= 10000 for r in rates):
+        raise argparse.ArgumentTypeError(f'{text!r}: every rate must be in (0, 10000] Hz')
+    return rates
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text!r} must be >= 1')
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f'{text!r} must be a finite number > 0')
+    return value
+
+
+SECTIONS = ('core', 'lockstep', 'wall', 'profile')
+
+
+def _sections(text: str) -> list[str]:
+    chosen = [part for part in text.split(',') if part]
+    unknown = sorted(set(chosen) - set(SECTIONS))
+    if unknown or not chosen:
+        raise argparse.ArgumentTypeError(f'unknown sections {unknown}: choose from {SECTIONS}')
+    return chosen
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """
+    Return the command-line parser of ``benchmark``.
+
+    :return: the parser
+    """
+    parser = argparse.ArgumentParser(
+        prog='benchmark', description='Measure the speed of the control loop on the real '
+        'nodes; print Markdown tables and write them as JSON.')
+    parser.add_argument('--sections', type=_sections, default=list(SECTIONS),
+                        help=f"comma-separated, from {','.join(SECTIONS)} (default: all)")
+    parser.add_argument('--repeat', type=_positive_int, default=3,
+                        help='runs of each repeated measurement (default 3; medians)')
+    parser.add_argument('--rates', type=_rates, default=list(DEFAULT_RATES),
+                        help='wall-clock rates, Hz (default 100,250,500,1000)')
+    parser.add_argument('--wall-duration', type=_seconds, default=5.0,
+                        help='measured seconds of each wall-clock run (default 5)')
+    parser.add_argument('--lockstep-duration', type=_seconds, default=40.0,
+                        help='simulated seconds of each lockstep run (default 40)')
+    parser.add_argument('--lesson', type=Path,
+                        help="the lesson's text, to time its own Python program (default: "
+                             'looked for in ../shared/seed)')
+    parser.add_argument('--output', type=Path, default=Path('benchmark.json'),
+                        help='JSON results (default benchmark.json)')
+    parser.add_argument('--markdown', type=Path, help='also write the Markdown report here')
+    return parser
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    """
+    Run the benchmark.
+
+    :param args: command-line arguments (``sys.argv[1:]`` when None)
+    :return: the exit code
+    """
+    options = build_parser().parse_args(args)
+    if options.lesson is not None and not options.lesson.is_file():
+        print(f'benchmark: error: --lesson {options.lesson}: no such file', file=sys.stderr)
+        return 2
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    results: dict[str, Any] = {'machine': machine(), 'repeat': options.repeat}
+    sections = options.sections
+    if 'core' in sections:
+        log('core: controller tick')
+        results['core'] = bench_core(options.repeat, find_lesson(options.lesson))
+    if 'lockstep' in sections:
+        rows, duration = [], options.lockstep_duration
+        for mode, executor, repeats, function in (
+                ('one process', 'events', options.repeat, bench_lockstep_one_process),
+                ('one process', 'single', 1, bench_lockstep_one_process),
+                ('one per node', 'events', options.repeat, bench_lockstep_processes),
+                ('one per node', 'single', 1, bench_lockstep_processes)):
+            walls = []
+            for index in range(repeats):
+                log(f'lockstep, {mode}, {executor}: run {index + 1}/{repeats}')
+                walls.append(function(executor, duration, 500.0))
+            wall = statistics.median(walls)
+            rows.append({'mode': mode, 'executor': executor, 'wall_s': wall,
+                         'runs': walls, 'real_time_factor': duration / wall})
+        results['lockstep'] = rows
+    if 'wall' in sections:
+        rows = []
+        with tempfile.TemporaryDirectory(prefix='direct_str_ros_benchmark_') as directory:
+            for rate in options.rates:
+                for mode, executor, function in (
+                        ('one process', 'events', bench_wall_one_process),
+                        ('one process', 'single', bench_wall_one_process),
+                        ('one per node', 'events', bench_wall_processes)):
+                    log(f'wall clock, {mode}, {executor}, {rate:g} Hz')
+                    row = function(rate, options.wall_duration, executor, Path(directory))
+                    row.update({'mode': mode, 'executor': executor, 'rate_hz': rate})
+                    rows.append(row)
+        results['wall'] = rows
+    if 'profile' in sections:
+        log('profile: 4 s lockstep run')
+        results['profile'] = bench_profile(4.0)
+    report = markdown(results)
+    print(report)
+    options.output.write_text(json.dumps(results, indent=2) + '\n', encoding='utf-8')
+    written = [options.output]
+    if options.markdown is not None:
+        options.markdown.write_text(report, encoding='utf-8')
+        written.append(options.markdown)
+    log('wrote ' + ', '.join(str(path) for path in written))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
