@@ -1,0 +1,91 @@
+"""The benchmark's measurements on synthetic timing logs, its lesson loader and its CLI."""
+
+import json
+
+from direct_str_ros.benchmark import lesson_program, loop_metrics, main
+import numpy as np
+import pytest
+
+MS = 1_000_000
+
+
+def log_of(started, published, output, used=None, inputs=()):
+    used = np.full((len(started), len(inputs)), np.nan) if used is None else np.array(used)
+    return {'started_ns': np.array(started, dtype=np.int64),
+            'published_ns': np.array(published, dtype=np.int64),
+            'output': np.array(output, dtype=float), 'used': used,
+            'inputs': np.array(inputs)}
+
+
+def test_loop_metrics_from_known_timings():
+    # 1 kHz. The plant publishes y = k at k ms + 50 us. The controller ticks at k ms + 300 us,
+    # except that its tick of 3 ms is missed, and it is 100 us late at 5 ms; it has published
+    # 20 us after starting, using the plant's latest y.
+    plant = log_of([k * MS for k in range(8)], [k * MS + 50_000 for k in range(8)],
+                   list(range(8)))
+    ticks = [k * MS + 300_000 for k in (0, 1, 2, 4)] + [5 * MS + 400_000] + \
+        [k * MS + 300_000 for k in (6, 7)]
+    controller = log_of(ticks, [t + 20_000 for t in ticks], [0.0] * 7,
+                        used=[[0.0, t // MS, 0.0] for t in ticks],
+                        inputs=('reference', 'plant_output', 'model_output'))
+    other = log_of([k * MS for k in range(8)], [k * MS for k in range(8)], [0.0] * 8)
+    logs = {'plant': plant, 'controller': controller, 'reference_generator': other,
+            'reference_model': other}
+    metrics = loop_metrics(logs, (0, 8 * MS), 1000.0)
+    assert metrics['missed_ticks_pct'] == pytest.approx(100 / 8)
+    assert metrics['worst_node_missed_ticks_pct'] == pytest.approx(100 / 8)
+    assert metrics['achieved_rate_hz'] == pytest.approx(6 / 0.007)
+    assert metrics['period_error_max_pct'] == pytest.approx(100.0)  # the 2 ms gap
+    assert metrics['latency_samples'] == 7
+    assert metrics['latency_p50_us'] == pytest.approx(270.0)  # 300 + 20 - 50
+    assert metrics['latency_p99_us'] == pytest.approx(np.percentile([270.0] * 6 + [370.0], 99))
+
+
+def test_lesson_program_is_loaded_from_the_lesson_text(tmp_path):
+    text = tmp_path / 'lesson.txt'
+    text.write_text('Lesson\n\nChapter13_Lesson1.py\n\n# Chapter13_Lesson1.py\n'
+                    'from __future__ import annotations\n'
+                    'from dataclasses import dataclass\n'
+                    '@dataclass(frozen=True)\n'
+                    'class Configuration:\n'
+                    '    final_time: float = 0.01\n'
+                    '    step: float = 0.002\n'
+                    'def rk4_step(t, state, cfg):\n'
+                    '    return state + 1.0\n'
+                    'def main():\n'
+                    '    raise SystemExit("main must not run")\n'
+                    'if __name__ == "__main__":\n'
+                    '    main()\n'
+                    '\n12. C++ Implementation\n\nint main() {}\n')
+    run = lesson_program(text)
+    assert list(run()) == [5.0, 5.0, 5.0, 5.0]  # 6 grid points, 5 steps
+
+
+def test_core_section_writes_json_and_markdown(tmp_path, capsys):
+    output, report = tmp_path / 'b.json', tmp_path / 'b.md'
+    assert main(['--sections', 'core', '--repeat', '1', '--output', str(output),
+                 '--markdown', str(report)]) == 0
+    core = json.loads(output.read_text())['core']
+    assert 0 < core['controller_tick_us'] < 1000
+    assert core['offline_run_s'] > 0 and core['lesson_run_s'] > 0
+    assert core['speedup'] == pytest.approx(core['lesson_run_s'] / core['offline_run_s'])
+    assert '## Pure core' in report.read_text()
+    assert '## Pure core' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--rates', '0'], 'every rate must be in (0, 10000] Hz'),
+    (['--sections', 'core,speed'], "unknown sections ['speed']"),
+    (['--repeat', '0'], "'0' must be >= 1"),
+    (['--wall-duration', '-1'], "'-1' must be a finite number > 0"),
+])
+def test_bad_options_are_refused(args, message, capsys):
+    with pytest.raises(SystemExit) as caught:
+        main(args)
+    assert caught.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_missing_lesson_file_is_refused(tmp_path, capsys):
+    assert main(['--sections', 'core', '--lesson', str(tmp_path / 'none.txt')]) == 2
+    assert 'no such file' in capsys.readouterr().err
