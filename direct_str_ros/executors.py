@@ -2,12 +2,15 @@
 The executors the package spins its nodes with, and the one way it spins them.
 
 ``events`` (rclpy.experimental.EventsExecutor, the default) runs the callbacks from C++; on
-this project's benchmark it costs about a quarter of ``single`` (SingleThreadedExecutor) per
-lockstep tick, and its lockstep runs are bit-identical to the offline loop (tested). Its
-``spin()`` does not return on Ctrl-C (seen with rclpy 7.1.6: the process hangs at full CPU
-until killed), so nothing here calls it: nodes are spun from the main thread with
-``spin_once`` or ``spin_until_future_complete`` in a loop that checks the context, and
-Ctrl-C ends them cleanly with either executor (tested).
+this project's benchmark (docs/benchmark.md) the lesson's 40 s study in lockstep takes 7.0 s
+of wall time with it against 40.1 s with ``single`` (SingleThreadedExecutor), and a
+wall-clock process uses a third of the CPU; its lockstep runs are bit-identical to the
+offline loop (tested). Two of its quirks (rclpy 7.1.6) shape how it is spun: ``spin()``
+does not return on Ctrl-C (the process hangs at full CPU until killed), and
+``spin_until_future_complete`` honours its timeout only when idle. So nothing here calls
+``spin()``: :func:`spin` runs it from the main thread until a progress future the nodes
+complete every half second (or an idle timeout), checking the context in between, and Ctrl-C
+ends every executable cleanly with either executor (tested).
 """
 
 import io
