@@ -39,6 +39,7 @@ import timeit
 import types
 from typing import Any, Callable, Optional
 
+from direct_str_ros.command_line import real, whole
 import numpy as np
 
 #: The wall-clock rates measured by default, Hz.
@@ -569,26 +570,6 @@ def _rates(text: str) -> list[float]:
     return rates
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text!r} must be >= 1')
-    return value
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f'{text!r} must be a finite number > 0')
-    return value
-
-
 SECTIONS = ('core', 'lockstep', 'wall', 'profile')
 
 
@@ -611,13 +592,13 @@ def build_parser() -> argparse.ArgumentParser:
         'nodes; print Markdown tables and write them as JSON.')
     parser.add_argument('--sections', type=_sections, default=list(SECTIONS),
                         help=f"comma-separated, from {','.join(SECTIONS)} (default: all)")
-    parser.add_argument('--repeat', type=_positive_int, default=3,
+    parser.add_argument('--repeat', type=whole(1), default=3,
                         help='runs of each repeated measurement (default 3; medians)')
     parser.add_argument('--rates', type=_rates, default=list(DEFAULT_RATES),
                         help='wall-clock rates, Hz (default 100,250,500,1000)')
-    parser.add_argument('--wall-duration', type=_seconds, default=5.0,
+    parser.add_argument('--wall-duration', type=real(above=0.0), default=5.0,
                         help='measured seconds of each wall-clock run (default 5)')
-    parser.add_argument('--lockstep-duration', type=_seconds, default=40.0,
+    parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
                         help='simulated seconds of each lockstep run (default 40)')
     parser.add_argument('--lesson', type=Path,
                         help="the lesson's text, to time its own Python program (default: "

@@ -19,6 +19,7 @@ import sys
 import time
 from typing import Any, Callable, Optional, Sequence
 
+from direct_str_ros.command_line import real
 from direct_str_ros.controller_node import ControllerNode
 from direct_str_ros.executors import create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts
 from direct_str_ros.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
@@ -321,33 +322,6 @@ def report(summary: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f'{text!r} must be a finite number > 0')
-    return value
-
-
-def _rate(text: str) -> float:
-    value = _positive(text)
-    if value > MAX_RATE_HZ:
-        raise argparse.ArgumentTypeError(f'{text!r} must be <= {MAX_RATE_HZ:g}')
-    return value
-
-
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not math.isfinite(value) or value < 0.0:
-        raise argparse.ArgumentTypeError(f'{text!r} must be a finite number >= 0')
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """
     Return the command-line parser of ``run_scenario``.
@@ -363,15 +337,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--params-file', type=Path, metavar='FILE',
                         help='ROS 2 parameter file (sections per node name with '
                              'ros__parameters), e.g. config/lesson_study.yaml')
-    parser.add_argument('--duration', type=_positive, metavar='SECONDS',
+    parser.add_argument('--duration', type=real(above=0.0), metavar='SECONDS',
                         help='simulated seconds (default: lockstep_clock duration in the '
                              f'file, else {DEFAULT_DURATION:g})')
-    parser.add_argument('--rate', type=_rate, metavar='HZ',
+    parser.add_argument('--rate', type=real(above=0.0, at_most=MAX_RATE_HZ), metavar='HZ',
                         help=f'sample rate of every node (default: rate_hz in the file, else '
                              f'{DEFAULT_RATE_HZ:g})')
     parser.add_argument('--output-dir', type=Path, default=Path('.'), metavar='DIR',
                         help='where to write the results (default: the current directory)')
-    parser.add_argument('--rms-from', type=_non_negative, default=DEFAULT_RMS_FROM,
+    parser.add_argument('--rms-from', type=real(at_least=0.0), default=DEFAULT_RMS_FROM,
                         metavar='SECONDS',
                         help=f'RMS error over t >= this (default {DEFAULT_RMS_FROM:g})')
     parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,

@@ -35,7 +35,9 @@ def test_short_run_writes_csv_plot_and_summary(tmp_path, capsys):
 
 @pytest.mark.parametrize('args, message', [
     (['--rate', '-5'], "'-5' must be a finite number > 0"),
-    (['--duration', 'nan'], "'nan' must be a finite number > 0"),
+    (['--duration', 'nan'], "'nan' must be a finite number"),
+    (['--duration', '0'], "'0' must be a finite number > 0"),
+    (['--rms-from', '-1'], "'-1' must be a finite number >= 0"),
     (['--rate', '1e9'], 'must be <= 100000'),
 ])
 def test_bad_command_line_is_refused(args, message, capsys):
