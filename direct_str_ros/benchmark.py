@@ -559,6 +559,19 @@ def markdown(results: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def _plain(value: Any) -> Any:
+    """Return ``value`` as plain JSON data: NumPy scalars as numbers, NaN as None."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def _rates(text: str) -> list[float]:
     try:
         rates = [float(part) for part in text.split(',') if part]
@@ -659,7 +672,8 @@ def main(args: Optional[list[str]] = None) -> int:
         results['profile'] = bench_profile(4.0)
     report = markdown(results)
     print(report)
-    options.output.write_text(json.dumps(results, indent=2) + '\n', encoding='utf-8')
+    options.output.write_text(
+        json.dumps(_plain(results), indent=2, allow_nan=False) + '\n', encoding='utf-8')
     written = [options.output]
     if options.markdown is not None:
         options.markdown.write_text(report, encoding='utf-8')

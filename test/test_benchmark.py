@@ -89,3 +89,22 @@ def test_bad_options_are_refused(args, message, capsys):
 def test_missing_lesson_file_is_refused(tmp_path, capsys):
     assert main(['--sections', 'core', '--lesson', str(tmp_path / 'none.txt')]) == 2
     assert 'no such file' in capsys.readouterr().err
+
+
+def test_every_section_runs_on_the_real_nodes(tmp_path):
+    """A short run of each section: the benchmark works end to end (numbers not judged)."""
+    output = tmp_path / 'b.json'
+    assert main(['--sections', 'lockstep,wall,profile', '--repeat', '1', '--rates', '200',
+                 '--lockstep-duration', '0.5', '--wall-duration', '0.5',
+                 '--output', str(output)]) == 0
+    results = json.loads(output.read_text())
+    assert [(row['mode'], row['executor']) for row in results['lockstep']] == [
+        ('one process', 'events'), ('one process', 'single'), ('one per node', 'events'),
+        ('one per node', 'single')]
+    assert all(row['wall_s'] > 0 for row in results['lockstep'])
+    assert len(results['wall']) == 3
+    for row in results['wall']:
+        assert row['rate_hz'] == 200.0
+        assert row['achieved_rate_hz'] > 0
+        assert row['controller_offset_us'] == 1250.0
+    assert results['profile'] and results['profile'][0]['calls'] > 0

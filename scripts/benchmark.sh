@@ -1,0 +1,6 @@
+#!/usr/bin/env bash
+# Install (scripts/bootstrap.sh) and run the benchmark (about 8 minutes); extra arguments go
+# to it, e.g. --markdown benchmark.md, --sections core,lockstep, --rates 500,1000.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
+exec "$venv/bin/benchmark" "$@"
