@@ -385,6 +385,9 @@ class SampledNode(Node):
                                  f"period at rate_hz = {values['rate_hz']:g}")
         if offset and values['lockstep']:
             raise ParameterError('tick_offset', offset, 'must be 0 in lockstep mode')
+        log = values['timing_log']
+        if log and not Path(log).parent.is_dir():
+            raise ParameterError('timing_log', log, 'its directory must exist')
         if values['lockstep'] and not values['use_sim_time']:
             raise ParameterError(
                 'lockstep', True, 'requires use_sim_time:=true (the lockstep_clock drives time)')

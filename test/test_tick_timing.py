@@ -30,6 +30,7 @@ def test_ticks_fall_on_the_phased_grid():
     ({'tick_offset': 0.01}, "'tick_offset' = 0.01 is invalid: must be in [0, 0.01) s"),
     ({'tick_offset': -0.001}, 'tick_offset'),
     ({'tick_offset': 0.001, 'lockstep': True}, 'must be 0 in lockstep mode'),
+    ({'timing_log': '/nonexistent/dir/plant.npz'}, 'its directory must exist'),
 ])
 def test_invalid_offset_is_refused(values, message):
     with ros_context() as context:
