@@ -368,6 +368,18 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
     return result
 
 
+def median_of(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """
+    Return the median of each measurement over several runs (per key, also inside dicts).
+
+    :param runs: the runs' results, with the same keys
+    :return: the medians
+    """
+    first = runs[0]
+    return {key: median_of([run[key] for run in runs]) if isinstance(first[key], dict)
+            else statistics.median(float(run[key]) for run in runs) for key in first}
+
+
 def bench_wall_one_process(rate: float, duration: float, executor: str,
                            directory: Path) -> dict[str, Any]:
     """
@@ -405,10 +417,13 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
                 executor_.spin_until_future_complete(
                     nodes['controller'].progress_future(), timeout_sec=0.5)
 
+        def callbacks_cpu() -> dict[str, int]:
+            return {name: node.tick_log.callback_cpu_ns for name, node in nodes.items()}
+
         spin_for(1.0)
-        cpu0, window0 = time.process_time(), time.monotonic_ns()
+        cpu0, callbacks0, window0 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
         spin_for(duration)
-        cpu1, window1 = time.process_time(), time.monotonic_ns()
+        cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
         executor_.shutdown()
     finally:
         for node in nodes.values():
@@ -420,8 +435,10 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     span = (window1 - window0) / 1e9
     result = loop_metrics(logs, (window0, window1), rate)
     result['cpu_process_s_per_s'] = (cpu1 - cpu0) / span
+    # Per node: the thread time of its own callbacks; the executor and DDS are the rest of
+    # the process's time.
     result['cpu_callbacks_s_per_s'] = {
-        name: float(logs[name]['callback_cpu_ns']) / 1e9 / (span + 1.0) for name in logs}
+        name: (callbacks1[name] - callbacks0[name]) / 1e9 / span for name in nodes}
     result['controller_offset_us'] = phase['controller'] * 1e6
     return result
 
@@ -530,15 +547,20 @@ def markdown(results: dict[str, Any]) -> str:
                   'Controller tick period error |actual - nominal| and missed ticks from the '
                   "controller's own log; latency from the plant having published y to the "
                   'controller having published the control computed from it; the controller '
-                  'ticks `tick_offset` after the plant.', '',
+                  'ticks `tick_offset` after the plant. CPU: seconds per second of each node '
+                  "process, or, in one process, of the whole process and of each node's own "
+                  'callbacks.', '',
                   '| nodes | executor | rate Hz | achieved Hz | period error p50 / p99 / max '
                   '(% of period) | missed % (worst node) | latency p50 / p99 us | offset us | '
                   'CPU s/s |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
         for row in wall:
             cpu = row['cpu_process_s_per_s']
-            cpu_text = (f'{cpu:.2f} (process)' if isinstance(cpu, float) else
-                        ', '.join(f"{name.split('_')[-1]} {value:.2f}"
-                                  for name, value in cpu.items()))
+            per_node = cpu if isinstance(cpu, dict) else row['cpu_callbacks_s_per_s']
+            cpu_text = ', '.join(f"{name.split('_')[-1]} {value:.2f}"
+                                 for name, value in per_node.items())
+            if not isinstance(cpu, dict):
+                cpu_text = f'process {cpu:.2f}: callbacks {cpu_text}'
+
             lines.append(
                 f"| {row['mode']} | {row['executor']} | {row['rate_hz']:g} | "
                 f"{row['achieved_rate_hz']:.1f} | {row['period_error_p50_pct']:.1f} / "
@@ -662,9 +684,15 @@ def main(args: Optional[list[str]] = None) -> int:
                         ('one process', 'events', bench_wall_one_process),
                         ('one process', 'single', bench_wall_one_process),
                         ('one per node', 'events', bench_wall_processes)):
-                    log(f'wall clock, {mode}, {executor}, {rate:g} Hz')
-                    row = function(rate, options.wall_duration, executor, Path(directory))
-                    row.update({'mode': mode, 'executor': executor, 'rate_hz': rate})
+                    runs = []
+                    for index in range(options.repeat):
+                        log(f'wall clock, {mode}, {executor}, {rate:g} Hz: run '
+                            f'{index + 1}/{options.repeat}')
+                        runs.append(function(rate, options.wall_duration, executor,
+                                             Path(directory)))
+                    row = median_of(runs)
+                    row.update({'mode': mode, 'executor': executor, 'rate_hz': rate,
+                                'runs': len(runs)})
                     rows.append(row)
         results['wall'] = rows
     if 'profile' in sections:

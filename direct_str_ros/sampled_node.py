@@ -252,6 +252,11 @@ class SampledNode(Node):
         self._checkpoint = (self._tick + max(1, round(0.5e9 / self._period_ns)), future)
         return future
 
+    @property
+    def tick_log(self) -> Optional[TickLog]:
+        """Return the per-tick timing log, if ``timing_log`` asked for one."""
+        return self._tick_log
+
     def elapsed(self, now_ns: int) -> float:
         """
         Return seconds of node time since the node started.

@@ -2,7 +2,7 @@
 
 import json
 
-from direct_str_ros.benchmark import lesson_program, loop_metrics, main
+from direct_str_ros.benchmark import lesson_program, loop_metrics, main, median_of
 import numpy as np
 import pytest
 
@@ -108,3 +108,9 @@ def test_every_section_runs_on_the_real_nodes(tmp_path):
         assert row['achieved_rate_hz'] > 0
         assert row['controller_offset_us'] == 1250.0
     assert results['profile'] and results['profile'][0]['calls'] > 0
+
+
+def test_median_of_runs_is_taken_per_measurement():
+    runs = [{'a': 1.0, 'cpu': {'x': 3.0}}, {'a': 5.0, 'cpu': {'x': 1.0}},
+            {'a': 2.0, 'cpu': {'x': 2.0}}]
+    assert median_of(runs) == {'a': 2.0, 'cpu': {'x': 2.0}}
