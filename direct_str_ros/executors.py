@@ -2,8 +2,8 @@
 The executors the package spins its nodes with, and the one way it spins them.
 
 ``events`` (rclpy.experimental.EventsExecutor, the default) runs the callbacks from C++; on
-this project's benchmark (docs/benchmark.md) the lesson's 40 s study in lockstep takes 7.0 s
-of wall time with it against 40.1 s with ``single`` (SingleThreadedExecutor), and a
+this project's benchmark (docs/benchmark.md) the lesson's 40 s study in lockstep takes 6.8 s
+of wall time with it against 39.9 s with ``single`` (SingleThreadedExecutor), and a
 wall-clock process uses a third of the CPU; its lockstep runs are bit-identical to the
 offline loop (tested). Two of its quirks (rclpy 7.1.6) shape how it is spun: ``spin()``
 does not return on Ctrl-C (the process hangs at full CPU until killed), and
