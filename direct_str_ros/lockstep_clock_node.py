@@ -73,8 +73,6 @@ class LockstepClock(Node):
         self._tick = 0
         self._progressed = False
         self.finished = False
-        #: completed with the last tick once the run is over
-        self.done = Future()
         self._checkpoint: Optional[tuple[int, Future]] = None
         #: monotonic seconds when every node had published tick 1, and when the run ended
         self.first_tick_done: Optional[float] = None
@@ -150,7 +148,6 @@ class LockstepClock(Node):
             if self._tick == self._last_tick:
                 self.finished = True
                 self.finished_at = time.monotonic()
-                self.done.set_result(self._tick)
                 self._reach_checkpoint()
                 self.get_logger().info(f'lockstep run finished at t = {self.time:g} s')
                 return
