@@ -27,7 +27,11 @@ setup(
     install_requires=['setuptools', 'numpy', 'PyYAML', 'matplotlib'],
     extras_require={
         'ros': ROS_WHEELS,
+        # The compiled offline loop (direct_str_ros.compiled_loop); everything else runs
+        # without it.
+        'fast': ['numba'],
         'test': [
+            'numba',
             'pytest',
             'colcon-common-extensions',
             'catkin_pkg',

@@ -172,6 +172,7 @@ def bench_core(repeats: int, lesson: Optional[Path]) -> dict[str, Any]:
     :param lesson: the lesson's text, or None for the built-in RK4 stand-in
     :return: the measurements
     """
+    from direct_str_ros import compiled_loop
     from direct_str_ros.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
     from direct_str_ros.continuous_study import simulate_continuous
     from direct_str_ros.sampled_loop import Scenario, simulate
@@ -192,6 +193,12 @@ def bench_core(repeats: int, lesson: Optional[Path]) -> dict[str, Any]:
             return simulate_continuous(Scenario())
     log(f'core: {reference_name}')
     lesson_seconds = median_time(reference, max(1, repeats // 2))
+    compiled = None
+    if compiled_loop.available():
+        log('core: compiled offline loop')
+        compiled_loop.simulate_compiled(Scenario())  # compile (or load the cache) first
+        compiled = median_time(lambda: compiled_loop.simulate_compiled(Scenario()),
+                               max(repeats, 5))
     return {
         'controller_tick_us': tick * 1e6,
         'offline_run_s': offline,
@@ -199,6 +206,8 @@ def bench_core(repeats: int, lesson: Optional[Path]) -> dict[str, Any]:
         'lesson_reference': reference_name,
         'lesson_run_s': lesson_seconds,
         'speedup': lesson_seconds / offline,
+        'compiled_run_s': compiled,
+        'compiled_speedup': None if compiled is None else lesson_seconds / compiled,
     }
 
 
@@ -530,8 +539,14 @@ def markdown(results: dict[str, Any]) -> str:
                   f"{core['offline_run_s'] * 1e3:.1f} ms |",
                   f"| {core['lesson_reference']}, 20,000 RK4 steps | "
                   f"{core['lesson_run_s'] * 1e3:.1f} ms |",
-                  f"| offline loop speed-up over the lesson's program | "
-                  f"{core['speedup']:.0f}x |", '']
+                  "| offline loop speed-up over the lesson's program | "
+                  f"{core['speedup']:.1f}x |"]
+        if core.get('compiled_run_s') is not None:
+            lines += ['| compiled offline loop (`compiled_loop`, numba), same 40 s | '
+                      f"{core['compiled_run_s'] * 1e3:.2f} ms |",
+                      "| compiled loop speed-up over the lesson's program | "
+                      f"{core['compiled_speedup']:.0f}x |"]
+        lines.append('')
     lockstep = results.get('lockstep')
     if lockstep:
         lines += ['## Lockstep on simulated time (the study: 40 s at 500 Hz)', '',

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import math
 
 from direct_str_ros.validation import ParameterError, require_finite
+import numpy as np
 
 #: The waveforms a :class:`ReferenceSignal` can generate.
 WAVEFORMS = ('sine', 'square', 'step', 'constant')
@@ -71,3 +72,21 @@ class ReferenceSignal:
         if c.waveform == 'step':
             return c.offset + (c.amplitude if t >= c.step_time else 0.0)
         return c.offset
+
+    def values(self, t: np.ndarray) -> np.ndarray:
+        """
+        Return ``r`` at many times at once (NumPy; equal to :meth:`value` to rounding).
+
+        :param t: seconds since the generator started
+        :return: the command at each time
+        """
+        c = self.config
+        t = np.asarray(t, dtype=float)
+        if c.waveform == 'sine':
+            return c.offset + c.amplitude * np.sin(c.angular_frequency * t)
+        if c.waveform == 'square':
+            phase = np.mod(c.angular_frequency * t, 2.0 * math.pi)
+            return c.offset + np.where(phase < math.pi, c.amplitude, -c.amplitude)
+        if c.waveform == 'step':
+            return c.offset + np.where(t >= c.step_time, c.amplitude, 0.0)
+        return np.full(t.shape, c.offset)

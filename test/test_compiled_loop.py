@@ -1,0 +1,50 @@
+"""The compiled offline loop against the pure core's offline loop."""
+
+from direct_str_ros.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.compiled_loop import available, simulate_compiled
+from direct_str_ros.plant import PlantConfig
+from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig, WAVEFORMS
+from direct_str_ros.sampled_loop import Scenario, simulate
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(not available(), reason='numba is not installed')
+
+SCENARIOS = {
+    'lesson': Scenario(),
+    'changes inside ticks, negative b, square wave': Scenario(
+        rate_hz=1000.0, duration=6.0,
+        plant=PlantConfig(initial_output=0.2, schedule_times=[0.0, 1.0005, 3.00025],
+                          schedule_a=[-0.6, 0.3, -2.0], schedule_b=[-1.2, -0.5, -2.0]),
+        reference=ReferenceSignalConfig(waveform='square', angular_frequency=3.0),
+        law=AdaptiveLawConfig(sign_b=-1, gamma_y=0.7, initial_gain_r=-0.3),
+        safe_control=0.1),
+    'step at 333 Hz': Scenario(
+        rate_hz=333.0, duration=4.0,
+        reference=ReferenceSignalConfig(waveform='step', step_time=0.5)),
+}
+
+
+@pytest.mark.parametrize('name', SCENARIOS)
+def test_compiled_loop_equals_the_pure_core(name):
+    scenario = SCENARIOS[name]
+    reference, compiled = simulate(scenario), simulate_compiled(scenario)
+    assert set(compiled) == set(reference)
+    for column, values in reference.items():
+        assert np.all(np.isfinite(values)), column
+        np.testing.assert_allclose(compiled[column], values, rtol=1e-12, atol=1e-12,
+                                   err_msg=column)
+
+
+def test_lesson_study_is_bit_identical():
+    reference, compiled = simulate(Scenario()), simulate_compiled(Scenario())
+    for column, values in reference.items():
+        assert np.array_equal(compiled[column], values), column
+
+
+@pytest.mark.parametrize('waveform', WAVEFORMS)
+def test_vectorized_command_equals_the_scalar_one(waveform):
+    signal = ReferenceSignal(ReferenceSignalConfig(waveform=waveform, angular_frequency=2.0))
+    times = np.arange(5001) * 0.002
+    np.testing.assert_allclose(signal.values(times), [signal.value(t) for t in times],
+                               rtol=0, atol=1e-15)
