@@ -575,7 +575,6 @@ def markdown(results: dict[str, Any]) -> str:
                                  for name, value in per_node.items())
             if not isinstance(cpu, dict):
                 cpu_text = f'process {cpu:.2f}: callbacks {cpu_text}'
-
             lines.append(
                 f"| {row['mode']} | {row['executor']} | {row['rate_hz']:g} | "
                 f"{row['achieved_rate_hz']:.1f} | {row['period_error_p50_pct']:.1f} / "
