@@ -54,7 +54,6 @@ setup(
     maintainer_email='maintainers@direct-str-ros.dev',
     description='Direct self-tuning regulator (direct MRAC) as a suite of ROS 2 nodes.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'plant = direct_str_ros.plant_node:main',
