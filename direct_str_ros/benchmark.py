@@ -30,6 +30,7 @@ import os
 from pathlib import Path
 import platform
 import pstats
+import signal
 import statistics
 import subprocess
 import sys
@@ -240,22 +241,24 @@ def start_node(name: str, *ros_args: str, executor: str = 'events') -> subproces
          '--ros-args', *ros_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def stop(processes: list[subprocess.Popen]) -> None:
+def stop(processes: list[subprocess.Popen]) -> list[int]:
     """
     Stop processes like Ctrl-C; kill what does not exit within 15 s.
 
     :param processes: the processes
+    :return: their exit codes
     """
-    import signal
     for process in processes:
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
+    codes = []
     for process in processes:
         try:
-            process.wait(timeout=15)
+            codes.append(process.wait(timeout=15))
         except subprocess.TimeoutExpired:
             process.kill()
-            process.wait()
+            codes.append(process.wait())
+    return codes
 
 
 def bench_lockstep_processes(executor: str, duration: float, rate: float) -> float:

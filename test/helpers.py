@@ -1,12 +1,12 @@
 """Shared helpers for the integration tests: contexts, bounded spins, a manual /clock."""
 
 from contextlib import contextmanager
-import signal
 import subprocess
 import sys
 import time
 from typing import Callable, Iterator
 
+from direct_str_ros.benchmark import stop as stop_processes  # noqa: F401 (for the tests)
 from direct_str_ros.qos import DATA_QOS
 import rclpy
 from rclpy.context import Context
@@ -148,23 +148,3 @@ def start_node(module: str, *ros_args: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, '-m', f'direct_str_ros.{module}', '--ros-args', *ros_args],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def stop_processes(processes: list[subprocess.Popen]) -> list[int]:
-    """
-    Interrupt every process like Ctrl-C; kill whatever does not exit within 15 s.
-
-    :param processes: the processes
-    :return: their exit codes
-    """
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    codes = []
-    for process in processes:
-        try:
-            codes.append(process.wait(timeout=15))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            codes.append(process.wait())
-    return codes
