@@ -58,26 +58,23 @@ def create_executor(name: str, context: Context) -> Executor:
     raise ValueError(f'unknown executor {name!r}: must be one of {list(EXECUTORS)}')
 
 
-def spin(executor: Executor, context: Context, until: Optional[Callable[[], bool]] = None,
-         progress: Optional[Callable[[], Future]] = None) -> None:
+def spin(executor: Executor, context: Context, progress: Callable[[], Future],
+         until: Optional[Callable[[], bool]] = None) -> None:
     """
     Spin from the calling (main) thread until the context shuts down or ``until()`` holds.
 
-    With ``progress``, the executor runs uninterrupted until the future it returns completes
-    (or 0.5 s pass idle): EventsExecutor then dispatches every callback from C++, instead of
+    The executor runs uninterrupted until the future ``progress()`` returns completes (or
+    0.5 s pass idle): EventsExecutor then dispatches every callback from C++, instead of
     returning to Python after each one as ``spin_once`` does.
 
     :param executor: the executor holding the nodes
     :param context: its context (Ctrl-C shuts it down)
-    :param until: an optional stop condition
     :param progress: returns a future completed after a while of the nodes' progress
+    :param until: an optional stop condition
     """
     while context.ok() and (until is None or not until()):
         try:
-            if progress is None:
-                executor.spin_once(timeout_sec=0.5)
-            else:
-                executor.spin_until_future_complete(progress(), timeout_sec=0.5)
+            executor.spin_until_future_complete(progress(), timeout_sec=0.5)
         except Exception:
             if context.ok():
                 raise

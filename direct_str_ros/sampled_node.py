@@ -286,7 +286,8 @@ class SampledNode(Node):
         tolerance = max(ALIGN_TOLERANCE_NS, ALIGN_TOLERANCE * self._period_ns)
         if late_ns > tolerance and self._align_attempts < 10:
             # Fired late (the executor was busy, or not spinning yet): aim at the next grid
-            # point rather than fix a wrong phase for good. Only before the first tick.
+            # point rather than fix a wrong phase for good. Only while (re)aligning: at
+            # start and after a change of rate_hz.
             self._timer = self.create_timer(
                 seconds(self._period_ns - late_ns), self._on_aligned)
             return
@@ -494,8 +495,8 @@ def run_node(node_class: Callable[[], Node], args: Optional[list[str]] = None,
         node = node_class(context=context)
         executor = create_executor(options.executor, context)
         executor.add_node(node)
-        spin(executor, context, None if until is None else lambda: until(node),
-             node.progress_future)
+        spin(executor, context, node.progress_future,
+             None if until is None else lambda: until(node))
     except (ParameterError, ParameterException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
