@@ -27,12 +27,13 @@ setup(
     install_requires=['setuptools', 'numpy', 'PyYAML', 'matplotlib'],
     extras_require={
         'ros': ROS_WHEELS,
-        # The compiled offline loop (direct_str_ros.compiled_loop); everything else runs
-        # without it.
+        # The compiled offline loop (direct_str_ros.offline.compiled_loop); everything else
+        # runs without it.
         'fast': ['numba'],
         'test': [
             'numba',
             'pytest',
+            'pytest-timeout',
             'colcon-common-extensions',
             'catkin_pkg',
             'ros-jazzy-ament-flake8',
@@ -56,13 +57,13 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant = direct_str_ros.plant_node:main',
-            'reference_generator = direct_str_ros.reference_generator_node:main',
-            'reference_model = direct_str_ros.reference_model_node:main',
-            'controller = direct_str_ros.controller_node:main',
-            'lockstep_clock = direct_str_ros.lockstep_clock_node:main',
-            'run_scenario = direct_str_ros.scenario:main',
-            'benchmark = direct_str_ros.benchmark:main',
+            'plant = direct_str_ros.nodes.plant_node:main',
+            'reference_generator = direct_str_ros.nodes.reference_generator_node:main',
+            'reference_model = direct_str_ros.nodes.reference_model_node:main',
+            'controller = direct_str_ros.nodes.controller_node:main',
+            'lockstep_clock = direct_str_ros.nodes.lockstep_clock_node:main',
+            'run_scenario = direct_str_ros.tools.scenario:main',
+            'benchmark = direct_str_ros.tools.benchmark:main',
         ],
     },
 )

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Install (scripts/bootstrap.sh) and run the benchmark (about 7 minutes); extra arguments go
-# to it, e.g. --markdown benchmark.md, --sections core,lockstep, --rates 500,1000.
+# Install (scripts/bootstrap.sh) and run the benchmark (about 7 minutes) with the lesson's
+# own program as the reference of its core section (benchmarks/lesson_program.py); extra
+# arguments go to it, e.g. --markdown benchmark.md, --sections core,lockstep, --rates 500,1000,
+# --lesson FILE.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
-exec "$venv/bin/benchmark" "$@"
+exec "$venv/bin/python" "$repo/benchmarks/lesson_program.py" "$@"

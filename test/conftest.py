@@ -1,13 +1,59 @@
 """
-Test configuration: keep every DDS participant on the loopback, in a domain of its own.
+Test configuration: DDS on the loopback in a domain of its own; owned resources as fixtures.
 
 Both variables must be set before rclpy creates a context, so they are set here, before any
-test module is imported. Subprocesses started by the tests inherit them.
+test module is imported. Subprocesses started by the tests inherit them. Without a
+``ROS_DOMAIN_ID`` from outside (``scripts/env.sh`` sets one it holds a lock on), the session
+takes a free domain the same way, so that two test runs on one host never share one.
 """
 
+import fcntl
 import os
+from pathlib import Path
+import tempfile
 
+import pytest
+
+
+def _lock_free_domain() -> int:
+    """Return a ROS domain id (1..101) that no other run holds, holding its lock file."""
+    directory = Path(tempfile.gettempdir())
+    for domain in range(1, 102):
+        handle = open(directory / f'direct_str_ros_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _LOCKS.append(handle)  # held (open) until the test process exits
+        return domain
+    raise RuntimeError('every ROS domain id 1..101 is held by another test run')
+
+
+_LOCKS: list = []
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-# A domain of this test run's own (CI sets one explicitly); 1..100 are valid on Linux.
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.pop('ROS_STATIC_PEERS', None)
+if 'ROS_DOMAIN_ID' not in os.environ:
+    os.environ['ROS_DOMAIN_ID'] = str(_lock_free_domain())
+
+
+@pytest.fixture
+def ros():
+    """Yield a :class:`helpers.RosSession`; everything it owns is cleaned up afterwards."""
+    from helpers import RosSession
+    session = RosSession()
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+@pytest.fixture
+def processes():
+    """Yield a list to put started processes in; each is stopped (or killed) afterwards."""
+    from direct_str_ros.tools.processes import stop
+    started: list = []
+    try:
+        yield started
+    finally:
+        stop(started)

@@ -1,13 +1,15 @@
-"""Shared helpers for the integration tests: contexts, bounded spins, a manual /clock."""
+"""
+Shared helpers for the integration tests: owned ROS resources, bounded spins, a manual /clock.
 
-from contextlib import contextmanager
-import subprocess
-import sys
+Everything a test creates through :class:`RosSession` (the ``ros`` fixture) is destroyed in
+reverse order when the test ends, whether it passed or failed; every wait is bounded by an
+explicit condition and fails the test with what it waited for.
+"""
+
 import time
-from typing import Callable, Iterator
+from typing import Callable
 
-from direct_str_ros.benchmark import stop as stop_processes  # noqa: F401 (for the tests)
-from direct_str_ros.qos import DATA_QOS
+from direct_str_ros.nodes.qos import DATA_QOS
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -20,15 +22,48 @@ from std_msgs.msg import Float64
 WAIT = 20.0
 
 
-@contextmanager
-def ros_context() -> Iterator[Context]:
-    """Yield a fresh, initialised rclpy context, shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context, args=[])
-    try:
-        yield context
-    finally:
-        context.try_shutdown()
+class RosSession:
+    """A fresh rclpy context and the nodes and executors created on it, cleaned up together."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, args=[])
+        self._owned: list = []
+
+    def node(self, node: Node) -> Node:
+        """
+        Own a node: it is destroyed when the session closes.
+
+        :param node: the node
+        :return: the same node
+        """
+        self._owned.append(node)
+        return node
+
+    def executor(self, *nodes: Node) -> SingleThreadedExecutor:
+        """
+        Return an owned single-threaded executor holding ``nodes``.
+
+        :param nodes: the nodes to add
+        :return: the executor
+        """
+        executor = SingleThreadedExecutor(context=self.context)
+        self._owned.append(executor)
+        for node in nodes:
+            executor.add_node(node)
+        return executor
+
+    def close(self) -> None:
+        """Shut down executors, destroy nodes (newest first), shut the context down."""
+        try:
+            for resource in reversed(self._owned):
+                if isinstance(resource, SingleThreadedExecutor):
+                    resource.shutdown()
+                else:
+                    resource.destroy_node()
+        finally:
+            self._owned.clear()
+            self.context.try_shutdown()
 
 
 def spin_until(executor, condition: Callable[[], bool], timeout: float = WAIT,
@@ -99,20 +134,6 @@ class Driver(Node):
         self.pubs[topic].publish(Float64(data=value))
 
 
-def make_executor(context: Context, *nodes: Node) -> SingleThreadedExecutor:
-    """
-    Return a single-threaded executor on ``context`` holding ``nodes``.
-
-    :param context: the rclpy context
-    :param nodes: the nodes to add
-    :return: the executor
-    """
-    executor = SingleThreadedExecutor(context=context)
-    for node in nodes:
-        executor.add_node(node)
-    return executor
-
-
 def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
     """
     Set simulated time and spin until ``node`` has run its tick at that time.
@@ -122,7 +143,7 @@ def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
 
     :param executor: the executor spinning ``driver`` and ``node``
     :param driver: publishes /clock
-    :param node: a :class:`~direct_str_ros.sampled_node.SampledNode`
+    :param node: a :class:`~direct_str_ros.nodes.sampled_node.SampledNode`
     :param nanoseconds: the new time; a multiple of the node's period
     """
     before = node.ticks
@@ -135,16 +156,3 @@ def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
             executor.spin_once(timeout_sec=0.01)
             if node.ticks != before:
                 break
-
-
-def start_node(module: str, *ros_args: str) -> subprocess.Popen:
-    """
-    Start one node in a process of its own, as ``ros2 run`` would.
-
-    :param module: the node's module in direct_str_ros, e.g. ``'plant_node'``
-    :param ros_args: arguments after ``--ros-args``
-    :return: the process, its output captured
-    """
-    return subprocess.Popen(
-        [sys.executable, '-m', f'direct_str_ros.{module}', '--ros-args', *ros_args],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

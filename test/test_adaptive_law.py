@@ -2,11 +2,12 @@
 
 import math
 
-from direct_str_ros.adaptive_law import (
-    AdaptiveLawConfig, clamp_integration_step, DirectAdaptiveLaw, MAX_STEP_PERIODS)
-from direct_str_ros.discretization import zoh_step
-from direct_str_ros.matching import ideal_gains
-from direct_str_ros.validation import ParameterError
+from direct_str_ros.core.adaptive_law import (
+    AdaptiveLawConfig, clamp_integration_step, control, DirectAdaptiveLaw, gain_rate,
+    integrate_gains, LawSettings, MAX_STEP_PERIODS)
+from direct_str_ros.core.discretization import zoh_step
+from direct_str_ros.core.matching import ideal_gains
+from direct_str_ros.core.validation import ParameterError
 import pytest
 
 
@@ -82,13 +83,14 @@ def test_non_finite_update_is_discarded_and_gains_stay_finite():
     assert law.gains == (0.5, 0.25)
 
 
-def test_modifications_change_the_rate_in_order():
-    def leakage(rate, gains, phi, e):
-        return rate[0] - 0.1 * gains[0], rate[1] - 0.1 * gains[1]
-
-    law = DirectAdaptiveLaw(
-        AdaptiveLawConfig(initial_gain_y=1.0, initial_gain_r=2.0), modifications=[leakage])
-    assert law.gain_rate(0.0, 0.0, 0.0) == (-0.1, -0.2)
+def test_the_law_is_plain_functions_of_numbers_that_the_class_calls():
+    settings = AdaptiveLawConfig(gamma_y=2.0, gamma_r=0.5, sign_b=-1).settings()
+    assert settings == LawSettings(-1.0, 2.0, 0.5)
+    assert control(0.1, 0.4, 1.2, 0.8) == 0.1 * 1.2 + 0.4 * 0.8
+    assert gain_rate(settings, 1.2, 0.8, 0.2) == (2.0 * 1.2 * 0.2, 0.5 * 0.8 * 0.2)
+    assert integrate_gains(settings, 0.1, 0.4, 1.2, 0.8, 0.2, 0.01) == (
+        0.1 + 2.0 * 1.2 * 0.2 * 0.01, 0.4 + 0.5 * 0.8 * 0.2 * 0.01, True)
+    assert integrate_gains(settings, 0.1, 0.4, 1e300, 0.8, 1e300, 1.0) == (0.1, 0.4, False)
 
 
 def test_reset_restores_initial_gains_and_reconfigure_keeps_them():

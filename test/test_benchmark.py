@@ -1,10 +1,16 @@
 """The benchmark's measurements on synthetic timing logs, its lesson loader and its CLI."""
 
 import json
+from pathlib import Path
+import sys
 
-from direct_str_ros.benchmark import lesson_program, loop_metrics, main, median_of
+from direct_str_ros.tools.benchmark import loop_metrics, main, median_of
 import numpy as np
 import pytest
+
+# The comparison with the lesson's own program lives in the repository, not the package.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'benchmarks'))
+import lesson_program  # noqa: E402, I100, I202
 
 MS = 1_000_000
 
@@ -57,7 +63,7 @@ def test_lesson_program_is_loaded_from_the_lesson_text(tmp_path):
                     'if __name__ == "__main__":\n'
                     '    main()\n'
                     '\n12. C++ Implementation\n\nint main() {}\n')
-    run = lesson_program(text)
+    run = lesson_program.lesson_program(text)
     assert list(run()) == [5.0, 5.0, 5.0, 5.0]  # 6 grid points, 5 steps
 
 
@@ -66,6 +72,7 @@ def test_core_section_writes_json_and_markdown(tmp_path, capsys):
     assert main(['--sections', 'core', '--repeat', '1', '--output', str(output),
                  '--markdown', str(report)]) == 0
     core = json.loads(output.read_text())['core']
+    assert core['lesson_reference'] == "the lesson's method (RK4, NumPy per step)"
     assert 0 < core['controller_tick_us'] < 1000
     assert core['offline_run_s'] > 0 and core['lesson_run_s'] > 0
     assert core['speedup'] == pytest.approx(core['lesson_run_s'] / core['offline_run_s'])
@@ -87,10 +94,26 @@ def test_bad_options_are_refused(args, message, capsys):
 
 
 def test_missing_lesson_file_is_refused(tmp_path, capsys):
-    assert main(['--sections', 'core', '--lesson', str(tmp_path / 'none.txt')]) == 2
+    assert lesson_program.main(['--sections', 'core', '--lesson',
+                                str(tmp_path / 'none.txt')]) == 2
     assert 'no such file' in capsys.readouterr().err
 
 
+def test_the_lessons_program_is_the_reference_of_the_core_section(tmp_path):
+    text = tmp_path / 'lesson.txt'
+    text.write_text('# Chapter13_Lesson1.py\nfrom dataclasses import dataclass\n'
+                    '@dataclass(frozen=True)\nclass Configuration:\n'
+                    '    final_time: float = 0.01\n    step: float = 0.002\n'
+                    'def rk4_step(t, state, cfg):\n    return state + 1.0\n'
+                    '\n12. C++ Implementation\n')
+    output = tmp_path / 'b.json'
+    assert lesson_program.main(['--lesson', str(text), '--sections', 'core', '--repeat', '1',
+                                '--output', str(output)]) == 0
+    core = json.loads(output.read_text())['core']
+    assert core['lesson_reference'] == "the lesson's program (lesson.txt), its RK4 loop"
+
+
+@pytest.mark.slow
 def test_every_section_runs_on_the_real_nodes(tmp_path):
     """A short run of each section: the benchmark works end to end (numbers not judged)."""
     output = tmp_path / 'b.json'

@@ -1,10 +1,10 @@
-"""The compiled offline loop against the pure core's offline loop."""
+"""The compiled offline loop: the same tick loop as the pure-Python one, so the same bits."""
 
-from direct_str_ros.adaptive_law import AdaptiveLawConfig
-from direct_str_ros.compiled_loop import available, simulate_compiled
-from direct_str_ros.plant import PlantConfig
-from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig, WAVEFORMS
-from direct_str_ros.sampled_loop import Scenario, simulate
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.plant import PlantConfig
+from direct_str_ros.core.reference_signal import ReferenceSignalConfig, WAVEFORMS
+from direct_str_ros.offline.compiled_loop import available, simulate_compiled
+from direct_str_ros.offline.sampled_loop import Scenario, simulate
 import numpy as np
 import pytest
 
@@ -26,25 +26,18 @@ SCENARIOS = {
 
 
 @pytest.mark.parametrize('name', SCENARIOS)
-def test_compiled_loop_equals_the_pure_core(name):
+def test_compiled_loop_is_bit_identical_to_the_pure_python_loop(name):
     scenario = SCENARIOS[name]
     reference, compiled = simulate(scenario), simulate_compiled(scenario)
     assert set(compiled) == set(reference)
     for column, values in reference.items():
         assert np.all(np.isfinite(values)), column
-        np.testing.assert_allclose(compiled[column], values, rtol=1e-12, atol=1e-12,
-                                   err_msg=column)
-
-
-def test_lesson_study_is_bit_identical():
-    reference, compiled = simulate(Scenario()), simulate_compiled(Scenario())
-    for column, values in reference.items():
         assert np.array_equal(compiled[column], values), column
 
 
 @pytest.mark.parametrize('waveform', WAVEFORMS)
-def test_vectorized_command_equals_the_scalar_one(waveform):
-    signal = ReferenceSignal(ReferenceSignalConfig(waveform=waveform, angular_frequency=2.0))
-    times = np.arange(5001) * 0.002
-    np.testing.assert_allclose(signal.values(times), [signal.value(t) for t in times],
-                               rtol=0, atol=1e-15)
+def test_every_waveform_compiles_to_the_same_command(waveform):
+    scenario = Scenario(duration=2.0, reference=ReferenceSignalConfig(
+        waveform=waveform, angular_frequency=2.0, step_time=0.5))
+    assert np.array_equal(simulate_compiled(scenario)['reference'],
+                          simulate(scenario)['reference'])

@@ -8,9 +8,9 @@ time, and checks what the controller publishes on its topics and on /diagnostics
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from direct_str_ros.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
-from direct_str_ros.controller_node import ControllerNode
-from helpers import advance_clock, Driver, make_executor, ros_context, sim_params, spin_until
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+from direct_str_ros.nodes.controller_node import ControllerNode
+from helpers import advance_clock, Driver, sim_params, spin_until
 import pytest
 from std_srvs.srv import Trigger
 
@@ -21,19 +21,21 @@ OUTPUTS = ('control', 'controller/tracking_error', 'controller/gain_y', 'control
 class Loop:
     """A controller, a driver that feeds it, and the controller's reports."""
 
-    def __init__(self, context, **parameters):
+    def __init__(self, ros, **parameters):
         values = {'rate_hz': 100.0, 'input_timeout': 0.05, 'safe_control': 0.25,
                   'diagnostics_period': 0.1}
         values.update(parameters)
-        self.controller = ControllerNode(context=context, parameter_overrides=sim_params(**values))
-        self.driver = Driver(context, publish_to=('reference', 'plant_output', 'model_output'),
-                             listen_to=OUTPUTS)
+        self.controller = ros.node(ControllerNode(
+            context=ros.context, parameter_overrides=sim_params(**values)))
+        self.driver = ros.node(Driver(
+            ros.context, publish_to=('reference', 'plant_output', 'model_output'),
+            listen_to=OUTPUTS))
         self.diagnostics: list[DiagnosticStatus] = []
         self.driver.create_subscription(
             DiagnosticArray, '/diagnostics',
             lambda msg: self.diagnostics.extend(
-                s for s in msg.status if s.name.endswith('/controller')), 10)
-        self.executor = make_executor(context, self.controller, self.driver)
+                s for s in msg.status if s.name == 'controller: adaptive control'), 10)
+        self.executor = ros.executor(self.controller, self.driver)
         self.tick = 0
         spin_until(self.executor, lambda: all(
             self.driver.pubs[t].get_subscription_count() > 0 for t in self.driver.pubs) and all(
@@ -71,18 +73,10 @@ class Loop:
         spin_until(self.executor, lambda: len(self.diagnostics) > count, what='diagnostics')
         return self.diagnostics[-1]
 
-    def close(self):
-        self.executor.shutdown()
-        self.controller.destroy_node()
-        self.driver.destroy_node()
-
 
 @pytest.fixture
-def loop():
-    with ros_context() as context:
-        loop = Loop(context)
-        yield loop
-        loop.close()
+def loop(ros):
+    return Loop(ros)
 
 
 def values_of(status: DiagnosticStatus) -> dict[str, str]:
@@ -173,22 +167,20 @@ def test_reset_service_restores_the_initial_gains(loop):
     assert loop.controller.gains == (0.0, 0.0)
 
 
-def test_gains_integrate_over_the_measured_interval_clamped_after_a_stall():
-    with ros_context() as context:
-        loop = Loop(context, input_timeout=10.0)
-        law = DirectAdaptiveLaw(AdaptiveLawConfig())
-        loop.fresh_step()
-        law.step(0.5, 1.0, 0.4, 0.01)
-        # The next tick comes 1.5 periods after the last one: integrate over 0.015 s.
-        loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
-        ticks = loop.controller.ticks
-        advance_clock(loop.executor, loop.driver, loop.controller, 25_000_000)
-        assert loop.controller.ticks == ticks + 1
-        expected = law.step(0.5, 1.0, 0.4, 0.015)
-        assert loop.controller.gains == (expected.gain_y, expected.gain_r)
-        # A stall of 0.5 s: the step is clamped to two periods, 0.02 s.
-        loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
-        advance_clock(loop.executor, loop.driver, loop.controller, 525_000_000)
-        expected = law.step(0.5, 1.0, 0.4, 0.02)
-        assert loop.controller.gains == (expected.gain_y, expected.gain_r)
-        loop.close()
+def test_gains_integrate_over_the_measured_interval_clamped_after_a_stall(ros):
+    loop = Loop(ros, input_timeout=10.0)
+    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    loop.fresh_step()
+    law.step(0.5, 1.0, 0.4, 0.01)
+    # The next tick comes 1.5 periods after the last one: integrate over 0.015 s.
+    loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
+    ticks = loop.controller.ticks
+    advance_clock(loop.executor, loop.driver, loop.controller, 25_000_000)
+    assert loop.controller.ticks == ticks + 1
+    expected = law.step(0.5, 1.0, 0.4, 0.015)
+    assert loop.controller.gains == (expected.gain_y, expected.gain_r)
+    # A stall of 0.5 s: the step is clamped to two periods, 0.02 s.
+    loop.feed(reference=1.0, plant_output=0.5, model_output=0.4)
+    advance_clock(loop.executor, loop.driver, loop.controller, 525_000_000)
+    expected = law.step(0.5, 1.0, 0.4, 0.02)
+    assert loop.controller.gains == (expected.gain_y, expected.gain_r)

@@ -2,7 +2,7 @@
 
 import math
 
-from direct_str_ros.discretization import zoh_coefficients, zoh_step
+from direct_str_ros.core.discretization import zoh_coefficients, zoh_step
 import pytest
 
 

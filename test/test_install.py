@@ -8,17 +8,18 @@ The ROS way: ``colcon build`` installs every executable where ``ros2 run`` finds
 import os
 from pathlib import Path
 import shutil
-import signal
 import subprocess
 import sys
 
-from helpers import Driver, make_executor, ros_context, spin_until
+from direct_str_ros.tools.processes import stop
+from helpers import Driver, spin_until
 import pytest
 
 PACKAGE = 'direct_str_ros'
 SOURCE = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('plant', 'reference_generator', 'reference_model', 'controller',
                'lockstep_clock', 'run_scenario')
+pytestmark = pytest.mark.slow  # a colcon build
 COLCON = shutil.which('colcon', path=os.path.dirname(sys.executable)) or shutil.which('colcon')
 
 
@@ -101,30 +102,21 @@ def test_installed_node_refuses_an_invalid_parameter_file(install, tmp_path):
     assert "'a_m' = 0.5 is invalid: must be < 0" in result.stderr
 
 
-def test_installed_node_runs_with_the_shipped_config_and_stops_on_ctrl_c(install):
+def test_installed_node_runs_with_the_shipped_config_and_stops_on_ctrl_c(
+        install, ros, processes):
     config = install / PACKAGE / 'share' / PACKAGE / 'config' / 'lesson_study.yaml'
     process = subprocess.Popen(
         ros2_run(install, 'reference_generator', '--ros-args', '--params-file', str(config),
                  '-r', '__ns:=/installed_test'),
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        with ros_context() as context:
-            driver = Driver(context, listen_to=('/installed_test/reference',))
-            executor = make_executor(context, driver)
-            spin_until(executor, lambda: len(driver.received['/installed_test/reference']) >= 5,
-                       timeout=60.0, what='samples from the installed reference_generator')
-            samples = driver.received['/installed_test/reference']
-            assert all(0.65 - 1e-9 <= r <= 1.35 + 1e-9 for r in samples)
-            executor.shutdown()
-            driver.destroy_node()
-    finally:
-        process.send_signal(signal.SIGINT)
-        try:
-            code = process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            code = process.wait()
-    assert code == 0, process.stdout.read()
+    processes.append(process)
+    driver = ros.node(Driver(ros.context, listen_to=('/installed_test/reference',)))
+    spin_until(ros.executor(driver),
+               lambda: len(driver.received['/installed_test/reference']) >= 5,
+               timeout=60.0, what='samples from the installed reference_generator')
+    samples = driver.received['/installed_test/reference']
+    assert all(0.65 - 1e-9 <= r <= 1.35 + 1e-9 for r in samples)
+    assert stop([process]) == [0], process.stdout.read()
 
 
 def test_installed_run_scenario_writes_results(install, tmp_path):

@@ -4,11 +4,12 @@ import os
 import subprocess
 import sys
 
-from direct_str_ros.lockstep_clock_node import LockstepClock
-from direct_str_ros.results import write_csv
-from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
-from direct_str_ros.scenario import NODES, run_nodes, ScenarioError
-from helpers import Driver, make_executor, ros_context, spin_until, start_node, stop_processes
+from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
+from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.tools.processes import read_until, start_node, stop
+from direct_str_ros.tools.results import write_csv
+from direct_str_ros.tools.scenario import NODES, run_nodes, ScenarioError
+from helpers import Driver, spin_until
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -17,6 +18,7 @@ LESSON_RMS = 1.81e-2
 LESSON_GAINS = (-0.0404, 1.2213)
 
 
+@pytest.mark.slow
 def test_lessons_study_on_the_nodes_matches_the_lesson_and_the_offline_loop():
     run = run_nodes({}, duration=40.0, rate_hz=500.0)
     columns = run.columns
@@ -53,85 +55,60 @@ def test_bad_scenario_configuration_is_refused_with_the_reason():
         run_nodes({'plantt': {'rate_hz': 1.0}}, duration=0.1, rate_hz=100.0)
 
 
-def test_lockstep_across_processes_reproduces_the_offline_loop():
+def test_lockstep_across_processes_reproduces_the_offline_loop(ros, processes):
     rate, duration = 100.0, 1.0
-    modules = ['plant_node', 'reference_generator_node', 'reference_model_node',
-               'controller_node']
-    processes = [start_node(module, '-p', 'use_sim_time:=true', '-p', 'lockstep:=true',
-                            '-p', f'rate_hz:={rate}') for module in modules]
+    processes += [start_node(name, '-p', 'use_sim_time:=true', '-p', 'lockstep:=true',
+                             '-p', f'rate_hz:={rate}') for name in NODES]
     recorded = {topic: [] for topic in ('reference', 'plant_output', 'model_output', 'control')}
-    try:
-        with ros_context() as context:
-            clock = LockstepClock(
-                on_sample=lambda topic, index, value: recorded[topic].append(value),
-                context=context, parameter_overrides=[
-                    Parameter('rate_hz', value=rate), Parameter('duration', value=duration)])
-            executor = make_executor(context, clock)
-            spin_until(executor, lambda: clock.finished, timeout=120.0,
-                       what='the lockstep run across processes to finish')
-            executor.shutdown()
-            clock.destroy_node()
-    finally:
-        codes = stop_processes(processes)
-        outputs = [process.stdout.read() for process in processes]
-    assert codes == [0, 0, 0, 0], outputs
+    clock = ros.node(LockstepClock(
+        on_sample=lambda topic, index, value: recorded[topic].append(value),
+        context=ros.context, parameter_overrides=[
+            Parameter('rate_hz', value=rate), Parameter('duration', value=duration)]))
+    spin_until(ros.executor(clock), lambda: clock.finished, timeout=120.0,
+               what='the lockstep run across processes to finish')
+    codes = stop(processes)
+    assert codes == [0, 0, 0, 0], [process.stdout.read() for process in processes]
     offline = simulate(Scenario(rate_hz=rate, duration=duration))
     for topic, values in recorded.items():
         assert np.array_equal(np.array(values), offline[topic]), topic
 
 
-def test_lockstep_clock_executable_runs_its_duration_and_exits():
+def test_lockstep_clock_executable_runs_its_duration_and_exits(processes):
     lockstep = ('-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', 'rate_hz:=100.0')
-    nodes = [start_node(module, *lockstep) for module in (
-        'plant_node', 'reference_generator_node', 'reference_model_node', 'controller_node')]
-    clock = start_node('lockstep_clock_node', '-p', 'rate_hz:=100.0', '-p', 'duration:=0.5')
-    try:
-        clock_code = clock.wait(timeout=120)
-    finally:
-        codes = stop_processes(nodes + [clock])
+    processes += [start_node(name, *lockstep) for name in NODES]
+    clock = start_node('lockstep_clock', '-p', 'rate_hz:=100.0', '-p', 'duration:=0.5')
+    processes.append(clock)
+    clock_code = clock.wait(timeout=120)
     output = clock.stdout.read()
     assert clock_code == 0, output
     assert 'lockstep run finished at t = 0.5 s' in output
-    assert codes[:4] == [0, 0, 0, 0]
+    assert stop(processes[:4]) == [0, 0, 0, 0]
 
 
 @pytest.mark.parametrize('executor', ['events', 'single'])
-def test_node_process_stops_cleanly_on_ctrl_c_with_either_executor(executor):
-    process = subprocess.Popen(
-        [sys.executable, '-m', 'direct_str_ros.plant_node', '--executor', executor,
-         '--ros-args', '-r', f'__ns:=/ctrl_c_{executor}'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        with ros_context() as context:
-            driver = Driver(context, listen_to=(f'/ctrl_c_{executor}/plant_output',))
-            executor_ = make_executor(context, driver)
-            spin_until(executor_, lambda: driver.received[f'/ctrl_c_{executor}/plant_output'],
-                       timeout=60.0, what='the node to run')
-            executor_.shutdown()
-            driver.destroy_node()
-    finally:
-        codes = stop_processes([process])
-    assert codes == [0], process.stdout.read()
+def test_node_process_stops_cleanly_on_ctrl_c_with_either_executor(ros, processes, executor):
+    process = start_node('plant', '-r', f'__ns:=/ctrl_c_{executor}', executor=executor)
+    processes.append(process)
+    driver = ros.node(Driver(ros.context, listen_to=(f'/ctrl_c_{executor}/plant_output',)))
+    spin_until(ros.executor(driver), lambda: driver.received[f'/ctrl_c_{executor}/plant_output'],
+               timeout=60.0, what='the node to run')
+    assert stop([process]) == [0], process.stdout.read()
 
 
-def test_run_scenario_stops_on_ctrl_c_without_writing_results(tmp_path):
+def test_run_scenario_stops_on_ctrl_c_without_writing_results(processes, tmp_path):
     process = subprocess.Popen(
-        [sys.executable, '-m', 'direct_str_ros.scenario', '--output-dir', str(tmp_path)],
+        [sys.executable, '-m', 'direct_str_ros.tools.scenario', '--output-dir', str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        for line in process.stderr:  # bounded by the test's hard timeout in CI
-            if line.startswith('[run_scenario] t ='):
-                break
-    finally:
-        codes = stop_processes([process])
-    assert codes == [130]
+    processes.append(process)
+    read_until(process.stderr, lambda line: line.startswith('[run_scenario] t ='), timeout=60.0)
+    assert stop([process]) == [130]
     assert 'interrupted; no results written' in process.stderr.read()
     assert not (tmp_path / 'results.csv').exists()
 
 
 def test_unknown_executor_is_refused():
     result = subprocess.run(
-        [sys.executable, '-m', 'direct_str_ros.plant_node', '--executor', 'multi'],
+        [sys.executable, '-m', 'direct_str_ros.nodes.plant_node', '--executor', 'multi'],
         capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "invalid choice: 'multi'" in result.stderr
@@ -139,7 +116,7 @@ def test_unknown_executor_is_refused():
 
 def test_invalid_parameter_stops_a_node_process_with_the_rule():
     result = subprocess.run(
-        [sys.executable, '-m', 'direct_str_ros.controller_node', '--ros-args',
+        [sys.executable, '-m', 'direct_str_ros.nodes.controller_node', '--ros-args',
          '-p', 'gamma_y:=-1.0'], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "'gamma_y' = -1.0 is invalid: must be > 0" in result.stderr
@@ -148,3 +125,4 @@ def test_invalid_parameter_stops_a_node_process_with_the_rule():
 def test_environment_keeps_dds_on_the_loopback():
     assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
     assert 0 <= int(os.environ['ROS_DOMAIN_ID']) <= 101
+    assert 'ROS_STATIC_PEERS' not in os.environ

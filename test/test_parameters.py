@@ -5,14 +5,12 @@ Runtime changes go through the node's set_parameters service with rclpy's parame
 client, exactly the path ``ros2 param set`` takes.
 """
 
-from contextlib import contextmanager
-
-from direct_str_ros.controller_node import ControllerNode
-from direct_str_ros.plant_node import PlantNode
-from direct_str_ros.reference_generator_node import ReferenceGeneratorNode
-from direct_str_ros.reference_model_node import ReferenceModelNode
-from direct_str_ros.validation import ParameterError
-from helpers import advance_clock, Driver, make_executor, ros_context, sim_params, spin_until
+from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.nodes.plant_node import PlantNode
+from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
+from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
+from helpers import advance_clock, Driver, sim_params, spin_until
 import pytest
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -38,19 +36,17 @@ BAD_AT_START = [
 
 
 @pytest.mark.parametrize('node_class, values, message', BAD_AT_START)
-def test_invalid_value_at_start_stops_the_node_with_the_rule(node_class, values, message):
-    with ros_context() as context:
-        overrides = [Parameter(name, value=value) for name, value in values.items()]
-        with pytest.raises((ParameterError, ParameterException)) as caught:
-            node_class(context=context, parameter_overrides=overrides)
-        assert message in str(caught.value)
+def test_invalid_value_at_start_stops_the_node_with_the_rule(ros, node_class, values, message):
+    overrides = [Parameter(name, value=value) for name, value in values.items()]
+    with pytest.raises((ParameterError, ParameterException)) as caught:
+        ros.node(node_class(context=ros.context, parameter_overrides=overrides))
+    assert message in str(caught.value)
 
 
-def test_wrong_type_at_start_is_refused():
-    with ros_context() as context:
-        with pytest.raises(ParameterException, match='gamma_y'):
-            ControllerNode(context=context,
-                           parameter_overrides=[Parameter('gamma_y', value='fast')])
+def test_wrong_type_at_start_is_refused(ros):
+    with pytest.raises(ParameterException, match='gamma_y'):
+        ros.node(ControllerNode(context=ros.context,
+                                parameter_overrides=[Parameter('gamma_y', value='fast')]))
 
 
 def set_remote(executor, client, **values):
@@ -81,60 +77,51 @@ RUNTIME = [
 ]
 
 
-@contextmanager
-def remote(node_class, name):
-    """Yield a running node, an executor, a driver and a parameter client for the node."""
-    with ros_context() as context:
-        node = node_class(context=context, parameter_overrides=sim_params(rate_hz=100.0))
-        driver = Driver(context)
-        executor = make_executor(context, node, driver)
-        client = AsyncParameterClient(driver, name)
-        spin_until(executor, lambda: client.services_are_ready(), what='parameter services')
-        yield node, executor, driver, client
-        executor.shutdown()
-        node.destroy_node()
-        driver.destroy_node()
+def remote(ros, node_class, name):
+    """Return a running node, an executor, a driver and a parameter client for the node."""
+    node = ros.node(node_class(context=ros.context,
+                               parameter_overrides=sim_params(rate_hz=100.0)))
+    driver = ros.node(Driver(ros.context))
+    executor = ros.executor(node, driver)
+    client = AsyncParameterClient(driver, name)
+    spin_until(executor, lambda: client.services_are_ready(), what='parameter services')
+    return node, executor, driver, client
 
 
 @pytest.mark.parametrize('node_class, name, change, check, kept, reason', RUNTIME)
 def test_invalid_value_at_runtime_is_refused_and_the_node_keeps_running(
-        node_class, name, change, check, kept, reason):
-    with remote(node_class, name) as (node, executor, driver, client):
-        result = set_remote(executor, client, **change)
-        assert not result.successful
-        assert reason in result.reason
-        assert get_remote(executor, client, check) == kept
-        for tick in range(1, 4):
-            advance_clock(executor, driver, node, tick * 10_000_000)
-        assert node.ticks == 3
+        ros, node_class, name, change, check, kept, reason):
+    node, executor, driver, client = remote(ros, node_class, name)
+    result = set_remote(executor, client, **change)
+    assert not result.successful
+    assert reason in result.reason
+    assert get_remote(executor, client, check) == kept
+    for tick in range(1, 4):
+        advance_clock(executor, driver, node, tick * 10_000_000)
+    assert node.ticks == 3
 
 
-def test_valid_runtime_change_takes_effect():
-    with remote(ControllerNode, 'controller') as (node, executor, driver, client):
-        assert set_remote(executor, client, gamma_y=3.0, sign_b=-1).successful
-        assert node._law.config.gamma_y == 3.0
-        assert node._law.config.sign_b == -1
-        assert set_remote(executor, client, rate_hz=200.0).successful
-        assert node.period == 0.005
+def test_valid_runtime_change_takes_effect(ros):
+    node, executor, driver, client = remote(ros, ControllerNode, 'controller')
+    assert set_remote(executor, client, gamma_y=3.0, sign_b=-1).successful
+    assert node.law_config.gamma_y == 3.0
+    assert node.law_config.sign_b == -1
+    assert set_remote(executor, client, rate_hz=200.0).successful
+    assert node.period == 0.005
 
 
-def test_rate_cannot_change_in_lockstep():
-    with ros_context() as context:
-        node = PlantNode(context=context,
-                         parameter_overrides=sim_params(rate_hz=100.0, lockstep=True))
-        result = node.set_parameters([Parameter('rate_hz', value=200.0)])[0]
-        assert not result.successful
-        assert 'cannot change in lockstep mode' in result.reason
-        node.destroy_node()
+def test_rate_cannot_change_in_lockstep(ros):
+    node = ros.node(PlantNode(context=ros.context,
+                              parameter_overrides=sim_params(rate_hz=100.0, lockstep=True)))
+    result = node.set_parameters([Parameter('rate_hz', value=200.0)])[0]
+    assert not result.successful
+    assert 'cannot change in lockstep mode' in result.reason
 
 
-def test_every_parameter_has_a_description():
-    with ros_context() as context:
-        for node_class in (PlantNode, ReferenceGeneratorNode, ReferenceModelNode,
-                           ControllerNode):
-            node = node_class(context=context)
-            for name in node.get_parameters_by_prefix(''):
-                if name == 'use_sim_time':
-                    continue
-                assert node.describe_parameter(name).description, (node.get_name(), name)
-            node.destroy_node()
+def test_every_parameter_has_a_description(ros):
+    for node_class in (PlantNode, ReferenceGeneratorNode, ReferenceModelNode, ControllerNode):
+        node = ros.node(node_class(context=ros.context))
+        for name in node.get_parameters_by_prefix(''):
+            if name in ('use_sim_time', 'start_type_description_service'):
+                continue
+            assert node.describe_parameter(name).description, (node.get_name(), name)

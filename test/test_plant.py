@@ -2,8 +2,8 @@
 
 import math
 
-from direct_str_ros.plant import FirstOrderPlant, PlantConfig
-from direct_str_ros.validation import ParameterError
+from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig
+from direct_str_ros.core.validation import ParameterError
 import pytest
 
 

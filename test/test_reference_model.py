@@ -2,8 +2,8 @@
 
 import math
 
-from direct_str_ros.reference_model import ReferenceModel, ReferenceModelConfig
-from direct_str_ros.validation import ParameterError
+from direct_str_ros.core.reference_model import ReferenceModel, ReferenceModelConfig
+from direct_str_ros.core.validation import ParameterError
 import pytest
 
 

@@ -2,8 +2,8 @@
 
 import math
 
-from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig
-from direct_str_ros.validation import ParameterError
+from direct_str_ros.core.reference_signal import ReferenceSignal, ReferenceSignalConfig
+from direct_str_ros.core.validation import ParameterError
 import pytest
 
 

@@ -2,7 +2,7 @@
 
 import math
 
-from direct_str_ros.sampled_input import SampledInput
+from direct_str_ros.nodes.sampled_input import SampledInput
 
 
 def test_non_finite_samples_are_counted_and_the_last_good_value_is_held():

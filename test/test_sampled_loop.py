@@ -2,8 +2,8 @@
 
 import math
 
-from direct_str_ros.continuous_study import simulate_continuous
-from direct_str_ros.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.offline.continuous_study import simulate_continuous
+from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
 import numpy as np
 import pytest
 

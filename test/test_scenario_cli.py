@@ -2,10 +2,10 @@
 
 import json
 
-from direct_str_ros.adaptive_law import AdaptiveLawConfig
-from direct_str_ros.results import read_csv
-from direct_str_ros.sampled_loop import COLUMNS, Scenario, simulate
-from direct_str_ros.scenario import main
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, simulate
+from direct_str_ros.tools.results import read_csv
+from direct_str_ros.tools.scenario import main
 import pytest
 
 

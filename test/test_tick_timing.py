@@ -1,29 +1,25 @@
 """Tick phase (``tick_offset``) and the per-tick timing log used by the benchmark."""
 
-from direct_str_ros.plant_node import PlantNode
-from direct_str_ros.tick_log import load, TickLog
-from direct_str_ros.validation import ParameterError
-from helpers import advance_clock, Driver, make_executor, ros_context, sim_params
+from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.nodes.plant_node import PlantNode
+from direct_str_ros.nodes.tick_log import load, TickLog
+from helpers import advance_clock, Driver, sim_params
 import numpy as np
 import pytest
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 
 
-def test_ticks_fall_on_the_phased_grid():
-    with ros_context() as context:
-        plant = PlantNode(context=context,
-                          parameter_overrides=sim_params(rate_hz=100.0, tick_offset=0.003))
-        driver = Driver(context, listen_to=('plant_output',))
-        executor = make_executor(context, plant, driver)
-        advance_clock(executor, driver, plant, 3_000_000)
-        assert plant._last_tick_ns == 3_000_000
-        advance_clock(executor, driver, plant, 13_000_000)
-        assert plant._last_tick_ns == 13_000_000
-        assert plant.ticks == 2
-        executor.shutdown()
-        plant.destroy_node()
-        driver.destroy_node()
+def test_ticks_fall_on_the_phased_grid(ros):
+    plant = ros.node(PlantNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, tick_offset=0.003)))
+    driver = ros.node(Driver(ros.context, listen_to=('plant_output',)))
+    executor = ros.executor(plant, driver)
+    advance_clock(executor, driver, plant, 3_000_000)
+    assert plant.last_tick_ns == 3_000_000
+    advance_clock(executor, driver, plant, 13_000_000)
+    assert plant.last_tick_ns == 13_000_000
+    assert plant.ticks == 2
 
 
 @pytest.mark.parametrize('values, message', [
@@ -32,26 +28,26 @@ def test_ticks_fall_on_the_phased_grid():
     ({'tick_offset': 0.001, 'lockstep': True}, 'must be 0 in lockstep mode'),
     ({'timing_log': '/nonexistent/dir/plant.npz'}, 'its directory must exist'),
 ])
-def test_invalid_offset_is_refused(values, message):
-    with ros_context() as context:
-        with pytest.raises((ParameterError, ParameterException)) as caught:
-            PlantNode(context=context, parameter_overrides=sim_params(rate_hz=100.0, **values))
-        assert message in str(caught.value)
+def test_invalid_offset_is_refused(ros, values, message):
+    with pytest.raises((ParameterError, ParameterException)) as caught:
+        ros.node(PlantNode(context=ros.context,
+                           parameter_overrides=sim_params(rate_hz=100.0, **values)))
+    assert message in str(caught.value)
 
 
-def test_timing_log_records_every_tick_and_is_written_at_destruction(tmp_path):
+def test_timing_log_records_every_tick_and_is_written_at_destruction(ros, tmp_path):
     path = tmp_path / 'plant.npz'
-    with ros_context() as context:
-        plant = PlantNode(context=context, parameter_overrides=sim_params(
-            rate_hz=100.0, timing_log=str(path)))
-        driver = Driver(context, publish_to=('control',), listen_to=('plant_output',))
-        executor = make_executor(context, plant, driver)
+    plant = PlantNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, timing_log=str(path)))
+    driver = ros.node(Driver(ros.context, publish_to=('control',), listen_to=('plant_output',)))
+    executor = ros.executor(plant, driver)
+    try:
         for tick in range(1, 6):
             advance_clock(executor, driver, plant, tick * 10_000_000)
         published = list(driver.received['plant_output'])
-        executor.shutdown()
-        plant.destroy_node()
-        driver.destroy_node()
+    finally:
+        executor.remove_node(plant)
+        plant.destroy_node()  # writes the log
     log = load(path)
     assert log['started_ns'].size == 5
     assert np.all(np.diff(log['started_ns']) > 0)
@@ -70,11 +66,9 @@ def test_tick_log_counts_ticks_beyond_its_capacity():
     assert (log.count, log.dropped) == (2, 1)
 
 
-def test_rate_change_keeps_the_phase_rule():
-    with ros_context() as context:
-        plant = PlantNode(context=context,
-                          parameter_overrides=sim_params(rate_hz=100.0, tick_offset=0.008))
-        result = plant.set_parameters([Parameter('rate_hz', value=200.0)])[0]
-        assert not result.successful
-        assert 'tick_offset' in result.reason
-        plant.destroy_node()
+def test_rate_change_keeps_the_phase_rule(ros):
+    plant = ros.node(PlantNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, tick_offset=0.008)))
+    result = plant.set_parameters([Parameter('rate_hz', value=200.0)])[0]
+    assert not result.successful
+    assert 'tick_offset' in result.reason

@@ -3,13 +3,15 @@ The lesson's continuous-time study: plant, model and gains integrated together w
 
 This is the lesson's own numerical method (fourth-order Runge-Kutta on the state
 ``[y, y_m, k_y, k_r]`` with NumPy arrays, a fixed step), written for any
-:class:`~direct_str_ros.sampled_loop.Scenario`. The sampled-data loop of the nodes converges to
-it as the sample rate grows; the benchmark times it as the stand-in for the lesson's program
-when that program's text is not at hand.
+:class:`~direct_str_ros.offline.sampled_loop.Scenario`. It is an independent oracle for the
+tests, so it deliberately writes the closed loop's differential equations out again instead
+of calling the core's sampled-data functions: a mistake in those shows up as a difference
+here. The sampled-data loop of the nodes converges to it as the sample rate grows; the
+benchmark times it as the stand-in for the lesson's program.
 """
 
-from direct_str_ros.reference_signal import ReferenceSignal
-from direct_str_ros.sampled_loop import Scenario
+from direct_str_ros.core.reference_signal import ReferenceSignal
+from direct_str_ros.offline.sampled_loop import Scenario
 import numpy as np
 
 

@@ -8,10 +8,10 @@ The one QoS profile used on every data endpoint (publishers and subscriptions).
 - transient local: a node that matches its peer late (discovery is asynchronous) still gets
   the samples it missed, so a lockstep run never starts with a lost first sample.
 
-``ros2 topic echo`` and ``ros2 topic hz`` adapt to it automatically. Measured on 10 s lockstep
-runs at 500 Hz (three each): this profile 1.8-2.1 s, volatile durability 1.9-2.3 s, depth 2
-1.8-2.0 s; no choice is measurably faster, so the robust one stays. Best effort is not an
-option: a lost sample stalls a lockstep run until the clock's retry.
+``ros2 topic echo`` and ``ros2 topic hz`` adapt to it automatically. The lighter profiles
+(volatile, a shorter queue) were measured and were not faster (docs/benchmark.md), so the
+robust one stays. Best effort is not an option: a lost sample stalls a lockstep run until
+the clock's retry.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

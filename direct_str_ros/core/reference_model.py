@@ -2,8 +2,8 @@
 
 from dataclasses import dataclass
 
-from direct_str_ros.discretization import zoh_step
-from direct_str_ros.validation import ParameterError, require_finite
+from direct_str_ros.core.discretization import zoh_step
+from direct_str_ros.core.validation import ParameterError, require_finite
 
 
 @dataclass(frozen=True)

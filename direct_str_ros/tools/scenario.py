@@ -17,24 +17,25 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Collection, Optional, Sequence
 
-from direct_str_ros.command_line import real
-from direct_str_ros.controller_node import ControllerNode
-from direct_str_ros.executors import create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts
-from direct_str_ros.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
-from direct_str_ros.matching import ideal_gains
-from direct_str_ros.params_file import (
-    load_parameters, parameters_for, ParametersFileError, WILDCARD)
-from direct_str_ros.plant import PlantConfig
-from direct_str_ros.plant_node import PlantNode
-from direct_str_ros.reference_generator_node import ReferenceGeneratorNode
-from direct_str_ros.reference_model import ReferenceModelConfig
-from direct_str_ros.reference_model_node import ReferenceModelNode
-from direct_str_ros.results import plot, write_csv
-from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds
-from direct_str_ros.sampled_loop import COLUMNS, rms_after
-from direct_str_ros.validation import ParameterError
+from direct_str_ros.core.matching import ideal_gains
+from direct_str_ros.core.plant import PlantConfig
+from direct_str_ros.core.reference_model import ReferenceModelConfig
+from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.nodes.executors import (
+    create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts, spin)
+from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
+from direct_str_ros.nodes.plant_node import PlantNode
+from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
+from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
+from direct_str_ros.offline.sampled_loop import COLUMNS, rms_after
+from direct_str_ros.tools.command_line import real
+from direct_str_ros.tools.params_file import (
+    check_parameter_file, node_parameters, ParametersFileError, WILDCARD)
+from direct_str_ros.tools.results import plot, write_csv
 import numpy as np
 import rclpy
 from rclpy.context import Context
@@ -67,7 +68,11 @@ DEFAULT_RMS_FROM = 25.0
 
 
 class ScenarioError(RuntimeError):
-    """The scenario cannot run as configured, or the run stalled."""
+    """The scenario cannot run as configured."""
+
+
+class ScenarioStalled(ScenarioError):
+    """The run started, then no tick completed for the stall timeout."""
 
 
 @dataclass
@@ -84,42 +89,61 @@ class ScenarioRun:
 
 def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) -> float:
     """
-    Return the one sample rate of a lockstep run: explicit, else the file's, else 500 Hz.
+    Return the one sample rate of a lockstep run: explicit, else the nodes', else 500 Hz.
 
-    :param table: the parsed parameter file
+    :param table: the parameters each node is given (see :func:`read_scenario_file`)
     :param rate_hz: the rate given on the command line, or None
     :return: the rate, Hz
-    :raises ScenarioError: if the file gives different rates to different nodes
+    :raises ScenarioError: if the nodes are given different rates, or a rate is not a number
     """
     if rate_hz is not None:
         return float(rate_hz)
-    rates = {name: parameters_for(table, name)['rate_hz']
-             for name in (*NODES, CLOCK) if 'rate_hz' in parameters_for(table, name)}
+    rates = {}
+    for name in (*NODES, CLOCK):
+        if 'rate_hz' in table.get(name, {}):
+            try:
+                rates[name] = require_positive('rate_hz', table[name]['rate_hz'])
+            except ParameterError as error:
+                raise ScenarioError(f"node '{name}': {error}") from None
     if len(set(rates.values())) > 1:
         raise ScenarioError(
             f'rate_hz differs between nodes ({rates}): a lockstep run needs one rate; '
             'set it once under /** or pass --rate')
-    return float(next(iter(rates.values()))) if rates else DEFAULT_RATE_HZ
+    return next(iter(rates.values())) if rates else DEFAULT_RATE_HZ
 
 
-def _check_sections(table: dict[str, dict[str, Any]]) -> None:
-    known = {WILDCARD, CLOCK, *NODES}
-    unknown = sorted(set(table) - known)
-    if unknown:
+def read_scenario_file(path: Path) -> tuple[dict[str, dict[str, Any]], set[str]]:
+    """
+    Read what a parameter file gives each node of the scenario, as ``ros2 run`` would.
+
+    :param path: the parameter file
+    :return: ``(parameters by node name, the names set under /** for every node)``
+    :raises ParametersFileError: if the file is not a ROS 2 parameter file
+    :raises ScenarioError: if it has a section for a node the scenario does not have
+    """
+    sections = check_parameter_file(path)
+    known = {*NODES, CLOCK}
+    for key in sections:
+        *namespace, name = key.rstrip('/').split('/')
+        root = all(part in ('', '*', '**') for part in namespace)
+        if root and (name in known or name == '**'):
+            continue
         raise ScenarioError(
-            f'parameter file has sections for unknown nodes {unknown}; '
-            f'known: {sorted(known - {WILDCARD})} and {WILDCARD}')
+            f"{path}: section '{key}' is for no node of the scenario; its nodes are "
+            f'{sorted(known)} (in the root namespace), and {WILDCARD} is for all of them')
+    return node_parameters(path, sorted(known)), set(sections.get(WILDCARD, {}))
 
 
 def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
               progress: Optional[Callable[[float, float, float], None]] = None,
               stall_timeout: float = 30.0,
               node_order: Sequence[str] = tuple(NODES),
-              executor: str = DEFAULT_EXECUTOR, handle_signals: bool = False) -> ScenarioRun:
+              executor: str = DEFAULT_EXECUTOR, handle_signals: bool = False,
+              shared: Collection[str] = ()) -> ScenarioRun:
     """
     Run the four nodes and the lockstep clock in one executor and record the run.
 
-    :param table: parameters per node name (a parsed parameter file; may be empty)
+    :param table: parameters per node name (see :func:`read_scenario_file`; may be empty)
     :param duration: simulated seconds to run
     :param rate_hz: the sample rate of every node and of the clock
     :param progress: called with ``(simulated time, duration, wall seconds)`` every 5% of the run
@@ -129,13 +153,19 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     :param executor: the rclpy executor, one of
         :data:`~direct_str_ros.executors.EXECUTORS` (the result does not depend on it)
     :param handle_signals: install rclpy's SIGINT/SIGTERM handlers (for a process's main)
+    :param shared: parameters given to every node (under ``/**``): a node that does not have
+        one ignores it, but one that no node has is an error
     :return: the recorded run
-    :raises ScenarioError: on a bad configuration or a stalled run
+    :raises ScenarioError: on a bad configuration
+    :raises ScenarioStalled: if the run stalls
     :raises KeyboardInterrupt: if interrupted (with ``handle_signals``)
     """
     if sorted(node_order) != sorted(NODES):
         raise ValueError(f'node_order must order exactly the nodes {list(NODES)}')
-    _check_sections(table)
+    unknown_nodes = sorted(set(table) - {*NODES, CLOCK})
+    if unknown_nodes:
+        raise ScenarioError(f'parameters for unknown nodes {unknown_nodes}; '
+                            f'known: {sorted({*NODES, CLOCK})}')
     recorded: dict[str, list[float]] = {topic: [] for topic in RECORDED}
 
     def record(topic: str, index: int, value: float) -> None:
@@ -148,10 +178,10 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     try:
         forced = [Parameter('use_sim_time', value=True), Parameter('lockstep', value=True),
                   Parameter('rate_hz', value=float(rate_hz))]
-        wildcard_used = set()
+        shared_used = set()
         for name in node_order:
             node_class = NODES[name]
-            given = parameters_for(table, name)
+            given = table.get(name, {})
             overrides = [Parameter(k, value=v) for k, v in given.items()
                          if k not in ('use_sim_time', 'lockstep', 'rate_hz')]
             try:
@@ -159,11 +189,11 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
             except (ParameterError, ParameterException) as error:
                 raise ScenarioError(f"node '{name}': {error}") from None
             nodes.append(node)
-            unknown = sorted(k for k in table.get(name, {}) if not node.has_parameter(k))
+            unknown = sorted(k for k in given if not node.has_parameter(k) and k not in shared)
             if unknown:
                 raise ScenarioError(f"node '{name}' has no parameters {unknown}")
-            wildcard_used.update(k for k in table.get(WILDCARD, {}) if node.has_parameter(k))
-        unused = sorted(set(table.get(WILDCARD, {})) - wildcard_used - {'rate_hz'})
+            shared_used.update(k for k in shared if node.has_parameter(k))
+        unused = sorted(set(shared) - shared_used - {'rate_hz', 'use_sim_time'})
         if unused:
             raise ScenarioError(f'no node has the {WILDCARD} parameters {unused}')
         try:
@@ -204,7 +234,7 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
     :param stall_timeout: wall seconds without a completed tick before giving up
     :param executor_name: one of :data:`~direct_str_ros.executors.EXECUTORS`
     :return: the wall seconds the run took
-    :raises ScenarioError: if the run stalls
+    :raises ScenarioStalled: if the run stalls
     :raises KeyboardInterrupt: if the context was shut down (Ctrl-C)
     """
     if clock.last_tick is None:
@@ -213,37 +243,31 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
     executor = create_executor(executor_name, context)
     for node in nodes:
         executor.add_node(node)
-    start = last_change = time.monotonic()
-    last_tick, reported = clock.tick, 0.0
+    start = time.monotonic()
+    watch = {'tick': clock.tick, 'changed': start, 'reported': 0.0}
     stride = max(1, clock.last_tick // 50)
+
+    def check() -> None:
+        # The loop runs inside the executor; it comes back every 2% of the run (or after
+        # 0.5 s without progress) for the stall check and the progress report.
+        now = time.monotonic()
+        if clock.tick != watch['tick']:
+            watch['tick'], watch['changed'] = clock.tick, now
+        elif now - watch['changed'] > stall_timeout:
+            raise ScenarioStalled(
+                f'lockstep run stalled at t = {clock.time:g} s: no tick completed for '
+                f'{stall_timeout:g} s, waiting for {clock.waiting_for()}')
+        if progress is not None and clock.time - watch['reported'] >= 0.05 * duration:
+            watch['reported'] = clock.time
+            progress(clock.time, duration, now - start)
+
     try:
-        while not clock.finished:
-            if not context.ok():
-                raise KeyboardInterrupt
-            # The loop runs inside the executor; come back every 2% of the run (or after
-            # 0.5 s without progress) for the progress report and the stall check.
-            try:
-                executor.spin_until_future_complete(
-                    clock.checkpoint(clock.tick + stride), timeout_sec=0.5)
-            except Exception:
-                # Ctrl-C shut the context down under the executor (SingleThreadedExecutor
-                # then fails to create its wait timer, EventsExecutor raises
-                # ExternalShutdownException): report it as the interruption it is.
-                if not context.ok():
-                    raise KeyboardInterrupt from None
-                raise
-            now = time.monotonic()
-            if clock.tick != last_tick:
-                last_tick, last_change = clock.tick, now
-            elif now - last_change > stall_timeout:
-                raise ScenarioError(
-                    f'lockstep run stalled at t = {clock.time:g} s: no tick completed for '
-                    f'{stall_timeout:g} s, waiting for {clock.waiting_for()}')
-            if progress is not None and clock.time - reported >= 0.05 * duration:
-                reported = clock.time
-                progress(clock.time, duration, now - start)
+        finished = spin(executor, context, lambda: clock.checkpoint(clock.tick + stride),
+                        until=lambda: clock.finished, between=check)
     finally:
         executor.shutdown()
+    if not finished:
+        raise KeyboardInterrupt  # the context was shut down: Ctrl-C
     return time.monotonic() - start
 
 
@@ -375,12 +399,16 @@ def main(args: Optional[list[str]] = None) -> int:
     # One process talks only to itself: keep its DDS traffic on the loopback by default.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
-        table = load_parameters(options.params_file) if options.params_file else {}
+        table, shared = read_scenario_file(options.params_file) if options.params_file \
+            else ({}, set())
         rate = scenario_rate(table, options.rate)
         duration = options.duration
         if duration is None:
-            duration = float(parameters_for(table, CLOCK).get('duration', 0.0)) \
-                or DEFAULT_DURATION
+            try:
+                duration = require_finite('duration', table.get(CLOCK, {}).get('duration', 0.0))
+            except ParameterError as error:
+                raise ScenarioError(f"node '{CLOCK}': {error}") from None
+            duration = duration if duration > 0.0 else DEFAULT_DURATION
         options.output_dir.mkdir(parents=True, exist_ok=True)
     except (ParametersFileError, ScenarioError, OSError) as error:
         print(f'run_scenario: error: {error}', file=sys.stderr)
@@ -391,13 +419,16 @@ def main(args: Optional[list[str]] = None) -> int:
     quiet_interrupts()
     try:
         run = run_nodes(table, duration, rate, None if options.quiet else _print_progress,
-                        executor=options.executor, handle_signals=True)
+                        executor=options.executor, handle_signals=True, shared=shared)
     except KeyboardInterrupt:
         print('run_scenario: interrupted; no results written', file=sys.stderr)
         return 130
+    except ScenarioStalled as error:
+        print(f'run_scenario: error: {error}', file=sys.stderr)
+        return 1
     except ScenarioError as error:
         print(f'run_scenario: error: {error}', file=sys.stderr)
-        return 2 if 'stalled' not in str(error) else 1
+        return 2
     summary = summarize(run, options.rms_from)
     csv_path = options.output_dir / 'results.csv'
     write_csv(csv_path, run.columns)

@@ -6,20 +6,17 @@ follow ``d(theta)/dt = -sgn(b) * Gamma * phi * e`` with ``e = y - y_m`` and
 ``Gamma = diag(gamma_y, gamma_r)``. Nothing here estimates the plant's ``a`` or ``b``; only
 the sign of ``b`` (the control direction) is known.
 
-Robust modifications (leakage, dead zone, projection, normalization) change the gain rate;
-they slot in as :data:`RateModification` callables passed to :class:`DirectAdaptiveLaw`,
-so the nodes do not change when one is added.
+The equations are plain functions of floats (:func:`control`, :func:`gain_rate`,
+:func:`integrate_gains`) over :class:`LawSettings`, so that the controller node (through
+:class:`DirectAdaptiveLaw`) and the offline loop (pure Python or compiled with numba) run the
+same arithmetic.
 """
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Sequence
+from typing import NamedTuple
 
-from direct_str_ros.validation import ParameterError, require_finite
-
-#: A modification of the gain rate: ``(rate, gains, phi, e) -> rate``, each pair ``(y, r)``.
-RateModification = Callable[
-    [tuple[float, float], tuple[float, float], tuple[float, float], float], tuple[float, float]]
+from direct_str_ros.core.validation import ParameterError, require_finite
 
 #: The gains integrate over at most this many nominal periods in one tick, so a stalled
 #: loop (a late tick after a pause) cannot make one huge, destabilising gain jump.
@@ -51,6 +48,74 @@ class AdaptiveLawConfig:
         for name in ('initial_gain_y', 'initial_gain_r'):
             object.__setattr__(self, name, require_finite(name, getattr(self, name)))
 
+    def settings(self) -> 'LawSettings':
+        """
+        Return what the law's equations take, as plain numbers.
+
+        :return: the settings
+        """
+        return LawSettings(float(self.sign_b), self.gamma_y, self.gamma_r)
+
+
+class LawSettings(NamedTuple):
+    """The numbers the adaptive law's equations take (a tuple, so numba can compile them)."""
+
+    #: the known sign of the plant gain b, +1.0 or -1.0
+    sign_b: float
+    #: adaptation gain of k_y
+    gamma_y: float
+    #: adaptation gain of k_r
+    gamma_r: float
+
+
+def control(gain_y: float, gain_r: float, y: float, r: float) -> float:
+    """
+    Return the control ``u = k_y*y + k_r*r``.
+
+    :param gain_y: the feedback gain k_y
+    :param gain_r: the feedforward gain k_r
+    :param y: the measured plant output
+    :param r: the reference command
+    :return: the control
+    """
+    return gain_y * y + gain_r * r
+
+
+def gain_rate(law: LawSettings, y: float, r: float, e: float) -> tuple[float, float]:
+    """
+    Return ``(dk_y/dt, dk_r/dt) = -sgn(b) * Gamma * phi * e`` with ``phi = [y, r]``.
+
+    :param law: the adaptation settings
+    :param y: the measured plant output (first regressor entry)
+    :param r: the reference command (second regressor entry)
+    :param e: the tracking error ``y - y_m``
+    :return: the gain rates
+    """
+    return -law.sign_b * law.gamma_y * y * e, -law.sign_b * law.gamma_r * r * e
+
+
+def integrate_gains(law: LawSettings, gain_y: float, gain_r: float, y: float, r: float,
+                    e: float, dt: float) -> tuple[float, float, bool]:
+    """
+    Integrate the gains over ``dt`` (explicit Euler); refuse an update that is not finite.
+
+    :param law: the adaptation settings
+    :param gain_y: k_y before the update
+    :param gain_r: k_r before the update
+    :param y: the measured plant output
+    :param r: the reference command
+    :param e: the tracking error ``y - y_m``
+    :param dt: the integration step, seconds
+    :return: ``(k_y, k_r, adapted)``: the new gains, or the old ones with ``adapted`` False
+        when the update would have made a gain non-finite
+    """
+    rate_y, rate_r = gain_rate(law, y, r, e)
+    new_y = gain_y + rate_y * dt
+    new_r = gain_r + rate_r * dt
+    if math.isfinite(new_y) and math.isfinite(new_r):
+        return new_y, new_r, True
+    return gain_y, gain_r, False
+
 
 @dataclass(frozen=True)
 class ControllerStep:
@@ -81,16 +146,14 @@ def clamp_integration_step(measured: float, nominal: float) -> float:
 
 class DirectAdaptiveLaw:
     """
-    The adjustable controller ``u = k_y*y + k_r*r`` and its direct update law.
+    The adjustable controller ``u = k_y*y + k_r*r`` and its gains, updated by the direct law.
 
     :param config: adaptation gains, control direction and initial gains
-    :param modifications: gain-rate modifications applied in order after the nominal law
     """
 
-    def __init__(self, config: AdaptiveLawConfig,
-                 modifications: Sequence[RateModification] = ()) -> None:
+    def __init__(self, config: AdaptiveLawConfig) -> None:
         self._config = config
-        self._modifications = tuple(modifications)
+        self._settings = config.settings()
         self._gain_y = config.initial_gain_y
         self._gain_r = config.initial_gain_r
 
@@ -111,6 +174,7 @@ class DirectAdaptiveLaw:
         :param config: the new configuration (its initial gains apply at the next reset)
         """
         self._config = config
+        self._settings = config.settings()
 
     def reset(self) -> None:
         """Return the gains to the configured initial gains."""
@@ -125,22 +189,18 @@ class DirectAdaptiveLaw:
         :param r: the reference command
         :return: the control
         """
-        return self._gain_y * y + self._gain_r * r
+        return control(self._gain_y, self._gain_r, y, r)
 
     def gain_rate(self, y: float, r: float, e: float) -> tuple[float, float]:
         """
-        Return ``(dk_y/dt, dk_r/dt)``: the nominal law, then every modification.
+        Return ``(dk_y/dt, dk_r/dt)`` of the law (see :func:`gain_rate`).
 
         :param y: the measured plant output (first regressor entry)
         :param r: the reference command (second regressor entry)
         :param e: the tracking error ``y - y_m``
         :return: the gain rates
         """
-        c = self._config
-        rate = (-c.sign_b * c.gamma_y * y * e, -c.sign_b * c.gamma_r * r * e)
-        for modification in self._modifications:
-            rate = modification(rate, self.gains, (y, r), e)
-        return rate
+        return gain_rate(self._settings, y, r, e)
 
     def step(self, y: float, r: float, y_m: float, dt: float) -> ControllerStep:
         """
@@ -153,11 +213,7 @@ class DirectAdaptiveLaw:
         :return: the control, the tracking error and the updated gains
         """
         e = y - y_m
-        u = self.control(y, r)
-        rate_y, rate_r = self.gain_rate(y, r, e)
-        gain_y = self._gain_y + rate_y * dt
-        gain_r = self._gain_r + rate_r * dt
-        adapted = math.isfinite(gain_y) and math.isfinite(gain_r)
-        if adapted:
-            self._gain_y, self._gain_r = gain_y, gain_r
+        u = control(self._gain_y, self._gain_r, y, r)
+        self._gain_y, self._gain_r, adapted = integrate_gains(
+            self._settings, self._gain_y, self._gain_r, y, r, e, dt)
         return ControllerStep(u, e, self._gain_y, self._gain_r, adapted)

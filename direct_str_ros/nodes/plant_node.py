@@ -6,10 +6,13 @@ node: nothing it publishes carries them.
 """
 
 import sys
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
-from direct_str_ros.plant import FirstOrderPlant, PlantConfig
-from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode, WARN
+from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig
+from direct_str_ros.nodes.diagnostics import OK, WARN
+from direct_str_ros.nodes.executors import run_node
+from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.sampled_node import SampledNode
 
 
 class PlantNode(SampledNode):
@@ -20,7 +23,8 @@ class PlantNode(SampledNode):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('plant', inputs=['control'], **kwargs)
+        super().__init__('plant', 'plant simulation', inputs=['control'],
+                         outputs=['plant_output'], **kwargs)
         default = PlantConfig()
         self.declare_parameter('initial_output', default.initial_output, describe(
             'Plant output y at start.', read_only=True, constraints='finite'))
@@ -34,7 +38,7 @@ class PlantNode(SampledNode):
             'Plant input gain b in each interval (hidden from the controller).',
             constraints='finite and nonzero, same length as schedule_times'))
         self._plant: Optional[FirstOrderPlant] = None
-        self._output_pub = self.output('plant_output')
+        self._time = 0.0
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> PlantConfig:
@@ -59,20 +63,20 @@ class PlantNode(SampledNode):
         else:
             self._plant.reconfigure(config)
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
+    def update(self, time: float, period: float,
+               inputs: Sequence[Optional[float]]) -> tuple[float]:
         """
-        Advance the plant over the last interval with the held control, publish y.
+        Advance the plant from the previous tick to this one with the held control.
 
-        :param now_ns: this tick's time
-        :param previous_ns: the previous tick's time
+        :param time: this tick's time, seconds since start
+        :param period: seconds since the previous tick (the plant keeps that tick's time)
         :param inputs: ``[u]``, None before the first control sample (then u = 0)
-        :return: y
+        :return: ``(y,)``
         """
         (control,) = inputs
-        y = self._plant.advance(
-            0.0 if control is None else control, self.elapsed(previous_ns), self.elapsed(now_ns))
-        self._output_pub.publish(y)
-        return y
+        y = self._plant.advance(0.0 if control is None else control, self._time, time)
+        self._time = time
+        return (y,)
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -3,11 +3,12 @@
 from dataclasses import dataclass
 import math
 
-from direct_str_ros.validation import ParameterError, require_finite
-import numpy as np
+from direct_str_ros.core.validation import ParameterError, require_finite
 
-#: The waveforms a :class:`ReferenceSignal` can generate.
+#: The waveforms a :class:`ReferenceSignal` can generate; :func:`reference_value` takes the
+#: index.
 WAVEFORMS = ('sine', 'square', 'step', 'constant')
+SINE, SQUARE, STEP, CONSTANT = range(len(WAVEFORMS))
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,41 @@ class ReferenceSignalConfig:
         object.__setattr__(self, 'angular_frequency', frequency)
         object.__setattr__(self, 'step_time', require_finite('step_time', self.step_time))
 
+    def arguments(self) -> tuple[int, float, float, float, float]:
+        """
+        Return the leading arguments of :func:`reference_value` for this configuration.
+
+        :return: ``(waveform index, offset, amplitude, angular_frequency, step_time)``
+        """
+        return (WAVEFORMS.index(self.waveform), self.offset, self.amplitude,
+                self.angular_frequency, self.step_time)
+
+
+def reference_value(waveform: int, offset: float, amplitude: float, angular_frequency: float,
+                    step_time: float, t: float) -> float:
+    """
+    Return the command ``r(t)`` of a waveform (see :class:`ReferenceSignalConfig`).
+
+    A plain function of numbers (the offline loop compiles it with numba).
+
+    :param waveform: the waveform's index in :data:`WAVEFORMS`
+    :param offset: the offset
+    :param amplitude: the amplitude (height of the step)
+    :param angular_frequency: ``w`` of sine and square, rad/s
+    :param step_time: the time of the step, seconds
+    :param t: seconds since the generator started
+    :return: the command at ``t``
+    """
+    if waveform == SINE:
+        return offset + amplitude * math.sin(angular_frequency * t)
+    if waveform == SQUARE:
+        # Python's float modulo is fmod shifted into [0, 2*pi) (and numba implements it).
+        phase = (angular_frequency * t) % (2.0 * math.pi)
+        return offset + (amplitude if phase < math.pi else -amplitude)
+    if waveform == STEP:
+        return offset + (amplitude if t >= step_time else 0.0)
+    return offset
+
 
 class ReferenceSignal:
     """
@@ -53,6 +89,7 @@ class ReferenceSignal:
 
     def __init__(self, config: ReferenceSignalConfig) -> None:
         self.config = config
+        self._arguments = config.arguments()
 
     def value(self, t: float) -> float:
         """
@@ -61,32 +98,4 @@ class ReferenceSignal:
         :param t: seconds since the generator started
         :return: the command at ``t``
         """
-        c = self.config
-        if c.waveform == 'sine':
-            return c.offset + c.amplitude * math.sin(c.angular_frequency * t)
-        if c.waveform == 'square':
-            phase = math.fmod(c.angular_frequency * t, 2.0 * math.pi)
-            if phase < 0.0:
-                phase += 2.0 * math.pi
-            return c.offset + (c.amplitude if phase < math.pi else -c.amplitude)
-        if c.waveform == 'step':
-            return c.offset + (c.amplitude if t >= c.step_time else 0.0)
-        return c.offset
-
-    def values(self, t: np.ndarray) -> np.ndarray:
-        """
-        Return ``r`` at many times at once (NumPy; equal to :meth:`value` to rounding).
-
-        :param t: seconds since the generator started
-        :return: the command at each time
-        """
-        c = self.config
-        t = np.asarray(t, dtype=float)
-        if c.waveform == 'sine':
-            return c.offset + c.amplitude * np.sin(c.angular_frequency * t)
-        if c.waveform == 'square':
-            phase = np.mod(c.angular_frequency * t, 2.0 * math.pi)
-            return c.offset + np.where(phase < math.pi, c.amplitude, -c.amplitude)
-        if c.waveform == 'step':
-            return c.offset + np.where(t >= c.step_time, c.amplitude, 0.0)
-        return np.full(t.shape, c.offset)
+        return reference_value(*self._arguments, t)

@@ -1,10 +1,14 @@
 """The ``reference_generator`` node: publishes the command ``r`` on ``reference``."""
 
 import sys
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
-from direct_str_ros.reference_signal import ReferenceSignal, ReferenceSignalConfig, WAVEFORMS
-from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode
+from direct_str_ros.core.reference_signal import (
+    ReferenceSignal, ReferenceSignalConfig, WAVEFORMS)
+from direct_str_ros.nodes.diagnostics import OK
+from direct_str_ros.nodes.executors import run_node
+from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.sampled_node import SampledNode
 
 
 class ReferenceGeneratorNode(SampledNode):
@@ -15,7 +19,8 @@ class ReferenceGeneratorNode(SampledNode):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('reference_generator', inputs=[], **kwargs)
+        super().__init__('reference_generator', 'reference generation', inputs=[],
+                         outputs=['reference'], **kwargs)
         default = ReferenceSignalConfig()
         self.declare_parameter('waveform', default.waveform, describe(
             'Command waveform: sine = offset + amplitude*sin(w*t); square = offset + '
@@ -31,7 +36,6 @@ class ReferenceGeneratorNode(SampledNode):
         self.declare_parameter('step_time', default.step_time, describe(
             'Time of the step, s since start.', constraints='finite'))
         self._signal: Optional[ReferenceSignal] = None
-        self._reference_pub = self.output('reference')
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> ReferenceSignalConfig:
@@ -54,18 +58,17 @@ class ReferenceGeneratorNode(SampledNode):
         """
         self._signal = ReferenceSignal(config)
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
+    def update(self, time: float, period: float,
+               inputs: Sequence[Optional[float]]) -> tuple[float]:
         """
-        Publish ``r`` at this tick's time.
+        Return ``r`` at this tick's time.
 
-        :param now_ns: this tick's time
-        :param previous_ns: the previous tick's time (unused: the command is memoryless)
+        :param time: this tick's time, seconds since start
+        :param period: unused: the command is memoryless
         :param inputs: empty
-        :return: r
+        :return: ``(r,)``
         """
-        r = self._signal.value(self.elapsed(now_ns))
-        self._reference_pub.publish(r)
-        return r
+        return (self._signal.value(time),)
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -3,7 +3,7 @@
 import csv
 from pathlib import Path
 
-from direct_str_ros.sampled_loop import COLUMNS
+from direct_str_ros.offline.sampled_loop import COLUMNS
 import numpy as np
 
 
@@ -12,7 +12,7 @@ def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     Write the run's columns as CSV, every value with full double precision.
 
     :param path: the file to write
-    :param columns: one array per name in :data:`~direct_str_ros.sampled_loop.COLUMNS`
+    :param columns: one array per name in :data:`~direct_str_ros.offline.sampled_loop.COLUMNS`
     """
     with open(path, 'w', newline='', encoding='utf-8') as file:
         writer = csv.writer(file, lineterminator='\n')

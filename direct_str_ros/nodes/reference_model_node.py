@@ -5,11 +5,13 @@ Subscribes ``reference`` (r), publishes ``model_output`` (y_m).
 """
 
 import sys
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
-from direct_str_ros.reference_model import ReferenceModel, ReferenceModelConfig
-from direct_str_ros.sample_period import seconds
-from direct_str_ros.sampled_node import describe, OK, run_node, SampledNode, WARN
+from direct_str_ros.core.reference_model import ReferenceModel, ReferenceModelConfig
+from direct_str_ros.nodes.diagnostics import OK, WARN
+from direct_str_ros.nodes.executors import run_node
+from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.sampled_node import SampledNode
 
 
 class ReferenceModelNode(SampledNode):
@@ -20,7 +22,8 @@ class ReferenceModelNode(SampledNode):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('reference_model', inputs=['reference'], **kwargs)
+        super().__init__('reference_model', 'reference model', inputs=['reference'],
+                         outputs=['model_output'], **kwargs)
         default = ReferenceModelConfig()
         self.declare_parameter('a_m', default.a_m, describe(
             'Model pole a_m, 1/s.', constraints='a_m < 0 (stable)'))
@@ -29,7 +32,6 @@ class ReferenceModelNode(SampledNode):
         self.declare_parameter('initial_output', default.initial_output, describe(
             'Model output y_m at start.', read_only=True, constraints='finite'))
         self._model: Optional[ReferenceModel] = None
-        self._output_pub = self.output('model_output')
         self.start()
 
     def build_config(self, values: dict[str, Any]) -> ReferenceModelConfig:
@@ -53,20 +55,18 @@ class ReferenceModelNode(SampledNode):
         else:
             self._model.reconfigure(config)
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
+    def update(self, time: float, period: float,
+               inputs: Sequence[Optional[float]]) -> tuple[float]:
         """
-        Advance the model over the last interval with the held command, publish y_m.
+        Advance the model over the last period with the held command.
 
-        :param now_ns: this tick's time
-        :param previous_ns: the previous tick's time
+        :param time: this tick's time (unused: the model is time-invariant)
+        :param period: seconds since the previous tick
         :param inputs: ``[r]``, None before the first command (then r = 0)
-        :return: y_m
+        :return: ``(y_m,)``
         """
         (reference,) = inputs
-        y_m = self._model.advance(
-            0.0 if reference is None else reference, seconds(now_ns - previous_ns))
-        self._output_pub.publish(y_m)
-        return y_m
+        return (self._model.advance(0.0 if reference is None else reference, period),)
 
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
         """

@@ -3,9 +3,10 @@
 
 Sections (each can be chosen with ``--sections``):
 
-- ``core``: one controller tick of the pure core, the offline 40 s loop, and the lesson's own
-  Python program (its RK4 loop, read from the lesson's text with ``--lesson``, else the same
-  method from :mod:`~direct_str_ros.continuous_study`) timed in the same run;
+- ``core``: one controller tick of the pure core, the offline 40 s loop (pure Python and
+  compiled), and a reference program timed in the same run: the lesson's method (RK4 with
+  NumPy, :mod:`~direct_str_ros.offline.continuous_study`), or whatever program the caller of
+  :func:`main` passes (the repository's ``benchmarks/`` passes the lesson's own program);
 - ``lockstep``: the lesson's 40 s study at 500 Hz in lockstep on simulated time, all nodes in
   one process (each executor) and one process per node;
 - ``wall``: the loop on wall-clock time at several rates, all nodes in one process and one
@@ -30,27 +31,19 @@ import os
 from pathlib import Path
 import platform
 import pstats
-import signal
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 import timeit
-import types
 from typing import Any, Callable, Optional
 
-from direct_str_ros.command_line import real, whole
+from direct_str_ros.tools.command_line import real, whole
+from direct_str_ros.tools.processes import start_node, stop
 import numpy as np
 
 #: The wall-clock rates measured by default, Hz.
 DEFAULT_RATES = (100.0, 250.0, 500.0, 1000.0)
-NODE_MODULES = {
-    'reference_generator': 'reference_generator_node',
-    'reference_model': 'reference_model_node',
-    'plant': 'plant_node',
-    'controller': 'controller_node',
-}
 #: The controller ticks this fraction of a period after the plant: late enough that the
 #: plant's sample has arrived despite timer jitter (measured: p99 of several percent of the
 #: period, hundreds of microseconds), so it is used in the same period.
@@ -101,52 +94,20 @@ def machine() -> dict[str, Any]:
 
 # -- core ------------------------------------------------------------------------------------
 
-def find_lesson(path: Optional[Path]) -> Optional[Path]:
+#: A program to compare the offline loop with: ``(name, function running it once)``.
+ReferenceProgram = tuple[str, Callable[[], Any]]
+
+
+def lesson_method() -> ReferenceProgram:
     """
-    Return the lesson's text file: ``path``, else one found in ``../shared/seed``.
+    Return the lesson's numerical method (RK4, NumPy per step) on the lesson's study.
 
-    :param path: the file given on the command line, or None
-    :return: the file, or None if there is none
+    :return: the reference program
     """
-    if path is not None:
-        return path
-    for candidate in sorted((Path.cwd().parent / 'shared' / 'seed').glob('*.txt')):
-        if 'Chapter13_Lesson1.py' in candidate.read_text(errors='replace'):
-            return candidate
-    return None
-
-
-def lesson_program(path: Path) -> Callable[[], np.ndarray]:
-    """
-    Load the lesson's Python program from its text and return its integration loop.
-
-    The loop is the program's ``main()`` up to the results (the CSV and the plot are left
-    out): ``rk4_step`` over ``Configuration``'s 40 s at 2 ms, the program's own functions.
-
-    :param path: the lesson's text
-    :return: a function running the loop and returning the final state
-    """
-    text = path.read_text(errors='replace')
-    start = text.index('# Chapter13_Lesson1.py')
-    end = text.index('\n12. C++ Implementation', start)
-    import matplotlib
-    matplotlib.use('Agg')
-    # A module of its own (its dataclass looks itself up in sys.modules); its main() is
-    # not run, since __name__ is not '__main__'.
-    module = types.ModuleType('chapter13_lesson1')
-    sys.modules[module.__name__] = module
-    exec(compile(text[start:end], str(path), 'exec'), module.__dict__)
-    namespace = module.__dict__
-
-    def run() -> np.ndarray:
-        cfg = namespace['Configuration']()
-        grid = np.arange(0.0, cfg.final_time + cfg.step, cfg.step)
-        state = np.zeros((grid.size, 4), dtype=float)
-        for k in range(grid.size - 1):
-            state[k + 1] = namespace['rk4_step'](grid[k], state[k], cfg)
-        return state[-1]
-
-    return run
+    from direct_str_ros.offline.continuous_study import simulate_continuous
+    from direct_str_ros.offline.sampled_loop import Scenario
+    return ("the lesson's method (RK4, NumPy per step)",
+            lambda: simulate_continuous(Scenario()))
 
 
 def median_time(function: Callable[[], Any], repeats: int) -> float:
@@ -165,18 +126,17 @@ def median_time(function: Callable[[], Any], repeats: int) -> float:
     return statistics.median(times)
 
 
-def bench_core(repeats: int, lesson: Optional[Path]) -> dict[str, Any]:
+def bench_core(repeats: int, reference: ReferenceProgram) -> dict[str, Any]:
     """
-    Time the pure core: one controller tick, the offline loop, and the lesson's program.
+    Time the pure core: one controller tick, the offline loop, and a reference program.
 
     :param repeats: runs of each measurement (the median is reported)
-    :param lesson: the lesson's text, or None for the built-in RK4 stand-in
+    :param reference: the program the offline loop is compared with
     :return: the measurements
     """
-    from direct_str_ros import compiled_loop
-    from direct_str_ros.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
-    from direct_str_ros.continuous_study import simulate_continuous
-    from direct_str_ros.sampled_loop import Scenario, simulate
+    from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+    from direct_str_ros.offline import compiled_loop
+    from direct_str_ros.offline.sampled_loop import Scenario, simulate
 
     law = DirectAdaptiveLaw(AdaptiveLawConfig())
     calls = 200000
@@ -184,16 +144,9 @@ def bench_core(repeats: int, lesson: Optional[Path]) -> dict[str, Any]:
                              repeat=max(repeats, 3))) / calls
     log('core: offline 40 s loop')
     offline = median_time(lambda: simulate(Scenario()), repeats)
-    if lesson is not None:
-        reference_name = f"the lesson's program ({lesson.name}), its RK4 loop"
-        reference = lesson_program(lesson)
-    else:
-        reference_name = "the lesson's method (RK4, NumPy per step; lesson text not found)"
-
-        def reference() -> dict:
-            return simulate_continuous(Scenario())
+    reference_name, program = reference
     log(f'core: {reference_name}')
-    lesson_seconds = median_time(reference, max(1, repeats // 2))
+    lesson_seconds = median_time(program, max(1, repeats // 2))
     compiled = None
     if compiled_loop.available():
         log('core: compiled offline loop')
@@ -223,42 +176,8 @@ def bench_lockstep_one_process(executor: str, duration: float, rate: float) -> f
     :param rate: sample rate, Hz
     :return: wall seconds
     """
-    from direct_str_ros.scenario import run_nodes
+    from direct_str_ros.tools.scenario import run_nodes
     return run_nodes({}, duration, rate, executor=executor).wall_seconds
-
-
-def start_node(name: str, *ros_args: str, executor: str = 'events') -> subprocess.Popen:
-    """
-    Start one node in a process of its own, as ``ros2 run`` would.
-
-    :param name: the node's name
-    :param ros_args: arguments after ``--ros-args``
-    :param executor: the executor the process spins with
-    :return: the process
-    """
-    return subprocess.Popen(
-        [sys.executable, '-m', f'direct_str_ros.{NODE_MODULES[name]}', '--executor', executor,
-         '--ros-args', *ros_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
-def stop(processes: list[subprocess.Popen]) -> list[int]:
-    """
-    Stop processes like Ctrl-C; kill what does not exit within 15 s.
-
-    :param processes: the processes
-    :return: their exit codes
-    """
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    codes = []
-    for process in processes:
-        try:
-            codes.append(process.wait(timeout=15))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            codes.append(process.wait())
-    return codes
 
 
 def bench_lockstep_processes(executor: str, duration: float, rate: float) -> float:
@@ -277,11 +196,12 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    from direct_str_ros.lockstep_clock_node import LockstepClock
-    from direct_str_ros.scenario import spin_lockstep
+    from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
+    from direct_str_ros.tools.scenario import NODES, spin_lockstep
 
     lockstep = ('-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', f'rate_hz:={rate}')
-    processes = [start_node(name, *lockstep, executor=executor) for name in NODE_MODULES]
+    processes = [start_node(name, *lockstep, executor=executor, capture=False)
+                 for name in NODES]
     context = Context()
     rclpy.init(context=context, args=[])
     try:
@@ -406,8 +326,8 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
-    from direct_str_ros.executors import create_executor
-    from direct_str_ros.scenario import NODES
+    from direct_str_ros.nodes.executors import create_executor, spin
+    from direct_str_ros.tools.scenario import NODES
 
     phase = offsets(rate)
     context = Context()
@@ -425,9 +345,8 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
         def spin_for(duration: float) -> None:
             # As run_node spins: until the controller's progress future, checking between.
             end = time.monotonic() + duration
-            while time.monotonic() < end:
-                executor_.spin_until_future_complete(
-                    nodes['controller'].progress_future(), timeout_sec=0.5)
+            spin(executor_, context, nodes['controller'].progress_future,
+                 until=lambda: time.monotonic() >= end)
 
         def callbacks_cpu() -> dict[str, int]:
             return {name: node.tick_log.callback_cpu_ns for name, node in nodes.items()}
@@ -441,7 +360,7 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
         for node in nodes.values():
             node.destroy_node()
         context.try_shutdown()
-    from direct_str_ros.tick_log import load
+    from direct_str_ros.nodes.tick_log import load
     for name in nodes:
         logs[name] = load(directory / f'{name}.npz')
     span = (window1 - window0) / 1e9
@@ -466,18 +385,20 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
     :param directory: where the timing logs go
     :return: the loop's metrics, CPU per process, offsets used
     """
-    from direct_str_ros.tick_log import load
+    from direct_str_ros.nodes.tick_log import load
+
+    from direct_str_ros.tools.scenario import NODES
 
     phase = offsets(rate)
     processes = {name: start_node(
         name, '-p', f'rate_hz:={rate}', '-p', f'tick_offset:={phase[name]}',
         '-p', f'timing_log:={directory / (name + ".npz")}', executor=executor)
-        for name in NODE_MODULES}
+        for name in NODES}
     try:
         time.sleep(3.0)  # start-up (imports, discovery) and warm-up; not measured
         for name, process in processes.items():
             if process.poll() is not None:
-                raise RuntimeError(f'{name} exited: {process.stderr.read()}')
+                raise RuntimeError(f'{name} exited: {process.stdout.read()}')
         cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
         window0 = time.monotonic_ns()
         time.sleep(duration)
@@ -503,7 +424,7 @@ def bench_profile(duration: float) -> list[dict[str, Any]]:
     :param duration: simulated seconds at 500 Hz
     :return: the 12 functions with the most own time
     """
-    from direct_str_ros.scenario import run_nodes
+    from direct_str_ros.tools.scenario import run_nodes
     profile = cProfile.Profile()
     profile.enable()
     run_nodes({}, duration, 500.0)
@@ -652,32 +573,29 @@ def build_parser() -> argparse.ArgumentParser:
                         help='measured seconds of each wall-clock run (default 5)')
     parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
                         help='simulated seconds of each lockstep run (default 40)')
-    parser.add_argument('--lesson', type=Path,
-                        help="the lesson's text, to time its own Python program (default: "
-                             'looked for in ../shared/seed)')
     parser.add_argument('--output', type=Path, default=Path('benchmark.json'),
                         help='JSON results (default benchmark.json)')
     parser.add_argument('--markdown', type=Path, help='also write the Markdown report here')
     return parser
 
 
-def main(args: Optional[list[str]] = None) -> int:
+def main(args: Optional[list[str]] = None,
+         reference: Optional[ReferenceProgram] = None) -> int:
     """
     Run the benchmark.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None)
+    :param reference: the program the core section compares the offline loop with
+        (default: :func:`lesson_method`)
     :return: the exit code
     """
     options = build_parser().parse_args(args)
-    if options.lesson is not None and not options.lesson.is_file():
-        print(f'benchmark: error: --lesson {options.lesson}: no such file', file=sys.stderr)
-        return 2
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     results: dict[str, Any] = {'machine': machine(), 'repeat': options.repeat}
     sections = options.sections
     if 'core' in sections:
         log('core: controller tick')
-        results['core'] = bench_core(options.repeat, find_lesson(options.lesson))
+        results['core'] = bench_core(options.repeat, reference or lesson_method())
     if 'lockstep' in sections:
         rows, duration = [], options.lockstep_duration
         for mode, executor, repeats, function in (

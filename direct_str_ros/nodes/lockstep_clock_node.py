@@ -14,11 +14,11 @@ import sys
 import time
 from typing import Any, Callable, Optional
 
-from direct_str_ros.executors import publish
-from direct_str_ros.qos import DATA_QOS
-from direct_str_ros.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
-from direct_str_ros.sampled_node import describe, run_node
-from direct_str_ros.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
+from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.nodes.executors import publish, run_node
+from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.qos import DATA_QOS
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter

@@ -13,17 +13,22 @@ Safe behaviour: while an input has never arrived (waiting, WARN) or has been sil
 
 import math
 import sys
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
-from direct_str_ros.adaptive_law import (
+from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, DirectAdaptiveLaw, MAX_STEP_PERIODS)
-from direct_str_ros.sample_period import period_ns, seconds
-from direct_str_ros.sampled_node import describe, ERROR, OK, run_node, SampledNode, WARN
-from direct_str_ros.validation import ParameterError, require_finite
+from direct_str_ros.core.sample_period import period_ns, seconds
+from direct_str_ros.core.validation import ParameterError, require_finite
+from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
+from direct_str_ros.nodes.executors import run_node
+from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.sampled_node import SampledNode
 from std_srvs.srv import Trigger
 
-#: Input topics, in the order :meth:`ControllerNode.on_tick` receives them.
+#: Input topics, in the order :meth:`ControllerNode.update` receives them.
 INPUTS = ('reference', 'plant_output', 'model_output')
+#: Output topics, in the order :meth:`ControllerNode.update` returns them.
+OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r')
 
 
 class ControllerNode(SampledNode):
@@ -34,7 +39,8 @@ class ControllerNode(SampledNode):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('controller', inputs=INPUTS, **kwargs)
+        super().__init__('controller', 'adaptive control', inputs=INPUTS, outputs=OUTPUTS,
+                         **kwargs)
         default = AdaptiveLawConfig()
         self.declare_parameter('gamma_y', default.gamma_y, describe(
             'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
@@ -59,10 +65,6 @@ class ControllerNode(SampledNode):
         self._discarded_updates = 0
         self._last_error = math.nan
         self._last_control = 0.0
-        self._control_pub = self.output('control')
-        self._error_pub = self.output('~/tracking_error')
-        self._gain_y_pub = self.output('~/gain_y')
-        self._gain_r_pub = self.output('~/gain_r')
         self.create_service(Trigger, '~/reset', self._reset)
         self.start()
 
@@ -107,24 +109,28 @@ class ControllerNode(SampledNode):
         """Return ``'waiting'``, ``'stale'`` or ``'adapting'``, as of the last tick."""
         return self._state
 
-    def on_tick(self, now_ns: int, previous_ns: int, inputs: list[Optional[float]]) -> float:
-        """
-        Compute and publish the control, then adapt the gains if the inputs are fresh.
+    @property
+    def law_config(self) -> AdaptiveLawConfig:
+        """Return the adaptive law's configuration in force."""
+        return self._law.config
 
-        :param now_ns: this tick's time
-        :param previous_ns: the previous tick's time
+    def update(self, time: float, period: float,
+               inputs: Sequence[Optional[float]]) -> tuple[float, float, float, float]:
+        """
+        Compute the control, then adapt the gains if every input is fresh.
+
+        :param time: this tick's time (unused: staleness is judged by the inputs' ages)
+        :param period: seconds since the previous tick: the gains integrate over it, clamped
         :param inputs: ``[r, y, y_m]``, None for an input that has not arrived yet
-        :return: the control u
+        :return: ``(u, e, k_y, k_r)`` for the output topics
         """
         r, y, y_m = inputs
-        now = seconds(now_ns)
         if r is None or y is None or y_m is None:
             state, control, error = 'waiting', self._safe_control, math.nan
-        elif any(sampled.age(now) > self._input_timeout for sampled in self.inputs):
+        elif any(age > self._input_timeout for age in self.input_ages()):
             state, control, error = 'stale', self._safe_control, y - y_m
         else:
-            dt = clamp_integration_step(seconds(now_ns - previous_ns), self.period)
-            step = self._law.step(y, r, y_m, dt)
+            step = self._law.step(y, r, y_m, clamp_integration_step(period, self.period))
             state, control, error = 'adapting', step.control, step.tracking_error
             if not step.adapted:
                 self._discarded_updates += 1
@@ -133,11 +139,7 @@ class ControllerNode(SampledNode):
         self._last_error = error
         self._last_control = control
         gain_y, gain_r = self._law.gains
-        self._control_pub.publish(control)
-        self._error_pub.publish(error)
-        self._gain_y_pub.publish(gain_y)
-        self._gain_r_pub.publish(gain_r)
-        return control
+        return control, error, gain_y, gain_r
 
     def _log_transition(self, state: str) -> None:
         if state == self._state:
@@ -151,10 +153,9 @@ class ControllerNode(SampledNode):
             self.get_logger().info('inputs fresh: adapting')
 
     def _stale_inputs(self) -> str:
-        now = seconds(self.get_clock().now().nanoseconds)
         return ', '.join(
-            f'{sampled.name} {sampled.age(now):.3f} s old' for sampled in self.inputs
-            if sampled.age(now) > self._input_timeout)
+            f'{sampled.name} {age:.3f} s old' for sampled, age in zip(
+                self.inputs, self.input_ages()) if age > self._input_timeout)
 
     def _reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._law.reset()

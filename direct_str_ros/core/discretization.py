@@ -14,13 +14,17 @@ def zoh_coefficients(a: float, b: float, h: float) -> tuple[float, float]:
     """
     Return ``(phi, gamma)`` of the exact discretization of ``dx/dt = a*x + b*v``.
 
+    A plain function of floats, so that the offline loop can compile it with numba (hence
+    the constant error message).
+
     :param a: the system coefficient
     :param b: the input coefficient
     :param h: the step length in seconds, >= 0
     :return: ``(exp(a*h), b*(exp(a*h) - 1)/a)``, with the ``a -> 0`` limit ``b*h``
+    :raises ValueError: if ``h < 0``
     """
     if h < 0.0:
-        raise ValueError(f'step length must be >= 0, got {h!r}')
+        raise ValueError('the step length h must be >= 0')
     phi = math.exp(a * h)
     # expm1 keeps full precision when a*h is small (fast sampling, slow poles).
     gamma = b * h if a == 0.0 else b * math.expm1(a * h) / a

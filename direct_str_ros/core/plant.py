@@ -3,15 +3,67 @@ The simulated uncertain plant ``dy/dt = a*y + b*u`` with piecewise-constant ``a`
 
 The plant is the only place where ``a`` and ``b`` exist. Its input ``u`` is held over each
 sample (zero-order hold) and its output is advanced with the exact discretization, split at
-every schedule breakpoint inside the step, so the simulation is exact for any sample rate.
+every schedule breakpoint inside the step (:func:`advance_output`), so the simulation is
+exact for any sample rate.
 """
 
-from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Sequence
 
-from direct_str_ros.discretization import zoh_step
-from direct_str_ros.validation import ParameterError, require_finite, require_finite_sequence
+from direct_str_ros.core.discretization import zoh_coefficients
+from direct_str_ros.core.validation import (
+    ParameterError, require_finite, require_finite_sequence)
+
+
+def schedule_index(times: Sequence[float], t: float) -> int:
+    """
+    Return the index of the schedule interval in force at ``t`` (0 before the first entry).
+
+    A plain binary search (the offline loop compiles it with numba).
+
+    :param times: the strictly increasing start times of the intervals
+    :param t: the time, seconds since the plant started
+    :return: the largest ``i`` with ``times[i] <= t``, or 0
+    """
+    low, high = 0, len(times)
+    while low < high:
+        middle = (low + high) // 2
+        if times[middle] <= t:
+            low = middle + 1
+        else:
+            high = middle
+    return max(low - 1, 0)
+
+
+def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float], y: float,
+                   u: float, t_start: float, t_end: float) -> float:
+    """
+    Return the plant output at ``t_end`` from ``y`` at ``t_start`` with ``u`` held between.
+
+    The interval is split at every schedule breakpoint inside it and each piece is advanced
+    with the exact discretization, so the result is exact even when ``a`` and ``b`` change
+    between two samples. A plain function (the offline loop compiles it with numba).
+
+    :param times: the schedule's interval start times
+    :param a: the plant coefficient of each interval
+    :param b: the plant input gain of each interval
+    :param y: the output at ``t_start``
+    :param u: the control input, held over the interval
+    :param t_start: start of the interval, seconds since the plant started
+    :param t_end: end of the interval, >= ``t_start``
+    :return: the output at ``t_end``
+    """
+    t = t_start
+    index = schedule_index(times, t)
+    while True:
+        boundary = times[index + 1] if index + 1 < len(times) else t_end
+        segment_end = min(boundary, t_end)
+        phi, gamma = zoh_coefficients(a[index], b[index], segment_end - t)
+        y = phi * y + gamma * u
+        if segment_end >= t_end:
+            return y
+        t = segment_end
+        index += 1
 
 
 @dataclass(frozen=True)
@@ -68,7 +120,7 @@ class PlantConfig:
         :param t: seconds since the plant started
         :return: the plant coefficients ``(a, b)``
         """
-        index = max(bisect_right(self.schedule_times, t) - 1, 0)
+        index = schedule_index(self.schedule_times, t)
         return self.schedule_a[index], self.schedule_b[index]
 
 
@@ -109,28 +161,15 @@ class FirstOrderPlant:
         """
         Hold ``u`` over ``[t_start, t_end]`` and return the output at ``t_end``.
 
-        The interval is split at every schedule breakpoint inside it, so the result is the
-        exact solution even when ``a`` and ``b`` change between two samples.
-
         :param u: the control input, held over the interval
         :param t_start: start of the interval, seconds since the plant started
         :param t_end: end of the interval, >= ``t_start``
-        :return: the plant output at ``t_end``
+        :return: the plant output at ``t_end`` (see :func:`advance_output`)
+        :raises ValueError: if ``t_end < t_start``
         """
         if t_end < t_start:
             raise ValueError(f'interval end {t_end!r} is before its start {t_start!r}')
-        times = self._config.schedule_times
-        y = self._output
-        t = t_start
-        index = max(bisect_right(times, t) - 1, 0)
-        while True:
-            boundary = times[index + 1] if index + 1 < len(times) else float('inf')
-            segment_end = min(boundary, t_end)
-            y = zoh_step(self._config.schedule_a[index], self._config.schedule_b[index],
-                         y, u, segment_end - t)
-            if segment_end >= t_end:
-                break
-            t = segment_end
-            index += 1
-        self._output = y
-        return y
+        c = self._config
+        self._output = advance_output(
+            c.schedule_times, c.schedule_a, c.schedule_b, self._output, u, t_start, t_end)
+        return self._output

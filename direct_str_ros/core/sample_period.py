@@ -6,7 +6,7 @@ offline loop use the same rounded period and the same conversion to seconds; a l
 then reproduces the offline loop bit for bit.
 """
 
-from direct_str_ros.validation import ParameterError, require_positive
+from direct_str_ros.core.validation import ParameterError, require_positive
 
 #: The highest sample rate accepted, Hz (a period of 10 microseconds).
 MAX_RATE_HZ = 100000.0

@@ -1,0 +1,171 @@
+"""
+The executors the package spins its nodes with, the one way it spins them, and ``main()``.
+
+``events`` (rclpy.experimental.EventsExecutor, the default) dispatches callbacks from C++,
+which is much faster than ``single`` (SingleThreadedExecutor; docs/benchmark.md has the
+numbers); its lockstep runs are bit-identical to the offline loop (tested). Two of its quirks
+(rclpy 7.1) shape how it is spun: ``spin()`` does not return on Ctrl-C, and
+``spin_until_future_complete`` honours its timeout only when idle. So nothing here calls
+``spin()``: :func:`spin` runs the executor from the main thread until a progress future the
+nodes complete every so often (or an idle timeout), checking the context and the caller's
+condition in between, and Ctrl-C ends every executable cleanly with either executor (tested).
+"""
+
+import argparse
+import io
+from pathlib import Path
+import signal
+import sys
+from typing import Any, Callable, Optional
+
+from direct_str_ros.core.validation import ParameterError
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+
+RCLError = _rclpy.RCLError
+
+#: Executor names accepted by ``--executor``.
+EXECUTORS = ('events', 'single')
+DEFAULT_EXECUTOR = 'events'
+
+
+def create_executor(name: str, context: Context) -> Executor:
+    """
+    Create an executor by name.
+
+    :param name: one of :data:`EXECUTORS`
+    :param context: the rclpy context it serves
+    :return: the executor
+    """
+    if name == 'events':
+        # EventsExecutor calls faulthandler.enable(), which needs sys.stderr to have a file
+        # descriptor; a captured or redirected stderr (pytest's capsys, a notebook) has none,
+        # so lend it the process's own stderr while it is created.
+        stderr = sys.stderr
+        try:
+            stderr.fileno()
+        except (AttributeError, OSError, io.UnsupportedOperation):
+            sys.stderr = sys.__stderr__
+        try:
+            return EventsExecutor(context=context)
+        finally:
+            sys.stderr = stderr
+    if name == 'single':
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f'unknown executor {name!r}: must be one of {list(EXECUTORS)}')
+
+
+def spin(executor: Executor, context: Context, progress: Callable[[], Future],
+         until: Optional[Callable[[], bool]] = None,
+         between: Optional[Callable[[], None]] = None) -> bool:
+    """
+    Spin from the calling (main) thread until ``until()`` holds or the context shuts down.
+
+    The executor runs uninterrupted until the future ``progress()`` returns completes (or
+    0.5 s pass idle): EventsExecutor then dispatches every callback from C++, instead of
+    returning to Python after each one as ``spin_once`` does.
+
+    :param executor: the executor holding the nodes
+    :param context: its context (Ctrl-C shuts it down)
+    :param progress: returns a future completed after a while of the nodes' progress
+    :param until: the stop condition (None: until shutdown)
+    :param between: called each time the executor returns (progress reports, stall checks);
+        what it raises ends the spin
+    :return: True if ``until()`` held, False if the context was shut down
+    """
+    while context.ok():
+        if until is not None and until():
+            return True
+        try:
+            executor.spin_until_future_complete(progress(), timeout_sec=0.5)
+        except Exception:
+            if context.ok():
+                raise
+            return False  # shut down (Ctrl-C) under a running callback: that is the way out
+        if between is not None:
+            between()
+    return False
+
+
+def publish(publisher: Publisher, message: Any, context: Context) -> None:
+    """
+    Publish, unless the context has just been shut down (Ctrl-C) under the caller.
+
+    rclpy's signal handler shuts the context down asynchronously, so a callback that is
+    publishing at that moment gets an RCLError; that sample has nowhere to go anyway.
+
+    :param publisher: the publisher
+    :param message: the message
+    :param context: the publisher's context
+    """
+    try:
+        publisher.publish(message)
+    except RCLError:
+        if context.ok():
+            raise
+
+
+def quiet_interrupts() -> None:
+    """
+    Let Ctrl-C only shut rclpy down, without also raising KeyboardInterrupt in a callback.
+
+    rclpy's SIGINT handler (installed by ``rclpy.init`` on the default context, or with
+    ``SignalHandlerOptions.ALL``) shuts the contexts down and then calls the handler that was
+    installed before it; Python's default one raises KeyboardInterrupt inside whatever
+    callback is running, which EventsExecutor reports as a traceback. Call this before
+    ``rclpy.init``; the spin loops then end because the context is no longer ok.
+    """
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
+
+
+def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
+             until: Optional[Callable[[Any], bool]] = None) -> int:
+    """
+    Run one node the Jazzy way: init, spin, stop on Ctrl-C or shutdown, clean up.
+
+    Besides ``--ros-args ...`` the command line takes ``--executor {events,single}``. The
+    node class provides ``progress_future()`` (see :func:`spin`).
+
+    :param node_class: builds the node (called after ``rclpy.init`` with ``context=``)
+    :param args: command-line arguments (``sys.argv`` when None), ``--ros-args`` included
+    :param until: stop spinning once this returns True for the node (None: spin forever)
+    :return: the process exit code: 0, or 2 for an invalid parameter or option
+    """
+    argv = sys.argv if args is None else ['node', *args]
+    parser = argparse.ArgumentParser(
+        prog=Path(argv[0]).name, description='Run the node; ROS arguments follow --ros-args.')
+    parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
+                        help=f'rclpy executor (default: {DEFAULT_EXECUTOR})')
+    options = parser.parse_args(remove_ros_args(argv)[1:])
+    # The default context: rclpy then installs its SIGINT/SIGTERM handlers, which shut the
+    # context down, and the spin loop ends.
+    quiet_interrupts()
+    rclpy.init(args=argv)
+    context = rclpy.get_default_context()
+    node = executor = None
+    try:
+        node = node_class(context=context)
+        executor = create_executor(options.executor, context)
+        executor.add_node(node)
+        spin(executor, context, node.progress_future,
+             None if until is None else lambda: until(node))
+    except (ParameterError, ParameterException) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+    return 0

@@ -1,0 +1,156 @@
+"""
+Parameters of the sampled-data nodes: descriptors, the shell's own settings and their rules.
+
+Every node declares its parameters with a descriptor from :func:`describe` (what ``ros2 param
+describe`` shows) and validates them in one place: the node's ``build_config`` builds the
+core's configuration objects from the proposed values and raises
+:class:`~direct_str_ros.core.validation.ParameterError` naming the broken rule. At start the
+node stops with that message; at runtime the change is refused with it as the reason and the
+node keeps its old values (:func:`watch_parameters`).
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+
+def describe(description: str, *, read_only: bool = False, constraints: str = '',
+             float_range: Optional[tuple[float, float]] = None,
+             int_range: Optional[tuple[int, int, int]] = None) -> ParameterDescriptor:
+    """
+    Build a :class:`ParameterDescriptor` the ros2 CLI shows with ``ros2 param describe``.
+
+    :param description: what the parameter means, with its unit
+    :param read_only: True if changing it at runtime makes no sense
+    :param constraints: the validation rule, in words
+    :param float_range: inclusive ``(from, to)`` for a double parameter
+    :param int_range: inclusive ``(from, to, step)`` for an integer parameter
+    :return: the descriptor
+    """
+    descriptor = ParameterDescriptor(
+        description=description, read_only=read_only, additional_constraints=constraints)
+    if float_range is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
+    if int_range is not None:
+        descriptor.integer_range = [
+            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=int_range[2])]
+    return descriptor
+
+
+def declare_sampling_parameters(node: Node) -> None:
+    """
+    Declare the parameters every sampled-data node has (rate, lockstep, reports, timing).
+
+    :param node: the node
+    """
+    node.declare_parameter('rate_hz', 100.0, describe(
+        'Sample rate of the node timer, Hz (node clock: simulated time with '
+        'use_sim_time). Can change at runtime only outside lockstep.',
+        constraints=f'0 < rate_hz <= {MAX_RATE_HZ:g}', float_range=(0.0, MAX_RATE_HZ)))
+    node.declare_parameter('lockstep', False, describe(
+        'Run in lockstep with the lockstep_clock: tick k uses exactly the inputs of tick '
+        'k - 1 and waits for them. Requires use_sim_time:=true.', read_only=True))
+    node.declare_parameter('diagnostics_period', 1.0, describe(
+        'Period of the report on /diagnostics, seconds of node time.', read_only=True,
+        constraints='> 0'))
+    node.declare_parameter('tick_offset', 0.0, describe(
+        'Phase of the ticks in the period, s: outside lockstep the node ticks at '
+        'k/rate_hz + tick_offset of its clock, so nodes in a chain can be phased (the '
+        'controller just after the plant publishes) to shorten the sensor-to-actuation '
+        'latency.', read_only=True, constraints='0 <= tick_offset < 1/rate_hz; 0 in lockstep'))
+    node.declare_parameter('timing_log', '', describe(
+        'File (.npz) the node writes its per-tick wall-clock timings to when it is '
+        'destroyed, for the benchmark; empty: no timings are kept.', read_only=True))
+
+
+@dataclass(frozen=True)
+class SamplingSettings:
+    """The validated values of the parameters :func:`declare_sampling_parameters` declares."""
+
+    period_ns: int
+    lockstep: bool
+    diagnostics_period: float
+    offset_ns: int
+    timing_log: str
+
+    @property
+    def period(self) -> float:
+        """Return the sample period, seconds."""
+        return seconds(self.period_ns)
+
+
+def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
+                      running_lockstep: bool = False) -> SamplingSettings:
+    """
+    Check the sampling parameters and return them; raise ParameterError naming a broken rule.
+
+    :param values: every parameter's value as proposed (old values, then the changes)
+    :param changed: the parameters being set now (at start: all of them)
+    :param running_lockstep: True if the node already runs in lockstep (runtime changes)
+    :return: the settings
+    """
+    step_ns = period_ns(values['rate_hz'])
+    period = seconds(step_ns)
+    diagnostics = require_positive('diagnostics_period', values['diagnostics_period'])
+    offset = require_finite('tick_offset', values['tick_offset'])
+    if not 0.0 <= offset < period:
+        raise ParameterError('tick_offset', offset, f'must be in [0, {period:g}) s, one '
+                             f"period at rate_hz = {values['rate_hz']:g}")
+    if offset and values['lockstep']:
+        raise ParameterError('tick_offset', offset, 'must be 0 in lockstep mode')
+    log = values['timing_log']
+    if log and not Path(log).parent.is_dir():
+        raise ParameterError('timing_log', log, 'its directory must exist')
+    if values['lockstep'] and not values['use_sim_time']:
+        raise ParameterError(
+            'lockstep', True, 'requires use_sim_time:=true (the lockstep_clock drives time)')
+    if running_lockstep and 'rate_hz' in changed:
+        raise ParameterError(
+            'rate_hz', changed['rate_hz'],
+            'cannot change in lockstep mode (the lockstep_clock fixes the period)')
+    if running_lockstep and 'use_sim_time' in changed:
+        raise ParameterError(
+            'use_sim_time', changed['use_sim_time'], 'cannot change in lockstep mode')
+    return SamplingSettings(step_ns, bool(values['lockstep']), diagnostics,
+                            round(offset * 1e9), log)
+
+
+def parameter_values(node: Node) -> dict[str, Any]:
+    """
+    Return every declared parameter's current value, by name.
+
+    :param node: the node
+    :return: the values
+    """
+    return {name: parameter.value for name, parameter in node.get_parameters_by_prefix('').items()}
+
+
+def watch_parameters(node: Node, check: Callable[[dict[str, Any], dict[str, Any]], None],
+                     apply: Callable[[list[Parameter]], None]) -> None:
+    """
+    Refuse runtime changes that ``check`` rejects (with its reason); ``apply`` the others.
+
+    :param node: the node
+    :param check: called with ``(values as proposed, changes)``; raises ParameterError
+    :param apply: called with the parameters after they were set
+    """
+    def validate(parameters: list[Parameter]) -> SetParametersResult:
+        changed = {parameter.name: parameter.value for parameter in parameters}
+        values = parameter_values(node)
+        values.update(changed)
+        try:
+            check(values, changed)
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(validate)
+    node.add_post_set_parameters_callback(apply)

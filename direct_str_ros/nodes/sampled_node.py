@@ -1,0 +1,340 @@
+"""
+The shell every sampled-data node shares; a node only says what one tick computes.
+
+A :class:`SampledNode` subclass names its input and output topics and implements, like a
+ros2_control controller's ``update(time, period)``::
+
+    def update(self, time, period, inputs):   # seconds since start, seconds since last tick,
+        return (y,)                           # held input values -> one value per output
+
+plus ``build_config``/``apply_config`` for its parameters and ``status`` for its report. The
+shell does the rest with one part per job: the sampling parameters and their rules
+(:mod:`.parameters`), the tick grid (:mod:`.tick_scheduler`), the input samples
+(:mod:`.sampled_input`), lockstep gating (:mod:`.lockstep_gate`), publishing, the
+``/diagnostics`` reports (:mod:`.diagnostics`) and the optional timing log
+(:mod:`.tick_log`).
+
+In lockstep mode (``lockstep:=true`` with ``use_sim_time:=true`` and the ``lockstep_clock``)
+tick ``k`` uses exactly the inputs of tick ``k - 1`` and waits for them if they are still in
+flight, so the result does not depend on callback order; the clock only advances once every
+node has published tick ``k``.
+"""
+
+from pathlib import Path
+from time import monotonic_ns, thread_time_ns
+from typing import Any, Callable, Optional, Sequence
+
+from direct_str_ros.core.sample_period import seconds
+from direct_str_ros.nodes.diagnostics import (
+    DiagnosticsPublisher, OK, Report, tick_rate_report, WARN)
+from direct_str_ros.nodes.executors import publish
+from direct_str_ros.nodes.lockstep_gate import LockstepGate
+from direct_str_ros.nodes.parameters import (
+    declare_sampling_parameters, parameter_values, sampling_settings, SamplingSettings,
+    watch_parameters)
+from direct_str_ros.nodes.qos import DATA_QOS
+from direct_str_ros.nodes.sampled_input import SampledInput
+from direct_str_ros.nodes.tick_log import TickLog
+from direct_str_ros.nodes.tick_scheduler import TickScheduler
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.task import Future
+from std_msgs.msg import Float64
+
+
+class Float64Output:
+    """
+    A Float64 publisher that reuses one message for every sample.
+
+    ``publish`` serializes the message at once, so reusing it is safe, and it saves building
+    a message object per topic per tick on the hot path.
+
+    :param publisher: the rclpy publisher
+    :param context: the publisher's context
+    """
+
+    def __init__(self, publisher: Publisher, context: Context) -> None:
+        self.publisher = publisher
+        self._context = context
+        self._message = Float64()
+
+    def publish(self, value: float) -> None:
+        """
+        Publish one sample.
+
+        :param value: the sample
+        """
+        self._message.data = value
+        publish(self.publisher, self._message, self._context)
+
+
+class SampledNode(Node):
+    """
+    Base of the plant, reference generator, reference model and controller nodes.
+
+    A subclass declares its own parameters, then calls :meth:`start`.
+
+    :param node_name: the node's default name (the executable's name)
+    :param task: what the node does, for its ``/diagnostics`` status ``<node>: <task>``
+    :param inputs: the relative names of the Float64 topics the node subscribes to
+    :param outputs: the names of the Float64 topics :meth:`update` returns a value for
+    :param kwargs: passed on to :class:`rclpy.node.Node` (context, parameter_overrides, ...)
+    """
+
+    def __init__(self, node_name: str, task: str, inputs: Sequence[str],
+                 outputs: Sequence[str], **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        declare_sampling_parameters(self)
+        self._task = task
+        self._input_names = tuple(inputs)
+        self._output_names = tuple(outputs)
+        self._inputs: list[SampledInput] = []
+        self._outputs: list[Float64Output] = []
+        self._tick_log: Optional[TickLog] = None
+        self._checkpoint: Optional[tuple[int, Future]] = None
+        self._settings: Optional[SamplingSettings] = None
+        self._tick = 0
+        self._last_tick_ns: Optional[int] = None
+        self._tick_clock_s = 0.0
+        self._window_ticks = 0
+        self._rejected_reported = 0
+
+    # -- what a subclass provides ------------------------------------------------------------
+
+    def build_config(self, values: dict[str, Any]) -> Any:
+        """
+        Build the core configuration from parameter values; raise ParameterError if bad.
+
+        :param values: every declared parameter's value, by name
+        :return: whatever :meth:`apply_config` takes
+        """
+        raise NotImplementedError
+
+    def apply_config(self, config: Any) -> None:
+        """
+        Put a validated configuration into effect.
+
+        :param config: the result of :meth:`build_config`
+        """
+        raise NotImplementedError
+
+    def update(self, time: float, period: float,
+               inputs: Sequence[Optional[float]]) -> Sequence[float]:
+        """
+        Compute one sample with the core.
+
+        :param time: this tick's time, seconds of node time since the node started
+        :param period: seconds since the previous tick (since the start at the first)
+        :param inputs: the held value of each input topic, None before its first good sample
+        :return: one value for each output topic, in order
+        """
+        raise NotImplementedError
+
+    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+        """
+        Return the node's own diagnostic level, message and key-values.
+
+        :return: ``(level, message, [(key, value), ...])``
+        """
+        return OK, 'running', []
+
+    # -- set-up ------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """
+        Validate every parameter, then create the subscriptions, publishers and timers.
+
+        :raises ParameterError: if a parameter breaks a rule (the node must not run)
+        """
+        values = parameter_values(self)
+        self._settings = settings = sampling_settings(values, values)
+        self.apply_config(self.build_config(values))
+        self.lockstep = settings.lockstep
+        self._clock = self.get_clock()
+        self._start_ns = self._clock.now().nanoseconds
+        self._window_start_ns = self._start_ns
+        self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
+        self._gate = LockstepGate(self._inputs)
+        for sampled_input in self._inputs:
+            self.create_subscription(
+                Float64, sampled_input.name, self._receiver(sampled_input), DATA_QOS)
+        self._outputs = [Float64Output(self.create_publisher(Float64, name, DATA_QOS),
+                                       self.context) for name in self._output_names]
+        self._diagnostics = DiagnosticsPublisher(self)
+        self.create_timer(settings.diagnostics_period, self._publish_diagnostics)
+        if settings.timing_log:
+            self._tick_log = TickLog(self._input_names)
+        self._scheduler = TickScheduler(self, self._clock, self._on_timer)
+        self._scheduler.start(settings.period_ns, settings.offset_ns, align=not self.lockstep)
+        watch_parameters(self, self._check_parameters, self._apply_parameters)
+
+    # -- what the node offers ----------------------------------------------------------------
+
+    @property
+    def inputs(self) -> list[SampledInput]:
+        """Return the node's input topics, in the order given to the constructor."""
+        return self._inputs
+
+    @property
+    def period(self) -> float:
+        """Return the nominal sample period, seconds."""
+        return self._settings.period
+
+    @property
+    def ticks(self) -> int:
+        """Return the number of ticks run so far."""
+        return self._tick
+
+    @property
+    def last_tick_ns(self) -> Optional[int]:
+        """Return the node clock time of the last tick, None before the first."""
+        return self._last_tick_ns
+
+    @property
+    def tick_log(self) -> Optional[TickLog]:
+        """Return the per-tick timing log, if ``timing_log`` asked for one."""
+        return self._tick_log
+
+    def input_ages(self) -> list[float]:
+        """
+        Return each input's age at the current tick: seconds since its last good sample.
+
+        :return: one age per input (infinite before its first good sample)
+        """
+        return [sampled.age(self._tick_clock_s) for sampled in self._inputs]
+
+    def progress_future(self) -> Future:
+        """
+        Return a future completed once the node has run about half a second of ticks.
+
+        Spinning until it completes (with a timeout for when the node is idle) lets the
+        executor run its loop uninterrupted while the caller still checks for shutdown.
+
+        :return: the future
+        """
+        future = Future()
+        self._checkpoint = (self._tick + max(1, round(0.5e9 / self._settings.period_ns)),
+                            future)
+        return future
+
+    def destroy_node(self) -> None:
+        """Write the timing log, if one is kept, then destroy the node."""
+        if self._tick_log is not None:
+            self._tick_log.save(
+                Path(self._settings.timing_log), rate_hz=1.0 / self.period,
+                tick_offset=self._settings.offset_ns / 1e9)
+            self._tick_log = None
+        super().destroy_node()
+
+    # -- ticking -----------------------------------------------------------------------------
+
+    def _on_timer(self) -> None:
+        now_ns = self._clock.now().nanoseconds
+        if not self.lockstep:
+            self._run_tick(now_ns, consume=False)
+            return
+        if self._gate.arm(now_ns):
+            # The lockstep clock advanced while a tick still waited for inputs: only possible
+            # if a node outside the clock's sync topics publishes into this one.
+            self.get_logger().error(
+                f'lockstep overrun at t={seconds(now_ns):.6f}: tick still waiting for '
+                f'{self._gate.waiting_for()}', throttle_duration_sec=1.0)
+        self._run_released()
+
+    def _run_released(self) -> None:
+        first = self._tick == 0
+        now_ns = self._gate.release(first)
+        if now_ns is not None:
+            # Tick 1 has no inputs of tick 0: nothing is consumed, held values stay None.
+            self._run_tick(now_ns, consume=not first)
+
+    def _run_tick(self, now_ns: int, consume: bool) -> None:
+        log = self._tick_log
+        if log is not None:
+            started, cpu = monotonic_ns(), thread_time_ns()
+        previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
+        if consume:
+            values = [sampled_input.take() for sampled_input in self._inputs]
+        else:
+            values = [sampled_input.value for sampled_input in self._inputs]
+        self._tick_clock_s = seconds(now_ns)
+        outputs = self.update(seconds(now_ns - self._start_ns), seconds(now_ns - previous_ns),
+                              values)
+        for output, value in zip(self._outputs, outputs):
+            output.publish(value)
+        self._tick += 1
+        self._window_ticks += 1
+        self._last_tick_ns = now_ns
+        if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
+            self._checkpoint[1].set_result(self._tick)
+            self._checkpoint = None
+        if log is not None:
+            log.record(started, monotonic_ns(), outputs[0] if outputs else 0.0,
+                       values)
+            log.callback_cpu_ns += thread_time_ns() - cpu
+
+    def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
+        def receive(message: Float64) -> None:
+            log = self._tick_log
+            if log is not None:
+                cpu = thread_time_ns()
+            now = seconds(self._clock.now().nanoseconds)
+            if not sampled_input.offer(message.data, now):
+                self.get_logger().warning(
+                    f"discarded non-finite sample {message.data!r} on '{sampled_input.name}' "
+                    f'({sampled_input.rejected} so far); holding the last good value',
+                    throttle_duration_sec=1.0)
+            if self.lockstep:
+                self._run_released()
+            if log is not None:
+                log.callback_cpu_ns += thread_time_ns() - cpu
+        return receive
+
+    # -- parameters --------------------------------------------------------------------------
+
+    def _check_parameters(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
+        sampling_settings(values, changed, running_lockstep=self.lockstep)
+        self.build_config(values)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        values = parameter_values(self)
+        self.apply_config(self.build_config(values))
+        settings = sampling_settings(values, {})
+        if settings.period_ns != self._settings.period_ns:
+            self._scheduler.start(settings.period_ns, settings.offset_ns,
+                                  align=not self.lockstep)
+        self._settings = settings
+        self.get_logger().info(
+            'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
+
+    # -- diagnostics -------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        now_ns = self._clock.now().nanoseconds
+        window = seconds(now_ns - self._window_start_ns)
+        rate = tick_rate_report(self._window_ticks, window, 1.0 / self.period)
+        self._window_start_ns, self._window_ticks = now_ns, 0
+        level, message, values = self.status()
+        rejected = sum(sampled_input.rejected for sampled_input in self._inputs)
+        if rejected > self._rejected_reported and level < WARN:
+            level, message = WARN, f'discarded {rejected - self._rejected_reported} ' \
+                'non-finite input samples since the last report'
+        self._rejected_reported = rejected
+        if self._gate.overruns and level < WARN:
+            level, message = WARN, f'{self._gate.overruns} lockstep overruns'
+        now = seconds(now_ns)
+        pairs = [
+            ('ticks', str(self._tick)),
+            ('lockstep', str(self.lockstep).lower()),
+            ('lockstep_overruns', str(self._gate.overruns)),
+        ]
+        for sampled_input in self._inputs:
+            pairs += [
+                (f'{sampled_input.name}.received', str(sampled_input.received)),
+                (f'{sampled_input.name}.rejected', str(sampled_input.rejected)),
+                (f'{sampled_input.name}.age_s', f'{sampled_input.age(now):.6f}'),
+            ]
+        reports = [Report(self._task, level, message, pairs + values), rate]
+        publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)

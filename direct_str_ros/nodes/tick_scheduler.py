@@ -1,0 +1,118 @@
+"""
+Ticks on a grid: ``k * period + tick_offset`` of the node clock, re-aimed when a start is late.
+
+Outside lockstep a node's first tick waits for the next grid point, so nodes in separate
+processes tick at the same instants (and a controller can be phased just after the plant).
+A start that fires later than :func:`align_tolerance_ns` is re-aimed at the next grid point,
+up to :data:`MAX_ALIGN_ATTEMPTS` times, rather than fixing a wrong phase for good. In lockstep
+the clock itself is the grid, and the timer starts at once. The arithmetic is in plain
+functions, unit-tested without ROS.
+"""
+
+from typing import Callable, Optional
+
+from direct_str_ros.core.sample_period import seconds
+from rclpy.clock import Clock
+from rclpy.node import Node
+
+#: A node's first tick may come this late after its grid point (1% of the period, at least
+#: 50 us), so nodes phased against each other keep their phases within that much.
+ALIGN_TOLERANCE_NS = 50_000
+ALIGN_TOLERANCE = 0.01
+MAX_ALIGN_ATTEMPTS = 10
+
+
+def grid_wait_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
+    """
+    Return the nanoseconds from ``now_ns`` to the next grid point (0 if on one).
+
+    :param now_ns: the current time
+    :param offset_ns: the grid's phase
+    :param period_ns: the grid's period
+    :return: the wait, in ``[0, period_ns)``
+    """
+    return (offset_ns - now_ns) % period_ns
+
+
+def lateness_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
+    """
+    Return how far ``now_ns`` is past the last grid point.
+
+    :param now_ns: the current time
+    :param offset_ns: the grid's phase
+    :param period_ns: the grid's period
+    :return: the lateness, in ``[0, period_ns)``
+    """
+    return (now_ns - offset_ns) % period_ns
+
+
+def align_tolerance_ns(period_ns: int) -> float:
+    """
+    Return how late a first tick may be and still count as on the grid.
+
+    :param period_ns: the period
+    :return: nanoseconds
+    """
+    return max(ALIGN_TOLERANCE_NS, ALIGN_TOLERANCE * period_ns)
+
+
+class TickScheduler:
+    """
+    Owns a node's tick timer and calls ``on_tick`` at every grid point.
+
+    :param node: the node whose timers it creates
+    :param clock: the node clock the grid is on
+    :param on_tick: called at each tick, with no arguments
+    """
+
+    def __init__(self, node: Node, clock: Clock, on_tick: Callable[[], None]) -> None:
+        self._node = node
+        self._clock = clock
+        self._on_tick = on_tick
+        self._timer = None
+        self._period_ns = 0
+        self._offset_ns = 0
+        self._attempts = 0
+
+    @property
+    def started(self) -> bool:
+        """Return True once :meth:`start` has been called."""
+        return self._timer is not None
+
+    def start(self, period_ns: int, offset_ns: int, align: bool) -> None:
+        """
+        (Re)start the ticks with a period and phase.
+
+        :param period_ns: the period
+        :param offset_ns: the phase of the grid
+        :param align: wait for the grid (wall-clock mode); False starts the period at once
+        """
+        self._cancel()
+        self._period_ns, self._offset_ns, self._attempts = period_ns, offset_ns, 0
+        wait_ns = grid_wait_ns(self._now(), offset_ns, period_ns) if align else 0
+        if wait_ns == 0:
+            self._timer = self._node.create_timer(seconds(period_ns), self._on_tick)
+        else:
+            self._timer = self._node.create_timer(seconds(wait_ns), self._on_aligned)
+
+    def _on_aligned(self) -> None:
+        self._cancel()
+        late_ns = lateness_ns(self._now(), self._offset_ns, self._period_ns)
+        self._attempts += 1
+        if late_ns > align_tolerance_ns(self._period_ns) and \
+                self._attempts < MAX_ALIGN_ATTEMPTS:
+            self._timer = self._node.create_timer(
+                seconds(self._period_ns - late_ns), self._on_aligned)
+            return
+        # On the grid: tick now, and every period from now on.
+        self._timer = self._node.create_timer(seconds(self._period_ns), self._on_tick)
+        self._on_tick()
+
+    def _now(self) -> int:
+        return self._clock.now().nanoseconds
+
+    def _cancel(self) -> None:
+        timer: Optional[object] = self._timer
+        if timer is not None:
+            self._node.destroy_timer(timer)
+            self._timer = None

@@ -1,0 +1,135 @@
+"""
+The node suite's sampled-data loop, run offline with the core's equations (no ROS).
+
+It reproduces, tick for tick and bit for bit, what the four nodes compute in a lockstep run:
+at tick ``k`` (time ``k * period``) every node uses the samples its inputs published at tick
+``k - 1``, and at tick 1, before anything was published, the plant holds ``u = 0``, the
+reference model holds ``r = 0`` and the controller publishes ``safe_control`` without adapting.
+
+:func:`run_ticks` is the one tick loop: a plain function over numbers and arrays that calls
+the core's plain functions, the same ones the nodes call. :func:`simulate` runs it in pure
+Python; :mod:`~direct_str_ros.offline.compiled_loop` compiles the very same function with
+numba for long or many runs. It is the reference the node suite is tested against, and the
+fast way to run a scenario without ROS.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Sequence
+
+from direct_str_ros.core.adaptive_law import (
+    AdaptiveLawConfig, clamp_integration_step, control, integrate_gains, LawSettings)
+from direct_str_ros.core.discretization import zoh_step
+from direct_str_ros.core.plant import advance_output, PlantConfig
+from direct_str_ros.core.reference_model import ReferenceModelConfig
+from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
+from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
+import numpy as np
+
+#: The columns of a run, in the order of the results CSV.
+COLUMNS = ('time', 'reference', 'plant_output', 'model_output', 'tracking_error', 'control',
+           'gain_y', 'gain_r')
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a run: the four nodes' configurations and the timing."""
+
+    plant: PlantConfig = PlantConfig()
+    reference: ReferenceSignalConfig = ReferenceSignalConfig()
+    model: ReferenceModelConfig = ReferenceModelConfig()
+    law: AdaptiveLawConfig = AdaptiveLawConfig()
+    safe_control: float = 0.0
+    rate_hz: float = 500.0
+    duration: float = 40.0
+
+
+def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float, float, float],
+              plant_times: Sequence[float], plant_a: Sequence[float], plant_b: Sequence[float],
+              plant_initial: float, model_a: float, model_b: float, model_initial: float,
+              law: LawSettings, gain_y: float, gain_r: float, safe_control: float) -> None:
+    """
+    Run ``out.shape[0]`` ticks of the four nodes' loop; row ``k - 1`` gets tick ``k``.
+
+    Each row holds :data:`COLUMNS`: what the nodes published at tick ``k``. A plain function
+    (numba compiles it unchanged): the arguments are numbers, tuples and arrays.
+
+    :param out: the ``(ticks, len(COLUMNS))`` array to fill
+    :param step_ns: the sample period, nanoseconds
+    :param reference: the leading arguments of ``reference_value`` (waveform and shape)
+    :param plant_times: the plant schedule's interval start times
+    :param plant_a: the plant coefficient of each interval
+    :param plant_b: the plant input gain of each interval
+    :param plant_initial: the plant output at t = 0
+    :param model_a: the reference model's ``a_m``
+    :param model_b: the reference model's ``b_m``
+    :param model_initial: the model output at t = 0
+    :param law: the adaptation settings
+    :param gain_y: k_y at t = 0
+    :param gain_r: k_r at t = 0
+    :param safe_control: the control published at tick 1, before any input arrived
+    """
+    waveform, offset, amplitude, frequency, step_time = reference
+    period = seconds(step_ns)
+    y, y_m, u = plant_initial, model_initial, 0.0
+    r_prev = y_prev = m_prev = 0.0
+    for k in range(1, out.shape[0] + 1):
+        now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
+        r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
+        # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
+        y_m = zoh_step(model_a, model_b, y_m, r_prev, period)
+        y = advance_output(plant_times, plant_a, plant_b, y, u, previous, now)
+        if k == 1:
+            u = safe_control
+        else:
+            dt = clamp_integration_step(period, period)
+            e = y_prev - m_prev
+            u = control(gain_y, gain_r, y_prev, r_prev)
+            gain_y, gain_r, _ = integrate_gains(law, gain_y, gain_r, y_prev, r_prev, e, dt)
+        row = out[k - 1]
+        row[0], row[1], row[2], row[3] = now, r, y, y_m
+        row[4], row[5], row[6], row[7] = y - y_m, u, gain_y, gain_r
+        r_prev, y_prev, m_prev = r, y, y_m
+
+
+#: ``loop(out, ...)``: :func:`run_ticks` itself or a compiled copy of it.
+TickLoop = Callable[..., None]
+
+
+def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.ndarray]:
+    """
+    Run the sampled-data loop of the node suite offline.
+
+    Row ``k - 1`` holds what was published at tick ``k``; ``tracking_error`` is
+    ``plant_output - model_output`` of the same row (the controller publishes that error one
+    tick later, when it receives those samples).
+
+    :param scenario: the configurations and timing
+    :param loop: the tick loop to run (the compiled loop passes its compiled copy)
+    :return: one array per name in :data:`COLUMNS`
+    """
+    step_ns = period_ns(scenario.rate_hz)
+    out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(COLUMNS)))
+    plant, model, law = scenario.plant, scenario.model, scenario.law
+    schedule = (plant.schedule_times, plant.schedule_a, plant.schedule_b)
+    if loop is not run_ticks:  # compiled: numba takes arrays, not tuples of any length
+        schedule = tuple(np.array(values, dtype=float) for values in schedule)
+    loop(out, step_ns, scenario.reference.arguments(), *schedule, plant.initial_output,
+         model.a_m, model.b_m, model.initial_output, law.settings(), law.initial_gain_y,
+         law.initial_gain_r, float(scenario.safe_control))
+    return {name: out[:, index] for index, name in enumerate(COLUMNS)}
+
+
+def rms_after(time: np.ndarray, error: np.ndarray, start: float) -> float:
+    """
+    Return the RMS of ``error`` over the samples with ``time >= start``.
+
+    :param time: sample times, seconds
+    :param error: the tracking error at those times
+    :param start: the first time included, seconds
+    :return: the RMS, NaN if no sample qualifies
+    """
+    mask = time >= start
+    if not mask.any():
+        return math.nan
+    return float(np.sqrt(np.mean(error[mask] ** 2)))

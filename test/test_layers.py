@@ -1,0 +1,52 @@
+"""The layers: the core is plain Python without rclpy, and every concept has one home."""
+
+import ast
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / 'direct_str_ros'
+CORE_MODULES = sorted(path.stem for path in (PACKAGE / 'core').glob('*.py')
+                      if path.stem != '__init__')
+ROS_PREFIXES = ('rclpy', 'rcl_interfaces', 'std_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
+                'std_srvs', 'direct_str_ros.nodes', 'direct_str_ros.tools')
+
+
+def imported_modules(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+@pytest.mark.parametrize('module', CORE_MODULES)
+def test_core_module_imports_nothing_of_ros(module):
+    imports = imported_modules(PACKAGE / 'core' / f'{module}.py')
+    assert not [name for name in imports if name.startswith(ROS_PREFIXES)], imports
+
+
+def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
+    # A fresh interpreter: what importing them really pulls in, whatever they import.
+    code = ('import sys\n'
+            'import direct_str_ros.core.adaptive_law, direct_str_ros.core.plant\n'
+            'import direct_str_ros.core.reference_model, direct_str_ros.core.reference_signal\n'
+            'import direct_str_ros.core.matching, direct_str_ros.offline.sampled_loop\n'
+            'import direct_str_ros.offline.continuous_study\n'
+            "loaded = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'numba')]\n"
+            'print(loaded)\n')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == '[]'
+
+
+def test_the_core_has_each_concept_in_a_file_named_after_it():
+    assert CORE_MODULES == ['adaptive_law', 'discretization', 'matching', 'plant',
+                            'reference_model', 'reference_signal', 'sample_period',
+                            'validation']

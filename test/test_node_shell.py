@@ -1,0 +1,83 @@
+"""The parts of the nodes' shell that need no DDS: lockstep gate, tick grid, rate check, rules."""
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.nodes.diagnostics import RATE_TOLERANCE, tick_rate_report
+from direct_str_ros.nodes.lockstep_gate import LockstepGate
+from direct_str_ros.nodes.parameters import sampling_settings
+from direct_str_ros.nodes.sampled_input import SampledInput
+from direct_str_ros.nodes.tick_scheduler import align_tolerance_ns, grid_wait_ns, lateness_ns
+import pytest
+
+SAMPLING = {'rate_hz': 100.0, 'lockstep': True, 'use_sim_time': True,
+            'diagnostics_period': 1.0, 'tick_offset': 0.0, 'timing_log': ''}
+
+
+def test_gate_runs_the_first_tick_at_once_and_later_ones_when_every_input_is_ready():
+    inputs = [SampledInput('a', lockstep=True), SampledInput('b', lockstep=True)]
+    gate = LockstepGate(inputs)
+    assert gate.release(first=True) is None  # nothing armed
+    assert not gate.arm(10)
+    assert gate.release(first=True) == 10
+    assert not gate.arm(20)
+    assert gate.release(first=False) is None
+    assert gate.waiting_for() == ['a', 'b']
+    inputs[0].offer(1.0, 0.0)
+    assert gate.release(first=False) is None
+    assert gate.waiting_for() == ['b']
+    inputs[1].offer(2.0, 0.0)
+    assert gate.release(first=False) == 20
+    assert not gate.pending
+
+
+def test_gate_counts_an_overrun_when_a_tick_is_armed_over_a_waiting_one():
+    gate = LockstepGate([SampledInput('a', lockstep=True)])
+    gate.arm(10)
+    gate.release(first=True)
+    assert not gate.arm(20)
+    assert gate.arm(30)
+    assert gate.overruns == 1
+    gate.arm(40)
+    assert gate.overruns == 2
+
+
+@pytest.mark.parametrize('now, offset, period, wait, late', [
+    (0, 0, 10, 0, 0), (3, 0, 10, 7, 3), (13, 5, 10, 2, 8), (25, 5, 10, 0, 0),
+    (1_000_000_007, 2_500_000, 10_000_000, 2_499_993, 7_500_007),
+])
+def test_grid_arithmetic(now, offset, period, wait, late):
+    assert grid_wait_ns(now, offset, period) == wait
+    assert lateness_ns(now, offset, period) == late
+    assert (now + wait - offset) % period == 0
+
+
+def test_align_tolerance_is_one_percent_of_the_period_at_least_50_us():
+    assert align_tolerance_ns(1_000_000) == 50_000
+    assert align_tolerance_ns(10_000_000) == 100_000
+
+
+@pytest.mark.parametrize('ticks, seconds, level, message', [
+    (100, 1.0, DiagnosticStatus.OK, 'desired tick rate met'),
+    (91, 1.0, DiagnosticStatus.OK, 'desired tick rate met'),
+    (89, 1.0, DiagnosticStatus.WARN, 'tick rate too low: 89.0 Hz of 100 Hz'),
+    (111, 1.0, DiagnosticStatus.WARN, 'tick rate too high: 111.0 Hz of 100 Hz'),
+    (0, 1.0, DiagnosticStatus.ERROR, 'no ticks in the last report period'),
+])
+def test_tick_rate_check_like_diagnostic_updaters_frequency_status(ticks, seconds, level,
+                                                                   message):
+    report = tick_rate_report(ticks, seconds, 100.0)
+    assert (report.task, report.level, report.message) == ('tick rate', level, message)
+    assert dict(report.values)['achieved_rate_hz'] == f'{ticks / seconds:.3f}'
+    assert dict(report.values)['tolerance'] == f'{RATE_TOLERANCE:g}'
+
+
+def test_sampling_settings_and_their_rules():
+    settings = sampling_settings(SAMPLING, SAMPLING)
+    assert (settings.period_ns, settings.period, settings.lockstep) == (10_000_000, 0.01, True)
+    with pytest.raises(ParameterError, match="'rate_hz' = 200.0 is invalid: cannot change"):
+        sampling_settings({**SAMPLING, 'rate_hz': 200.0}, {'rate_hz': 200.0},
+                          running_lockstep=True)
+    with pytest.raises(ParameterError, match='requires use_sim_time'):
+        sampling_settings({**SAMPLING, 'use_sim_time': False}, {})
+    with pytest.raises(ParameterError, match="'diagnostics_period' = 0.0"):
+        sampling_settings({**SAMPLING, 'diagnostics_period': 0.0}, {})
