@@ -24,6 +24,13 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <!-- the compiled offline loop is tested when numba is there -->
+  <test_depend>python3-numba</test_depend>
+  <!-- the install test builds the package with colcon and finds it in the ament index -->
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>python3-colcon-common-extensions</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
