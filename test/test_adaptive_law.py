@@ -85,12 +85,13 @@ def test_non_finite_update_is_discarded_and_gains_stay_finite():
 
 def test_the_law_is_plain_functions_of_numbers_that_the_class_calls():
     settings = AdaptiveLawConfig(gamma_y=2.0, gamma_r=0.5, sign_b=-1).settings()
-    assert settings == LawSettings(-1.0, 2.0, 0.5)
+    assert settings[:3] == (-1.0, 2.0, 0.5)
+    assert isinstance(settings, LawSettings)
     assert control(0.1, 0.4, 1.2, 0.8) == 0.1 * 1.2 + 0.4 * 0.8
-    assert gain_rate(settings, 1.2, 0.8, 0.2) == (2.0 * 1.2 * 0.2, 0.5 * 0.8 * 0.2)
-    assert integrate_gains(settings, 0.1, 0.4, 1.2, 0.8, 0.2, 0.01) == (
+    assert gain_rate(settings, 0.1, 0.4, 1.2, 0.8, 0.2) == (2.0 * 1.2 * 0.2, 0.5 * 0.8 * 0.2)
+    assert integrate_gains(settings, 0.1, 0.4, 1.2, 0.8, 0.2, 0.01, 0) == (
         0.1 + 2.0 * 1.2 * 0.2 * 0.01, 0.4 + 0.5 * 0.8 * 0.2 * 0.01, True)
-    assert integrate_gains(settings, 0.1, 0.4, 1e300, 0.8, 1e300, 1.0) == (0.1, 0.4, False)
+    assert integrate_gains(settings, 0.1, 0.4, 1e300, 0.8, 1e300, 1.0, 0) == (0.1, 0.4, False)
 
 
 def test_reset_restores_initial_gains_and_reconfigure_keeps_them():

@@ -42,6 +42,25 @@ def require_finite(name: str, value: float) -> float:
     return number
 
 
+def require_number(name: str, value: float) -> float:
+    """
+    Return ``value`` as a float if it is a number other than NaN (infinities are allowed).
+
+    For limits, where ``-inf`` and ``inf`` mean "no limit".
+
+    :param name: the parameter's name
+    :param value: the value to check
+    :return: ``float(value)``
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, 'must be a number') from None
+    if math.isnan(number):
+        raise ParameterError(name, value, 'must not be NaN')
+    return number
+
+
 def require_positive(name: str, value: float) -> float:
     """
     Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`.

@@ -11,8 +11,8 @@ package needs it.
 
 from typing import Optional
 
-from direct_str_ros.core import adaptive_law, discretization, plant, reference_signal
-from direct_str_ros.core import sample_period
+from direct_str_ros.core import adaptive_law, control_limits, controller, discretization
+from direct_str_ros.core import excitation, plant, reference_signal, sample_period
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
 import numpy as np
 
@@ -26,8 +26,10 @@ except ImportError:  # pragma: no cover - depends on the installation
 _KERNEL_FUNCTIONS = (
     sample_period.seconds, discretization.zoh_coefficients, discretization.zoh_step,
     plant.schedule_index, plant.advance_output, reference_signal.reference_value,
-    adaptive_law.control, adaptive_law.gain_rate, adaptive_law.integrate_gains,
-    adaptive_law.clamp_integration_step,
+    adaptive_law.control, adaptive_law.dead_zone_error, adaptive_law.gain_rate,
+    adaptive_law._constrained_rate, adaptive_law.integrate_gains,
+    adaptive_law.clamp_integration_step, control_limits.limit_control,
+    excitation.smallest_eigenvalue, excitation.excitation_update, controller.controller_update,
 )
 _compiled: Optional[TickLoop] = None
 

@@ -17,8 +17,11 @@ from dataclasses import dataclass
 import math
 from typing import Callable, Sequence
 
-from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, clamp_integration_step, control, integrate_gains, LawSettings)
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, clamp_integration_step, LawSettings
+from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig
+from direct_str_ros.core.controller import (
+    controller_update, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y, LAST_CONTROL)
+from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.plant import advance_output, PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
@@ -42,12 +45,15 @@ class Scenario:
     safe_control: float = 0.0
     rate_hz: float = 500.0
     duration: float = 40.0
+    limits: ControlLimitsConfig = ControlLimitsConfig()
+    excitation: ExcitationConfig = ExcitationConfig()
 
 
 def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float, float, float],
               plant_times: Sequence[float], plant_a: Sequence[float], plant_b: Sequence[float],
               plant_initial: float, model_a: float, model_b: float, model_initial: float,
-              law: LawSettings, gain_y: float, gain_r: float, safe_control: float) -> None:
+              law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
+              state: np.ndarray, ring: np.ndarray, window: np.ndarray) -> None:
     """
     Run ``out.shape[0]`` ticks of the four nodes' loop; row ``k - 1`` gets tick ``k``.
 
@@ -65,9 +71,12 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param model_b: the reference model's ``b_m``
     :param model_initial: the model output at t = 0
     :param law: the adaptation settings
-    :param gain_y: k_y at t = 0
-    :param gain_r: k_r at t = 0
-    :param safe_control: the control published at tick 1, before any input arrived
+    :param limits: the actuator limits
+    :param excitation: the excitation settings
+    :param state: the controller's state ``[k_y, k_r, control]`` at t = 0 (the control is
+        ``safe_control``, published at tick 1 before any input arrived); updated in place
+    :param ring: the excitation window's ring buffer
+    :param window: the excitation window's running state
     """
     waveform, offset, amplitude, frequency, step_time = reference
     period = seconds(step_ns)
@@ -80,15 +89,14 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         y_m = zoh_step(model_a, model_b, y_m, r_prev, period)
         y = advance_output(plant_times, plant_a, plant_b, y, u, previous, now)
         if k == 1:
-            u = safe_control
+            u = state[LAST_CONTROL]
         else:
-            dt = clamp_integration_step(period, period)
-            e = y_prev - m_prev
-            u = control(gain_y, gain_r, y_prev, r_prev)
-            gain_y, gain_r, _ = integrate_gains(law, gain_y, gain_r, y_prev, r_prev, e, dt)
+            u, _, _, _, _ = controller_update(
+                law, limits, excitation, state, ring, window, y_prev, r_prev, m_prev,
+                clamp_integration_step(period, period), True)
         row = out[k - 1]
         row[0], row[1], row[2], row[3] = now, r, y, y_m
-        row[4], row[5], row[6], row[7] = y - y_m, u, gain_y, gain_r
+        row[4], row[5], row[6], row[7] = y - y_m, u, state[GAIN_Y], state[GAIN_R]
         r_prev, y_prev, m_prev = r, y, y_m
 
 
@@ -114,9 +122,12 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     schedule = (plant.schedule_times, plant.schedule_a, plant.schedule_b)
     if loop is not run_ticks:  # compiled: numba takes arrays, not tuples of any length
         schedule = tuple(np.array(values, dtype=float) for values in schedule)
+    state = np.array([law.initial_gain_y, law.initial_gain_r, float(scenario.safe_control)])
+    scenario.limits.bounds(scenario.safe_control)
+    ring, window = excitation_buffers(scenario.excitation.window_ticks(seconds(step_ns)))
     loop(out, step_ns, scenario.reference.arguments(), *schedule, plant.initial_output,
-         model.a_m, model.b_m, model.initial_output, law.settings(), law.initial_gain_y,
-         law.initial_gain_r, float(scenario.safe_control))
+         model.a_m, model.b_m, model.initial_output, law.settings(), scenario.limits.limits(),
+         scenario.excitation.settings(), state, ring, window)
     return {name: out[:, index] for index, name in enumerate(COLUMNS)}
 
 

@@ -1,0 +1,208 @@
+"""
+One tick of the adaptive controller: control, actuator limits, excitation, adaptation.
+
+:func:`controller_update` is the sequence the controller node runs at every tick with fresh
+inputs and the offline loop runs at every tick after the first: compute the control from the
+current gains, limit it (:mod:`.control_limits`), update the excitation window
+(:mod:`.excitation`), and adapt the gains (:mod:`.adaptive_law`) unless adaptation is frozen.
+A plain function over numbers and NumPy arrays (numba compiles it for the offline loop);
+:class:`AdaptiveController` keeps its state for the node.
+"""
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from direct_str_ros.core.adaptive_law import (
+    AdaptiveLawConfig, control, integrate_gains, LawSettings)
+from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig, limit_control
+from direct_str_ros.core.excitation import excitation_buffers, excitation_update
+from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+import numpy as np
+
+#: Entries of the controller's state array.
+GAIN_Y, GAIN_R, LAST_CONTROL = range(3)
+#: What happened to the gains at a tick (the ``adaptation`` returned by the update).
+ADAPTED, FROZEN, DISCARDED = range(3)
+
+
+class ExcitationSettings(NamedTuple):
+    """Persistence-of-excitation settings as plain numbers."""
+
+    threshold: float
+    #: 1.0 to freeze adaptation while the excitation is below the threshold, else 0.0
+    freeze_below: float
+
+
+@dataclass(frozen=True)
+class ExcitationConfig:
+    """Configuration of the excitation monitor; field names are the controller's parameters."""
+
+    excitation_window: float = 5.0
+    excitation_threshold: float = 1.0e-3
+    freeze_on_low_excitation: bool = False
+
+    def __post_init__(self) -> None:
+        """Check every rule; raise :class:`ParameterError` naming the first one broken."""
+        object.__setattr__(self, 'excitation_window',
+                           require_positive('excitation_window', self.excitation_window))
+        threshold = require_finite('excitation_threshold', self.excitation_threshold)
+        if threshold < 0.0:
+            raise ParameterError('excitation_threshold', threshold, 'must be >= 0')
+        object.__setattr__(self, 'excitation_threshold', threshold)
+
+    def window_ticks(self, period: float) -> int:
+        """
+        Return the window's length in ticks of ``period`` seconds.
+
+        :param period: the sample period, seconds
+        :return: ``round(excitation_window / period)``, at least 1
+        """
+        return max(1, round(self.excitation_window / period))
+
+    def settings(self) -> ExcitationSettings:
+        """
+        Return the settings as plain numbers.
+
+        :return: the settings
+        """
+        return ExcitationSettings(self.excitation_threshold,
+                                  1.0 if self.freeze_on_low_excitation else 0.0)
+
+
+def controller_update(law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
+                      state: np.ndarray, ring: np.ndarray, window: np.ndarray, y: float,
+                      r: float, y_m: float, dt: float,
+                      adapt: bool) -> tuple[float, float, int, int, float]:
+    """
+    Run one controller tick with fresh inputs; update ``state`` in place.
+
+    :param law: the adaptation settings
+    :param limits: the actuator limits
+    :param excitation: the excitation settings
+    :param state: ``[k_y, k_r, last published control]``
+    :param ring: the excitation window's ring buffer
+    :param window: the excitation window's running state
+    :param y: the measured plant output
+    :param r: the reference command
+    :param y_m: the reference-model output
+    :param dt: the integration step, seconds
+    :param adapt: False to keep the gains (adaptation frozen by the operator)
+    :return: ``(u, e, saturation, adaptation, excitation)``: the limited control, the
+        tracking error, how the control was limited, :data:`ADAPTED`, :data:`FROZEN` or
+        :data:`DISCARDED`, and the excitation of the window
+    """
+    gain_y, gain_r = state[GAIN_Y], state[GAIN_R]
+    e = y - y_m
+    u, saturation = limit_control(limits, control(gain_y, gain_r, y, r), state[LAST_CONTROL],
+                                  dt)
+    level = excitation_update(ring, window, y, r, dt)
+    adaptation = FROZEN
+    if adapt and not (excitation.freeze_below > 0.0 and level < excitation.threshold):
+        gain_y, gain_r, finite = integrate_gains(law, gain_y, gain_r, y, r, e, dt, saturation)
+        adaptation = ADAPTED if finite else DISCARDED
+    state[GAIN_Y], state[GAIN_R], state[LAST_CONTROL] = gain_y, gain_r, u
+    return u, e, saturation, adaptation, level
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the adaptive controller's equations need."""
+
+    law: AdaptiveLawConfig = AdaptiveLawConfig()
+    limits: ControlLimitsConfig = ControlLimitsConfig()
+    excitation: ExcitationConfig = ExcitationConfig()
+    safe_control: float = 0.0
+
+    def __post_init__(self) -> None:
+        """Check the rules across the parts; raise :class:`ParameterError` if one is broken."""
+        object.__setattr__(self, 'safe_control', require_finite('safe_control',
+                                                                self.safe_control))
+        self.limits.bounds(self.safe_control)
+
+
+class AdaptiveController:
+    """
+    The controller's state between ticks, around :func:`controller_update`.
+
+    :param config: the configuration
+    :param period: the nominal sample period, seconds (sets the excitation window's length)
+    """
+
+    def __init__(self, config: ControllerConfig, period: float) -> None:
+        self._state = np.array([config.law.initial_gain_y, config.law.initial_gain_r,
+                                config.safe_control])
+        self.excitation = 0.0
+        self.reconfigure(config, period)
+
+    @property
+    def config(self) -> ControllerConfig:
+        """Return the configuration in force."""
+        return self._config
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        """Return the current gains ``(k_y, k_r)``."""
+        return float(self._state[GAIN_Y]), float(self._state[GAIN_R])
+
+    @property
+    def last_control(self) -> float:
+        """Return the last control published."""
+        return float(self._state[LAST_CONTROL])
+
+    def reconfigure(self, config: ControllerConfig, period: float) -> None:
+        """
+        Use new settings; the gains are kept (clamped into a new gain box).
+
+        :param config: the new configuration
+        :param period: the nominal sample period, seconds
+        """
+        self._config = config
+        self._law = config.law.settings()
+        self._limits = config.limits.limits()
+        self._excitation = config.excitation.settings()
+        law = config.law
+        self._state[GAIN_Y] = min(max(self._state[GAIN_Y], law.gain_y_min), law.gain_y_max)
+        self._state[GAIN_R] = min(max(self._state[GAIN_R], law.gain_r_min), law.gain_r_max)
+        ticks = config.excitation.window_ticks(period)
+        if getattr(self, '_ring', None) is None or self._ring.shape[0] != ticks:
+            self._ring, self._window = excitation_buffers(ticks)
+
+    def reset(self) -> None:
+        """Return the gains to the configured initial gains."""
+        self.set_gains(self._config.law.initial_gain_y, self._config.law.initial_gain_r)
+
+    def set_gains(self, gain_y: float, gain_r: float) -> None:
+        """
+        Set the gains (a reset, or gains resumed from a store), clamped into the gain box.
+
+        :param gain_y: k_y
+        :param gain_r: k_r
+        """
+        law = self._config.law
+        self._state[GAIN_Y] = min(max(gain_y, law.gain_y_min), law.gain_y_max)
+        self._state[GAIN_R] = min(max(gain_r, law.gain_r_min), law.gain_r_max)
+
+    def hold(self, u: float) -> None:
+        """
+        Record a control published without the law (safe control while waiting or stale).
+
+        :param u: the control published
+        """
+        self._state[LAST_CONTROL] = u
+
+    def update(self, y: float, r: float, y_m: float, dt: float,
+               adapt: bool) -> tuple[float, float, int, int]:
+        """
+        Run one tick with fresh inputs.
+
+        :param y: the measured plant output
+        :param r: the reference command
+        :param y_m: the reference-model output
+        :param dt: the integration step, seconds
+        :param adapt: False to keep the gains
+        :return: ``(u, e, saturation, adaptation)``, see :func:`controller_update`
+        """
+        u, e, saturation, adaptation, self.excitation = controller_update(
+            self._law, self._limits, self._excitation, self._state, self._ring, self._window,
+            y, r, y_m, dt, adapt)
+        return u, e, saturation, adaptation
