@@ -6,11 +6,12 @@ time, and checks what the controller publishes on its topics and on /diagnostics
 """
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
 from direct_str_ros.nodes.controller_node import ControllerNode
-from helpers import advance_clock, Driver, sim_params, spin_until
+from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
 import pytest
 from std_srvs.srv import Trigger
 
@@ -22,8 +23,9 @@ class Loop:
     """A controller, a driver that feeds it, and the controller's reports."""
 
     def __init__(self, ros, **parameters):
+        # Constant test inputs do not excite the loop: no excitation WARN in these tests.
         values = {'rate_hz': 100.0, 'input_timeout': 0.05, 'safe_control': 0.25,
-                  'diagnostics_period': 0.1}
+                  'diagnostics_period': 0.1, 'excitation_threshold': 0.0}
         values.update(parameters)
         self.controller = ros.node(ControllerNode(
             context=ros.context, parameter_overrides=sim_params(**values)))
@@ -63,15 +65,27 @@ class Loop:
         self.feed(reference=r, plant_output=y, model_output=y_m)
         return self.step()
 
-    def latest_status(self, feed=None) -> DiagnosticStatus:
-        """Step to the next diagnostics period (0.1 s) and return the report made there."""
-        count = len(self.diagnostics)
-        for _ in range(10 - self.tick % 10):
+    def wait_status(self, predicate, what, since=None, feed=None) -> DiagnosticStatus:
+        """
+        Return the first report (after report number ``since``) that satisfies ``predicate``.
+
+        Reports come every 0.1 s of wall-clock time; with ``feed`` the loop keeps ticking
+        with fresh inputs while it waits.
+        """
+        since = len(self.diagnostics) if since is None else since
+        deadline = time.monotonic() + WAIT
+
+        def found():
+            return next((s for s in self.diagnostics[since:] if predicate(s)), None)
+
+        while found() is None:
+            if time.monotonic() > deadline:
+                raise AssertionError(f'no report {what}; got {self.diagnostics[since:]}')
             if feed is not None:
                 feed()
-            self.step()
-        spin_until(self.executor, lambda: len(self.diagnostics) > count, what='diagnostics')
-        return self.diagnostics[-1]
+                self.step()
+            self.executor.spin_once(timeout_sec=0.02)
+        return found()
 
 
 @pytest.fixture
@@ -90,9 +104,8 @@ def test_waits_with_safe_control_until_every_input_arrived(loop):
     assert math.isnan(out['tracking_error'])
     assert (out['gain_y'], out['gain_r']) == (0.0, 0.0)
     assert loop.controller.state == 'waiting'
-    status = loop.latest_status()
-    assert status.level == DiagnosticStatus.WARN
-    assert 'waiting for inputs: plant_output' in status.message
+    loop.wait_status(lambda s: s.level == DiagnosticStatus.WARN and
+                     'waiting for inputs: plant_output' in s.message, 'waiting for y')
 
 
 def test_adapts_with_the_direct_law_each_tick(loop):
@@ -108,8 +121,9 @@ def test_adapts_with_the_direct_law_each_tick(loop):
 
 def test_non_finite_samples_are_discarded_counted_and_reported(loop):
     law = DirectAdaptiveLaw(AdaptiveLawConfig())
-    loop.fresh_step(r=1.0, y=0.5, y_m=0.4)
+    before = loop.fresh_step(r=1.0, y=0.5, y_m=0.4)
     law.step(0.5, 1.0, 0.4, 0.01)
+    mark = len(loop.diagnostics)
     loop.feed(plant_output=math.nan, reference=math.inf)
     loop.feed(model_output=0.3)
     out = loop.step()
@@ -119,10 +133,12 @@ def test_non_finite_samples_are_discarded_counted_and_reported(loop):
     inputs = {i.name: i for i in loop.controller.inputs}
     assert inputs['plant_output'].rejected == 1
     assert inputs['reference'].rejected == 1
-    status = loop.latest_status(feed=lambda: loop.feed(
-        reference=1.0, plant_output=0.5, model_output=0.4))
+    # The gains did not move: the tick had no fresh plant sample (the NaN was discarded),
+    # and a held y must not drive the update.
+    assert (out['gain_y'], out['gain_r']) == (before['gain_y'], before['gain_r'])
+    status = loop.wait_status(lambda s: 'non-finite' in s.message, 'of discarded samples',
+                              since=mark)
     assert status.level == DiagnosticStatus.WARN
-    assert 'non-finite' in status.message
     assert values_of(status)['plant_output.rejected'] == '1'
 
 
@@ -140,8 +156,8 @@ def test_stale_inputs_freeze_adaptation_report_error_and_recover(loop):
     assert len(frozen) >= 3
     assert all((o['gain_y'], o['gain_r']) == (frozen[0]['gain_y'], frozen[0]['gain_r'])
                for o in frozen)
-    status = loop.latest_status()
-    assert status.level == DiagnosticStatus.ERROR
+    status = loop.wait_status(lambda s: s.level == DiagnosticStatus.ERROR,
+                              'of the stale input')
     assert 'plant_output' in status.message
     assert values_of(status)['stale_events'] == '1'
     out = loop.fresh_step()
@@ -149,9 +165,9 @@ def test_stale_inputs_freeze_adaptation_report_error_and_recover(loop):
     assert out['control'] != 0.25
     assert (out['gain_y'], out['gain_r']) != (frozen[0]['gain_y'], frozen[0]['gain_r'])
     assert adapted != (out['gain_y'], out['gain_r'])
-    status = loop.latest_status(feed=lambda: loop.feed(
-        reference=1.0, plant_output=0.5, model_output=0.4))
-    assert status.level == DiagnosticStatus.OK
+    status = loop.wait_status(
+        lambda s: s.level == DiagnosticStatus.OK, 'OK after the recovery',
+        feed=lambda: loop.feed(reference=1.0, plant_output=0.5, model_output=0.4))
     assert values_of(status)['state'] == 'adapting'
 
 

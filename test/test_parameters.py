@@ -17,6 +17,10 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
 BAD_AT_START = [
+    (ControllerNode, {'sign_b': -1, 'gain_store': '/nonexistent/dir/g.json'},
+     "'gain_store' = '/nonexistent/dir/g.json' is invalid: its directory must exist"),
+    (ControllerNode, {'control_max': float('nan')}, "'control_max' = nan is invalid"),
+    (PlantNode, {'schedule_times': [0.0, 1.0, 2.0]}, 'must have as many entries'),
     (ReferenceModelNode, {'a_m': 0.0}, "'a_m' = 0.0 is invalid: must be < 0"),
     (ReferenceModelNode, {'a_m': 2.0}, "'a_m' = 2.0 is invalid: must be < 0"),
     (ControllerNode, {'gamma_y': 0.0}, "'gamma_y' = 0.0 is invalid: must be > 0"),
@@ -66,10 +70,27 @@ def get_remote(executor, client, name):
 RUNTIME = [
     (ReferenceModelNode, 'reference_model', {'a_m': 0.5}, 'a_m', -1.5, 'must be < 0'),
     (ControllerNode, 'controller', {'gamma_y': -1.0}, 'gamma_y', 1.5, 'must be > 0'),
-    (ControllerNode, 'controller', {'sign_b': 0}, 'sign_b', 1, 'sign_b'),
+    (ControllerNode, 'controller', {'sign_b': -1}, 'sign_b', 1, 'read-only'),
+    (ControllerNode, 'controller', {'input_timeout': 1.0e12}, 'input_timeout', 0.5,
+     'must be <= 10 s'),
+    (ControllerNode, 'controller', {'rate_hz': 1.0e-6}, 'rate_hz', 100.0,
+     "'rate_hz' = 1e-06 is invalid: input_timeout must be longer than two sample periods"),
+    (ControllerNode, 'controller', {'control_max': -float('inf')}, 'control_max',
+     float('inf'), "'control_max' = -inf is invalid: must be > -inf"),
+    (ControllerNode, 'controller', {'control_min': 0.5}, 'control_min', -float('inf'),
+     "'safe_control' = 0.0 is invalid: must lie within"),
+    (ControllerNode, 'controller', {'leakage': 'strong'}, 'leakage', 'none', 'must be one of'),
+    (ControllerNode, 'controller', {'gain_y_min': 1.0}, 'gain_y_min', -float('inf'),
+     "'initial_gain_y' = 0.0 is invalid: must lie within"),
+    (ControllerNode, 'controller', {'excitation_window': 0.0}, 'excitation_window', 5.0,
+     'must be > 0'),
+    (ControllerNode, 'controller', {'magnitude_limit': float('nan')}, 'magnitude_limit', 1e6,
+     'must be finite'),
+    (ControllerNode, 'controller', {'gain_store': '/tmp/x.json'}, 'gain_store', '',
+     'read-only'),
     (PlantNode, 'plant', {'schedule_b': [1.2, 0.0]}, 'schedule_b', [1.2, 0.8], 'nonzero'),
-    (PlantNode, 'plant', {'schedule_times': [0.0]}, 'schedule_a', [-0.6, -1.0],
-     'as many entries'),
+    (PlantNode, 'plant', {'input_timeout': 0.01}, 'input_timeout', 0.5,
+     'must be longer than two sample periods'),
     (ReferenceGeneratorNode, 'reference_generator', {'waveform': 'saw'}, 'waveform', 'sine',
      'must be one of'),
     (ReferenceModelNode, 'reference_model', {'rate_hz': -1.0}, 'rate_hz', 100.0, 'rate_hz'),
@@ -103,9 +124,10 @@ def test_invalid_value_at_runtime_is_refused_and_the_node_keeps_running(
 
 def test_valid_runtime_change_takes_effect(ros):
     node, executor, driver, client = remote(ros, ControllerNode, 'controller')
-    assert set_remote(executor, client, gamma_y=3.0, sign_b=-1).successful
+    assert set_remote(executor, client, gamma_y=3.0, leakage='sigma',
+                      leakage_gain=0.01).successful
     assert node.law_config.gamma_y == 3.0
-    assert node.law_config.sign_b == -1
+    assert (node.law_config.leakage, node.law_config.leakage_gain) == ('sigma', 0.01)
     assert set_remote(executor, client, rate_hz=200.0).successful
     assert node.period == 0.005
 

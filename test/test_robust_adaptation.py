@@ -16,8 +16,9 @@ import pytest
 
 def regulate_with_output_disturbance(config, seconds=400.0, h=0.01, disturbance=0.2):
     """
-    Regulate y to 0 (r = 0) while the measurement carries a constant offset: the classic
-    setting in which the plain law's feedback gain drifts without bound.
+    Regulate y to 0 (r = 0) while the measurement carries a constant offset.
+
+    The classic setting in which the plain law's feedback gain drifts without bound.
 
     :return: k_y after each second
     """
@@ -85,7 +86,7 @@ def test_normalization_divides_the_gradient_by_one_plus_nu_phi_squared():
 
 
 def test_projection_never_leaves_the_box_and_equals_the_plain_law_inside():
-    box = dict(gain_y_min=-0.5, gain_y_max=0.4, gain_r_min=0.1, gain_r_max=1.0)
+    box = {'gain_y_min': -0.5, 'gain_y_max': 0.4, 'gain_r_min': 0.1, 'gain_r_max': 1.0}
 
     def inside(gains):
         return -0.5 <= gains[0] <= 0.4 and 0.1 <= gains[1] <= 1.0

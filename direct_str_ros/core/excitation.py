@@ -35,11 +35,12 @@ def smallest_eigenvalue(yy: float, yr: float, rr: float) -> float:
     :param yy: the top-left entry
     :param yr: the off-diagonal entry
     :param rr: the bottom-right entry
-    :return: the smaller eigenvalue
+    :return: the smaller eigenvalue (here the matrix is a Gram matrix: never below 0, so
+        a rounding error below 0 is returned as 0)
     """
     mean = 0.5 * (yy + rr)
     radius = math.sqrt((0.5 * (yy - rr)) ** 2 + yr * yr)
-    return mean - radius
+    return max(mean - radius, 0.0)
 
 
 def excitation_update(ring: np.ndarray, state: np.ndarray, y: float, r: float,

@@ -66,6 +66,10 @@ def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float
         index += 1
 
 
+class ScheduleLengthError(ParameterError):
+    """The schedule's arrays are each valid but have different lengths."""
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """
@@ -89,14 +93,6 @@ class PlantConfig:
         b = require_finite_sequence('schedule_b', self.schedule_b)
         if not times:
             raise ParameterError('schedule_times', list(times), 'must have at least one entry')
-        if len(a) != len(times):
-            raise ParameterError(
-                'schedule_a', list(a),
-                f'must have as many entries as schedule_times ({len(times)})')
-        if len(b) != len(times):
-            raise ParameterError(
-                'schedule_b', list(b),
-                f'must have as many entries as schedule_times ({len(times)})')
         if times[0] != 0.0:
             raise ParameterError(
                 'schedule_times', list(times), 'the first entry must be 0.0 (start of the run)')
@@ -109,6 +105,13 @@ class PlantConfig:
                     'schedule_b', list(b),
                     f'entry {index} is 0: b must be nonzero in every interval '
                     '(the plant must be controllable)')
+        # Last, so that this error means every array is right on its own (see
+        # ScheduleLengthError).
+        for name, values in (('schedule_a', a), ('schedule_b', b)):
+            if len(values) != len(times):
+                raise ScheduleLengthError(
+                    name, list(values),
+                    f'must have as many entries as schedule_times ({len(times)})')
         object.__setattr__(self, 'schedule_times', times)
         object.__setattr__(self, 'schedule_a', a)
         object.__setattr__(self, 'schedule_b', b)

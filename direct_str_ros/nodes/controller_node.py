@@ -2,33 +2,49 @@
 The ``controller`` node: the direct adaptive controller ``u = k_y*y + k_r*r``.
 
 Subscribes ``reference`` (r), ``plant_output`` (y) and ``model_output`` (y_m); publishes
-``control`` (u) and, every tick, ``~/tracking_error``, ``~/gain_y`` and ``~/gain_r``; reports
-on ``/diagnostics``. It integrates its gains each tick over the measured tick interval,
-clamped to two nominal periods. It never sees the plant's ``a`` or ``b``.
+``control`` (u) and, every tick, ``~/tracking_error``, ``~/gain_y``, ``~/gain_r``,
+``~/excitation`` and ``~/saturation``; reports on ``/diagnostics``. Each tick runs the core's
+controller update (:mod:`~direct_str_ros.core.controller`): the control from the current
+gains, limited to ``[control_min, control_max]`` and ``control_rate_limit``, then the gains
+integrated over the measured tick interval (clamped to two nominal periods) with the law's
+robust options. It never sees the plant's ``a`` or ``b``.
 
 Safe behaviour: while an input has never arrived (waiting, WARN) or has been silent for
 ``input_timeout`` seconds (stale, ERROR) the controller freezes its gains and publishes
-``safe_control``; it resumes adapting by itself at the first tick with fresh inputs.
+``safe_control``; it resumes adapting by itself at the first tick with fresh inputs. On
+wall-clock time the gains integrate only on a fresh plant sample, never on a held one.
+``~/set_adaptation`` freezes and resumes adaptation by hand (the control keeps running with
+the held gains); ``~/reset`` restores the initial gains; with ``gain_store`` set, the gains
+are saved periodically, on ``~/save_gains`` and at shutdown, and resumed at start.
 """
 
 import math
+import os
+from pathlib import Path
 import sys
 from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, clamp_integration_step, DirectAdaptiveLaw, MAX_STEP_PERIODS)
-from direct_str_ros.core.sample_period import period_ns, seconds
-from direct_str_ros.core.validation import ParameterError, require_finite
+    AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, LEAKAGES, MAX_STEP_PERIODS)
+from direct_str_ros.core.control_limits import ControlLimitsConfig
+from direct_str_ros.core.controller import (
+    AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig)
+from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import run_node
+from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.sampled_node import SampledNode
-from std_srvs.srv import Trigger
+from rclpy.clock import Clock, ClockType
+from std_srvs.srv import SetBool, Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.update` receives them.
 INPUTS = ('reference', 'plant_output', 'model_output')
 #: Output topics, in the order :meth:`ControllerNode.update` returns them.
-OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r')
+OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation',
+           '~/saturation')
+#: Above this fraction of saturated ticks in a report period, the controller WARNs.
+SATURATION_WARN_FRACTION = 0.25
 
 
 class ControllerNode(SampledNode):
@@ -38,108 +54,192 @@ class ControllerNode(SampledNode):
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
 
+    ok_message = 'adapting'
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', 'adaptive control', inputs=INPUTS, outputs=OUTPUTS,
                          **kwargs)
-        default = AdaptiveLawConfig()
-        self.declare_parameter('gamma_y', default.gamma_y, describe(
-            'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
-        self.declare_parameter('gamma_r', default.gamma_r, describe(
-            'Adaptation gain of the feedforward gain k_r.', constraints='gamma_r > 0'))
-        self.declare_parameter('sign_b', default.sign_b, describe(
-            'Known sign of the plant input gain b (the control direction).',
-            constraints='+1 or -1', int_range=(-1, 1, 2)))
-        self.declare_parameter('initial_gain_y', default.initial_gain_y, describe(
-            'k_y at start and after ~/reset.', constraints='finite'))
-        self.declare_parameter('initial_gain_r', default.initial_gain_r, describe(
-            'k_r at start and after ~/reset.', constraints='finite'))
-        self.declare_parameter('input_timeout', 0.5, describe(
-            'Seconds without a good sample on an input before inputs count as stale.',
-            constraints='longer than two sample periods (2/rate_hz)'))
-        self.declare_parameter('safe_control', 0.0, describe(
-            'Control published while inputs are missing or stale (adaptation frozen).',
-            constraints='finite'))
-        self._law: Optional[DirectAdaptiveLaw] = None
+        self._declare_parameters()
+        self._controller: Optional[AdaptiveController] = None
         self._state = 'waiting'
+        self._adapt = True
         self._stale_events = 0
         self._discarded_updates = 0
+        self._discarded_reported = 0
+        self._saturated_ticks = 0
+        self._window_ticks = 0
         self._last_error = math.nan
-        self._last_control = 0.0
+        self._last_plant_sample: Optional[float] = None
+        self._store_problem: Optional[str] = None
         self.create_service(Trigger, '~/reset', self._reset)
+        self.create_service(SetBool, '~/set_adaptation', self._set_adaptation)
+        self.create_service(Trigger, '~/save_gains', self._save_gains)
         self.start()
+        self._resume_gains()
+        if self._store_path is not None:
+            self.create_timer(self.get_parameter('gain_store_period').value, self._store,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def build_config(self, values: dict[str, Any]) -> tuple[AdaptiveLawConfig, float, float]:
+    def _declare_parameters(self) -> None:
+        law, limits, excitation = AdaptiveLawConfig(), ControlLimitsConfig(), ExcitationConfig()
+        declare = self.declare_parameter
+        declare('gamma_y', law.gamma_y, describe(
+            'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
+        declare('gamma_r', law.gamma_r, describe(
+            'Adaptation gain of the feedforward gain k_r.', constraints='gamma_r > 0'))
+        declare('sign_b', law.sign_b, describe(
+            'Known sign of the plant input gain b (the control direction); fixed at start: '
+            'reversing the direction of a running adaptive loop is never safe.',
+            read_only=True, constraints='+1 or -1', int_range=(-1, 1, 2)))
+        declare('initial_gain_y', law.initial_gain_y, describe(
+            'k_y at start and after ~/reset.', constraints='finite, within the gain box'))
+        declare('initial_gain_r', law.initial_gain_r, describe(
+            'k_r at start and after ~/reset.', constraints='finite, within the gain box'))
+        declare('safe_control', 0.0, describe(
+            'Control published while inputs are missing or stale (adaptation frozen).',
+            constraints='finite, within [control_min, control_max]'))
+        declare('leakage', law.leakage, describe(
+            'Leakage of the gains: none; sigma (dk/dt = ... - leakage_gain*k); '
+            'e_modification (dk/dt = ... - leakage_gain*|e|*k).',
+            constraints=f'one of {list(LEAKAGES)}'))
+        declare('leakage_gain', law.leakage_gain, describe(
+            'sigma or mu of the leakage.', constraints='finite, >= 0'))
+        declare('dead_zone', law.dead_zone, describe(
+            'No adaptation while |e| <= dead_zone; outside, adaptation on the excess '
+            '|e| - dead_zone (continuous dead zone).', constraints='finite, >= 0'))
+        declare('normalization', law.normalization, describe(
+            'The gradient term is divided by 1 + normalization*(y^2 + r^2).',
+            constraints='finite, >= 0'))
+        for gain in ('gain_y', 'gain_r'):
+            declare(f'{gain}_min', law.gain_y_min, describe(
+                f'Lower bound of {gain} (projection); -inf for none.',
+                constraints=f'not NaN, < {gain}_max'))
+            declare(f'{gain}_max', law.gain_y_max, describe(
+                f'Upper bound of {gain} (projection); inf for none.',
+                constraints=f'not NaN, > {gain}_min'))
+        declare('anti_windup', law.anti_windup, describe(
+            'While the control is limited: conditional (do not adapt in the direction that '
+            'deepens the saturation) or none.', constraints=f'one of {list(ANTI_WINDUPS)}'))
+        declare('control_min', limits.control_min, describe(
+            'Lower limit of the published control; -inf for none.',
+            constraints='not NaN, < control_max'))
+        declare('control_max', limits.control_max, describe(
+            'Upper limit of the published control; inf for none.',
+            constraints='not NaN, > control_min'))
+        declare('control_rate_limit', limits.control_rate_limit, describe(
+            'Largest change of the control per second; inf for none.', constraints='> 0'))
+        declare('excitation_window', excitation.excitation_window, describe(
+            'Seconds over which ~/excitation averages phi*phi^T.', constraints='> 0'))
+        declare('excitation_threshold', excitation.excitation_threshold, describe(
+            'Excitation below this WARNs (and freezes adaptation with '
+            'freeze_on_low_excitation).', constraints='finite, >= 0'))
+        declare('freeze_on_low_excitation', excitation.freeze_on_low_excitation, describe(
+            'Freeze adaptation while ~/excitation is below excitation_threshold.'))
+        declare('magnitude_limit', 1.0e6, describe(
+            'A gain or control beyond this magnitude (or not finite) reports ERROR: the loop '
+            'is diverging.', constraints='> 0, finite'))
+        declare('gain_store', '', describe(
+            'File the gains are saved to and resumed from at start; empty: none.',
+            read_only=True, constraints='its directory must exist and be writable'))
+        declare('gain_store_period', 1.0, describe(
+            'Wall-clock seconds between saves of the gain store.', read_only=True,
+            constraints='> 0'))
+        declare('gain_store_key', '', describe(
+            'Stored with the gains; stored gains are resumed only with the same key, '
+            'sign_b and gammas. Name what the controller cannot know (e.g. the reference '
+            'model: "a_m=-1.5 b_m=1.5").', read_only=True))
+
+    def build_config(self, values: dict[str, Any]) -> tuple[ControllerConfig, float]:
         """
-        Build the adaptive law's configuration and the safety settings.
+        Build the controller's configuration from parameter values.
 
         :param values: every declared parameter's value
-        :return: ``(law configuration, input_timeout, safe_control)``
+        :return: ``(configuration, magnitude_limit)``
         """
-        law = AdaptiveLawConfig(
-            gamma_y=values['gamma_y'], gamma_r=values['gamma_r'], sign_b=values['sign_b'],
-            initial_gain_y=values['initial_gain_y'], initial_gain_r=values['initial_gain_r'])
-        timeout = require_finite('input_timeout', values['input_timeout'])
-        shortest = 2.0 * seconds(period_ns(values['rate_hz']))
-        if timeout <= shortest:
-            raise ParameterError(
-                'input_timeout', values['input_timeout'],
-                f'must be longer than two sample periods (> {shortest:g} s at '
-                f"rate_hz = {values['rate_hz']:g})")
-        return law, timeout, require_finite('safe_control', values['safe_control'])
+        law = AdaptiveLawConfig(**{name: values[name] for name in (
+            'gamma_y', 'gamma_r', 'sign_b', 'initial_gain_y', 'initial_gain_r', 'leakage',
+            'leakage_gain', 'dead_zone', 'normalization', 'gain_y_min', 'gain_y_max',
+            'gain_r_min', 'gain_r_max', 'anti_windup')})
+        limits = ControlLimitsConfig(values['control_min'], values['control_max'],
+                                     values['control_rate_limit'])
+        excitation = ExcitationConfig(values['excitation_window'],
+                                      values['excitation_threshold'],
+                                      values['freeze_on_low_excitation'])
+        magnitude = require_positive('magnitude_limit', values['magnitude_limit'])
+        store = values['gain_store']
+        if store:
+            directory = Path(store).parent
+            if not directory.is_dir() or not os.access(directory, os.W_OK):
+                raise ParameterError('gain_store', store,
+                                     'its directory must exist and be writable')
+            require_positive('gain_store_period', values['gain_store_period'])
+        return ControllerConfig(law, limits, excitation, values['safe_control']), magnitude
 
-    def apply_config(self, config: tuple[AdaptiveLawConfig, float, float]) -> None:
+    def apply_config(self, config: tuple[ControllerConfig, float]) -> None:
         """
         Use new settings; the current gains are kept.
 
-        :param config: the result of :meth:`build_config`
+        :param config: the validated configuration
         """
-        law, self._input_timeout, self._safe_control = config
-        if self._law is None:
-            self._law = DirectAdaptiveLaw(law)
+        controller, self._magnitude_limit = config
+        period = 1.0 / self.get_parameter('rate_hz').value
+        if self._controller is None:
+            self._controller = AdaptiveController(controller, period)
         else:
-            self._law.reconfigure(law)
+            self._controller.reconfigure(controller, period)
+        store = self.get_parameter('gain_store').value
+        self._store_path = Path(store) if store else None
 
     @property
     def gains(self) -> tuple[float, float]:
         """Return the current gains ``(k_y, k_r)``."""
-        return self._law.gains
-
-    @property
-    def state(self) -> str:
-        """Return ``'waiting'``, ``'stale'`` or ``'adapting'``, as of the last tick."""
-        return self._state
+        return self._controller.gains
 
     @property
     def law_config(self) -> AdaptiveLawConfig:
         """Return the adaptive law's configuration in force."""
-        return self._law.config
+        return self._controller.config.law
 
-    def update(self, time: float, period: float,
-               inputs: Sequence[Optional[float]]) -> tuple[float, float, float, float]:
+    @property
+    def state(self) -> str:
+        """Return ``'waiting'``, ``'stale'``, ``'frozen'`` or ``'adapting'`` (last tick)."""
+        return self._state
+
+    def update(self, time: float, period: float, inputs: Sequence[Optional[float]]) -> tuple:
         """
         Compute the control, then adapt the gains if every input is fresh.
 
         :param time: this tick's time (unused: staleness is judged by the inputs' ages)
         :param period: seconds since the previous tick: the gains integrate over it, clamped
         :param inputs: ``[r, y, y_m]``, None for an input that has not arrived yet
-        :return: ``(u, e, k_y, k_r)`` for the output topics
+        :return: ``(u, e, k_y, k_r, excitation, saturation)`` for the output topics
         """
         r, y, y_m = inputs
+        controller = self._controller
+        saturation = 0
         if r is None or y is None or y_m is None:
-            state, control, error = 'waiting', self._safe_control, math.nan
-        elif any(age > self._input_timeout for age in self.input_ages()):
-            state, control, error = 'stale', self._safe_control, y - y_m
+            state, control, error = 'waiting', controller.config.safe_control, math.nan
+            controller.hold(control)
+        elif self.stale_inputs():
+            state, control, error = 'stale', controller.config.safe_control, y - y_m
+            controller.hold(control)
         else:
-            step = self._law.step(y, r, y_m, clamp_integration_step(period, self.period))
-            state, control, error = 'adapting', step.control, step.tracking_error
-            if not step.adapted:
+            # A held plant sample (no new one since the last tick) must not drive updates.
+            sample_time = self.inputs[1].last_good_time
+            fresh = self.lockstep or sample_time != self._last_plant_sample
+            self._last_plant_sample = sample_time
+            control, error, saturation, adaptation = controller.update(
+                y, r, y_m, clamp_integration_step(period, self.period), self._adapt and fresh)
+            state = 'adapting' if self._adapt else 'frozen'
+            if adaptation == DISCARDED:
                 self._discarded_updates += 1
         self._log_transition(state)
         self._state = state
         self._last_error = error
-        self._last_control = control
-        gain_y, gain_r = self._law.gains
-        return control, error, gain_y, gain_r
+        self._window_ticks += 1
+        self._saturated_ticks += saturation != 0
+        gain_y, gain_r = controller.gains
+        return control, error, gain_y, gain_r, controller.excitation, float(saturation)
 
     def _log_transition(self, state: str) -> None:
         if state == self._state:
@@ -147,47 +247,140 @@ class ControllerNode(SampledNode):
         if state == 'stale':
             self._stale_events += 1
             self.get_logger().error(
-                f'inputs stale for more than {self._input_timeout:g} s ({self._stale_inputs()})'
-                f': adaptation frozen, control = safe_control = {self._safe_control:g}')
+                f'inputs stale for more than {self.input_timeout:g} s ({self._stale_text()})'
+                f': adaptation frozen, control = safe_control = '
+                f'{self._controller.config.safe_control:g}')
         elif state == 'adapting':
             self.get_logger().info('inputs fresh: adapting')
 
-    def _stale_inputs(self) -> str:
-        return ', '.join(
-            f'{sampled.name} {age:.3f} s old' for sampled, age in zip(
-                self.inputs, self.input_ages()) if age > self._input_timeout)
+    def _stale_text(self) -> str:
+        return ', '.join(f'{name} {age:.3f} s old' for name, age in self.stale_inputs())
+
+    # -- services and the gain store ---------------------------------------------------------
 
     def _reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._law.reset()
-        gain_y, gain_r = self._law.gains
+        self._controller.reset()
+        gain_y, gain_r = self._controller.gains
         response.success = True
         response.message = f'gains reset to k_y = {gain_y:g}, k_r = {gain_r:g}'
         self.get_logger().info(response.message)
         return response
 
-    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
-        """
-        Report the adaptation state, the gains and the safety counters.
+    def _set_adaptation(self, request: SetBool.Request,
+                        response: SetBool.Response) -> SetBool.Response:
+        self._adapt = bool(request.data)
+        gain_y, gain_r = self._controller.gains
+        response.success = True
+        response.message = ('adaptation resumed' if self._adapt else
+                            f'adaptation frozen at k_y = {gain_y:g}, k_r = {gain_r:g}')
+        self.get_logger().info(response.message)
+        return response
 
-        :return: level, message and key-values
+    def _save_gains(self, request: Trigger.Request,
+                    response: Trigger.Response) -> Trigger.Response:
+        if self._store_path is None:
+            response.success, response.message = False, 'no gain_store is set'
+            return response
+        response.success = self._store()
+        response.message = (f'gains saved to {self._store_path}' if response.success
+                            else self._store_problem)
+        return response
+
+    def _gain_settings(self) -> GainSettings:
+        law = self._controller.config.law
+        return GainSettings(law.sign_b, law.gamma_y, law.gamma_r,
+                            self.get_parameter('gain_store_key').value)
+
+    def _resume_gains(self) -> None:
+        if self._store_path is None:
+            return
+        try:
+            gain_y, gain_r = load_gains(self._store_path, self._gain_settings())
+        except GainStoreError as error:
+            self.get_logger().warning(f'gain store not used: {error}; starting from the '
+                                      'initial gains')
+            return
+        self._controller.set_gains(gain_y, gain_r)
+        self.get_logger().info(f'resumed k_y = {gain_y:.9g}, k_r = {gain_r:.9g} from '
+                               f'{self._store_path}')
+
+    def _store(self) -> bool:
+        gain_y, gain_r = self._controller.gains
+        try:
+            save_gains(self._store_path, gain_y, gain_r, self._gain_settings())
+        except (OSError, ValueError) as error:
+            problem = f'cannot save the gain store {self._store_path}: {error}'
+            if problem != self._store_problem:
+                self.get_logger().error(problem)
+            self._store_problem = problem
+            return False
+        self._store_problem = None
+        return True
+
+    def destroy_node(self) -> None:
+        """Save the gains (with a gain store), then destroy the node."""
+        if self._controller is not None and getattr(self, '_store_path', None) is not None:
+            self._store()
+        super().destroy_node()
+
+    # -- diagnostics -------------------------------------------------------------------------
+
+    def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        gain_y, gain_r = self._law.gains
+        Report the adaptation state, divergence, saturation, excitation and the counters.
+
+        :return: faults and key-values
+        """
+        controller = self._controller
+        gain_y, gain_r = controller.gains
+        control = controller.last_control
+        causes = {}
+        if self._state == 'waiting':
+            missing = [sampled.name for sampled in self.inputs if sampled.value is None]
+            causes['waiting'] = (WARN, f"waiting for inputs: {', '.join(missing)}")
+        elif self._state == 'stale':
+            causes['stale'] = (ERROR, f'stale inputs ({self._stale_text()}): adaptation frozen')
+        elif self._state == 'frozen':
+            causes['frozen'] = (OK, 'holding the gains: adaptation frozen by ~/set_adaptation')
+        limit = self._magnitude_limit
+        beyond = [f'{name} = {value:.6g}' for name, value in (
+            ('k_y', gain_y), ('k_r', gain_r), ('u', control))
+            if not (abs(value) <= limit)]
+        if beyond:
+            causes['diverging'] = (ERROR, f"diverging: {', '.join(beyond)} beyond "
+                                   f'magnitude_limit {limit:g}')
+        discarded = self._discarded_updates - self._discarded_reported
+        self._discarded_reported = self._discarded_updates
+        if discarded:
+            causes['discarded'] = (ERROR, f'{discarded} gain updates discarded since the last '
+                                   'report (they would have made a gain non-finite)')
+        fraction = self._saturated_ticks / self._window_ticks if self._window_ticks else 0.0
+        self._saturated_ticks = self._window_ticks = 0
+        if fraction > SATURATION_WARN_FRACTION:
+            causes['saturated'] = (WARN, f'control saturated in {100 * fraction:.0f}% of the '
+                                   'ticks of the last report period')
+        excitation = controller.excitation
+        threshold = controller.config.excitation.excitation_threshold
+        if self._state in ('adapting', 'frozen') and excitation < threshold:
+            causes['excitation'] = (WARN, f'low excitation {excitation:.3g} < '
+                                    f'excitation_threshold {threshold:g}: the gains need not '
+                                    'converge to the ideal ones')
+        if self._store_problem is not None:
+            causes['store'] = (WARN, self._store_problem)
         values = [
             ('state', self._state),
+            ('adaptation', 'on' if self._adapt else 'frozen by ~/set_adaptation'),
             ('gain_y', f'{gain_y:.6g}'),
             ('gain_r', f'{gain_r:.6g}'),
             ('tracking_error', f'{self._last_error:.6g}'),
-            ('control', f'{self._last_control:.6g}'),
+            ('control', f'{control:.6g}'),
+            ('excitation', f'{excitation:.6g}'),
+            ('saturated_fraction', f'{fraction:.3f}'),
             ('stale_events', str(self._stale_events)),
             ('discarded_gain_updates', str(self._discarded_updates)),
             ('max_integration_step_s', f'{MAX_STEP_PERIODS * self.period:g}'),
         ]
-        if self._state == 'stale':
-            return ERROR, f'stale inputs ({self._stale_inputs()}): adaptation frozen', values
-        if self._state == 'waiting':
-            missing = [sampled.name for sampled in self.inputs if sampled.value is None]
-            return WARN, f"waiting for inputs: {', '.join(missing)}", values
-        return OK, 'adapting', values
+        return causes, values
 
 
 def main(args: Optional[list[str]] = None) -> int:

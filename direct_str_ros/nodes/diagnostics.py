@@ -59,6 +59,52 @@ def tick_rate_report(ticks: int, seconds: float, rate_hz: float,
     return Report('tick rate', OK, 'desired tick rate met', values)
 
 
+def worst(causes: Sequence[tuple[int, str]], ok_message: str) -> tuple[int, str]:
+    """
+    Combine the causes of a report into one level and message.
+
+    :param causes: ``(level, message)`` of every fault present (may be empty)
+    :param ok_message: the message when there is none
+    :return: the highest level, and the messages of the causes at that level
+    """
+    if not causes:
+        return OK, ok_message
+    level = max(level for level, _ in causes)
+    return level, '; '.join(message for cause_level, message in causes if cause_level == level)
+
+
+class Episodes:
+    """
+    Logs each fault once when it starts and once when it ends, not at every report.
+
+    :param logger: the node's logger
+    """
+
+    def __init__(self, logger) -> None:
+        self._logger = logger
+        self._active: dict[str, str] = {}
+
+    def update(self, causes: dict[str, tuple[int, str]]) -> None:
+        """
+        Log the faults that began or ended since the last call.
+
+        :param causes: the faults present, by a key that stays the same while it lasts
+        """
+        for key, (level, message) in causes.items():
+            if key in self._active:
+                continue
+            # One call site per severity: rclpy's logger refuses to change it at a site.
+            if level >= ERROR:
+                self._logger.error(message)
+            elif level >= WARN:
+                self._logger.warning(message)
+            else:
+                self._logger.info(message)
+        for key in set(self._active) - set(causes):
+            self._logger.info(f'cleared: {self._active[key]}')
+        self._active = {key: message for key, (_, message) in causes.items()}
+
+
 class DiagnosticsPublisher:
     """
     Publishes a node's reports as one ``DiagnosticArray``.

@@ -10,6 +10,7 @@ node keeps its old values (:func:`watch_parameters`).
 """
 
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Any, Callable, Optional
 
@@ -45,11 +46,17 @@ def describe(description: str, *, read_only: bool = False, constraints: str = ''
     return descriptor
 
 
-def declare_sampling_parameters(node: Node) -> None:
+#: ``input_timeout`` may not exceed this: a longer one would all but switch off the
+#: detection of a dead producer.
+MAX_INPUT_TIMEOUT = 10.0
+
+
+def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
     """
     Declare the parameters every sampled-data node has (rate, lockstep, reports, timing).
 
     :param node: the node
+    :param has_inputs: True if the node subscribes to inputs (then it has ``input_timeout``)
     """
     node.declare_parameter('rate_hz', 100.0, describe(
         'Sample rate of the node timer, Hz (node clock: simulated time with '
@@ -59,7 +66,8 @@ def declare_sampling_parameters(node: Node) -> None:
         'Run in lockstep with the lockstep_clock: tick k uses exactly the inputs of tick '
         'k - 1 and waits for them. Requires use_sim_time:=true.', read_only=True))
     node.declare_parameter('diagnostics_period', 1.0, describe(
-        'Period of the report on /diagnostics, seconds of node time.', read_only=True,
+        'Period of the report on /diagnostics, wall-clock seconds (so that a node whose '
+        'simulated clock stands still still reports).', read_only=True,
         constraints='> 0'))
     node.declare_parameter('tick_offset', 0.0, describe(
         'Phase of the ticks in the period, s: outside lockstep the node ticks at '
@@ -69,6 +77,11 @@ def declare_sampling_parameters(node: Node) -> None:
     node.declare_parameter('timing_log', '', describe(
         'File (.npz) the node writes its per-tick wall-clock timings to when it is '
         'destroyed, for the benchmark; empty: no timings are kept.', read_only=True))
+    if has_inputs:
+        node.declare_parameter('input_timeout', 0.5, describe(
+            'Seconds of node time without a good sample before an input counts as stale '
+            '(what the node then does depends on the node).',
+            constraints=f'2/rate_hz < input_timeout <= {MAX_INPUT_TIMEOUT:g}'))
 
 
 @dataclass(frozen=True)
@@ -80,6 +93,8 @@ class SamplingSettings:
     diagnostics_period: float
     offset_ns: int
     timing_log: str
+    #: seconds, infinite for a node without inputs
+    input_timeout: float
 
     @property
     def period(self) -> float:
@@ -119,8 +134,23 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
     if running_lockstep and 'use_sim_time' in changed:
         raise ParameterError(
             'use_sim_time', changed['use_sim_time'], 'cannot change in lockstep mode')
+    timeout = math.inf
+    if 'input_timeout' in values:
+        timeout = require_finite('input_timeout', values['input_timeout'])
+        shortest = 2.0 * period
+        if timeout > MAX_INPUT_TIMEOUT:
+            raise ParameterError('input_timeout', timeout,
+                                 f'must be <= {MAX_INPUT_TIMEOUT:g} s (a longer timeout all '
+                                 'but switches off the detection of a dead producer)')
+        if timeout <= shortest:
+            # Name the parameter being changed: the rule ties the two together.
+            name = 'rate_hz' if 'rate_hz' in changed and 'input_timeout' not in changed \
+                else 'input_timeout'
+            raise ParameterError(
+                name, values[name], f'input_timeout must be longer than two sample periods '
+                f'(input_timeout = {timeout:g} s, 2/rate_hz = {shortest:g} s)')
     return SamplingSettings(step_ns, bool(values['lockstep']), diagnostics,
-                            round(offset * 1e9), log)
+                            round(offset * 1e9), log, timeout)
 
 
 def parameter_values(node: Node) -> dict[str, Any]:

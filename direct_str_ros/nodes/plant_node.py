@@ -3,13 +3,19 @@ The ``plant`` node: simulates ``dy/dt = a*y + b*u`` and publishes only its outpu
 
 Subscribes ``control`` (u), publishes ``plant_output`` (y). ``a`` and ``b`` stay inside this
 node: nothing it publishes carries them.
+
+Like a drive with a command watchdog, the plant applies ``u = 0`` while its control is stale
+(no sample for ``input_timeout``) and reports ERROR. The schedule's three arrays can be
+changed one at a time (``ros2 param set``, ``ros2 param load``): while their lengths differ
+the change is staged, the old schedule stays in force and the node reports WARN; once they
+agree the new schedule applies (at start they must agree).
 """
 
 import sys
-from typing import Any, Optional, Sequence
+from typing import Any, Optional, Sequence, Union
 
-from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig
-from direct_str_ros.nodes.diagnostics import OK, WARN
+from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig, ScheduleLengthError
+from direct_str_ros.nodes.diagnostics import ERROR, WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.sampled_node import SampledNode
@@ -21,6 +27,8 @@ class PlantNode(SampledNode):
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
+
+    ok_message = 'simulating'
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('plant', 'plant simulation', inputs=['control'],
@@ -39,25 +47,41 @@ class PlantNode(SampledNode):
             constraints='finite and nonzero, same length as schedule_times'))
         self._plant: Optional[FirstOrderPlant] = None
         self._time = 0.0
+        self._staged: Optional[str] = None
+        self._watchdog = False
         self.start()
 
-    def build_config(self, values: dict[str, Any]) -> PlantConfig:
+    def build_config(self, values: dict[str, Any]) -> Union[PlantConfig, ScheduleLengthError]:
         """
         Build the plant's configuration from parameter values.
 
         :param values: every declared parameter's value
-        :return: the validated configuration
+        :return: the validated configuration; at runtime, the length mismatch of a staged
+            schedule change instead
+        :raises ParameterError: if a value breaks a rule (at start also for the lengths)
         """
-        return PlantConfig(
-            initial_output=values['initial_output'], schedule_times=values['schedule_times'],
-            schedule_a=values['schedule_a'], schedule_b=values['schedule_b'])
+        try:
+            return PlantConfig(
+                initial_output=values['initial_output'],
+                schedule_times=values['schedule_times'], schedule_a=values['schedule_a'],
+                schedule_b=values['schedule_b'])
+        except ScheduleLengthError as error:
+            if self._plant is None:
+                raise
+            return error
 
-    def apply_config(self, config: PlantConfig) -> None:
+    def apply_config(self, config: Union[PlantConfig, ScheduleLengthError]) -> None:
         """
-        Use a new schedule; the plant's state is kept.
+        Use a new schedule (the plant's state is kept), or stage an incomplete one.
 
-        :param config: the validated configuration
+        :param config: the validated configuration, or the mismatch of a staged change
         """
+        if isinstance(config, ScheduleLengthError):
+            self._staged = str(config)
+            return
+        if self._staged is not None:
+            self.get_logger().info('staged schedule complete: in force from now on')
+        self._staged = None
         if self._plant is None:
             self._plant = FirstOrderPlant(config)
         else:
@@ -74,19 +98,29 @@ class PlantNode(SampledNode):
         :return: ``(y,)``
         """
         (control,) = inputs
-        y = self._plant.advance(0.0 if control is None else control, self._time, time)
+        self._watchdog = control is not None and bool(self.stale_inputs())
+        u = 0.0 if control is None or self._watchdog else control
+        y = self._plant.advance(u, self._time, time)
         self._time = time
         return (y,)
 
-    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+    def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        Report whether control has arrived.
+        Report a missing or stale control and a staged schedule change.
 
-        :return: level, message and key-values
+        :return: faults and key-values
         """
+        causes = {}
         if self.inputs[0].value is None:
-            return WARN, 'no control received yet: input held at u = 0', []
-        return OK, 'simulating', []
+            causes['waiting'] = (WARN, 'no control received yet: input held at u = 0')
+        elif self._watchdog:
+            age = self.input_ages()[0]
+            causes['stale'] = (ERROR, f'control stale ({age:.3f} s old, input_timeout '
+                               f'{self.input_timeout:g} s): applying u = 0')
+        if self._staged is not None:
+            causes['staged'] = (WARN, 'schedule change staged until the arrays agree: '
+                                f'{self._staged}; the previous schedule stays in force')
+        return causes, [('control_watchdog', str(self._watchdog).lower())]
 
 
 def main(args: Optional[list[str]] = None) -> int:

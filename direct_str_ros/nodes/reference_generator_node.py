@@ -5,7 +5,6 @@ from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.reference_signal import (
     ReferenceSignal, ReferenceSignalConfig, WAVEFORMS)
-from direct_str_ros.nodes.diagnostics import OK
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.sampled_node import SampledNode
@@ -17,6 +16,8 @@ class ReferenceGeneratorNode(SampledNode):
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
+
+    ok_message = 'generating'
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', 'reference generation', inputs=[],
@@ -70,13 +71,13 @@ class ReferenceGeneratorNode(SampledNode):
         """
         return (self._signal.value(time),)
 
-    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+    def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        Report the waveform.
+        Report the waveform (the generator has no faults of its own).
 
-        :return: level, message and key-values
+        :return: no faults, and the waveform
         """
-        return OK, 'generating', [('waveform', self._signal.config.waveform)]
+        return {}, [('waveform', self._signal.config.waveform)]
 
 
 def main(args: Optional[list[str]] = None) -> int:

@@ -8,7 +8,7 @@ import sys
 from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.reference_model import ReferenceModel, ReferenceModelConfig
-from direct_str_ros.nodes.diagnostics import OK, WARN
+from direct_str_ros.nodes.diagnostics import WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.sampled_node import SampledNode
@@ -20,6 +20,8 @@ class ReferenceModelNode(SampledNode):
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
+
+    ok_message = 'running'
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_model', 'reference model', inputs=['reference'],
@@ -68,15 +70,19 @@ class ReferenceModelNode(SampledNode):
         (reference,) = inputs
         return (self._model.advance(0.0 if reference is None else reference, period),)
 
-    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+    def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        Report whether the command has arrived.
+        Report a missing or stale command.
 
-        :return: level, message and key-values
+        :return: faults and key-values
         """
         if self.inputs[0].value is None:
-            return WARN, 'no reference received yet: command held at r = 0', []
-        return OK, 'running', []
+            return {'waiting': (WARN, 'no reference received yet: command held at r = 0')}, []
+        stale = self.stale_inputs()
+        if stale:
+            return {'stale': (WARN, f'reference stale ({stale[0][1]:.3f} s old): the model '
+                              f'holds r = {self.inputs[0].value:g}')}, []
+        return {}, []
 
 
 def main(args: Optional[list[str]] = None) -> int:

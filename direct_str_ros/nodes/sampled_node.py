@@ -7,7 +7,7 @@ ros2_control controller's ``update(time, period)``::
     def update(self, time, period, inputs):   # seconds since start, seconds since last tick,
         return (y,)                           # held input values -> one value per output
 
-plus ``build_config``/``apply_config`` for its parameters and ``status`` for its report. The
+plus ``build_config``/``apply_config`` for its parameters and ``faults`` for its report. The
 shell does the rest with one part per job: the sampling parameters and their rules
 (:mod:`.parameters`), the tick grid (:mod:`.tick_scheduler`), the input samples
 (:mod:`.sampled_input`), lockstep gating (:mod:`.lockstep_gate`), publishing, the
@@ -17,7 +17,16 @@ shell does the rest with one part per job: the sampling parameters and their rul
 In lockstep mode (``lockstep:=true`` with ``use_sim_time:=true`` and the ``lockstep_clock``)
 tick ``k`` uses exactly the inputs of tick ``k - 1`` and waits for them if they are still in
 flight, so the result does not depend on callback order; the clock only advances once every
-node has published tick ``k``.
+node has published tick ``k``. Tick ``k``'s time is ``k * period``, from the tick count, and
+a timer event that is not later than the previous one is ignored: rclpy's EventsExecutor
+now and then runs a simulated-time timer twice at the same time, which would otherwise make
+a node run a tick of length zero (seen across processes; counted as
+``duplicate_timer_events``).
+
+Faults that leave the loop wrong are reported on ``/diagnostics`` (wall-clock timed, so a
+stalled simulated clock still reports) and logged once when they start and once when they
+end: an input silent for ``input_timeout``, more than one publisher on an input, an input
+arriving faster than the node ticks, non-finite samples, lockstep overruns.
 """
 
 from pathlib import Path
@@ -26,7 +35,8 @@ from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.sample_period import seconds
 from direct_str_ros.nodes.diagnostics import (
-    DiagnosticsPublisher, OK, Report, tick_rate_report, WARN)
+    DiagnosticsPublisher, Episodes, ERROR, RATE_TOLERANCE, Report, tick_rate_report, WARN,
+    worst)
 from direct_str_ros.nodes.executors import publish
 from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import (
@@ -36,6 +46,7 @@ from direct_str_ros.nodes.qos import DATA_QOS
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.tick_log import TickLog
 from direct_str_ros.nodes.tick_scheduler import TickScheduler
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -83,10 +94,13 @@ class SampledNode(Node):
     :param kwargs: passed on to :class:`rclpy.node.Node` (context, parameter_overrides, ...)
     """
 
+    #: the message of the node's status when nothing is wrong
+    ok_message = 'running'
+
     def __init__(self, node_name: str, task: str, inputs: Sequence[str],
                  outputs: Sequence[str], **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        declare_sampling_parameters(self)
+        declare_sampling_parameters(self, has_inputs=bool(inputs))
         self._task = task
         self._input_names = tuple(inputs)
         self._output_names = tuple(outputs)
@@ -97,9 +111,12 @@ class SampledNode(Node):
         self._settings: Optional[SamplingSettings] = None
         self._tick = 0
         self._last_tick_ns: Optional[int] = None
+        self._last_armed_ns = -1
+        self._duplicate_timer_events = 0
         self._tick_clock_s = 0.0
         self._window_ticks = 0
         self._rejected_reported = 0
+        self._received_reported: list[int] = []
 
     # -- what a subclass provides ------------------------------------------------------------
 
@@ -132,13 +149,15 @@ class SampledNode(Node):
         """
         raise NotImplementedError
 
-    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+    def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        Return the node's own diagnostic level, message and key-values.
+        Return the node's own faults and key-values for its ``/diagnostics`` status.
 
-        :return: ``(level, message, [(key, value), ...])``
+        :return: ``({fault key: (level, message)}, [(key, value), ...])``; the level of the
+            status is the highest of the node's and the shell's faults (OK with
+            :attr:`ok_message` when there is none)
         """
-        return OK, 'running', []
+        return {}, []
 
     # -- set-up ------------------------------------------------------------------------------
 
@@ -163,7 +182,13 @@ class SampledNode(Node):
         self._outputs = [Float64Output(self.create_publisher(Float64, name, DATA_QOS),
                                        self.context) for name in self._output_names]
         self._diagnostics = DiagnosticsPublisher(self)
-        self.create_timer(settings.diagnostics_period, self._publish_diagnostics)
+        self._episodes = Episodes(self.get_logger())
+        self._received_reported = [0] * len(self._inputs)
+        # Wall-clock timed: a stalled simulated clock (a lockstep run waiting for a node that
+        # is not there) must not silence the reports.
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(settings.diagnostics_period, self._publish_diagnostics,
+                          clock=self._wall)
         if settings.timing_log:
             self._tick_log = TickLog(self._input_names)
         self._scheduler = TickScheduler(self, self._clock, self._on_timer)
@@ -205,6 +230,22 @@ class SampledNode(Node):
         """
         return [sampled.age(self._tick_clock_s) for sampled in self._inputs]
 
+    @property
+    def input_timeout(self) -> float:
+        """Return the ``input_timeout`` in force, seconds (infinite without inputs)."""
+        return self._settings.input_timeout
+
+    def stale_inputs(self, now: Optional[float] = None) -> list[tuple[str, float]]:
+        """
+        Return the inputs that have had a good sample but none for ``input_timeout``.
+
+        :param now: the node clock time, seconds (default: the current tick's)
+        :return: ``(name, age)`` of each stale input
+        """
+        now = self._tick_clock_s if now is None else now
+        return [(sampled.name, sampled.age(now)) for sampled in self._inputs
+                if sampled.value is not None and sampled.age(now) > self.input_timeout]
+
     def progress_future(self) -> Future:
         """
         Return a future completed once the node has run about half a second of ticks.
@@ -235,6 +276,10 @@ class SampledNode(Node):
         if not self.lockstep:
             self._run_tick(now_ns, consume=False)
             return
+        if now_ns <= self._last_armed_ns:
+            self._duplicate_timer_events += 1
+            return
+        self._last_armed_ns = now_ns
         if self._gate.arm(now_ns):
             # The lockstep clock advanced while a tick still waited for inputs: only possible
             # if a node outside the clock's sync topics publishes into this one.
@@ -254,6 +299,9 @@ class SampledNode(Node):
         log = self._tick_log
         if log is not None:
             started, cpu = monotonic_ns(), thread_time_ns()
+        if self.lockstep:
+            # Tick k is at k * period: the lockstep clock publishes exactly these times.
+            now_ns = self._start_ns + (self._tick + 1) * self._settings.period_ns
         previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
         if consume:
             values = [sampled_input.take() for sampled_input in self._inputs]
@@ -314,27 +362,53 @@ class SampledNode(Node):
     def _publish_diagnostics(self) -> None:
         now_ns = self._clock.now().nanoseconds
         window = seconds(now_ns - self._window_start_ns)
-        rate = tick_rate_report(self._window_ticks, window, 1.0 / self.period)
-        self._window_start_ns, self._window_ticks = now_ns, 0
-        level, message, values = self.status()
+        rate_hz = 1.0 / self.period
+        rate = tick_rate_report(self._window_ticks, window, rate_hz)
+        ticks, self._window_start_ns, self._window_ticks = self._window_ticks, now_ns, 0
+        causes, values = self.faults()
+        causes = dict(causes)
         rejected = sum(sampled_input.rejected for sampled_input in self._inputs)
-        if rejected > self._rejected_reported and level < WARN:
-            level, message = WARN, f'discarded {rejected - self._rejected_reported} ' \
-                'non-finite input samples since the last report'
+        if rejected > self._rejected_reported:
+            causes['rejected'] = (WARN, f'discarded {rejected - self._rejected_reported} '
+                                  'non-finite input samples since the last report')
         self._rejected_reported = rejected
-        if self._gate.overruns and level < WARN:
-            level, message = WARN, f'{self._gate.overruns} lockstep overruns'
+        if self._gate.overruns:
+            causes['overruns'] = (ERROR, f'{self._gate.overruns} lockstep overruns: a tick '
+                                  'was armed while the previous one still waited for inputs')
         now = seconds(now_ns)
         pairs = [
             ('ticks', str(self._tick)),
             ('lockstep', str(self.lockstep).lower()),
             ('lockstep_overruns', str(self._gate.overruns)),
+            ('duplicate_timer_events', str(self._duplicate_timer_events)),
         ]
-        for sampled_input in self._inputs:
+        for index, sampled_input in enumerate(self._inputs):
+            arrived = sampled_input.received - self._received_reported[index]
+            self._received_reported[index] = sampled_input.received
+            input_rate = arrived / window if window > 0.0 else 0.0
+            publishers = self.get_publishers_info_by_topic(
+                self.resolve_topic_name(sampled_input.name))
+            name = sampled_input.name
+            if len(publishers) > 1:
+                nodes = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}'
+                                         for p in publishers))
+                causes[f'publishers.{name}'] = (
+                    ERROR if self.lockstep else WARN,
+                    f"{len(publishers)} publishers on '{name}' ({nodes}): samples of "
+                    'different sources are mixed')
+            if ticks > 0 and input_rate > rate_hz * (1.0 + RATE_TOLERANCE) and \
+                    arrived > ticks + 1:
+                causes[f'rate.{name}'] = (
+                    WARN, f"'{name}' arrives at {input_rate:.0f} Hz, faster than the node "
+                    f'ticks ({rate_hz:g} Hz): samples are being overwritten')
             pairs += [
-                (f'{sampled_input.name}.received', str(sampled_input.received)),
-                (f'{sampled_input.name}.rejected', str(sampled_input.rejected)),
-                (f'{sampled_input.name}.age_s', f'{sampled_input.age(now):.6f}'),
+                (f'{name}.received', str(sampled_input.received)),
+                (f'{name}.rejected', str(sampled_input.rejected)),
+                (f'{name}.age_s', f'{sampled_input.age(now):.6f}'),
+                (f'{name}.rate_hz', f'{input_rate:.1f}'),
+                (f'{name}.publishers', str(len(publishers))),
             ]
+        self._episodes.update(causes)
+        level, message = worst(list(causes.values()), self.ok_message)
         reports = [Report(self._task, level, message, pairs + values), rate]
         publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)

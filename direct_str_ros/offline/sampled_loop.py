@@ -21,8 +21,8 @@ from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, clamp_integratio
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig
 from direct_str_ros.core.controller import (
     controller_update, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y, LAST_CONTROL)
-from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.discretization import zoh_step
+from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.plant import advance_output, PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
