@@ -7,34 +7,15 @@ test module is imported. Subprocesses started by the tests inherit them. Without
 takes a free domain the same way, so that two test runs on one host never share one.
 """
 
-import fcntl
 import os
-from pathlib import Path
-import tempfile
 
+from direct_str_ros.tools.domain import take_free_domain
 import pytest
 
-
-def _lock_free_domain() -> int:
-    """Return a ROS domain id (1..101) that no other run holds, holding its lock file."""
-    directory = Path(tempfile.gettempdir())
-    for domain in range(1, 102):
-        handle = open(directory / f'direct_str_ros_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _LOCKS.append(handle)  # held (open) until the test process exits
-        return domain
-    raise RuntimeError('every ROS domain id 1..101 is held by another test run')
-
-
-_LOCKS: list = []
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 if 'ROS_DOMAIN_ID' not in os.environ:
-    os.environ['ROS_DOMAIN_ID'] = str(_lock_free_domain())
+    os.environ['ROS_DOMAIN_ID'] = str(take_free_domain())
 
 
 @pytest.fixture

@@ -127,7 +127,8 @@ def quiet_interrupts() -> None:
 
 
 def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
-             until: Optional[Callable[[Any], bool]] = None) -> int:
+             until: Optional[Callable[[Any], bool]] = None,
+             outcome: Optional[Callable[[Any], int]] = None) -> int:
     """
     Run one node the Jazzy way: init, spin, stop on Ctrl-C or shutdown, clean up.
 
@@ -137,7 +138,8 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
     :param node_class: builds the node (called after ``rclpy.init`` with ``context=``)
     :param args: command-line arguments (``sys.argv`` when None), ``--ros-args`` included
     :param until: stop spinning once this returns True for the node (None: spin forever)
-    :return: the process exit code: 0, or 2 for an invalid parameter or option
+    :param outcome: the exit code for the node once it stopped (None: 0)
+    :return: the process exit code: 0 (or ``outcome``), 2 for an invalid parameter or option
     """
     argv = sys.argv if args is None else ['node', *args]
     parser = argparse.ArgumentParser(
@@ -151,12 +153,14 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
     rclpy.init(args=argv)
     context = rclpy.get_default_context()
     node = executor = None
+    code = 0
     try:
         node = node_class(context=context)
         executor = create_executor(options.executor, context)
         executor.add_node(node)
         spin(executor, context, node.progress_future,
              None if until is None else lambda: until(node))
+        code = 0 if outcome is None else outcome(node)
     except (ParameterError, ParameterException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
@@ -168,4 +172,4 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
         if node is not None:
             node.destroy_node()
         context.try_shutdown()
-    return 0
+    return code

@@ -8,6 +8,13 @@ exactly once and a run goes as fast as the machine allows. The nodes it drives r
 no tick completes, re-publishes the current time every ``retry_period`` wall seconds (a node
 that matched ``/clock`` late, or a best-effort ``/clock`` sample that was dropped, then still
 gets it; re-publishing the same time fires no timer twice).
+
+Nothing wrong goes unseen: samples carry no stamp, so a second publisher on a sync topic
+would desynchronize the run; the clock stops with an error naming the topic and the
+publishers. While it waits it logs, every ``report_period`` wall seconds, which topics it
+waits for and who publishes them, and reports on ``/diagnostics`` (wall-clock timed); after
+``stall_timeout`` wall seconds without a tick it gives up (the executable exits with 1).
+With ``results_file`` it writes the run as ``run_scenario``'s results.csv, byte for byte.
 """
 
 import sys
@@ -16,6 +23,8 @@ from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.nodes.diagnostics import (
+    DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.qos import DATA_QOS
@@ -31,6 +40,9 @@ DEFAULT_SYNC_TOPICS = ('reference', 'model_output', 'plant_output', 'control')
 
 #: ``on_sample(topic, index, value)``: the ``index``-th sample (from 0) arrived on ``topic``.
 SampleCallback = Callable[[str, int, float], None]
+
+#: Exit code of the executable when the run failed (stalled, or a second publisher).
+FAILED = 1
 
 
 class LockstepClock(Node):
@@ -48,41 +60,81 @@ class LockstepClock(Node):
             constraints=f'0 < rate_hz <= {MAX_RATE_HZ:g}', float_range=(0.0, MAX_RATE_HZ)))
         self.declare_parameter('sync_topics', list(DEFAULT_SYNC_TOPICS), describe(
             'Topics that must each deliver one sample per tick before time advances.',
-            read_only=True, constraints='at least one topic'))
+            read_only=True, constraints='at least one topic, no duplicates'))
         self.declare_parameter('duration', 0.0, describe(
             'Simulated seconds to run, then stop; 0 runs until shut down.', read_only=True,
             constraints='>= 0'))
         self.declare_parameter('retry_period', 0.1, describe(
             'Wall seconds without progress before the current time is re-published.',
+            read_only=True, constraints='> 0, <= stall_timeout'))
+        self.declare_parameter('stall_timeout', 30.0, describe(
+            'Wall seconds without a completed tick before the run is given up (the '
+            'executable then exits with 1).', read_only=True, constraints='> 0'))
+        self.declare_parameter('report_period', 5.0, describe(
+            'Wall seconds between the log lines that say what a waiting run waits for.',
             read_only=True, constraints='> 0'))
-        rate = self.get_parameter('rate_hz').value
-        self._period_ns = period_ns(rate)
-        topics = list(self.get_parameter('sync_topics').value)
-        if not topics or any(not topic for topic in topics):
-            raise ParameterError('sync_topics', topics, 'must list at least one topic name')
-        duration = require_finite('duration', self.get_parameter('duration').value)
-        if duration < 0.0:
-            raise ParameterError('duration', duration, 'must be >= 0 (0 = no end)')
-        self._last_tick = tick_count(duration, rate) if duration > 0.0 else None
-        retry = require_positive('retry_period', self.get_parameter('retry_period').value)
-        if self.get_parameter('use_sim_time').value:
-            raise ParameterError(
-                'use_sim_time', True, 'must be false: the lockstep clock defines simulated time')
+        self.declare_parameter('results_file', '', describe(
+            "Write the run to this CSV, as run_scenario's results.csv (the controller's "
+            'gains are then sync topics too); empty: none.', read_only=True,
+            constraints='its directory must exist'))
+        self._settings()
         self._on_sample = on_sample
-        self._counts = dict.fromkeys(topics, 0)
         self._tick = 0
         self._progressed = False
+        self._last_progress = time.monotonic()
+        self._last_report = self._last_progress
         self.finished = False
+        #: why the run failed (stalled, a second publisher), None while it has not
+        self.failure: Optional[str] = None
         self._checkpoint: Optional[tuple[int, Future]] = None
         #: monotonic seconds when every node had published tick 1, and when the run ended
         self.first_tick_done: Optional[float] = None
         self.finished_at: Optional[float] = None
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
-        for topic in topics:
+        for topic in self._counts:
             self.create_subscription(Float64, topic, self._receiver(topic), DATA_QOS)
-        self.create_timer(retry, self._retry)
+        self._diagnostics = DiagnosticsPublisher(self)
+        self._diagnostics_pub = self._diagnostics.publisher
+        self._started = time.monotonic()
+        self.create_timer(self._retry_period, self._retry)
+        self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._refuse_changes)
+
+    def _settings(self) -> None:
+        get = self.get_parameter
+        rate = get('rate_hz').value
+        self._period_ns = period_ns(rate)
+        topics = list(get('sync_topics').value)
+        if not topics or any(not topic for topic in topics):
+            raise ParameterError('sync_topics', topics, 'must list at least one topic name')
+        if len(set(topics)) != len(topics):
+            raise ParameterError('sync_topics', topics, 'must not list a topic twice')
+        duration = require_finite('duration', get('duration').value)
+        if duration < 0.0:
+            raise ParameterError('duration', duration, 'must be >= 0 (0 = no end)')
+        self._last_tick = tick_count(duration, rate) if duration > 0.0 else None
+        self._stall_timeout = require_positive('stall_timeout', get('stall_timeout').value)
+        self._retry_period = require_positive('retry_period', get('retry_period').value)
+        if self._retry_period > self._stall_timeout:
+            raise ParameterError('retry_period', self._retry_period,
+                                 f'must be <= stall_timeout ({self._stall_timeout:g} s)')
+        self._report_period = require_positive('report_period', get('report_period').value)
+        if get('use_sim_time').value:
+            raise ParameterError(
+                'use_sim_time', True, 'must be false: the lockstep clock defines simulated time')
+        self._results = None
+        path = get('results_file').value
+        if path:
+            from direct_str_ros.tools.results import ResultsStream, ROW_TOPICS, RowAssembler
+            try:
+                self._results = ResultsStream(path, rms_from=0.0)
+            except OSError as error:
+                raise ParameterError('results_file', path, f'cannot be written: '
+                                     f'{error.strerror}') from None
+            self._rows = RowAssembler(self._period_ns, self._results.add)
+            topics += [topic for topic in ROW_TOPICS if topic not in topics]
+        self._counts = dict.fromkeys(topics, 0)
 
     @property
     def tick(self) -> int:
@@ -99,6 +151,11 @@ class LockstepClock(Node):
         """Return the tick at which the run ends, None for no end."""
         return self._last_tick
 
+    @property
+    def done(self) -> bool:
+        """Return True once the run is over: finished, or failed."""
+        return self.finished or self.failure is not None
+
     def checkpoint(self, tick: int) -> Future:
         """
         Return a future completed once tick ``tick`` has been published, or the run is over.
@@ -110,7 +167,7 @@ class LockstepClock(Node):
         :return: the future, completed with the tick reached
         """
         future = Future()
-        if self._tick >= tick or self.finished:
+        if self._tick >= tick or self.done:
             future.set_result(self._tick)
         else:
             self._checkpoint = (tick, future)
@@ -132,17 +189,58 @@ class LockstepClock(Node):
         """
         return [topic for topic, count in self._counts.items() if count < self._tick]
 
+    def publishers_of(self, topic: str) -> list[str]:
+        """
+        Return the nodes publishing on a topic (graph API).
+
+        :param topic: the topic, relative to the clock's namespace
+        :return: fully qualified node names
+        """
+        infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
+        return sorted(f"{info.node_namespace.rstrip('/')}/{info.node_name}" for info in infos)
+
+    def waiting_text(self) -> str:
+        """
+        Describe what the run waits for: each missing topic and who publishes it.
+
+        :return: the description
+        """
+        parts = []
+        for topic in self.waiting_for():
+            publishers = self.publishers_of(topic)
+            parts.append(f"'{topic}' (published by {', '.join(publishers)})" if publishers
+                         else f"'{topic}' (no publisher: is its node running?)")
+        return ', '.join(parts) or 'nothing'
+
+    def finish_results(self) -> None:
+        """Close the results file: renamed into place if the run finished, else removed."""
+        if self._results is None:
+            return
+        if self.finished:
+            self._results.finish()
+            self.get_logger().info(f'wrote {self._results.path}')
+        else:
+            self._results.discard()
+        self._results = None
+
+    def destroy_node(self) -> None:
+        """Close the results file, then destroy the node."""
+        self.finish_results()
+        super().destroy_node()
+
     def _receiver(self, topic: str) -> Callable[[Float64], None]:
         def receive(message: Float64) -> None:
             index = self._counts[topic]
             self._counts[topic] = index + 1
             if self._on_sample is not None:
                 self._on_sample(topic, index, message.data)
+            if self._results is not None:
+                self._rows.offer(topic, index, message.data)
             self._advance()
         return receive
 
     def _advance(self) -> None:
-        while not self.finished and all(c >= self._tick for c in self._counts.values()):
+        while not self.done and all(c >= self._tick for c in self._counts.values()):
             if self._tick == 1:
                 self.first_tick_done = time.monotonic()
             if self._tick == self._last_tick:
@@ -150,6 +248,7 @@ class LockstepClock(Node):
                 self.finished_at = time.monotonic()
                 self._reach_checkpoint()
                 self.get_logger().info(f'lockstep run finished at t = {self.time:g} s')
+                self.finish_results()
                 return
             self._tick += 1
             self._progressed = True
@@ -167,14 +266,57 @@ class LockstepClock(Node):
         stamp.sec, stamp.nanosec = divmod(self._tick * self._period_ns, 10**9)
         publish(self._clock_pub, self._message, self.context)
 
+    def _fail(self, message: str) -> None:
+        self.failure = message
+        self.get_logger().error(message)
+        self.finish_results()
+        self._reach_checkpoint()
+
     def _retry(self) -> None:
-        if self.finished:
+        if self.done:
             return
-        if self._tick == 0:
+        now = time.monotonic()
+        for topic in self._counts:
+            publishers = self.publishers_of(topic)
+            if len(publishers) > 1:
+                self._fail(f"lockstep run stopped at t = {self.time:g} s: {len(publishers)} "
+                           f"publishers on sync topic '{topic}' ({', '.join(publishers)}); "
+                           'samples carry no stamp, so a second source would silently '
+                           'desynchronize the run')
+                return
+        if self._progressed:
+            self._last_progress = self._last_report = now
+        elif self._tick == 0:
             self._advance()
-        elif not self._progressed:
+        else:
             self._publish_time()
         self._progressed = False
+        waited = now - self._last_progress
+        if waited > self._stall_timeout:
+            self._fail(f'lockstep run stalled at t = {self.time:g} s: no tick completed for '
+                       f'{self._stall_timeout:g} s (stall_timeout), waiting for '
+                       f'{self.waiting_text()}')
+        elif now - self._last_report >= self._report_period:
+            self._last_report = now
+            self.get_logger().warning(
+                f'waiting {waited:.0f} s for tick {max(self._tick, 1)} (t = '
+                f'{seconds(max(self._tick, 1) * self._period_ns):g} s): {self.waiting_text()}')
+
+    def _publish_diagnostics(self) -> None:
+        waited = time.monotonic() - self._last_progress
+        values = [('tick', str(self._tick)), ('time', f'{self.time:.6f}'),
+                  ('wall_seconds', f'{time.monotonic() - self._started:.1f}'),
+                  ('seconds_without_progress', f'{waited:.1f}')]
+        if self.failure is not None:
+            level, message = ERROR, self.failure
+        elif self.finished:
+            level, message = OK, f'finished at t = {self.time:g} s'
+        elif waited > max(1.0, 10 * self._retry_period):
+            level, message = WARN, f'waiting for {self.waiting_text()}'
+        else:
+            level, message = OK, f'running at t = {self.time:g} s'
+        report = Report('simulated time', level, message, values)
+        publish(self._diagnostics_pub, self._diagnostics.message([report]), self.context)
 
     def _refuse_changes(self, parameters: list[Parameter]) -> SetParametersResult:
         names = ', '.join(parameter.name for parameter in parameters)
@@ -187,9 +329,10 @@ def main(args: Optional[list[str]] = None) -> int:
     Run the lockstep clock until its duration is over (or forever with duration 0).
 
     :param args: command-line arguments
-    :return: the exit code: 0, or 2 for an invalid parameter
+    :return: the exit code: 0, 1 if the run failed, 2 for an invalid parameter
     """
-    return run_node(LockstepClock, args, until=lambda clock: clock.finished)
+    return run_node(LockstepClock, args, until=lambda clock: clock.done,
+                    outcome=lambda clock: FAILED if clock.failure is not None else 0)
 
 
 if __name__ == '__main__':

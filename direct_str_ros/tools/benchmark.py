@@ -207,8 +207,8 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
     try:
         clock = LockstepClock(context=context, parameter_overrides=[
             Parameter('rate_hz', value=rate), Parameter('duration', value=duration),
-            Parameter('retry_period', value=0.05)])
-        spin_lockstep(context, [clock], clock, stall_timeout=60.0, executor_name=executor)
+            Parameter('retry_period', value=0.05), Parameter('stall_timeout', value=60.0)])
+        spin_lockstep(context, [clock], clock, executor_name=executor)
         ticks = clock.last_tick
         wall = (clock.finished_at - clock.first_tick_done) * ticks / (ticks - 1)
         clock.destroy_node()

@@ -38,11 +38,12 @@ def real(above: Optional[float] = None, at_least: Optional[float] = None,
     return parse
 
 
-def whole(at_least: int) -> Callable[[str], int]:
+def whole(at_least: int, at_most: Optional[int] = None) -> Callable[[str], int]:
     """
     Return an argparse type for a whole number of at least ``at_least``.
 
     :param at_least: the smallest value accepted
+    :param at_most: the largest value accepted (None: no bound)
     :return: the type
     """
     def parse(text: str) -> int:
@@ -52,5 +53,7 @@ def whole(at_least: int) -> Callable[[str], int]:
             raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
         if value < at_least:
             raise argparse.ArgumentTypeError(f'{text!r} must be >= {at_least}')
+        if at_most is not None and value > at_most:
+            raise argparse.ArgumentTypeError(f'{text!r} must be <= {at_most}')
         return value
     return parse

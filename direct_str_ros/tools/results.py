@@ -1,15 +1,40 @@
-"""Results of a run: the CSV table, the four-panel figure and the summary numbers."""
+"""
+Results of a run: the CSV table, the four-panel figure and the summary numbers.
 
+A run's rows are streamed (:class:`ResultsStream`): each row goes to the CSV as it completes,
+the summary (RMS error, final gains, divergence) is accumulated on the way, and only a
+decimated copy (at most :data:`PLOT_POINTS` rows) is kept for the figure, so memory stays
+flat for any duration. A run diverges when a published value stops being finite or exceeds
+:data:`DIVERGENCE_LIMIT` in magnitude; that is a result, reported with its time, not an error.
+"""
+
+from collections import deque
 import csv
+import math
+import os
 from pathlib import Path
+from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.offline.sampled_loop import COLUMNS
 import numpy as np
 
+#: A plant output, control or gain beyond this magnitude (or not finite) means divergence.
+DIVERGENCE_LIMIT = 1.0e6
+#: The figure is drawn from at most this many rows, evenly spaced.
+PLOT_POINTS = 20000
+#: The topics whose samples make a row (with the time and the tracking error computed).
+ROW_TOPICS = {'reference': 'reference', 'plant_output': 'plant_output',
+              'model_output': 'model_output', 'control': 'control',
+              'controller/gain_y': 'gain_y', 'controller/gain_r': 'gain_r'}
+
+
+def _cell(value: float) -> str:
+    return repr(float(value))
+
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     """
-    Write the run's columns as CSV, every value with full double precision.
+    Write a run's columns as CSV, every value with full double precision.
 
     :param path: the file to write
     :param columns: one array per name in :data:`~direct_str_ros.offline.sampled_loop.COLUMNS`
@@ -18,12 +43,12 @@ def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
         writer = csv.writer(file, lineterminator='\n')
         writer.writerow(COLUMNS)
         for row in zip(*(columns[name] for name in COLUMNS)):
-            writer.writerow([repr(float(value)) for value in row])
+            writer.writerow([_cell(value) for value in row])
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """
-    Read a CSV written by :func:`write_csv`.
+    Read a CSV written by :func:`write_csv` or :class:`ResultsStream`.
 
     :param path: the file
     :return: one array per column
@@ -34,13 +59,158 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     return {name: body[:, index] for index, name in enumerate(header)}
 
 
-def plot(path: Path, columns: dict[str, np.ndarray], title: str) -> None:
+class RowAssembler:
+    """
+    Joins the samples of :data:`ROW_TOPICS`, arriving topic by topic, into rows.
+
+    :param period_ns: the sample period in nanoseconds (row k has time ``k * period_ns / 1e9``)
+    :param on_row: called with each complete row, in :data:`COLUMNS` order
+    """
+
+    def __init__(self, period_ns: int, on_row: Callable[[tuple], None]) -> None:
+        self._period_ns = period_ns
+        self._on_row = on_row
+        self._pending: dict[str, deque[float]] = {topic: deque() for topic in ROW_TOPICS}
+        self._next = 0
+
+    def offer(self, topic: str, index: int, value: float) -> None:
+        """
+        Take sample ``index`` (from 0) of ``topic``; emit every row that is now complete.
+
+        :param topic: the topic (others are ignored)
+        :param index: the sample's index on its topic
+        :param value: the sample
+        """
+        if topic not in self._pending:
+            return
+        self._pending[topic].append(value)
+        while all(self._pending.values()):
+            values = {ROW_TOPICS[t]: queue.popleft() for t, queue in self._pending.items()}
+            self._next += 1
+            values['time'] = self._next * self._period_ns / 1e9
+            values['tracking_error'] = values['plant_output'] - values['model_output']
+            self._on_row(tuple(values[name] for name in COLUMNS))
+
+
+class ResultsStream:
+    """
+    Writes a run's rows as they come and keeps what the summary and the figure need.
+
+    The CSV is written to ``path`` + ``.partial`` and renamed at :meth:`finish`, so an
+    interrupted run leaves no file that looks like a result; :meth:`discard` removes it.
+
+    :param path: the CSV file
+    :param rms_from: the RMS covers rows with ``time >= rms_from``
+    """
+
+    def __init__(self, path: Path, rms_from: float) -> None:
+        self.path = Path(path)
+        self._partial = self.path.with_name(self.path.name + '.partial')
+        self._file = open(self._partial, 'w', newline='', encoding='utf-8')
+        self._writer = csv.writer(self._file, lineterminator='\n')
+        self._writer.writerow(COLUMNS)
+        self._rms_from = rms_from
+        self._squares = 0.0
+        self._count = 0
+        self.rows = 0
+        self.last: Optional[tuple] = None
+        self.diverged_at: Optional[float] = None
+        self.diverged_because: Optional[str] = None
+        self._plot: list[tuple] = []
+        self._stride = 1
+
+    def add(self, row: Sequence[float]) -> None:
+        """
+        Write one row (in :data:`COLUMNS` order) and account for it.
+
+        :param row: the row
+        """
+        self._writer.writerow([_cell(value) for value in row])
+        self.rows += 1
+        self.last = tuple(row)
+        time, error = row[0], row[4]
+        if time >= self._rms_from:
+            self._squares += error * error
+            self._count += 1
+        if self.diverged_at is None:
+            for name in ('plant_output', 'control', 'gain_y', 'gain_r'):
+                value = row[COLUMNS.index(name)]
+                if not abs(value) <= DIVERGENCE_LIMIT:
+                    self.diverged_at = time
+                    self.diverged_because = f'{name} = {value!r} at t = {time:g} s'
+                    break
+        if (self.rows - 1) % self._stride == 0:
+            self._plot.append(tuple(row))
+            if len(self._plot) >= 2 * PLOT_POINTS:
+                self._plot = self._plot[::2]
+                self._stride *= 2
+
+    def rms(self) -> Optional[float]:
+        """
+        Return the RMS tracking error over ``time >= rms_from``.
+
+        :return: the RMS; None if no row qualifies or it is not finite (a diverged run)
+        """
+        if self._count == 0:
+            return None
+        value = math.sqrt(self._squares / self._count)
+        return value if math.isfinite(value) else None
+
+    def plot_columns(self) -> dict[str, np.ndarray]:
+        """
+        Return the decimated rows for the figure, values beyond the divergence limit masked.
+
+        :return: one array per column
+        """
+        data = np.array(self._plot, dtype=float).reshape(-1, len(COLUMNS))
+        with np.errstate(invalid='ignore'):
+            data[:, 1:][~(np.abs(data[:, 1:]) <= DIVERGENCE_LIMIT)] = np.nan
+        return {name: data[:, index] for index, name in enumerate(COLUMNS)}
+
+    def finish(self) -> None:
+        """Close the CSV and give it its name."""
+        self._file.close()
+        os.replace(self._partial, self.path)
+
+    def discard(self) -> None:
+        """Close and remove the partial CSV (the run did not complete)."""
+        self._file.close()
+        self._partial.unlink(missing_ok=True)
+
+    def summary(self) -> dict[str, Any]:
+        """
+        Return the numbers a summary is made of (JSON-ready: finite numbers or None).
+
+        :return: RMS, final gains, divergence, rows
+        """
+        last = self.last or (math.nan,) * len(COLUMNS)
+
+        def finite(value: float) -> Optional[float]:
+            return float(value) if math.isfinite(value) else None
+
+        return {
+            'rms_from': self._rms_from,
+            'rms_tracking_error': self.rms(),
+            'final_gain_y': finite(last[COLUMNS.index('gain_y')]),
+            'final_gain_r': finite(last[COLUMNS.index('gain_r')]),
+            'diverged': self.diverged_at is not None,
+            'diverged_at': self.diverged_at,
+            'divergence': self.diverged_because,
+            'divergence_limit': DIVERGENCE_LIMIT,
+            'samples': self.rows,
+            'duration': finite(last[0]),
+        }
+
+
+def plot(path: Path, columns: dict[str, np.ndarray], title: str,
+         diverged_at: Optional[float] = None) -> None:
     """
     Draw the lesson's four panels (outputs, error, gains, control) into a PNG.
 
     :param path: the PNG file to write
-    :param columns: the run's columns
+    :param columns: the run's columns (non-finite values leave gaps)
     :param title: the figure title
+    :param diverged_at: the time the run diverged, marked on every panel (None: it did not)
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -62,8 +232,12 @@ def plot(path: Path, columns: dict[str, np.ndarray], title: str) -> None:
     for axis in axes.flat:
         axis.grid(True)
         axis.set_xlabel('time [s]')
+        if diverged_at is not None:
+            axis.axvline(diverged_at, color='red', linestyle='--', linewidth=1)
     axes[0, 0].legend()
     axes[1, 0].legend()
+    if diverged_at is not None:
+        title += f'\nDIVERGED at t = {diverged_at:g} s (values beyond {DIVERGENCE_LIMIT:g} not drawn)'
     figure.suptitle(title)
     figure.savefig(path, dpi=110)
     plt.close(figure)

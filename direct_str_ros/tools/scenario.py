@@ -11,6 +11,7 @@ here from the plant's configuration, for interpretation only).
 
 import argparse
 from dataclasses import dataclass
+import functools
 import json
 import math
 import os
@@ -31,11 +32,12 @@ from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, Lockst
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
-from direct_str_ros.offline.sampled_loop import COLUMNS, rms_after
-from direct_str_ros.tools.command_line import real
+from direct_str_ros.offline.sampled_loop import COLUMNS
+from direct_str_ros.tools.command_line import real, whole
+from direct_str_ros.tools.domain import NoFreeDomain, take_free_domain
 from direct_str_ros.tools.params_file import (
     check_parameter_file, node_parameters, ParametersFileError, WILDCARD)
-from direct_str_ros.tools.results import plot, write_csv
+from direct_str_ros.tools.results import plot, ResultsStream, ROW_TOPICS, RowAssembler
 import numpy as np
 import rclpy
 from rclpy.context import Context
@@ -52,15 +54,8 @@ NODES = {
 }
 CLOCK = 'lockstep_clock'
 
-#: What the clock records: topic -> results column.
-RECORDED = {
-    'reference': 'reference',
-    'plant_output': 'plant_output',
-    'model_output': 'model_output',
-    'control': 'control',
-    'controller/gain_y': 'gain_y',
-    'controller/gain_r': 'gain_r',
-}
+#: A long run reports its progress at least this often, wall seconds.
+PROGRESS_SECONDS = 10.0
 
 DEFAULT_RATE_HZ = 500.0
 DEFAULT_DURATION = 40.0
@@ -79,8 +74,9 @@ class ScenarioStalled(ScenarioError):
 class ScenarioRun:
     """A finished run."""
 
-    #: one array per name in :data:`~direct_str_ros.sampled_loop.COLUMNS`
-    columns: dict[str, np.ndarray]
+    #: one array per name in :data:`~direct_str_ros.offline.sampled_loop.COLUMNS` (None if
+    #: the rows went to a sink)
+    columns: Optional[dict[str, np.ndarray]]
     #: every node's parameter values as the run used them
     parameters: dict[str, dict[str, Any]]
     #: wall-clock seconds the lockstep loop took
@@ -139,25 +135,31 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
               stall_timeout: float = 30.0,
               node_order: Sequence[str] = tuple(NODES),
               executor: str = DEFAULT_EXECUTOR, handle_signals: bool = False,
-              shared: Collection[str] = ()) -> ScenarioRun:
+              shared: Collection[str] = (), sink: Optional[Callable[[tuple], None]] = None,
+              domain_id: Optional[int] = None) -> ScenarioRun:
     """
     Run the four nodes and the lockstep clock in one executor and record the run.
 
-    :param table: parameters per node name (see :func:`read_scenario_file`; may be empty)
+    :param table: parameters per node name, the clock's included (see
+        :func:`read_scenario_file`; may be empty)
     :param duration: simulated seconds to run
     :param rate_hz: the sample rate of every node and of the clock
-    :param progress: called with ``(simulated time, duration, wall seconds)`` every 5% of the run
-    :param stall_timeout: wall seconds without a completed tick before the run is abandoned
+    :param progress: called with ``(simulated time, duration, wall seconds)`` every 2% of the
+        run or 10 wall seconds, whichever comes first
+    :param stall_timeout: wall seconds without a completed tick before the run is given up
     :param node_order: the order in which the nodes are created and added to the executor
         (the result does not depend on it)
     :param executor: the rclpy executor, one of
-        :data:`~direct_str_ros.executors.EXECUTORS` (the result does not depend on it)
+        :data:`~direct_str_ros.nodes.executors.EXECUTORS` (the result does not depend on it)
     :param handle_signals: install rclpy's SIGINT/SIGTERM handlers (for a process's main)
     :param shared: parameters given to every node (under ``/**``): a node that does not have
         one ignores it, but one that no node has is an error
-    :return: the recorded run
+    :param sink: called with each row (in :data:`COLUMNS` order) as the run makes it; None
+        keeps the rows and returns them as columns
+    :param domain_id: the ROS domain to run in (None: ``ROS_DOMAIN_ID``)
+    :return: the recorded run (``columns`` is None with a ``sink``)
     :raises ScenarioError: on a bad configuration
-    :raises ScenarioStalled: if the run stalls
+    :raises ScenarioStalled: if the run stalls, or another publisher appears on its topics
     :raises KeyboardInterrupt: if interrupted (with ``handle_signals``)
     """
     if sorted(node_order) != sorted(NODES):
@@ -166,75 +168,78 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     if unknown_nodes:
         raise ScenarioError(f'parameters for unknown nodes {unknown_nodes}; '
                             f'known: {sorted({*NODES, CLOCK})}')
-    recorded: dict[str, list[float]] = {topic: [] for topic in RECORDED}
-
-    def record(topic: str, index: int, value: float) -> None:
-        recorded[topic].append(value)
-
+    rows: list[tuple] = []
+    assembler = RowAssembler(period_ns(rate_hz), rows.append if sink is None else sink)
     context = Context()
-    rclpy.init(context=context, args=[], signal_handler_options=(
+    rclpy.init(context=context, args=[], domain_id=domain_id, signal_handler_options=(
         SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO))
     nodes = []
     try:
-        forced = [Parameter('use_sim_time', value=True), Parameter('lockstep', value=True),
-                  Parameter('rate_hz', value=float(rate_hz))]
         shared_used = set()
+        forced = {'use_sim_time': True, 'lockstep': True, 'rate_hz': float(rate_hz)}
         for name in node_order:
-            node_class = NODES[name]
-            given = table.get(name, {})
-            overrides = [Parameter(k, value=v) for k, v in given.items()
-                         if k not in ('use_sim_time', 'lockstep', 'rate_hz')]
-            try:
-                node = node_class(context=context, parameter_overrides=overrides + forced)
-            except (ParameterError, ParameterException) as error:
-                raise ScenarioError(f"node '{name}': {error}") from None
+            node = _create(name, NODES[name], context, table.get(name, {}), forced, shared)
             nodes.append(node)
-            unknown = sorted(k for k in given if not node.has_parameter(k) and k not in shared)
-            if unknown:
-                raise ScenarioError(f"node '{name}' has no parameters {unknown}")
             shared_used.update(k for k in shared if node.has_parameter(k))
-        unused = sorted(set(shared) - shared_used - {'rate_hz', 'use_sim_time'})
+        clock_forced = {'rate_hz': float(rate_hz), 'duration': float(duration),
+                        'stall_timeout': float(stall_timeout),
+                        'sync_topics': sorted({*DEFAULT_SYNC_TOPICS, *ROW_TOPICS})}
+        for name in ('sync_topics', 'results_file'):
+            if name in table.get(CLOCK, {}):
+                raise ScenarioError(f"node '{CLOCK}': parameter '{name}' is set by "
+                                    'run_scenario (it records every topic it needs)')
+        clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=assembler.offer),
+                        context, table.get(CLOCK, {}), clock_forced, shared)
+        nodes.append(clock)
+        shared_used.update(k for k in shared if clock.has_parameter(k))
+        unused = sorted(set(shared) - shared_used - {'use_sim_time'})
         if unused:
             raise ScenarioError(f'no node has the {WILDCARD} parameters {unused}')
-        try:
-            clock = LockstepClock(on_sample=record, context=context, parameter_overrides=[
-                Parameter('rate_hz', value=float(rate_hz)),
-                Parameter('duration', value=float(duration)),
-                Parameter('sync_topics', value=sorted({*DEFAULT_SYNC_TOPICS, *RECORDED})),
-            ])
-        except (ParameterError, ParameterException) as error:
-            raise ScenarioError(f"node '{CLOCK}': {error}") from None
-        nodes.append(clock)
         parameters = {node.get_name(): {n: p.value for n, p in
                                         node.get_parameters_by_prefix('').items()}
                       for node in nodes}
-        wall = spin_lockstep(context, nodes, clock, progress, stall_timeout, executor)
+        wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor)
     finally:
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()
-    ticks, step_ns = clock.last_tick, period_ns(rate_hz)
-    columns = {'time': np.array([seconds(k * step_ns) for k in range(1, ticks + 1)])}
-    for topic, column in RECORDED.items():
-        columns[column] = np.array(recorded[topic][:ticks])
-    columns['tracking_error'] = columns['plant_output'] - columns['model_output']
-    return ScenarioRun({name: columns[name] for name in COLUMNS}, parameters, wall)
+    columns = None
+    if sink is None:
+        data = np.array(rows, dtype=float).reshape(-1, len(COLUMNS))[:clock.last_tick]
+        columns = {name: data[:, index] for index, name in enumerate(COLUMNS)}
+    return ScenarioRun(columns, parameters, wall)
+
+
+def _create(name: str, node_class: Callable[..., Any], context: Context,
+            given: dict[str, Any], forced: dict[str, Any], shared: Collection[str]) -> Any:
+    """Create one node with its parameters from the table; refuse what it does not have."""
+    overrides = [Parameter(k, value=v) for k, v in given.items() if k not in forced]
+    overrides += [Parameter(k, value=v) for k, v in forced.items()]
+    try:
+        node = node_class(context=context, parameter_overrides=overrides)
+    except (ParameterError, ParameterException) as error:
+        raise ScenarioError(f"node '{name}': {error}") from None
+    unknown = sorted(k for k in given if not node.has_parameter(k) and k not in shared)
+    if unknown:
+        node.destroy_node()
+        raise ScenarioError(f"node '{name}' has no parameters {unknown}")
+    return node
 
 
 def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
                   progress: Optional[Callable[[float, float, float], None]] = None,
-                  stall_timeout: float = 30.0, executor_name: str = DEFAULT_EXECUTOR) -> float:
+                  executor_name: str = DEFAULT_EXECUTOR) -> float:
     """
     Spin ``nodes`` (the clock among them) until the clock's run is over.
 
     :param context: the nodes' context
     :param nodes: the nodes to spin in one executor
-    :param clock: the lockstep clock, with a duration
-    :param progress: called with ``(simulated time, duration, wall seconds)`` every 5%
-    :param stall_timeout: wall seconds without a completed tick before giving up
-    :param executor_name: one of :data:`~direct_str_ros.executors.EXECUTORS`
+    :param clock: the lockstep clock, with a duration (its ``stall_timeout`` applies)
+    :param progress: called with ``(simulated time, duration, wall seconds)`` every 2% of
+        the run or 10 wall seconds, whichever comes first
+    :param executor_name: one of :data:`~direct_str_ros.nodes.executors.EXECUTORS`
     :return: the wall seconds the run took
-    :raises ScenarioStalled: if the run stalls
+    :raises ScenarioStalled: if the clock gave up (stalled, or a second publisher)
     :raises KeyboardInterrupt: if the context was shut down (Ctrl-C)
     """
     if clock.last_tick is None:
@@ -244,28 +249,27 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
     for node in nodes:
         executor.add_node(node)
     start = time.monotonic()
-    watch = {'tick': clock.tick, 'changed': start, 'reported': 0.0}
+    reported = {'time': 0.0, 'wall': start}
     stride = max(1, clock.last_tick // 50)
 
-    def check() -> None:
-        # The loop runs inside the executor; it comes back every 2% of the run (or after
-        # 0.5 s without progress) for the stall check and the progress report.
+    def report_progress() -> None:
+        # The loop runs inside the executor and comes back every 2% of the run (or after
+        # 0.5 s idle); a long run reports at least every 10 s.
         now = time.monotonic()
-        if clock.tick != watch['tick']:
-            watch['tick'], watch['changed'] = clock.tick, now
-        elif now - watch['changed'] > stall_timeout:
-            raise ScenarioStalled(
-                f'lockstep run stalled at t = {clock.time:g} s: no tick completed for '
-                f'{stall_timeout:g} s, waiting for {clock.waiting_for()}')
-        if progress is not None and clock.time - watch['reported'] >= 0.05 * duration:
-            watch['reported'] = clock.time
+        if progress is not None and clock.time > reported['time'] and (
+                clock.time - reported['time'] >= 0.05 * duration or
+                now - reported['wall'] >= PROGRESS_SECONDS):
+            reported['time'], reported['wall'] = clock.time, now
             progress(clock.time, duration, now - start)
 
     try:
-        finished = spin(executor, context, lambda: clock.checkpoint(clock.tick + stride),
-                        until=lambda: clock.finished, between=check)
+        finished = spin(executor, context,
+                        lambda: clock.checkpoint(clock.tick + stride),
+                        until=lambda: clock.done, between=report_progress)
     finally:
         executor.shutdown()
+    if clock.failure is not None:
+        raise ScenarioStalled(clock.failure)
     if not finished:
         raise KeyboardInterrupt  # the context was shut down: Ctrl-C
     return time.monotonic() - start
@@ -288,35 +292,31 @@ def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[di
     return table
 
 
-def summarize(run: ScenarioRun, rms_from: float) -> dict[str, Any]:
+def summarize(results: dict[str, Any], parameters: dict[str, dict[str, Any]],
+              wall_seconds: float) -> dict[str, Any]:
     """
-    Return the run's summary: RMS error, final gains, ideal gains, timing.
+    Return the run's summary: RMS error, final gains, divergence, ideal gains, timing.
 
-    :param run: the finished run
-    :param rms_from: the RMS covers samples with ``time >= rms_from``
-    :return: a JSON-ready summary
+    :param results: what the run's :class:`~direct_str_ros.tools.results.ResultsStream` sums up
+    :param parameters: every node's parameters as the run used them
+    :param wall_seconds: the wall time of the run
+    :return: a JSON-ready summary (finite numbers or None)
     """
-    columns = run.columns
-    plant = run.parameters['plant']
-    model = run.parameters['reference_model']
+    plant = parameters['plant']
+    model = parameters['reference_model']
     ideal = ideal_gain_table(
         PlantConfig(schedule_times=plant['schedule_times'], schedule_a=plant['schedule_a'],
                     schedule_b=plant['schedule_b']),
         ReferenceModelConfig(a_m=model['a_m'], b_m=model['b_m']))
-    simulated = float(columns['time'][-1])
-    rms = rms_after(columns['time'], columns['tracking_error'], rms_from)
-    return {
-        'rms_from': rms_from,
-        'rms_tracking_error': None if math.isnan(rms) else rms,
-        'final_gain_y': float(columns['gain_y'][-1]),
-        'final_gain_r': float(columns['gain_r'][-1]),
+    simulated = results['duration']
+    summary = dict(results)
+    summary.update({
         'ideal_gains': ideal,
-        'rate_hz': run.parameters['controller']['rate_hz'],
-        'duration': simulated,
-        'samples': int(columns['time'].size),
-        'wall_seconds': run.wall_seconds,
-        'real_time_factor': simulated / run.wall_seconds if run.wall_seconds > 0 else None,
-    }
+        'rate_hz': parameters['controller']['rate_hz'],
+        'wall_seconds': wall_seconds,
+        'real_time_factor': simulated / wall_seconds if simulated and wall_seconds > 0 else None,
+    })
+    return summary
 
 
 def report(summary: dict[str, Any]) -> str:
@@ -326,12 +326,20 @@ def report(summary: dict[str, Any]) -> str:
     :param summary: the result of :func:`summarize`
     :return: the text to print
     """
+    def number(value: Optional[float], form: str) -> str:
+        return 'not finite' if value is None else format(value, form)
+
     rms = summary['rms_tracking_error']
-    rms_text = 'n/a (the run ends before then)' if rms is None else f'{rms:.6e}'
-    lines = [
+    rms_text = ('not finite (the run diverged)' if summary['diverged'] else
+                'n/a (the run ends before then)') if rms is None else f'{rms:.6e}'
+    lines = []
+    if summary['diverged']:
+        lines.append(f"DIVERGED at t = {summary['diverged_at']:g} s: "
+                     f"{summary['divergence']} (beyond {summary['divergence_limit']:g})")
+    lines += [
         f"RMS tracking error for t >= {summary['rms_from']:g} s: {rms_text}",
-        f"Final direct gains: gain_y={summary['final_gain_y']:.6f}, "
-        f"gain_r={summary['final_gain_r']:.6f}",
+        f"Final direct gains: gain_y={number(summary['final_gain_y'], '.6f')}, "
+        f"gain_r={number(summary['final_gain_r'], '.6f')}",
         'Ideal gains of each plant interval (interpretation only; the controller never '
         'computes them):',
     ]
@@ -339,10 +347,11 @@ def report(summary: dict[str, Any]) -> str:
         span = (f"t >= {row['from']:g} s" if row['to'] is None
                 else f"{row['from']:g} <= t < {row['to']:g} s")
         lines.append(f"  {span:<20} k_y* = {row['gain_y']:.6f}, k_r* = {row['gain_r']:.6f}")
+    factor = summary['real_time_factor']
     lines.append(
         f"{summary['samples']} samples at {summary['rate_hz']:g} Hz in "
-        f"{summary['wall_seconds']:.1f} s wall "
-        f"({summary['duration'] / max(summary['wall_seconds'], 1e-9):.2f}x real time)")
+        f"{summary['wall_seconds']:.1f} s wall"
+        + ('' if factor is None else f' ({factor:.2f}x real time)'))
     return '\n'.join(lines)
 
 
@@ -375,8 +384,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
                         help=f'rclpy executor (default: {DEFAULT_EXECUTOR}; the result does '
                              'not depend on it)')
-    parser.add_argument('--no-plot', action='store_true', help='skip results.png')
+    parser.add_argument('--no-plot', action='store_true',
+                        help='skip results.png (an old one in the output directory is removed)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    parser.add_argument('--domain-id', type=whole(0, at_most=232), metavar='ID',
+                        help='ROS domain to run in (default: one no other run holds, so that '
+                             'nothing else in ROS_DOMAIN_ID can talk to the run)')
+    parser.add_argument('--stall-timeout', type=real(above=0.0), default=30.0,
+                        metavar='SECONDS', help='wall seconds without a tick before the run '
+                        'is given up (default 30)')
     return parser
 
 
@@ -387,12 +403,45 @@ def _print_progress(simulated: float, duration: float, wall: float) -> None:
           f'about {remaining:.0f} s to go', file=sys.stderr, flush=True)
 
 
+def prepare_outputs(directory: Path, plot_wanted: bool) -> dict[str, Path]:
+    """
+    Check, before the run, that every result can be written; remove a stale figure.
+
+    :param directory: the output directory (created if missing)
+    :param plot_wanted: False with ``--no-plot``: an old results.png there is removed, so
+        that no figure of an earlier run sits beside this run's CSV
+    :return: the paths of results.csv, results.png and summary.json
+    :raises ScenarioError: naming the path and the problem
+    """
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ScenarioError(f'--output-dir {directory}: cannot create it: '
+                            f'{error.strerror}') from None
+    if not directory.is_dir():
+        raise ScenarioError(f'--output-dir {directory}: not a directory')
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise ScenarioError(f'--output-dir {directory}: not writable')
+    paths = {name: directory / name for name in ('results.csv', 'results.png', 'summary.json')}
+    for path in paths.values():
+        if path.is_dir():
+            raise ScenarioError(f'{path} is a directory: cannot write the result there')
+        if path.exists() and not os.access(path, os.W_OK):
+            raise ScenarioError(f'{path} exists and is not writable')
+    if not plot_wanted and paths['results.png'].exists():
+        paths['results.png'].unlink()
+        print(f'[run_scenario] removed {paths["results.png"]} of an earlier run (--no-plot)',
+              file=sys.stderr)
+    return paths
+
+
 def main(args: Optional[list[str]] = None) -> int:
     """
     Run a scenario from the command line.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None)
-    :return: the exit code: 0, 1 if the run failed, 2 for a bad configuration
+    :return: the exit code: 0 (a diverged run included), 1 if the run stalled, 2 for a bad
+        configuration, 130 if interrupted
     """
     options = build_parser().parse_args(rclpy.utilities.remove_ros_args(
         sys.argv if args is None else ['run_scenario', *args])[1:])
@@ -403,44 +452,48 @@ def main(args: Optional[list[str]] = None) -> int:
             else ({}, set())
         rate = scenario_rate(table, options.rate)
         duration = options.duration
+        clock_table = dict(table.get(CLOCK, {}))
         if duration is None:
             try:
-                duration = require_finite('duration', table.get(CLOCK, {}).get('duration', 0.0))
+                duration = require_finite('duration', clock_table.get('duration', 0.0))
             except ParameterError as error:
                 raise ScenarioError(f"node '{CLOCK}': {error}") from None
             duration = duration if duration > 0.0 else DEFAULT_DURATION
-        options.output_dir.mkdir(parents=True, exist_ok=True)
-    except (ParametersFileError, ScenarioError, OSError) as error:
+        clock_table.pop('duration', None)
+        table = {**table, CLOCK: clock_table}
+        paths = prepare_outputs(options.output_dir, not options.no_plot)
+        domain = options.domain_id if options.domain_id is not None else take_free_domain()
+        stream = ResultsStream(paths['results.csv'], options.rms_from)
+    except (ParametersFileError, ScenarioError, NoFreeDomain, OSError) as error:
         print(f'run_scenario: error: {error}', file=sys.stderr)
         return 2
     if not options.quiet:
-        print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time',
-              file=sys.stderr, flush=True)
+        print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time, '
+              f'ROS_DOMAIN_ID {domain}', file=sys.stderr, flush=True)
     quiet_interrupts()
     try:
         run = run_nodes(table, duration, rate, None if options.quiet else _print_progress,
-                        executor=options.executor, handle_signals=True, shared=shared)
+                        stall_timeout=options.stall_timeout, executor=options.executor,
+                        handle_signals=True, shared=shared, sink=stream.add, domain_id=domain)
     except KeyboardInterrupt:
+        stream.discard()
         print('run_scenario: interrupted; no results written', file=sys.stderr)
         return 130
-    except ScenarioStalled as error:
-        print(f'run_scenario: error: {error}', file=sys.stderr)
-        return 1
     except ScenarioError as error:
-        print(f'run_scenario: error: {error}', file=sys.stderr)
-        return 2
-    summary = summarize(run, options.rms_from)
-    csv_path = options.output_dir / 'results.csv'
-    write_csv(csv_path, run.columns)
-    written = [csv_path]
+        stream.discard()
+        print(f'run_scenario: error: {error}; no results written', file=sys.stderr)
+        return 1 if isinstance(error, ScenarioStalled) else 2
+    stream.finish()
+    summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
+    written = [paths['results.csv']]
     if not options.no_plot:
-        png_path = options.output_dir / 'results.png'
-        plot(png_path, run.columns, 'Direct adaptive control on ROS 2 nodes (lockstep, '
-             f'{rate:g} Hz): no estimates of a or b')
-        written.append(png_path)
-    json_path = options.output_dir / 'summary.json'
-    json_path.write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8')
-    written.append(json_path)
+        plot(paths['results.png'], stream.plot_columns(),
+             f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz): no estimates '
+             'of a or b', diverged_at=summary['diverged_at'])
+        written.append(paths['results.png'])
+    paths['summary.json'].write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+                                     encoding='utf-8')
+    written.append(paths['summary.json'])
     print(report(summary))
     print('Wrote ' + ', '.join(str(path) for path in written))
     return 0
