@@ -15,6 +15,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
@@ -109,10 +110,12 @@ class Driver(Node):
         self.pubs = {topic: self.create_publisher(Float64, topic, DATA_QOS)
                      for topic in publish_to}
         self.received: dict[str, list[float]] = {topic: [] for topic in listen_to}
+        # Reliable and volatile: matches the nodes' publishers in both modes, loses nothing.
+        listen = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE)
         for topic in listen_to:
             self.create_subscription(
-                Float64, topic, lambda msg, t=topic: self.received[t].append(msg.data),
-                DATA_QOS)
+                Float64, topic, lambda msg, t=topic: self.received[t].append(msg.data), listen)
 
     def publish_time(self, nanoseconds: int) -> None:
         """

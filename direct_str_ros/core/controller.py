@@ -38,7 +38,9 @@ class ExcitationConfig:
     """Configuration of the excitation monitor; field names are the controller's parameters."""
 
     excitation_window: float = 5.0
-    excitation_threshold: float = 1.0e-3
+    #: the lesson's sine keeps the excitation near 1e-3 (identification over about
+    #: 1/(gamma*excitation), minutes); a constant command drives it to 0
+    excitation_threshold: float = 1.0e-4
     freeze_on_low_excitation: bool = False
 
     def __post_init__(self) -> None:
@@ -91,10 +93,10 @@ def controller_update(law: LawSettings, limits: ControlLimits, excitation: Excit
         tracking error, how the control was limited, :data:`ADAPTED`, :data:`FROZEN` or
         :data:`DISCARDED`, and the excitation of the window
     """
-    gain_y, gain_r = state[GAIN_Y], state[GAIN_R]
+    gain_y, gain_r = float(state[GAIN_Y]), float(state[GAIN_R])
     e = y - y_m
-    u, saturation = limit_control(limits, control(gain_y, gain_r, y, r), state[LAST_CONTROL],
-                                  dt)
+    u, saturation = limit_control(limits, control(gain_y, gain_r, y, r),
+                                  float(state[LAST_CONTROL]), dt)
     level = excitation_update(ring, window, y, r, dt)
     adaptation = FROZEN
     if adapt and not (excitation.freeze_below > 0.0 and level < excitation.threshold):
@@ -202,7 +204,10 @@ class AdaptiveController:
         :param adapt: False to keep the gains
         :return: ``(u, e, saturation, adaptation)``, see :func:`controller_update`
         """
-        u, e, saturation, adaptation, self.excitation = controller_update(
-            self._law, self._limits, self._excitation, self._state, self._ring, self._window,
-            y, r, y_m, dt, adapt)
+        # Absurd inputs overflow to inf or NaN, which the update discards and the node
+        # reports; NumPy's warnings about it would only repeat that on stderr.
+        with np.errstate(over='ignore', invalid='ignore'):
+            u, e, saturation, adaptation, self.excitation = controller_update(
+                self._law, self._limits, self._excitation, self._state, self._ring,
+                self._window, y, r, y_m, dt, adapt)
         return u, e, saturation, adaptation

@@ -241,6 +241,16 @@ class ControllerNode(SampledNode):
         gain_y, gain_r = controller.gains
         return control, error, gain_y, gain_r, controller.excitation, float(saturation)
 
+    def safe_outputs(self) -> tuple:
+        """
+        Return what a failed tick publishes: ``safe_control``, and the held gains.
+
+        :return: the outputs
+        """
+        gain_y, gain_r = self._controller.gains
+        return (self._controller.config.safe_control, math.nan, gain_y, gain_r,
+                self._controller.excitation, 0.0)
+
     def _log_transition(self, state: str) -> None:
         if state == self._state:
             return

@@ -27,7 +27,7 @@ from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.parameters import describe
-from direct_str_ros.nodes.qos import DATA_QOS
+from direct_str_ros.nodes.qos import LOCKSTEP_QOS
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -93,7 +93,7 @@ class LockstepClock(Node):
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
         for topic in self._counts:
-            self.create_subscription(Float64, topic, self._receiver(topic), DATA_QOS)
+            self.create_subscription(Float64, topic, self._receiver(topic), LOCKSTEP_QOS)
         self._diagnostics = DiagnosticsPublisher(self)
         self._diagnostics_pub = self._diagnostics.publisher
         self._started = time.monotonic()
@@ -279,8 +279,9 @@ class LockstepClock(Node):
         for topic in self._counts:
             publishers = self.publishers_of(topic)
             if len(publishers) > 1:
-                self._fail(f"lockstep run stopped at t = {self.time:g} s: {len(publishers)} "
-                           f"publishers on sync topic '{topic}' ({', '.join(publishers)}); "
+                names = ', '.join(publishers)
+                self._fail(f'lockstep run stopped at t = {self.time:g} s: {len(publishers)} '
+                           f"publishers on sync topic '{topic}' ({names}); "
                            'samples carry no stamp, so a second source would silently '
                            'desynchronize the run')
                 return

@@ -87,6 +87,11 @@ class PlantNode(SampledNode):
         else:
             self._plant.reconfigure(config)
 
+    @property
+    def schedule(self) -> PlantConfig:
+        """Return the plant configuration in force (not a staged change)."""
+        return self._plant.config
+
     def update(self, time: float, period: float,
                inputs: Sequence[Optional[float]]) -> tuple[float]:
         """

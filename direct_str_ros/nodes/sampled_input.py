@@ -79,6 +79,15 @@ class SampledInput:
                 self._current = sample
         return self._current
 
+    def shift(self, seconds: float) -> None:
+        """
+        Move the arrival time by ``seconds``: the node's clock jumped by that much.
+
+        :param seconds: the jump
+        """
+        if self.last_good_time is not None:
+            self.last_good_time += seconds
+
     def age(self, now: float) -> float:
         """
         Return seconds since the last good sample arrived (infinite before the first).

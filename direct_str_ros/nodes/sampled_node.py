@@ -42,12 +42,13 @@ from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import (
     declare_sampling_parameters, parameter_values, sampling_settings, SamplingSettings,
     watch_parameters)
-from direct_str_ros.nodes.qos import DATA_QOS
+from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.tick_log import TickLog
 from direct_str_ros.nodes.tick_scheduler import TickScheduler
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -113,6 +114,10 @@ class SampledNode(Node):
         self._last_tick_ns: Optional[int] = None
         self._last_armed_ns = -1
         self._duplicate_timer_events = 0
+        self._clock_jumps = 0
+        self._jumped = False
+        self._tick_failures = 0
+        self._failure: Optional[str] = None
         self._tick_clock_s = 0.0
         self._window_ticks = 0
         self._rejected_reported = 0
@@ -178,9 +183,11 @@ class SampledNode(Node):
         self._gate = LockstepGate(self._inputs)
         for sampled_input in self._inputs:
             self.create_subscription(
-                Float64, sampled_input.name, self._receiver(sampled_input), DATA_QOS)
-        self._outputs = [Float64Output(self.create_publisher(Float64, name, DATA_QOS),
-                                       self.context) for name in self._output_names]
+                Float64, sampled_input.name, self._receiver(sampled_input),
+                data_qos(self.lockstep, publisher=False), qos_overriding_options=OVERRIDES)
+        self._outputs = [Float64Output(self.create_publisher(
+            Float64, name, data_qos(self.lockstep, publisher=True),
+            qos_overriding_options=OVERRIDES), self.context) for name in self._output_names]
         self._diagnostics = DiagnosticsPublisher(self)
         self._episodes = Episodes(self.get_logger())
         self._received_reported = [0] * len(self._inputs)
@@ -193,6 +200,12 @@ class SampledNode(Node):
             self._tick_log = TickLog(self._input_names)
         self._scheduler = TickScheduler(self, self._clock, self._on_timer)
         self._scheduler.start(settings.period_ns, settings.offset_ns, align=not self.lockstep)
+        # Backward jumps, a switch of use_sim_time, and forward jumps of more than a second
+        # (at least 10 periods): a simulator reset, a looping bag.
+        self._jump_handle = self._clock.create_jump_callback(JumpThreshold(
+            min_forward=Duration(nanoseconds=max(10**9, 10 * settings.period_ns)),
+            min_backward=Duration(nanoseconds=-1), on_clock_change=True),
+            post_callback=self._on_clock_jump)
         watch_parameters(self, self._check_parameters, self._apply_parameters)
 
     # -- what the node offers ----------------------------------------------------------------
@@ -271,7 +284,54 @@ class SampledNode(Node):
 
     # -- ticking -----------------------------------------------------------------------------
 
+    def safe_outputs(self) -> Optional[Sequence[float]]:
+        """
+        Return what to publish when a tick fails (an exception in :meth:`update`).
+
+        :return: one value per output, or None to publish nothing (consumers hold the last)
+        """
+        return None
+
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        now_ns = self._clock.now().nanoseconds
+        self._clock_jumps += 1
+        delta = jump.delta.nanoseconds
+        if self.lockstep:
+            self.get_logger().error(
+                f'the clock jumped by {delta / 1e9:g} s in a lockstep run: only the '
+                'lockstep_clock may publish /clock')
+            return
+        # Re-anchor: the node's own time goes on from where it was, without the jump, and
+        # the next tick integrates nothing across it.
+        last_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
+        self._start_ns = now_ns - (last_ns - self._start_ns)
+        if self._last_tick_ns is not None:
+            self._last_tick_ns = now_ns
+        self._window_start_ns = now_ns
+        self._window_ticks = 0
+        for sampled_input in self._inputs:
+            sampled_input.shift(delta / 1e9)
+        self._jumped = True  # (rcl re-arms the tick timer itself after a jump)
+        self.get_logger().warning(
+            f'the clock jumped by {delta / 1e9:g} s ({jump.clock_change.name}): time '
+            're-anchored, nothing adapted across the jump')
+
     def _on_timer(self) -> None:
+        try:
+            self._timer_tick()
+        except Exception as error:  # noqa: B902 (a failed tick must not end the node)
+            self._fail_tick(error)
+
+    def _fail_tick(self, error: Exception) -> None:
+        self._tick_failures += 1
+        self._failure = f'{type(error).__name__}: {error}'
+        self.get_logger().error(f'tick failed: {self._failure}', throttle_duration_sec=1.0)
+        outputs = self.safe_outputs()
+        if outputs is not None:
+            for output, value in zip(self._outputs, outputs):
+                output.publish(value)
+
+    def _timer_tick(self) -> None:
         now_ns = self._clock.now().nanoseconds
         if not self.lockstep:
             self._run_tick(now_ns, consume=False)
@@ -308,8 +368,9 @@ class SampledNode(Node):
         else:
             values = [sampled_input.value for sampled_input in self._inputs]
         self._tick_clock_s = seconds(now_ns)
-        outputs = self.update(seconds(now_ns - self._start_ns), seconds(now_ns - previous_ns),
-                              values)
+        period = 0.0 if self._jumped else seconds(now_ns - previous_ns)
+        self._jumped = False
+        outputs = self.update(seconds(now_ns - self._start_ns), period, values)
         for output, value in zip(self._outputs, outputs):
             output.publish(value)
         self._tick += 1
@@ -335,7 +396,10 @@ class SampledNode(Node):
                     f'({sampled_input.rejected} so far); holding the last good value',
                     throttle_duration_sec=1.0)
             if self.lockstep:
-                self._run_released()
+                try:
+                    self._run_released()
+                except Exception as error:  # noqa: B902 (a failed tick must not end the node)
+                    self._fail_tick(error)
             if log is not None:
                 log.callback_cpu_ns += thread_time_ns() - cpu
         return receive
@@ -375,12 +439,17 @@ class SampledNode(Node):
         if self._gate.overruns:
             causes['overruns'] = (ERROR, f'{self._gate.overruns} lockstep overruns: a tick '
                                   'was armed while the previous one still waited for inputs')
+        if self._failure is not None:
+            causes['failed'] = (ERROR, f'{self._tick_failures} ticks failed since the last '
+                                f'report, the last with {self._failure}')
+            self._failure, self._tick_failures = None, 0
         now = seconds(now_ns)
         pairs = [
             ('ticks', str(self._tick)),
             ('lockstep', str(self.lockstep).lower()),
             ('lockstep_overruns', str(self._gate.overruns)),
             ('duplicate_timer_events', str(self._duplicate_timer_events)),
+            ('clock_jumps', str(self._clock_jumps)),
         ]
         for index, sampled_input in enumerate(self._inputs):
             arrived = sampled_input.received - self._received_reported[index]

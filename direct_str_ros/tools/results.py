@@ -145,6 +145,11 @@ class ResultsStream:
                 self._plot = self._plot[::2]
                 self._stride *= 2
 
+    @property
+    def plot_rows(self) -> int:
+        """Return how many rows are kept for the figure (at most twice PLOT_POINTS)."""
+        return len(self._plot)
+
     def rms(self) -> Optional[float]:
         """
         Return the RMS tracking error over ``time >= rms_from``.
@@ -237,7 +242,8 @@ def plot(path: Path, columns: dict[str, np.ndarray], title: str,
     axes[0, 0].legend()
     axes[1, 0].legend()
     if diverged_at is not None:
-        title += f'\nDIVERGED at t = {diverged_at:g} s (values beyond {DIVERGENCE_LIMIT:g} not drawn)'
+        title += (f'\nDIVERGED at t = {diverged_at:g} s (values beyond {DIVERGENCE_LIMIT:g} '
+                  'not drawn)')
     figure.suptitle(title)
     figure.savefig(path, dpi=110)
     plt.close(figure)

@@ -250,7 +250,9 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
         executor.add_node(node)
     start = time.monotonic()
     reported = {'time': 0.0, 'wall': start}
-    stride = max(1, clock.last_tick // 50)
+    # EventsExecutor returns only at the checkpoint: every 2% of the run, and at least every
+    # 1000 ticks so that a long run still reports its progress.
+    stride = max(1, min(clock.last_tick // 50, 1000))
 
     def report_progress() -> None:
         # The loop runs inside the executor and comes back every 2% of the run (or after
@@ -413,13 +415,13 @@ def prepare_outputs(directory: Path, plot_wanted: bool) -> dict[str, Path]:
     :return: the paths of results.csv, results.png and summary.json
     :raises ScenarioError: naming the path and the problem
     """
+    if directory.exists() and not directory.is_dir():
+        raise ScenarioError(f'--output-dir {directory}: not a directory')
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ScenarioError(f'--output-dir {directory}: cannot create it: '
                             f'{error.strerror}') from None
-    if not directory.is_dir():
-        raise ScenarioError(f'--output-dir {directory}: not a directory')
     if not os.access(directory, os.W_OK | os.X_OK):
         raise ScenarioError(f'--output-dir {directory}: not writable')
     paths = {name: directory / name for name in ('results.csv', 'results.png', 'summary.json')}

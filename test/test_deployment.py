@@ -1,0 +1,239 @@
+"""
+A controller one would put on a robot.
+
+It hears any publisher, stays within its limits, can be operated, survives clock jumps, and
+keeps what it learned across a restart.
+"""
+
+import json
+import math
+import signal
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
+from direct_str_ros.tools.processes import read_until, start_node, stop
+from direct_str_ros.tools.scenario import NODES
+from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool
+
+INPUTS = ('reference', 'plant_output', 'model_output')
+
+
+def wall_controller(ros, *extra):
+    return ros.node(ControllerNode(context=ros.context, parameter_overrides=[
+        Parameter('rate_hz', value=100.0), *extra]))
+
+
+@pytest.mark.parametrize('profile', [10, qos_profile_sensor_data],
+                         ids=['default QoS', 'best effort (sensor data)'])
+def test_publishers_with_default_or_best_effort_qos_reach_the_controller(ros, profile):
+    controller = wall_controller(ros)
+    node = ros.node(Driver(ros.context))
+    publishers = {topic: node.create_publisher(Float64, topic, profile) for topic in INPUTS}
+    executor = ros.executor(controller, node)
+
+    def publish_all():
+        for publisher in publishers.values():
+            publisher.publish(Float64(data=0.5))
+        return all(sampled.received > 0 for sampled in controller.inputs)
+
+    spin_until(executor, publish_all, what='samples on every input')
+    assert [sampled.value for sampled in controller.inputs] == [0.5, 0.5, 0.5]
+
+
+def test_qos_overrides_from_parameters_apply_to_the_data_endpoints(ros):
+    controller = wall_controller(ros, Parameter(
+        'qos_overrides./plant_output.subscription.reliability', value='reliable'))
+    node = ros.node(Driver(ros.context))
+    executor = ros.executor(controller, node)
+    spin_until(executor, lambda: node.get_subscriptions_info_by_topic('/plant_output'),
+               what='the subscription to be seen')
+    (info,) = node.get_subscriptions_info_by_topic('/plant_output')
+    assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    (reference,) = node.get_subscriptions_info_by_topic('/reference')
+    assert reference.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+
+
+class SteppedController:
+    """A controller on manually stepped simulated time, fed by a driver."""
+
+    def __init__(self, ros, **parameters):
+        values = {'rate_hz': 100.0, 'input_timeout': 1.0, 'excitation_threshold': 0.0}
+        values.update(parameters)
+        self.node = ros.node(ControllerNode(context=ros.context,
+                                            parameter_overrides=sim_params(**values)))
+        outputs = ('control', 'controller/gain_y', 'controller/gain_r',
+                   'controller/saturation', 'controller/excitation')
+        self.driver = ros.node(Driver(ros.context, publish_to=INPUTS, listen_to=outputs))
+        self.executor = ros.executor(self.node, self.driver)
+        self.k = 0
+        spin_until(self.executor, lambda: all(
+            p.get_subscription_count() for p in self.driver.pubs.values()), what='matching')
+
+    def step(self, r=1.0, y=0.5, y_m=0.4, fresh=True):
+        before = self.node.inputs[1].received
+        self.driver.publish('reference', r)
+        self.driver.publish('model_output', y_m)
+        if fresh:
+            self.driver.publish('plant_output', y)
+            spin_until(self.executor, lambda: self.node.inputs[1].received > before, what='y')
+        count = len(self.driver.received['control'])
+        self.k += 1
+        advance_clock(self.executor, self.driver, self.node, self.k * 10_000_000)
+        spin_until(self.executor, lambda: all(
+            len(values) > count for values in self.driver.received.values()), what='outputs')
+        return {topic.split('/')[-1]: values[-1]
+                for topic, values in self.driver.received.items()}
+
+
+def test_published_control_never_leaves_the_limits_and_saturation_is_reported(ros):
+    loop = SteppedController(ros, control_max=0.3, control_min=-0.2, control_rate_limit=20.0,
+                             initial_gain_r=2.0)
+    outputs = [loop.step(r=1.0, y=0.5, y_m=0.4) for _ in range(6)]
+    controls = [out['control'] for out in outputs]
+    assert all(-0.2 <= u <= 0.3 for u in controls)
+    # u = k_r*r = 2 wanted; from safe_control 0 at 20/s: 0.2 at the first tick, then the
+    # upper limit; limited every time
+    assert controls[0] == pytest.approx(0.2, abs=1e-12)
+    assert controls[1:] == [0.3] * 5
+    assert all(out['saturation'] == 1.0 for out in outputs)
+
+
+def test_set_adaptation_freezes_the_gains_and_the_control_keeps_running(ros):
+    loop = SteppedController(ros)
+    for _ in range(3):
+        adapted = loop.step()
+    client = loop.driver.create_client(SetBool, '/controller/set_adaptation')
+    spin_until(loop.executor, client.service_is_ready, what='the service')
+    future = client.call_async(SetBool.Request(data=False))
+    spin_until(loop.executor, future.done, what='the response')
+    assert future.result().success and 'frozen' in future.result().message
+    frozen = [loop.step(y=0.5 + 0.1 * k) for k in range(3)]
+    assert all((o['gain_y'], o['gain_r']) == (adapted['gain_y'], adapted['gain_r'])
+               for o in frozen)
+    assert frozen[-1]['control'] == pytest.approx(
+        adapted['gain_y'] * 0.7 + adapted['gain_r'] * 1.0, abs=1e-15)
+    assert loop.node.state == 'frozen'
+    future = client.call_async(SetBool.Request(data=True))
+    spin_until(loop.executor, future.done, what='the response')
+    resumed = loop.step()
+    assert (resumed['gain_y'], resumed['gain_r']) != (adapted['gain_y'], adapted['gain_r'])
+
+
+def test_a_held_plant_sample_does_not_drive_the_update(ros):
+    loop = SteppedController(ros)
+    first = loop.step()
+    held = loop.step(fresh=False)  # r and y_m arrive, y does not: the control runs, no update
+    assert (held['gain_y'], held['gain_r']) == (first['gain_y'], first['gain_r'])
+    moved = loop.step()
+    assert (moved['gain_y'], moved['gain_r']) != (first['gain_y'], first['gain_r'])
+
+
+def test_excitation_is_published_every_tick(ros):
+    loop = SteppedController(ros, excitation_window=0.05)
+    out = [loop.step(r=1.0, y=0.8) for _ in range(8)][-1]
+    # a constant regressor: rank one, no excitation
+    assert out['excitation'] == pytest.approx(0.0, abs=1e-12)
+    out = [loop.step(r=1.0, y=(-1.0) ** k) for k in range(8)][-1]
+    # y = +-1 alternating, r = 1 over the window: (1/T) sum phi phi^T -> [[1, ~0], [~0, 1]]
+    assert out['excitation'] > 0.5
+
+
+@pytest.mark.parametrize('jump_to', [2_000_000_000, 50_000_000], ids=['forward', 'backward'])
+def test_every_node_survives_a_clock_jump_and_counts_it(ros, jump_to):
+    nodes = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, diagnostics_period=0.1))) for name in NODES]
+    driver = ros.node(Driver(ros.context))
+    reports = []
+    driver.create_subscription(DiagnosticArray, '/diagnostics',
+                               lambda msg: reports.extend(msg.status), 50)
+    executor = ros.executor(*nodes, driver)
+
+    def advance_all(nanoseconds):
+        before = [node.ticks for node in nodes]
+        deadline = time.monotonic() + WAIT
+        while any(node.ticks == count for node, count in zip(nodes, before)):
+            assert time.monotonic() < deadline, f'not every node ticked at {nanoseconds} ns'
+            driver.publish_time(nanoseconds)
+            for _ in range(10):
+                executor.spin_once(timeout_sec=0.01)
+
+    for k in range(1, 60):  # 0.59 s, so that the backward jump goes below where they were
+        advance_all(k * 10_000_000)
+    # The jump itself: a forward one fires the timer, a backward one re-arms it a period on.
+    for _ in range(20):
+        driver.publish_time(jump_to)
+        executor.spin_once(timeout_sec=0.01)
+    for k in range(1, 6):
+        advance_all(jump_to + k * 10_000_000)
+
+    def counted():
+        latest = {s.name: s for s in reports if s.name.endswith(
+            ('plant simulation', 'reference generation', 'reference model', 'adaptive control'))}
+        return len(latest) == 4 and all(
+            int({p.key: p.value for p in s.values}['clock_jumps']) >= 1
+            for s in latest.values())
+    spin_until(executor, counted, what='every node to count the jump')
+    assert not any('tick failed' in s.message for s in reports)
+
+
+def test_gain_store_round_trip_and_refusals(tmp_path):
+    settings = GainSettings(1, 1.5, 1.5, 'a_m=-1.5 b_m=1.5')
+    path = tmp_path / 'gains.json'
+    with pytest.raises(GainStoreError, match='no stored gains yet'):
+        load_gains(path, settings)
+    save_gains(path, -0.25, 1.125, settings)
+    assert load_gains(path, settings) == (-0.25, 1.125)
+    assert not list(tmp_path.glob('.gains.json.*'))  # no temporary file left
+    with pytest.raises(GainStoreError, match='learned with other settings'):
+        load_gains(path, GainSettings(1, 3.0, 1.5, 'a_m=-1.5 b_m=1.5'))
+    text = path.read_text()
+    path.write_text(text[:len(text) // 2])
+    with pytest.raises(GainStoreError, match='truncated or corrupt'):
+        load_gains(path, settings)
+    path.write_text(json.dumps({'format': 'direct_str_ros controller gains', 'version': 1,
+                                'gain_y': math.inf, 'gain_r': 1.0, 'settings': {}}))
+    with pytest.raises(GainStoreError, match='not finite'):
+        load_gains(path, settings)
+
+
+@pytest.mark.slow
+def test_a_killed_controller_resumes_the_gains_it_had(ros, processes, tmp_path):
+    store = tmp_path / 'gains.json'
+    for name in ('reference_generator', 'reference_model', 'plant'):
+        processes.append(start_node(name))
+    controller_args = ('-p', f'gain_store:={store}', '-p', 'gain_store_period:=0.2')
+    controller = start_node('controller', *controller_args)
+    processes.append(controller)
+    driver = ros.node(Driver(ros.context, listen_to=('controller/gain_r',)))
+    executor = ros.executor(driver)
+    spin_until(executor, lambda: store.exists() and len(driver.received['controller/gain_r'])
+               > 300, timeout=60.0, what='adaptation and a first save')
+    controller.send_signal(signal.SIGKILL)
+    controller.wait(timeout=10)
+    published = list(driver.received['controller/gain_r'])
+    settings = GainSettings(1, 1.5, 1.5, '')
+    stored_y, stored_r = load_gains(store, settings)
+    # the store holds gains the controller published within about one store period
+    # (0.2 s, 20 samples at 100 Hz) before it was killed; allow for scheduling delays
+    assert stored_r in published[-100:]
+    restarted = start_node('controller', *controller_args)
+    processes.append(restarted)
+    lines = read_until(restarted.stdout, lambda line: 'resumed' in line, timeout=60.0)
+    assert f'resumed k_y = {stored_y:.9g}, k_r = {stored_r:.9g}' in lines[-1]
+    assert stop([restarted]) == [0]
+    # stopped cleanly, it saved once more at shutdown: a valid store of the same settings
+    assert all(math.isfinite(gain) for gain in load_gains(store, settings))
+
+
+def test_a_mismatched_store_is_reported_and_ignored(ros, tmp_path):
+    store = tmp_path / 'gains.json'
+    save_gains(store, 0.5, 0.5, GainSettings(1, 99.0, 1.5, ''))
+    node = wall_controller(ros, Parameter('gain_store', value=str(store)))
+    assert node.gains == (0.0, 0.0)  # the initial gains, not the other settings' ones
