@@ -23,6 +23,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/robustness', glob('config/robustness/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'PyYAML', 'matplotlib'],
     extras_require={

@@ -1,6 +1,7 @@
 """The compiled offline loop: the same tick loop as the pure-Python one, so the same bits."""
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig, WAVEFORMS
 from direct_str_ros.offline.compiled_loop import available, simulate_compiled
@@ -19,6 +20,17 @@ SCENARIOS = {
         reference=ReferenceSignalConfig(waveform='square', angular_frequency=3.0),
         law=AdaptiveLawConfig(sign_b=-1, gamma_y=0.7, initial_gain_r=-0.3),
         safe_control=0.1),
+    'actuator, disturbances, noise, robust law, limits': Scenario(
+        rate_hz=500.0, duration=3.0,
+        plant=PlantConfig(schedule_times=[0.0, 1.0011], schedule_a=[-1.0, -0.5],
+                          schedule_b=[2.0, 1.5], actuator_natural_frequency=15.13,
+                          actuator_damping_ratio=0.99, output_disturbance_amplitude=0.1,
+                          output_disturbance_frequency=16.1, output_noise_stddev=0.01,
+                          noise_seed=3, input_disturbance=0.05),
+        law=AdaptiveLawConfig(leakage='sigma', leakage_gain=0.1, dead_zone=0.01,
+                              normalization=0.5, gain_y_min=-2.0, gain_y_max=0.5),
+        limits=ControlLimitsConfig(control_min=-1.0, control_max=1.5,
+                                   control_rate_limit=50.0)),
     'step at 333 Hz': Scenario(
         rate_hz=333.0, duration=4.0,
         reference=ReferenceSignalConfig(waveform='step', step_time=0.5)),

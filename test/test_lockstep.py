@@ -4,6 +4,9 @@ import os
 import subprocess
 import sys
 
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.control_limits import ControlLimitsConfig
+from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
 from direct_str_ros.tools.processes import read_until, start_node, stop
@@ -44,6 +47,24 @@ def test_runs_are_byte_identical_whatever_the_node_order_and_executor(tmp_path):
     first, second = (path.read_bytes() for path in paths)
     assert len(first.splitlines()) == 1001
     assert first == second
+
+
+def test_every_plant_and_law_option_runs_on_the_nodes_bit_identical_to_the_offline_loop():
+    plant = {'schedule_times': [0.0, 1.0011], 'schedule_a': [-1.0, -0.5],
+             'schedule_b': [2.0, 1.5], 'actuator_natural_frequency': 15.13,
+             'actuator_damping_ratio': 0.99, 'output_disturbance_amplitude': 0.1,
+             'output_disturbance_frequency': 16.1, 'output_noise_stddev': 0.01,
+             'noise_seed': 3, 'input_disturbance': 0.05}
+    law = {'leakage': 'sigma', 'leakage_gain': 0.1, 'dead_zone': 0.01, 'normalization': 0.5,
+           'gain_y_min': -2.0, 'gain_y_max': 0.5}
+    limits = {'control_min': -1.0, 'control_max': 1.5, 'control_rate_limit': 50.0}
+    run = run_nodes({'plant': plant, 'controller': {**law, **limits}}, duration=2.0,
+                    rate_hz=500.0)
+    offline = simulate(Scenario(duration=2.0, plant=PlantConfig(**plant),
+                                law=AdaptiveLawConfig(**law),
+                                limits=ControlLimitsConfig(**limits)))
+    for name, values in run.columns.items():
+        assert np.array_equal(values, offline[name]), name
 
 
 def test_bad_scenario_configuration_is_refused_with_the_reason():

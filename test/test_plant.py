@@ -2,8 +2,10 @@
 
 import math
 
-from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig
+from direct_str_ros.core.plant import (
+    advance_with_actuator, FirstOrderPlant, measurement_noise, PlantConfig, zoh_matrices)
 from direct_str_ros.core.validation import ParameterError
+import numpy as np
 import pytest
 
 
@@ -70,3 +72,73 @@ def test_invalid_configuration_names_parameter_and_rule(kwargs, name, rule):
     assert caught.value.name == name
     assert rule in str(caught.value)
     assert f"'{name}'" in str(caught.value)
+
+
+def rk4_plant_with_actuator(a, b, wn, zeta, u, seconds, h=1e-5):
+    def f(x):
+        y, p, v = x
+        return np.array([a * y + b * p, v, wn * wn * (u - p) - 2 * zeta * wn * v])
+    x = np.zeros(3)
+    for _ in range(round(seconds / h)):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+@pytest.mark.parametrize('wn, zeta', [(15.1327, 0.99124), (5.0, 0.2), (30.0, 2.0)])
+def test_actuator_dynamics_are_discretized_exactly(wn, zeta):
+    # Rohrs' actuator 229/(s^2 + 30 s + 229) and two others, against a fine RK4
+    state = np.zeros(3)
+    for k in range(50):  # 50 steps of 10 ms, then compare at 0.5 s
+        advance_with_actuator((0.0,), (-1.0,), (2.0,), wn, zeta, state, 1.0, k * 0.01,
+                              (k + 1) * 0.01)
+    np.testing.assert_allclose(state, rk4_plant_with_actuator(-1.0, 2.0, wn, zeta, 1.0, 0.5),
+                               rtol=1e-9, atol=1e-12)
+    step = zoh_matrices(-1.0, 2.0, wn, zeta, 0.0)
+    np.testing.assert_array_equal(step[:, :3], np.eye(3))  # a step of zero is no step
+
+
+def test_actuator_has_unit_dc_gain_so_the_plant_settles_where_it_would_without():
+    plant = FirstOrderPlant(PlantConfig(schedule_times=[0.0], schedule_a=[-1.0],
+                                        schedule_b=[2.0], actuator_natural_frequency=10.0))
+    plant.advance(1.0, 0.0, 30.0)
+    assert plant.output == pytest.approx(2.0, rel=1e-9)  # -b/a * u
+
+
+def test_measurement_disturbance_and_noise_are_added_to_the_published_output_only():
+    config = PlantConfig(output_disturbance_amplitude=0.5, output_disturbance_frequency=2.0,
+                         output_noise_stddev=0.1, noise_seed=7)
+    plant = FirstOrderPlant(config)
+    plant.advance(1.0, 0.0, 0.1)
+    true = plant.output
+    assert plant.measured(0.1, 3) == true + 0.5 * math.sin(0.2) + 0.1 * measurement_noise(7, 3)
+    assert plant.output == true  # the state is not disturbed
+
+
+def test_noise_is_a_reproducible_standard_normal_sequence():
+    samples = np.array([measurement_noise(42, k) for k in range(20000)])
+    assert list(samples[:3]) == [measurement_noise(42, k) for k in range(3)]
+    assert abs(samples.mean()) < 0.03 and abs(samples.std() - 1.0) < 0.02
+    assert measurement_noise(43, 0) != measurement_noise(42, 0)
+
+
+def test_input_disturbance_is_added_to_the_control():
+    with_offset = FirstOrderPlant(PlantConfig(input_disturbance=0.25))
+    plain = FirstOrderPlant(PlantConfig())
+    assert with_offset.advance(1.0, 0.0, 0.5) == plain.advance(1.25, 0.0, 0.5)
+
+
+def test_the_plants_cached_actuator_steps_equal_the_plain_function_bit_for_bit():
+    config = PlantConfig(schedule_times=[0.0, 0.0105], schedule_a=[-1.0, -2.0],
+                         schedule_b=[2.0, 1.0], actuator_natural_frequency=15.0,
+                         input_disturbance=0.1)
+    plant, state = FirstOrderPlant(config), np.zeros(3)
+    for k in range(20):  # the schedule changes inside the sixth step
+        t0, t1 = k * 0.002, (k + 1) * 0.002
+        u = math.sin(k)
+        expected = advance_with_actuator(config.schedule_times, config.schedule_a,
+                                         config.schedule_b, 15.0, 1.0, state, u + 0.1, t0, t1)
+        assert plant.advance(u, t0, t1) == expected, k

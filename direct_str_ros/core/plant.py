@@ -8,11 +8,13 @@ exact for any sample rate.
 """
 
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
 from direct_str_ros.core.validation import (
     ParameterError, require_finite, require_finite_sequence)
+import numpy as np
 
 
 def schedule_index(times: Sequence[float], t: float) -> int:
@@ -33,6 +35,142 @@ def schedule_index(times: Sequence[float], t: float) -> int:
         else:
             high = middle
     return max(low - 1, 0)
+
+
+def zoh_matrices(a: float, b: float, natural_frequency: float, damping: float,
+                 h: float) -> np.ndarray:
+    """
+    Return the exact ZOH step of the plant with an actuator: ``x+ = Phi x + Gamma u``.
+
+    The state is ``x = [y, p, v]``: ``dy/dt = a*y + b*p`` with the actuator's position ``p``,
+    ``dp/dt = v``, ``dv/dt = wn^2*(u - p) - 2*zeta*wn*v`` (unit DC gain). ``[Phi, Gamma]`` is
+    the top of ``expm([[A, B], [0, 0]] * h)``, computed by scaling and squaring with a
+    Taylor series of degree 16 (relative error below 1e-15 after scaling to norm <= 1/2).
+    A plain function of numbers and arrays (numba compiles it).
+
+    :param a: the plant coefficient
+    :param b: the plant input gain
+    :param natural_frequency: the actuator's ``wn``, rad/s, > 0
+    :param damping: the actuator's damping ratio, > 0
+    :param h: the step, seconds, >= 0
+    :return: a 3x4 array ``[Phi | Gamma]``
+    """
+    m = np.zeros((4, 4))
+    m[0, 0], m[0, 1] = a * h, b * h
+    m[1, 2] = h
+    m[2, 1] = -natural_frequency * natural_frequency * h
+    m[2, 2] = -2.0 * damping * natural_frequency * h
+    m[2, 3] = natural_frequency * natural_frequency * h
+    norm = 0.0
+    for i in range(4):
+        row = 0.0
+        for j in range(4):
+            row += abs(m[i, j])
+        norm = max(norm, row)
+    squarings = 0
+    while norm > 0.5:
+        norm *= 0.5
+        squarings += 1
+    scale = 0.5 ** squarings
+    for i in range(4):
+        for j in range(4):
+            m[i, j] *= scale
+    result = np.eye(4)
+    term = np.eye(4)
+    for order in range(1, 17):
+        term = _matmul4(term, m) / order
+        result = result + term
+    for _ in range(squarings):
+        result = _matmul4(result, result)
+    return result[:3, :]
+
+
+def _matmul4(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Return ``x @ y`` for 4x4 arrays, by explicit loops (the same sums everywhere)."""
+    out = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(4):
+            total = 0.0
+            for k in range(4):
+                total += x[i, k] * y[k, j]
+            out[i, j] = total
+    return out
+
+
+def advance_with_actuator(times: Sequence[float], a: Sequence[float], b: Sequence[float],
+                          natural_frequency: float, damping: float, state: np.ndarray,
+                          u: float, t_start: float, t_end: float) -> float:
+    """
+    Advance ``state = [y, p, v]`` exactly over ``[t_start, t_end]`` with ``u`` held.
+
+    Split at every schedule breakpoint inside the interval, as :func:`advance_output`.
+
+    :param times: the schedule's interval start times
+    :param a: the plant coefficient of each interval
+    :param b: the plant input gain of each interval
+    :param natural_frequency: the actuator's ``wn``, rad/s
+    :param damping: the actuator's damping ratio
+    :param state: ``[y, p, v]``, updated in place
+    :param u: the control, held over the interval
+    :param t_start: start of the interval, seconds since the plant started
+    :param t_end: end of the interval
+    :return: the output ``y`` at ``t_end``
+    """
+    t = t_start
+    index = schedule_index(times, t)
+    while True:
+        boundary = times[index + 1] if index + 1 < len(times) else t_end
+        segment_end = min(boundary, t_end)
+        y = apply_zoh(zoh_matrices(a[index], b[index], natural_frequency, damping,
+                                   segment_end - t), state, u)
+        if segment_end >= t_end:
+            return y
+        t = segment_end
+        index += 1
+
+
+def apply_zoh(step: np.ndarray, state: np.ndarray, u: float) -> float:
+    """
+    Apply one exact step ``x+ = Phi x + Gamma u`` to ``state = [y, p, v]`` in place.
+
+    :param step: ``[Phi | Gamma]`` from :func:`zoh_matrices`
+    :param state: the state, updated in place
+    :param u: the held input
+    :return: the new ``y``
+    """
+    y = step[0, 0] * state[0] + step[0, 1] * state[1] + step[0, 2] * state[2] + step[0, 3] * u
+    p = step[1, 0] * state[0] + step[1, 1] * state[1] + step[1, 2] * state[2] + step[1, 3] * u
+    v = step[2, 0] * state[0] + step[2, 1] * state[1] + step[2, 2] * state[2] + step[2, 3] * u
+    state[0], state[1], state[2] = y, p, v
+    return y
+
+
+_MASK = (1 << 64) - 1
+
+
+def _splitmix64(x: int) -> int:
+    x = (x + 0x9E3779B97F4A7C15) & _MASK
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
+
+
+def measurement_noise(seed: int, tick: int) -> float:
+    """
+    Return the standard normal noise sample of a tick: a function of ``(seed, tick)`` only.
+
+    Counter-based (splitmix64, then Box-Muller), so a run is reproducible whatever the order
+    in which samples are drawn, in any process, and lockstep runs stay byte-identical.
+
+    :param seed: the noise seed, >= 0
+    :param tick: the tick index
+    :return: a sample of N(0, 1)
+    """
+    first = _splitmix64((seed << 33) ^ (2 * tick))
+    second = _splitmix64((seed << 33) ^ (2 * tick + 1))
+    u1 = ((first >> 11) + 1) * 2.0 ** -53  # in (0, 1]
+    u2 = (second >> 11) * 2.0 ** -53
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
 def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float], y: float,
@@ -76,13 +214,24 @@ class PlantConfig:
     Configuration of the plant; field names are the plant node's parameter names.
 
     ``schedule_times[i]`` is the time (seconds since the plant started) from which
-    ``a = schedule_a[i]`` and ``b = schedule_b[i]`` hold, until the next entry.
+    ``a = schedule_a[i]`` and ``b = schedule_b[i]`` hold, until the next entry. The rest
+    makes the plant show why robustness matters; the defaults leave it the lesson's plant:
+    unmodelled second-order actuator dynamics with unit DC gain between ``u`` and the plant
+    (``actuator_natural_frequency`` > 0), a sinusoidal disturbance and seeded Gaussian
+    noise on the measured output, and a constant disturbance added to ``u``.
     """
 
     initial_output: float = 0.0
     schedule_times: Sequence[float] = (0.0, 20.0)
     schedule_a: Sequence[float] = (-0.6, -1.0)
     schedule_b: Sequence[float] = (1.2, 0.8)
+    actuator_natural_frequency: float = 0.0
+    actuator_damping_ratio: float = 1.0
+    output_disturbance_amplitude: float = 0.0
+    output_disturbance_frequency: float = 0.0
+    output_noise_stddev: float = 0.0
+    noise_seed: int = 0
+    input_disturbance: float = 0.0
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
@@ -105,6 +254,21 @@ class PlantConfig:
                     'schedule_b', list(b),
                     f'entry {index} is 0: b must be nonzero in every interval '
                     '(the plant must be controllable)')
+        for name in ('actuator_natural_frequency', 'output_disturbance_frequency',
+                     'output_noise_stddev'):
+            value = require_finite(name, getattr(self, name))
+            if value < 0.0:
+                raise ParameterError(name, value, 'must be >= 0 (0: none)')
+            object.__setattr__(self, name, value)
+        damping = require_finite('actuator_damping_ratio', self.actuator_damping_ratio)
+        if damping <= 0.0:
+            raise ParameterError('actuator_damping_ratio', damping, 'must be > 0')
+        object.__setattr__(self, 'actuator_damping_ratio', damping)
+        for name in ('output_disturbance_amplitude', 'input_disturbance'):
+            object.__setattr__(self, name, require_finite(name, getattr(self, name)))
+        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) or \
+                self.noise_seed < 0:
+            raise ParameterError('noise_seed', self.noise_seed, 'must be a whole number >= 0')
         # Last, so that this error means every array is right on its own (see
         # ScheduleLengthError).
         for name, values in (('schedule_a', a), ('schedule_b', b)):
@@ -131,12 +295,15 @@ class FirstOrderPlant:
     """
     State of the simulated plant, advanced exactly over each held-input interval.
 
-    :param config: the plant's coefficients schedule and initial output
+    :param config: the plant's coefficients schedule, initial output and disturbances
     """
 
     def __init__(self, config: PlantConfig) -> None:
         self._config = config
-        self._output = config.initial_output
+        self._state = np.array([config.initial_output, 0.0, 0.0])
+        # The actuator's exact step costs about a millisecond in CPython; a lockstep run has
+        # only a handful of distinct step lengths, so the steps are kept by (a, b, h).
+        self._steps: dict[tuple[float, float, float], np.ndarray] = {}
 
     @property
     def config(self) -> PlantConfig:
@@ -145,26 +312,27 @@ class FirstOrderPlant:
 
     @property
     def output(self) -> float:
-        """Return the current plant output ``y``."""
-        return self._output
+        """Return the current plant output ``y`` (without the measurement disturbances)."""
+        return float(self._state[0])
 
     def reconfigure(self, config: PlantConfig) -> None:
         """
-        Use a new schedule from now on; the current output is kept.
+        Use a new configuration from now on; the current state is kept.
 
         :param config: the new configuration (its ``initial_output`` applies at the next reset)
         """
         self._config = config
+        self._steps.clear()
 
     def reset(self) -> None:
-        """Return the output to the configured initial output."""
-        self._output = self._config.initial_output
+        """Return the output to the configured initial output, the actuator to rest."""
+        self._state[:] = (self._config.initial_output, 0.0, 0.0)
 
     def advance(self, u: float, t_start: float, t_end: float) -> float:
         """
         Hold ``u`` over ``[t_start, t_end]`` and return the output at ``t_end``.
 
-        :param u: the control input, held over the interval
+        :param u: the control input, held over the interval (``input_disturbance`` is added)
         :param t_start: start of the interval, seconds since the plant started
         :param t_end: end of the interval, >= ``t_start``
         :return: the plant output at ``t_end`` (see :func:`advance_output`)
@@ -173,6 +341,80 @@ class FirstOrderPlant:
         if t_end < t_start:
             raise ValueError(f'interval end {t_end!r} is before its start {t_start!r}')
         c = self._config
-        self._output = advance_output(
-            c.schedule_times, c.schedule_a, c.schedule_b, self._output, u, t_start, t_end)
-        return self._output
+        index = schedule_index(c.schedule_times, t_start)
+        inside = index + 1 < len(c.schedule_times) and c.schedule_times[index + 1] < t_end
+        if c.actuator_natural_frequency > 0.0 and not inside:
+            # One segment: the same step advance_with_actuator takes, from the cache.
+            key = (c.schedule_a[index], c.schedule_b[index], t_end - t_start)
+            step = self._steps.get(key)
+            if step is None:
+                if len(self._steps) > 256:
+                    self._steps.clear()
+                step = self._steps[key] = zoh_matrices(
+                    key[0], key[1], c.actuator_natural_frequency, c.actuator_damping_ratio,
+                    key[2])
+            held = u + c.input_disturbance if c.input_disturbance != 0.0 else u
+            return float(apply_zoh(step, self._state, held))
+        self._state[0] = plant_step(
+            c.schedule_times, c.schedule_a, c.schedule_b, c.actuator_natural_frequency,
+            c.actuator_damping_ratio, c.input_disturbance, self._state, u, t_start, t_end)
+        return float(self._state[0])
+
+    def measured(self, t: float, tick: int) -> float:
+        """
+        Return the output as measured at tick ``tick`` (time ``t``): with the disturbances.
+
+        :param t: seconds since the plant started
+        :param tick: the tick index (the noise sample's counter)
+        :return: the measurement
+        """
+        c = self._config
+        noise = c.output_noise_stddev * measurement_noise(c.noise_seed, tick) \
+            if c.output_noise_stddev > 0.0 else 0.0
+        return measure(float(self._state[0]), c.output_disturbance_amplitude,
+                       c.output_disturbance_frequency, noise, t)
+
+
+def plant_step(times: Sequence[float], a: Sequence[float], b: Sequence[float],
+               natural_frequency: float, damping: float, input_disturbance: float,
+               state: np.ndarray, u: float, t_start: float, t_end: float) -> float:
+    """
+    Advance the plant's state over one interval: with or without the actuator.
+
+    :param times: the schedule's interval start times
+    :param a: the plant coefficient of each interval
+    :param b: the plant input gain of each interval
+    :param natural_frequency: the actuator's ``wn`` (0: no actuator dynamics)
+    :param damping: the actuator's damping ratio
+    :param input_disturbance: added to ``u``
+    :param state: ``[y, p, v]`` (only ``y`` without an actuator); updated in place by the
+        actuator path, the caller stores ``y``
+    :param u: the control, held over the interval
+    :param t_start: start of the interval
+    :param t_end: end of the interval
+    :return: ``y`` at ``t_end``
+    """
+    if input_disturbance != 0.0:
+        u = u + input_disturbance
+    if natural_frequency > 0.0:
+        return advance_with_actuator(times, a, b, natural_frequency, damping, state, u,
+                                     t_start, t_end)
+    return advance_output(times, a, b, state[0], u, t_start, t_end)
+
+
+def measure(y: float, amplitude: float, frequency: float, noise: float, t: float) -> float:
+    """
+    Return the measured output: ``y + amplitude*sin(frequency*t) + noise``.
+
+    :param y: the plant output
+    :param amplitude: the sinusoidal disturbance's amplitude (0: none)
+    :param frequency: its angular frequency, rad/s
+    :param noise: this tick's noise sample (already scaled)
+    :param t: seconds since the plant started
+    :return: the measurement
+    """
+    if amplitude != 0.0:
+        y = y + amplitude * math.sin(frequency * t)
+    if noise != 0.0:
+        y = y + noise
+    return y

@@ -45,6 +45,23 @@ class PlantNode(SampledNode):
         self.declare_parameter('schedule_b', list(default.schedule_b), describe(
             'Plant input gain b in each interval (hidden from the controller).',
             constraints='finite and nonzero, same length as schedule_times'))
+        self.declare_parameter('actuator_natural_frequency', 0.0, describe(
+            'Unmodelled second-order actuator between u and the plant (unit DC gain), '
+            'natural frequency in rad/s; 0: none.', constraints='finite, >= 0'))
+        self.declare_parameter('actuator_damping_ratio', 1.0, describe(
+            "The actuator's damping ratio.", constraints='finite, > 0'))
+        self.declare_parameter('output_disturbance_amplitude', 0.0, describe(
+            'Amplitude of a sinusoidal disturbance added to the published output.',
+            constraints='finite'))
+        self.declare_parameter('output_disturbance_frequency', 0.0, describe(
+            'Its angular frequency, rad/s.', constraints='finite, >= 0'))
+        self.declare_parameter('output_noise_stddev', 0.0, describe(
+            'Standard deviation of Gaussian noise added to the published output (a function '
+            'of noise_seed and the tick: reproducible).', constraints='finite, >= 0'))
+        self.declare_parameter('noise_seed', 0, describe(
+            'Seed of the output noise.', constraints='>= 0'))
+        self.declare_parameter('input_disturbance', 0.0, describe(
+            'A constant added to the control u before the plant.', constraints='finite'))
         self._plant: Optional[FirstOrderPlant] = None
         self._time = 0.0
         self._staged: Optional[str] = None
@@ -61,10 +78,11 @@ class PlantNode(SampledNode):
         :raises ParameterError: if a value breaks a rule (at start also for the lengths)
         """
         try:
-            return PlantConfig(
-                initial_output=values['initial_output'],
-                schedule_times=values['schedule_times'], schedule_a=values['schedule_a'],
-                schedule_b=values['schedule_b'])
+            return PlantConfig(**{name: values[name] for name in (
+                'initial_output', 'schedule_times', 'schedule_a', 'schedule_b',
+                'actuator_natural_frequency', 'actuator_damping_ratio',
+                'output_disturbance_amplitude', 'output_disturbance_frequency',
+                'output_noise_stddev', 'noise_seed', 'input_disturbance')})
         except ScheduleLengthError as error:
             if self._plant is None:
                 raise
@@ -100,14 +118,14 @@ class PlantNode(SampledNode):
         :param time: this tick's time, seconds since start
         :param period: seconds since the previous tick (the plant keeps that tick's time)
         :param inputs: ``[u]``, None before the first control sample (then u = 0)
-        :return: ``(y,)``
+        :return: ``(y,)``, as measured (with the output disturbance and noise, if any)
         """
         (control,) = inputs
         self._watchdog = control is not None and bool(self.stale_inputs())
         u = 0.0 if control is None or self._watchdog else control
-        y = self._plant.advance(u, self._time, time)
+        self._plant.advance(u, self._time, time)
         self._time = time
-        return (y,)
+        return (self._plant.measured(time, self.ticks + 1),)
 
     def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """

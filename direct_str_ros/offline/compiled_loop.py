@@ -25,7 +25,10 @@ except ImportError:  # pragma: no cover - depends on the installation
 #: The core's plain functions the tick loop calls, directly or indirectly.
 _KERNEL_FUNCTIONS = (
     sample_period.seconds, discretization.zoh_coefficients, discretization.zoh_step,
-    plant.schedule_index, plant.advance_output, reference_signal.reference_value,
+    plant.schedule_index, plant.advance_output, plant.zoh_matrices, plant._matmul4,
+    plant.apply_zoh,
+    plant.advance_with_actuator, plant.plant_step, plant.measure,
+    reference_signal.reference_value,
     adaptive_law.control, adaptive_law.dead_zone_error, adaptive_law.gain_rate,
     adaptive_law._constrained_rate, adaptive_law.integrate_gains,
     adaptive_law.clamp_integration_step, control_limits.limit_control,

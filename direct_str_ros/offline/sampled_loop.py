@@ -23,7 +23,7 @@ from direct_str_ros.core.controller import (
     controller_update, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y, LAST_CONTROL)
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers
-from direct_str_ros.core.plant import advance_output, PlantConfig
+from direct_str_ros.core.plant import measure, measurement_noise, PlantConfig, plant_step
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
@@ -51,7 +51,8 @@ class Scenario:
 
 def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float, float, float],
               plant_times: Sequence[float], plant_a: Sequence[float], plant_b: Sequence[float],
-              plant_initial: float, model_a: float, model_b: float, model_initial: float,
+              plant_state: np.ndarray, plant_extra: tuple[float, float, float, float, float],
+              noise: np.ndarray, model_a: float, model_b: float, model_initial: float,
               law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
               state: np.ndarray, ring: np.ndarray, window: np.ndarray) -> None:
     """
@@ -66,7 +67,10 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param plant_times: the plant schedule's interval start times
     :param plant_a: the plant coefficient of each interval
     :param plant_b: the plant input gain of each interval
-    :param plant_initial: the plant output at t = 0
+    :param plant_state: the plant's state ``[y, p, v]`` at t = 0 (updated in place)
+    :param plant_extra: ``(actuator wn, damping, input disturbance, output disturbance
+        amplitude, its frequency)``
+    :param noise: the measurement noise of each tick, scaled (zeros for none)
     :param model_a: the reference model's ``a_m``
     :param model_b: the reference model's ``b_m``
     :param model_initial: the model output at t = 0
@@ -79,15 +83,19 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param window: the excitation window's running state
     """
     waveform, offset, amplitude, frequency, step_time = reference
+    natural_frequency, damping, input_disturbance, disturbance, disturbance_frequency = \
+        plant_extra
     period = seconds(step_ns)
-    y, y_m, u = plant_initial, model_initial, 0.0
+    y_m, u = model_initial, 0.0
     r_prev = y_prev = m_prev = 0.0
     for k in range(1, out.shape[0] + 1):
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
         y_m = zoh_step(model_a, model_b, y_m, r_prev, period)
-        y = advance_output(plant_times, plant_a, plant_b, y, u, previous, now)
+        plant_state[0] = plant_step(plant_times, plant_a, plant_b, natural_frequency, damping,
+                                    input_disturbance, plant_state, u, previous, now)
+        y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
         if k == 1:
             u = state[LAST_CONTROL]
         else:
@@ -125,8 +133,17 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     state = np.array([law.initial_gain_y, law.initial_gain_r, float(scenario.safe_control)])
     scenario.limits.bounds(scenario.safe_control)
     ring, window = excitation_buffers(scenario.excitation.window_ticks(seconds(step_ns)))
-    loop(out, step_ns, scenario.reference.arguments(), *schedule, plant.initial_output,
-         model.a_m, model.b_m, model.initial_output, law.settings(), scenario.limits.limits(),
+    ticks = out.shape[0]
+    noise = np.zeros(ticks)
+    if plant.output_noise_stddev > 0.0:
+        noise[:] = [plant.output_noise_stddev * measurement_noise(plant.noise_seed, k)
+                    for k in range(1, ticks + 1)]
+    extra = (plant.actuator_natural_frequency, plant.actuator_damping_ratio,
+             plant.input_disturbance, plant.output_disturbance_amplitude,
+             plant.output_disturbance_frequency)
+    loop(out, step_ns, scenario.reference.arguments(), *schedule,
+         np.array([plant.initial_output, 0.0, 0.0]), extra, noise, model.a_m, model.b_m,
+         model.initial_output, law.settings(), scenario.limits.limits(),
          scenario.excitation.settings(), state, ring, window)
     return {name: out[:, index] for index, name in enumerate(COLUMNS)}
 

@@ -19,7 +19,7 @@ a node started with ``ros2 run``.
 """
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence, Union
 
 import rclpy
 from rclpy.context import Context
@@ -102,20 +102,26 @@ def check_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
     return sections
 
 
-def node_parameters(path: Path, names: list[str], namespace: str = '/') -> dict[str, dict]:
+def node_parameters(path: Union[Path, Sequence[Path]], names: list[str],
+                    namespace: str = '/') -> dict[str, dict]:
     """
-    Return what a parameter file gives each of some nodes, exactly as rcl gives it to them.
+    Return what parameter files give each of some nodes, exactly as rcl gives it to them.
 
-    :param path: a file :func:`check_parameter_file` accepted
+    :param path: a file :func:`check_parameter_file` accepted, or several (later files
+        override earlier ones, as with several ``--params-file`` arguments)
     :param names: the nodes' names
     :param namespace: the nodes' namespace
     :return: ``{node name: {parameter: value}}``, without the parameters rclpy declares on
         every node (``use_sim_time``, ``start_type_description_service``)
     :raises ParametersFileError: if rcl cannot parse the file
     """
+    paths = [path] if isinstance(path, (str, Path)) else list(path)
+    arguments = ['--ros-args']
+    for one in paths:
+        arguments += ['--params-file', str(one)]
     context = Context()
     try:
-        rclpy.init(context=context, args=['--ros-args', '--params-file', str(path)])
+        rclpy.init(context=context, args=arguments)
     except _rclpy.RCLError as error:
         raise ParametersFileError(f'{path}: rcl cannot parse it: {error}') from None
     result = {}

@@ -108,26 +108,29 @@ def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) ->
     return next(iter(rates.values())) if rates else DEFAULT_RATE_HZ
 
 
-def read_scenario_file(path: Path) -> tuple[dict[str, dict[str, Any]], set[str]]:
+def read_scenario_file(paths: Sequence[Path]) -> tuple[dict[str, dict[str, Any]], set[str]]:
     """
-    Read what a parameter file gives each node of the scenario, as ``ros2 run`` would.
+    Read what parameter files give each node of the scenario, as ``ros2 run`` would.
 
-    :param path: the parameter file
+    :param paths: the parameter files; a later one overrides an earlier one
     :return: ``(parameters by node name, the names set under /** for every node)``
     :raises ParametersFileError: if the file is not a ROS 2 parameter file
     :raises ScenarioError: if it has a section for a node the scenario does not have
     """
-    sections = check_parameter_file(path)
     known = {*NODES, CLOCK}
-    for key in sections:
-        *namespace, name = key.rstrip('/').split('/')
-        root = all(part in ('', '*', '**') for part in namespace)
-        if root and (name in known or name == '**'):
-            continue
-        raise ScenarioError(
-            f"{path}: section '{key}' is for no node of the scenario; its nodes are "
-            f'{sorted(known)} (in the root namespace), and {WILDCARD} is for all of them')
-    return node_parameters(path, sorted(known)), set(sections.get(WILDCARD, {}))
+    shared: set[str] = set()
+    for path in paths:
+        sections = check_parameter_file(path)
+        for key in sections:
+            *namespace, name = key.rstrip('/').split('/')
+            root = all(part in ('', '*', '**') for part in namespace)
+            if root and (name in known or name == '**'):
+                continue
+            raise ScenarioError(
+                f"{path}: section '{key}' is for no node of the scenario; its nodes are "
+                f'{sorted(known)} (in the root namespace), and {WILDCARD} is for all of them')
+        shared |= set(sections.get(WILDCARD, {}))
+    return node_parameters(list(paths), sorted(known)), shared
 
 
 def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
@@ -369,9 +372,10 @@ def build_parser() -> argparse.ArgumentParser:
                     'lockstep on simulated time; write results.csv, results.png and '
                     "summary.json. Without options: the lesson's study (40 s at 500 Hz, "
                     'plant change at t = 20 s).')
-    parser.add_argument('--params-file', type=Path, metavar='FILE',
+    parser.add_argument('--params-file', type=Path, metavar='FILE', action='append',
                         help='ROS 2 parameter file (sections per node name with '
-                             'ros__parameters), e.g. config/lesson_study.yaml')
+                             'ros__parameters), e.g. config/lesson_study.yaml; may be given '
+                             'more than once, later files override earlier ones')
     parser.add_argument('--duration', type=real(above=0.0), metavar='SECONDS',
                         help='simulated seconds (default: lockstep_clock duration in the '
                              f'file, else {DEFAULT_DURATION:g})')
