@@ -43,4 +43,4 @@ controller:
 
 lockstep_clock:
   ros__parameters:
-    duration: 60.0
+    duration: 120.0

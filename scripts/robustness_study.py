@@ -49,7 +49,8 @@ def run(output: Path) -> dict[str, dict]:
 
 def table(output: Path, summaries: dict[str, dict]) -> str:
     """Return the outcome as a Markdown table."""
-    lines = ['| law | bounded | diverged at | RMS error, t >= 30 s | k_y range | k_r range |',
+    lines = ['| law | bounded over the run | diverged at | RMS error, t >= 30 s | k_y range '
+             '| k_r range |',
              '| --- | --- | --- | --- | --- | --- |']
     for name, summary in summaries.items():
         columns = read_csv(output / name / 'results.csv')
@@ -58,12 +59,13 @@ def table(output: Path, summaries: dict[str, dict]) -> str:
         rms = summary['rms_tracking_error']
         label = 'unmodified law' if VARIANTS[name] is None else VARIANTS[name]
         diverged = summary['diverged_at']
-        ranges = [f"[{finite[k].min():.3g}, {finite[k].max():.3g}]"
+        ranges = [f'[{finite[k].min():.3g}, {finite[k].max():.3g}]'
                   + (' until it diverged' if diverged is not None else '')
                   for k in ('gain_y', 'gain_r')]
         lines.append(f"| {label} | {'no' if summary['diverged'] else 'yes'} | "
                      f"{'-' if diverged is None else f'{diverged:.1f} s'} | "
-                     f"{'-' if rms is None else f'{rms:.3f}'} | {ranges[0]} | {ranges[1]} |")
+                     f"{'-' if rms is None or diverged is not None else f'{rms:.3f}'} | "
+                     f'{ranges[0]} | {ranges[1]} |')
     return '\n'.join(lines) + '\n'
 
 
@@ -98,8 +100,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--output-dir', type=Path, default=REPO / 'results' / 'robustness')
     parser.add_argument('--docs', type=Path, default=REPO / 'docs')
+    parser.add_argument('--reuse', action='store_true',
+                        help='draw and tabulate the results already in --output-dir')
     options = parser.parse_args()
-    summaries = run(options.output_dir)
+    if options.reuse:
+        summaries = {name: json.loads((options.output_dir / name / 'summary.json').read_text())
+                     for name in VARIANTS}
+    else:
+        summaries = run(options.output_dir)
     text = table(options.output_dir, summaries)
     (options.docs / 'robustness_study.md').write_text(
         '# Robustness study (scripts/robustness_study.py)\n\n' + text, encoding='utf-8')

@@ -50,3 +50,12 @@ def test_the_core_has_each_concept_in_a_file_named_after_it():
     assert CORE_MODULES == ['adaptive_law', 'control_limits', 'controller', 'discretization',
                             'excitation', 'matching', 'plant', 'reference_model',
                             'reference_signal', 'sample_period', 'validation']
+
+
+def test_a_runs_own_domain_is_never_the_environments(monkeypatch):
+    from direct_str_ros.tools import domain
+    first = domain.take_free_domain()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(first))
+    second = domain.take_free_domain()
+    assert second != first
+    assert domain.take_free_domain() == second  # held: the same one again

@@ -179,12 +179,16 @@ def test_excitation_of_a_constant_regressor_is_zero():
     assert level == pytest.approx(0.0, abs=1e-12)
 
 
-def test_excitation_of_a_sinusoidal_output_against_a_constant_reference():
-    # y = sin(w t) over whole periods, r = 1: (1/T) int phi phi^T = [[1/2, 0], [0, 1]]
+@pytest.mark.parametrize('sinusoidal', ['reference', 'output'])
+def test_excitation_of_a_sinusoid_against_a_constant(sinusoidal):
+    # one of y, r = sin(w t) over whole periods, the other 1:
+    # (1/T) int phi phi^T = diag(1/2, 1) or diag(1, 1/2), smallest eigenvalue 1/2
     w, dt, ticks = 2.0 * math.pi, 0.001, 2000  # a window of two periods
     ring, window = excitation_buffers(ticks)
     for k in range(3 * ticks):
-        level = excitation_update(ring, window, math.sin(w * k * dt), 1.0, dt)
+        wave = math.sin(w * k * dt)
+        y, r = (1.0, wave) if sinusoidal == 'reference' else (wave, 1.0)
+        level = excitation_update(ring, window, y, r, dt)
     assert level == pytest.approx(0.5, abs=1e-9)
 
 

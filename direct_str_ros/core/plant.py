@@ -340,6 +340,12 @@ class FirstOrderPlant:
         """
         if t_end < t_start:
             raise ValueError(f'interval end {t_end!r} is before its start {t_start!r}')
+        # A diverging loop overflows the state to inf and NaN, which the nodes report;
+        # NumPy's warning about every such operation would only repeat it on stderr.
+        with np.errstate(over='ignore', invalid='ignore'):
+            return self._advance(u, t_start, t_end)
+
+    def _advance(self, u: float, t_start: float, t_end: float) -> float:
         c = self._config
         index = schedule_index(c.schedule_times, t_start)
         inside = index + 1 < len(c.schedule_times) and c.schedule_times[index + 1] < t_end

@@ -25,6 +25,13 @@ class ParameterError(ValueError):
         super().__init__(f"parameter '{name}' = {value!r} is invalid: {rule}")
 
 
+def _as_float(name: str, value: float) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, 'must be a number') from None
+
+
 def require_finite(name: str, value: float) -> float:
     """
     Return ``value`` as a float if it is finite, else raise :class:`ParameterError`.
@@ -33,10 +40,7 @@ def require_finite(name: str, value: float) -> float:
     :param value: the value to check
     :return: ``float(value)``
     """
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, 'must be a number') from None
+    number = _as_float(name, value)
     if not math.isfinite(number):
         raise ParameterError(name, value, 'must be finite')
     return number
@@ -52,10 +56,7 @@ def require_number(name: str, value: float) -> float:
     :param value: the value to check
     :return: ``float(value)``
     """
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, 'must be a number') from None
+    number = _as_float(name, value)
     if math.isnan(number):
         raise ParameterError(name, value, 'must not be NaN')
     return number

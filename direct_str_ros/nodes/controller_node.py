@@ -111,10 +111,10 @@ class ControllerNode(SampledNode):
             'The gradient term is divided by 1 + normalization*(y^2 + r^2).',
             constraints='finite, >= 0'))
         for gain in ('gain_y', 'gain_r'):
-            declare(f'{gain}_min', law.gain_y_min, describe(
+            declare(f'{gain}_min', getattr(law, f'{gain}_min'), describe(
                 f'Lower bound of {gain} (projection); -inf for none.',
                 constraints=f'not NaN, < {gain}_max'))
-            declare(f'{gain}_max', law.gain_y_max, describe(
+            declare(f'{gain}_max', getattr(law, f'{gain}_max'), describe(
                 f'Upper bound of {gain} (projection); inf for none.',
                 constraints=f'not NaN, > {gain}_min'))
         declare('anti_windup', law.anti_windup, describe(

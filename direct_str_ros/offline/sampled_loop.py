@@ -23,7 +23,7 @@ from direct_str_ros.core.controller import (
     controller_update, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y, LAST_CONTROL)
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers
-from direct_str_ros.core.plant import measure, measurement_noise, PlantConfig, plant_step
+from direct_str_ros.core.plant import measure, measurement_noise, plant_step, PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count

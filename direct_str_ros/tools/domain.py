@@ -39,14 +39,19 @@ def take_free_domain() -> int:
     """
     Take the first domain id no other run holds, and hold it until the process exits.
 
-    A process holds one domain: asked again, it returns the one it holds.
+    Never the domain of the environment's ``ROS_DOMAIN_ID`` (where other things run); asked
+    again, the process gets a domain it already holds.
 
     :return: the id
     :raises NoFreeDomain: if every id is held
     """
-    if _held:
-        return _held[0][0]
+    current = os.environ.get('ROS_DOMAIN_ID', '')
+    for domain, _ in _held:
+        if str(domain) != current:
+            return domain
     for domain in DOMAINS:
+        if str(domain) == current:
+            continue
         handle = open(lock_path(domain), 'w')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
