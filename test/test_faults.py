@@ -17,6 +17,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from direct_str_ros.core.discretization import zoh_step
+from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.nodes.plant_node import PlantNode
@@ -330,6 +331,15 @@ def test_9_an_input_timeout_that_disables_stale_detection_is_refused(ros):
     assert not result.successful and 'must be <= 10 s' in result.reason
     result = node.set_parameters([Parameter('rate_hz', value=1.0e-6)])[0]
     assert not result.successful and result.reason.startswith("parameter 'rate_hz'")
+    result = node.set_parameters([Parameter('magnitude_limit', value=1.0e300)])[0]
+    assert not result.successful and 'must be <= 1e+12' in result.reason
+
+
+def test_9_a_stall_timeout_that_disables_stall_detection_is_refused(ros):
+    with pytest.raises(ParameterError, match="'stall_timeout' = 1000000000000.0 is invalid: "
+                                             'must be <= 3600'):
+        ros.node(LockstepClock(context=ros.context, parameter_overrides=[
+            Parameter('stall_timeout', value=1.0e12)]))
 
 
 # -- 10. The schedule can be changed the way ros2 param load does it ------------------------

@@ -86,6 +86,8 @@ RUNTIME = [
      'must be > 0'),
     (ControllerNode, 'controller', {'magnitude_limit': float('nan')}, 'magnitude_limit', 1e6,
      'must be finite'),
+    (ControllerNode, 'controller', {'magnitude_limit': 1e300}, 'magnitude_limit', 1e6,
+     'must be <= 1e+12'),
     (ControllerNode, 'controller', {'gain_store': '/tmp/x.json'}, 'gain_store', '',
      'read-only'),
     (PlantNode, 'plant', {'schedule_b': [1.2, 0.0]}, 'schedule_b', [1.2, 0.8], 'nonzero'),

@@ -45,6 +45,8 @@ OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation'
            '~/saturation')
 #: Above this fraction of saturated ticks in a report period, the controller WARNs.
 SATURATION_WARN_FRACTION = 0.25
+#: The largest ``magnitude_limit`` accepted.
+MAX_MAGNITUDE_LIMIT = 1.0e12
 
 
 class ControllerNode(SampledNode):
@@ -137,7 +139,7 @@ class ControllerNode(SampledNode):
             'Freeze adaptation while ~/excitation is below excitation_threshold.'))
         declare('magnitude_limit', 1.0e6, describe(
             'A gain or control beyond this magnitude (or not finite) reports ERROR: the loop '
-            'is diverging.', constraints='> 0, finite'))
+            'is diverging.', constraints='0 < magnitude_limit <= 1e12'))
         declare('gain_store', '', describe(
             'File the gains are saved to and resumed from at start; empty: none.',
             read_only=True, constraints='its directory must exist and be writable'))
@@ -166,6 +168,10 @@ class ControllerNode(SampledNode):
                                       values['excitation_threshold'],
                                       values['freeze_on_low_excitation'])
         magnitude = require_positive('magnitude_limit', values['magnitude_limit'])
+        if magnitude > MAX_MAGNITUDE_LIMIT:
+            raise ParameterError('magnitude_limit', magnitude,
+                                 f'must be <= {MAX_MAGNITUDE_LIMIT:g} (a larger one all but '
+                                 'switches off the detection of a diverging loop)')
         store = values['gain_store']
         if store:
             directory = Path(store).parent

@@ -27,7 +27,7 @@ from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.parameters import describe
-from direct_str_ros.nodes.qos import LOCKSTEP_QOS
+from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -43,6 +43,8 @@ SampleCallback = Callable[[str, int, float], None]
 
 #: Exit code of the executable when the run failed (stalled, or a second publisher).
 FAILED = 1
+#: The longest ``stall_timeout`` accepted, wall seconds.
+MAX_STALL_TIMEOUT = 3600.0
 
 
 class LockstepClock(Node):
@@ -69,7 +71,7 @@ class LockstepClock(Node):
             read_only=True, constraints='> 0, <= stall_timeout'))
         self.declare_parameter('stall_timeout', 30.0, describe(
             'Wall seconds without a completed tick before the run is given up (the '
-            'executable then exits with 1).', read_only=True, constraints='> 0'))
+            'executable then exits with 1).', read_only=True, constraints='0 < it <= 3600'))
         self.declare_parameter('report_period', 5.0, describe(
             'Wall seconds between the log lines that say what a waiting run waits for.',
             read_only=True, constraints='> 0'))
@@ -93,7 +95,8 @@ class LockstepClock(Node):
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
         for topic in self._counts:
-            self.create_subscription(Float64, topic, self._receiver(topic), LOCKSTEP_QOS)
+            self.create_subscription(Float64, topic, self._receiver(topic), LOCKSTEP_QOS,
+                                     qos_overriding_options=OVERRIDES)
         self._diagnostics = DiagnosticsPublisher(self)
         self._diagnostics_pub = self._diagnostics.publisher
         self._started = time.monotonic()
@@ -115,6 +118,10 @@ class LockstepClock(Node):
             raise ParameterError('duration', duration, 'must be >= 0 (0 = no end)')
         self._last_tick = tick_count(duration, rate) if duration > 0.0 else None
         self._stall_timeout = require_positive('stall_timeout', get('stall_timeout').value)
+        if self._stall_timeout > MAX_STALL_TIMEOUT:
+            raise ParameterError('stall_timeout', self._stall_timeout,
+                                 f'must be <= {MAX_STALL_TIMEOUT:g} s (a longer one all but '
+                                 'switches off the detection of a stalled run)')
         self._retry_period = require_positive('retry_period', get('retry_period').value)
         if self._retry_period > self._stall_timeout:
             raise ParameterError('retry_period', self._retry_period,
