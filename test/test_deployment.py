@@ -16,6 +16,7 @@ from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_g
 from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.scenario import NODES
 from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
+import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
@@ -220,9 +221,12 @@ def test_a_killed_controller_resumes_the_gains_it_had(ros, processes, tmp_path):
     published = list(driver.received['controller/gain_r'])
     settings = GainSettings(1, 1.5, 1.5, '')
     stored_y, stored_r = load_gains(store, settings)
-    # the store holds gains the controller published within about one store period
-    # (0.2 s, 20 samples at 100 Hz) before it was killed; allow for scheduling delays
-    assert stored_r in published[-100:]
+    # The store holds the gains of at most one store period (0.2 s, 20 ticks at 100 Hz)
+    # before the kill: within what the gain moved over the last ticks seen (50, for
+    # scheduling delays and for samples that were still in flight when it was killed).
+    moved = float(np.abs(np.diff(published[-51:])).sum())
+    assert abs(stored_r - published[-1]) <= moved + 1e-12
+    assert moved < 0.5 * abs(published[-1])  # and that is close: the gain moves slowly
     restarted = start_node('controller', *controller_args)
     processes.append(restarted)
     lines = read_until(restarted.stdout, lambda line: 'resumed' in line, timeout=60.0)

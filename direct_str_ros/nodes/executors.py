@@ -166,6 +166,11 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: B902 (only to tell Ctrl-C during the start from a failure)
+        if context.ok():
+            raise
+        # Ctrl-C while the node was being built: rclpy shut the context down under it, and
+        # whatever it was creating failed. That is an interruption, not an error.
     finally:
         if executor is not None:
             executor.shutdown()
