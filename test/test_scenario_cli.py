@@ -1,6 +1,7 @@
 """``run_scenario`` from the command line: results files, summary, and refused input."""
 
 import json
+from pathlib import Path
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, simulate
@@ -65,3 +66,34 @@ def test_bad_parameter_file_is_refused_with_the_reason(tmp_path, capsys, text, m
 def test_missing_parameter_file_is_refused(tmp_path, capsys):
     assert main(['--params-file', str(tmp_path / 'nope.yaml')]) == 2
     assert 'cannot read parameter file' in capsys.readouterr().err
+
+
+ROBUSTNESS = Path(__file__).resolve().parents[1] / 'config'
+
+
+@pytest.mark.parametrize('variant', [None, 'sigma', 'e_modification', 'projection',
+                                     'dead_zone', 'normalization'])
+def test_the_robustness_files_run_as_the_readme_shows(tmp_path, capsys, variant):
+    files = ['--params-file', str(ROBUSTNESS / 'robustness_study.yaml')]
+    if variant is not None:
+        files += ['--params-file', str(ROBUSTNESS / 'robustness' / f'{variant}.yaml')]
+    assert main([*files, '--duration', '0.5', '--output-dir', str(tmp_path), '--quiet',
+                 '--no-plot']) == 0
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['ideal_gains'][0]['gain_y'] == -1.0  # Rohrs' plant 2/(s+1), model 3/(s+3)
+    assert summary['samples'] == 250
+
+
+def test_a_later_params_file_overrides_an_earlier_one(tmp_path):
+    first = tmp_path / 'a.yaml'
+    first.write_text('controller:\n  ros__parameters:\n    gamma_y: 3.0\n    gamma_r: 2.0\n')
+    second = tmp_path / 'b.yaml'
+    second.write_text('controller:\n  ros__parameters:\n    gamma_y: 0.5\n')
+    out = tmp_path / 'out'
+    assert main(['--params-file', str(first), '--params-file', str(second), '--rate', '200',
+                 '--duration', '1', '--output-dir', str(out), '--quiet', '--no-plot']) == 0
+    columns = read_csv(out / 'results.csv')
+    offline = simulate(Scenario(rate_hz=200.0, duration=1.0,
+                                law=AdaptiveLawConfig(gamma_y=0.5, gamma_r=2.0)))
+    assert (columns['gain_y'] == offline['gain_y']).all()
+    assert (columns['gain_r'] == offline['gain_r']).all()
