@@ -26,7 +26,8 @@ SCENARIOS = {
                           schedule_b=[2.0, 1.5], actuator_natural_frequency=15.13,
                           actuator_damping_ratio=0.99, output_disturbance_amplitude=0.1,
                           output_disturbance_frequency=16.1, output_noise_stddev=0.01,
-                          noise_seed=3, input_disturbance=0.05),
+                          noise_seed=3, input_disturbance=0.05, measurement_delay=2,
+                          measurement_dropout=0.25),
         law=AdaptiveLawConfig(leakage='sigma', leakage_gain=0.1, dead_zone=0.01,
                               normalization=0.5, gain_y_min=-2.0, gain_y_max=0.5),
         limits=ControlLimitsConfig(control_min=-1.0, control_max=1.5,
@@ -43,8 +44,11 @@ def test_compiled_loop_is_bit_identical_to_the_pure_python_loop(name):
     reference, compiled = simulate(scenario), simulate_compiled(scenario)
     assert set(compiled) == set(reference)
     for column, values in reference.items():
-        assert np.all(np.isfinite(values)), column
-        assert np.array_equal(compiled[column], values), column
+        # lost measurements are published as NaN; nothing else may be non-finite
+        lossy = column in ('plant_output', 'tracking_error') and \
+            scenario.plant.measurement_dropout > 0.0
+        assert lossy or np.all(np.isfinite(values)), column
+        assert np.array_equal(compiled[column], values, equal_nan=lossy), column
 
 
 @pytest.mark.parametrize('waveform', WAVEFORMS)

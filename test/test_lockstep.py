@@ -54,7 +54,8 @@ def test_every_plant_and_law_option_runs_on_the_nodes_bit_identical_to_the_offli
              'schedule_b': [2.0, 1.5], 'actuator_natural_frequency': 15.13,
              'actuator_damping_ratio': 0.99, 'output_disturbance_amplitude': 0.1,
              'output_disturbance_frequency': 16.1, 'output_noise_stddev': 0.01,
-             'noise_seed': 3, 'input_disturbance': 0.05}
+             'noise_seed': 3, 'input_disturbance': 0.05, 'measurement_delay': 3,
+             'measurement_dropout': 0.2}
     law = {'leakage': 'sigma', 'leakage_gain': 0.1, 'dead_zone': 0.01, 'normalization': 0.5,
            'gain_y_min': -2.0, 'gain_y_max': 0.5}
     limits = {'control_min': -1.0, 'control_max': 1.5, 'control_rate_limit': 50.0}
@@ -63,8 +64,9 @@ def test_every_plant_and_law_option_runs_on_the_nodes_bit_identical_to_the_offli
     offline = simulate(Scenario(duration=2.0, plant=PlantConfig(**plant),
                                 law=AdaptiveLawConfig(**law),
                                 limits=ControlLimitsConfig(**limits)))
+    assert np.isnan(run.columns['plant_output']).sum() > 50  # the channel lost samples
     for name, values in run.columns.items():
-        assert np.array_equal(values, offline[name]), name
+        assert np.array_equal(values, offline[name], equal_nan=True), name
 
 
 def test_bad_scenario_configuration_is_refused_with_the_reason():

@@ -142,3 +142,28 @@ def test_the_plants_cached_actuator_steps_equal_the_plain_function_bit_for_bit()
         expected = advance_with_actuator(config.schedule_times, config.schedule_a,
                                          config.schedule_b, 15.0, 1.0, state, u + 0.1, t0, t1)
         assert plant.advance(u, t0, t1) == expected, k
+
+
+def test_the_channel_delays_by_whole_ticks_and_loses_samples_reproducibly():
+    delayed = FirstOrderPlant(PlantConfig(measurement_delay=3))
+    published = [delayed.channel(float(k), k) for k in range(1, 9)]
+    assert published == [0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    lossy = FirstOrderPlant(PlantConfig(measurement_dropout=0.3, noise_seed=5))
+    published = [lossy.channel(1.0, k) for k in range(1, 10001)]
+    lost = sum(math.isnan(value) for value in published)
+    assert 2800 < lost < 3200
+    again = FirstOrderPlant(PlantConfig(measurement_dropout=0.3, noise_seed=5))
+    assert [math.isnan(again.channel(1.0, k)) for k in range(1, 10001)] == \
+        [math.isnan(value) for value in published]
+
+
+@pytest.mark.parametrize('kwargs, name', [
+    ({'measurement_delay': -1}, 'measurement_delay'),
+    ({'measurement_delay': 2.5}, 'measurement_delay'),
+    ({'measurement_dropout': 1.0}, 'measurement_dropout'),
+    ({'measurement_dropout': -0.1}, 'measurement_dropout'),
+])
+def test_invalid_channel_settings_are_refused(kwargs, name):
+    with pytest.raises(ParameterError) as caught:
+        PlantConfig(**kwargs)
+    assert caught.value.name == name

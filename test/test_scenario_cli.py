@@ -97,3 +97,16 @@ def test_a_later_params_file_overrides_an_earlier_one(tmp_path):
                                 law=AdaptiveLawConfig(gamma_y=0.5, gamma_r=2.0)))
     assert (columns['gain_y'] == offline['gain_y']).all()
     assert (columns['gain_r'] == offline['gain_r']).all()
+
+
+def test_a_lossy_delayed_channel_is_a_result_with_its_losses_counted(tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text('plant:\n  ros__parameters:\n    measurement_delay: 5\n'
+                      '    measurement_dropout: 0.3\n    noise_seed: 11\n')
+    out = tmp_path / 'out'
+    assert main(['--params-file', str(params), '--rate', '100', '--duration', '30',
+                 '--output-dir', str(out), '--quiet', '--no-plot']) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['diverged'] is False
+    assert 700 < summary['lost_measurements'] < 1100  # 30% of 3000
+    assert summary['rms_tracking_error'] is not None and summary['rms_tracking_error'] > 0

@@ -7,9 +7,10 @@ every schedule breakpoint inside the step (:func:`advance_output`), so the simul
 exact for any sample rate.
 """
 
+from collections import deque
 from dataclasses import dataclass
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
 from direct_str_ros.core.validation import (
@@ -173,6 +174,19 @@ def measurement_noise(seed: int, tick: int) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
+def dropout_draw(seed: int, tick: int) -> float:
+    """
+    Return the uniform draw in [0, 1) that decides whether a tick's measurement is lost.
+
+    Counter-based like :func:`measurement_noise` (from another stream of the same seed).
+
+    :param seed: the seed, >= 0
+    :param tick: the tick index
+    :return: the draw; the sample is lost when it is below ``measurement_dropout``
+    """
+    return (_splitmix64(((seed << 33) ^ tick) + 0x5DEECE66D) >> 11) * 2.0 ** -53
+
+
 def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float], y: float,
                    u: float, t_start: float, t_end: float) -> float:
     """
@@ -204,6 +218,10 @@ def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float
         index += 1
 
 
+#: The longest measurement delay accepted, ticks.
+MAX_MEASUREMENT_DELAY = 100000
+
+
 class ScheduleLengthError(ParameterError):
     """The schedule's arrays are each valid but have different lengths."""
 
@@ -232,6 +250,8 @@ class PlantConfig:
     output_noise_stddev: float = 0.0
     noise_seed: int = 0
     input_disturbance: float = 0.0
+    measurement_delay: int = 0
+    measurement_dropout: float = 0.0
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
@@ -266,9 +286,17 @@ class PlantConfig:
         object.__setattr__(self, 'actuator_damping_ratio', damping)
         for name in ('output_disturbance_amplitude', 'input_disturbance'):
             object.__setattr__(self, name, require_finite(name, getattr(self, name)))
-        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) or \
-                self.noise_seed < 0:
-            raise ParameterError('noise_seed', self.noise_seed, 'must be a whole number >= 0')
+        for name in ('noise_seed', 'measurement_delay'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ParameterError(name, value, 'must be a whole number >= 0')
+        if self.measurement_delay > MAX_MEASUREMENT_DELAY:
+            raise ParameterError('measurement_delay', self.measurement_delay,
+                                 f'must be <= {MAX_MEASUREMENT_DELAY} ticks')
+        dropout = require_finite('measurement_dropout', self.measurement_dropout)
+        if not 0.0 <= dropout < 1.0:
+            raise ParameterError('measurement_dropout', dropout, 'must be in [0, 1)')
+        object.__setattr__(self, 'measurement_dropout', dropout)
         # Last, so that this error means every array is right on its own (see
         # ScheduleLengthError).
         for name, values in (('schedule_a', a), ('schedule_b', b)):
@@ -304,6 +332,7 @@ class FirstOrderPlant:
         # The actuator's exact step costs about a millisecond in CPython; a lockstep run has
         # only a handful of distinct step lengths, so the steps are kept by (a, b, h).
         self._steps: dict[tuple[float, float, float], np.ndarray] = {}
+        self._delayed: Optional[deque] = None
 
     @property
     def config(self) -> PlantConfig:
@@ -365,6 +394,31 @@ class FirstOrderPlant:
             c.schedule_times, c.schedule_a, c.schedule_b, c.actuator_natural_frequency,
             c.actuator_damping_ratio, c.input_disturbance, self._state, u, t_start, t_end)
         return float(self._state[0])
+
+    def channel(self, measurement: float, tick: int) -> float:
+        """
+        Pass a measurement through the simulated channel: delayed, and perhaps lost.
+
+        The value published at tick ``k`` is the measurement of tick ``k - measurement_delay``
+        (the initial output before that), or NaN when the channel lost it (probability
+        ``measurement_dropout``): NaN keeps the lockstep protocol's one sample per tick, and
+        a receiver holds its last good value and counts the loss.
+
+        :param measurement: this tick's measurement
+        :param tick: the tick index (from 1)
+        :return: what the plant publishes
+        """
+        c = self._config
+        delay = c.measurement_delay
+        if delay:
+            if self._delayed is None or self._delayed.maxlen != delay + 1:
+                self._delayed = deque([c.initial_output] * (delay + 1), maxlen=delay + 1)
+            self._delayed.append(measurement)
+            measurement = self._delayed[0]
+        if c.measurement_dropout > 0.0 and \
+                dropout_draw(c.noise_seed, tick) < c.measurement_dropout:
+            return math.nan
+        return measurement
 
     def measured(self, t: float, tick: int) -> float:
         """

@@ -62,6 +62,13 @@ class PlantNode(SampledNode):
             'Seed of the output noise.', constraints='>= 0'))
         self.declare_parameter('input_disturbance', 0.0, describe(
             'A constant added to the control u before the plant.', constraints='finite'))
+        self.declare_parameter('measurement_delay', 0, describe(
+            'Simulated channel: the output published at tick k is the measurement of tick '
+            'k - measurement_delay (the initial output before that).',
+            constraints='whole number, 0 <= it <= 100000'))
+        self.declare_parameter('measurement_dropout', 0.0, describe(
+            'Simulated channel: the probability that a tick\'s measurement is lost, published '
+            'as NaN (seeded by noise_seed, reproducible).', constraints='0 <= it < 1'))
         self._plant: Optional[FirstOrderPlant] = None
         self._time = 0.0
         self._staged: Optional[str] = None
@@ -82,7 +89,8 @@ class PlantNode(SampledNode):
                 'initial_output', 'schedule_times', 'schedule_a', 'schedule_b',
                 'actuator_natural_frequency', 'actuator_damping_ratio',
                 'output_disturbance_amplitude', 'output_disturbance_frequency',
-                'output_noise_stddev', 'noise_seed', 'input_disturbance')})
+                'output_noise_stddev', 'noise_seed', 'input_disturbance', 'measurement_delay',
+                'measurement_dropout')})
         except ScheduleLengthError as error:
             if self._plant is None:
                 raise
@@ -125,7 +133,8 @@ class PlantNode(SampledNode):
         u = 0.0 if control is None or self._watchdog else control
         self._plant.advance(u, self._time, time)
         self._time = time
-        return (self._plant.measured(time, self.ticks + 1),)
+        tick = self.ticks + 1
+        return (self._plant.channel(self._plant.measured(time, tick), tick),)
 
     def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """

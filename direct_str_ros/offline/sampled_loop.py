@@ -23,7 +23,8 @@ from direct_str_ros.core.controller import (
     controller_update, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y, LAST_CONTROL)
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers
-from direct_str_ros.core.plant import measure, measurement_noise, plant_step, PlantConfig
+from direct_str_ros.core.plant import (
+    dropout_draw, measure, measurement_noise, plant_step, PlantConfig)
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
@@ -52,7 +53,8 @@ class Scenario:
 def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float, float, float],
               plant_times: Sequence[float], plant_a: Sequence[float], plant_b: Sequence[float],
               plant_state: np.ndarray, plant_extra: tuple[float, float, float, float, float],
-              noise: np.ndarray, model_a: float, model_b: float, model_initial: float,
+              noise: np.ndarray, delayed: np.ndarray, dropped: np.ndarray,
+              model_a: float, model_b: float, model_initial: float,
               law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
               state: np.ndarray, ring: np.ndarray, window: np.ndarray) -> None:
     """
@@ -71,6 +73,9 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param plant_extra: ``(actuator wn, damping, input disturbance, output disturbance
         amplitude, its frequency)``
     :param noise: the measurement noise of each tick, scaled (zeros for none)
+    :param delayed: the channel's delay line, ``measurement_delay + 1`` slots holding the
+        initial output (updated in place)
+    :param dropped: 1.0 for each tick whose measurement the channel loses, else 0.0
     :param model_a: the reference model's ``a_m``
     :param model_b: the reference model's ``b_m``
     :param model_initial: the model output at t = 0
@@ -87,7 +92,9 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         plant_extra
     period = seconds(step_ns)
     y_m, u = model_initial, 0.0
-    r_prev = y_prev = m_prev = 0.0
+    r_prev = m_prev = 0.0
+    delay = delayed.shape[0] - 1
+    y_good = math.nan  # the last good measurement the controller holds
     for k in range(1, out.shape[0] + 1):
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
@@ -96,16 +103,23 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         plant_state[0] = plant_step(plant_times, plant_a, plant_b, natural_frequency, damping,
                                     input_disturbance, plant_state, u, previous, now)
         y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
-        if k == 1:
-            u = state[LAST_CONTROL]
+        if delay > 0:  # the channel: the measurement of tick k - delay
+            delayed[k % (delay + 1)] = y
+            y = delayed[(k - delay) % (delay + 1)]
+        if dropped[k - 1] > 0.0:
+            y = math.nan
+        if k == 1 or math.isnan(y_good):
+            u = state[LAST_CONTROL]  # safe_control: no good measurement yet
         else:
             u, _, _, _, _ = controller_update(
-                law, limits, excitation, state, ring, window, y_prev, r_prev, m_prev,
+                law, limits, excitation, state, ring, window, y_good, r_prev, m_prev,
                 clamp_integration_step(period, period), True)
         row = out[k - 1]
         row[0], row[1], row[2], row[3] = now, r, y, y_m
         row[4], row[5], row[6], row[7] = y - y_m, u, state[GAIN_Y], state[GAIN_R]
-        r_prev, y_prev, m_prev = r, y, y_m
+        r_prev, m_prev = r, y_m
+        if not math.isnan(y):
+            y_good = y
 
 
 #: ``loop(out, ...)``: :func:`run_ticks` itself or a compiled copy of it.
@@ -138,11 +152,17 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     if plant.output_noise_stddev > 0.0:
         noise[:] = [plant.output_noise_stddev * measurement_noise(plant.noise_seed, k)
                     for k in range(1, ticks + 1)]
+    dropped = np.zeros(ticks)
+    if plant.measurement_dropout > 0.0:
+        dropped[:] = [dropout_draw(plant.noise_seed, k) < plant.measurement_dropout
+                      for k in range(1, ticks + 1)]
+    delayed = np.full(plant.measurement_delay + 1, plant.initial_output)
     extra = (plant.actuator_natural_frequency, plant.actuator_damping_ratio,
              plant.input_disturbance, plant.output_disturbance_amplitude,
              plant.output_disturbance_frequency)
     loop(out, step_ns, scenario.reference.arguments(), *schedule,
-         np.array([plant.initial_output, 0.0, 0.0]), extra, noise, model.a_m, model.b_m,
+         np.array([plant.initial_output, 0.0, 0.0]), extra, noise, delayed, dropped,
+         model.a_m, model.b_m,
          model.initial_output, law.settings(), scenario.limits.limits(),
          scenario.excitation.settings(), state, ring, window)
     return {name: out[:, index] for index, name in enumerate(COLUMNS)}

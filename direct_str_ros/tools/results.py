@@ -6,6 +6,8 @@ the summary (RMS error, final gains, divergence) is accumulated on the way, and 
 decimated copy (at most :data:`PLOT_POINTS` rows) is kept for the figure, so memory stays
 flat for any duration. A run diverges when a published value stops being finite or exceeds
 :data:`DIVERGENCE_LIMIT` in magnitude; that is a result, reported with its time, not an error.
+A measurement the plant's channel lost (``measurement_dropout``: NaN on ``plant_output``) is
+missing, not divergent: it is counted and left out of the RMS.
 """
 
 from collections import deque
@@ -113,6 +115,8 @@ class ResultsStream:
         self._squares = 0.0
         self._count = 0
         self.rows = 0
+        #: rows whose measurement was lost (NaN plant_output): left out of the RMS
+        self.missing = 0
         self.last: Optional[tuple] = None
         self.diverged_at: Optional[float] = None
         self.diverged_because: Optional[str] = None
@@ -129,12 +133,16 @@ class ResultsStream:
         self.rows += 1
         self.last = tuple(row)
         time, error = row[0], row[4]
-        if time >= self._rms_from:
+        if math.isnan(row[2]):
+            self.missing += 1  # a measurement the plant's channel lost (published as NaN)
+        elif time >= self._rms_from:
             self._squares += error * error
             self._count += 1
         if self.diverged_at is None:
             for name in ('plant_output', 'control', 'gain_y', 'gain_r'):
                 value = row[COLUMNS.index(name)]
+                if name == 'plant_output' and math.isnan(value):
+                    continue  # lost, not diverged
                 if not abs(value) <= DIVERGENCE_LIMIT:
                     self.diverged_at = time
                     self.diverged_because = f'{name} = {value!r} at t = {time:g} s'
@@ -203,6 +211,7 @@ class ResultsStream:
             'divergence': self.diverged_because,
             'divergence_limit': DIVERGENCE_LIMIT,
             'samples': self.rows,
+            'lost_measurements': self.missing,
             'duration': finite(last[0]),
         }
 
