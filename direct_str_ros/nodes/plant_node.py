@@ -67,7 +67,7 @@ class PlantNode(SampledNode):
             'k - measurement_delay (the initial output before that).',
             constraints='whole number, 0 <= it <= 100000'))
         self.declare_parameter('measurement_dropout', 0.0, describe(
-            'Simulated channel: the probability that a tick\'s measurement is lost, published '
+            "Simulated channel: the probability that a tick's measurement is lost, published "
             'as NaN (seeded by noise_seed, reproducible).', constraints='0 <= it < 1'))
         self._plant: Optional[FirstOrderPlant] = None
         self._time = 0.0
