@@ -1,9 +1,11 @@
 """Tick phase (``tick_offset``) and the per-tick timing log used by the benchmark."""
 
+from direct_str_ros.core.reference_signal import ReferenceSignal, ReferenceSignalConfig
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.plant_node import PlantNode
+from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.tick_log import load, TickLog
-from helpers import advance_clock, Driver, sim_params
+from helpers import advance_clock, Driver, sim_params, spin_until
 import numpy as np
 import pytest
 from rclpy.exceptions import ParameterException
@@ -72,3 +74,37 @@ def test_rate_change_keeps_the_phase_rule(ros):
     result = plant.set_parameters([Parameter('rate_hz', value=200.0)])[0]
     assert not result.successful
     assert 'tick_offset' in result.reason
+
+
+def test_nodes_started_apart_count_from_the_same_start_time(ros):
+    # Two generators started at different moments with the same start_time publish the same
+    # command at the same instant; neither ticks before it.
+    first = ros.node(ReferenceGeneratorNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, start_time=0.5)))
+    driver = ros.node(Driver(ros.context, listen_to=('reference', '/second/reference')))
+    executor = ros.executor(first, driver)
+    driver.publish_time(300_000_000)  # 0.3 s: the second starts here
+    spin_until(executor, lambda: first.get_clock().now().nanoseconds == 300_000_000,
+               what='the clock to reach 0.3 s')
+    second = ros.node(ReferenceGeneratorNode(
+        context=ros.context, namespace='second',
+        parameter_overrides=sim_params(rate_hz=100.0, start_time=0.5)))
+    executor.add_node(second)
+    assert first.ticks == second.ticks == 0
+    for k in range(50, 53):  # 0.50, 0.51, 0.52 s
+        advance_clock(executor, driver, first, k * 10_000_000)
+        if second.ticks < first.ticks:
+            advance_clock(executor, driver, second, k * 10_000_000)
+    signal = ReferenceSignal(ReferenceSignalConfig())
+    assert first.ticks == second.ticks == 3
+    spin_until(executor, lambda: all(len(v) >= 3 for v in driver.received.values()),
+               what='samples of both')
+    expected = [signal.value(t) for t in (0.0, 0.01, 0.02)]
+    assert driver.received['reference'][:3] == expected
+    assert driver.received['/second/reference'][:3] == expected
+
+
+def test_start_time_is_refused_in_lockstep(ros):
+    with pytest.raises((ParameterError, ParameterException), match='must be 0 in lockstep'):
+        ros.node(PlantNode(context=ros.context, parameter_overrides=sim_params(
+            lockstep=True, start_time=5.0)))

@@ -74,6 +74,12 @@ def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
         'k/rate_hz + tick_offset of its clock, so nodes in a chain can be phased (the '
         'controller just after the plant publishes) to shorten the sensor-to-actuation '
         'latency.', read_only=True, constraints='0 <= tick_offset < 1/rate_hz; 0 in lockstep'))
+    node.declare_parameter('start_time', 0.0, describe(
+        'The instant the node counts its time from (schedule, reference, simulation), '
+        'seconds of its clock (with the system clock: seconds since the epoch); the node '
+        'does not tick before it. Give nodes started separately the same start_time and '
+        'they count from the same instant. 0: the own start of the node.', read_only=True,
+        constraints='finite, >= 0; 0 in lockstep'))
     node.declare_parameter('timing_log', '', describe(
         'File (.npz) the node writes its per-tick wall-clock timings to when it is '
         'destroyed, for the benchmark; empty: no timings are kept.', read_only=True))
@@ -95,6 +101,8 @@ class SamplingSettings:
     timing_log: str
     #: seconds, infinite for a node without inputs
     input_timeout: float
+    #: the instant the node counts from, node clock nanoseconds (0: its own start)
+    start_ns: int = 0
 
     @property
     def period(self) -> float:
@@ -134,6 +142,12 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
     if running_lockstep and 'use_sim_time' in changed:
         raise ParameterError(
             'use_sim_time', changed['use_sim_time'], 'cannot change in lockstep mode')
+    start = require_finite('start_time', values['start_time'])
+    if start < 0.0:
+        raise ParameterError('start_time', start, 'must be >= 0 (0: the start of the node)')
+    if start and values['lockstep']:
+        raise ParameterError('start_time', start, 'must be 0 in lockstep mode (the lockstep '
+                             'clock starts every node at t = 0)')
     timeout = math.inf
     if 'input_timeout' in values:
         timeout = require_finite('input_timeout', values['input_timeout'])
@@ -150,7 +164,7 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
                 name, values[name], f'input_timeout must be longer than two sample periods '
                 f'(input_timeout = {timeout:g} s, 2/rate_hz = {shortest:g} s)')
     return SamplingSettings(step_ns, bool(values['lockstep']), diagnostics,
-                            round(offset * 1e9), log, timeout)
+                            round(offset * 1e9), log, timeout, round(start * 1e9))
 
 
 def parameter_values(node: Node) -> dict[str, Any]:

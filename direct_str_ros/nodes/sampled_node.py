@@ -35,8 +35,8 @@ from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.sample_period import seconds
 from direct_str_ros.nodes.diagnostics import (
-    DiagnosticsPublisher, Episodes, ERROR, RATE_TOLERANCE, Report, tick_rate_report, WARN,
-    worst)
+    DiagnosticsPublisher, Episodes, ERROR, OK, RATE_TOLERANCE, Report, tick_rate_report,
+    WARN, worst)
 from direct_str_ros.nodes.executors import publish
 from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import (
@@ -177,7 +177,7 @@ class SampledNode(Node):
         self.apply_config(self.build_config(values))
         self.lockstep = settings.lockstep
         self._clock = self.get_clock()
-        self._start_ns = self._clock.now().nanoseconds
+        self._start_ns = settings.start_ns or self._clock.now().nanoseconds
         self._window_start_ns = self._start_ns
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
         self._gate = LockstepGate(self._inputs)
@@ -334,7 +334,8 @@ class SampledNode(Node):
     def _timer_tick(self) -> None:
         now_ns = self._clock.now().nanoseconds
         if not self.lockstep:
-            self._run_tick(now_ns, consume=False)
+            if now_ns >= self._start_ns:  # nothing before start_time
+                self._run_tick(now_ns, consume=False)
             return
         if now_ns <= self._last_armed_ns:
             self._duplicate_timer_events += 1
@@ -439,6 +440,10 @@ class SampledNode(Node):
         if self._gate.overruns:
             causes['overruns'] = (ERROR, f'{self._gate.overruns} lockstep overruns: a tick '
                                   'was armed while the previous one still waited for inputs')
+        if now_ns < self._start_ns:
+            wait = seconds(self._start_ns - now_ns)
+            causes['start'] = (OK, f'waiting for start_time, {wait:.1f} s from now')
+            rate = Report('tick rate', OK, 'not started yet (start_time)', rate.values)
         if self._failure is not None:
             causes['failed'] = (ERROR, f'{self._tick_failures} ticks failed since the last '
                                 f'report, the last with {self._failure}')
