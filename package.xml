@@ -20,6 +20,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- pip only (no rosdep key): rosbags for run_scenario's bags; the tests read them with
+       mcap and mcap-ros2-support (setup.py's 'test' extra) -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -25,7 +25,8 @@ setup(
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/robustness', glob('config/robustness/*.yaml')),
     ],
-    install_requires=['setuptools', 'numpy', 'PyYAML', 'matplotlib'],
+    # rosbags writes run_scenario --bag's rosbag2 (MCAP); pure Python.
+    install_requires=['setuptools', 'numpy', 'PyYAML', 'matplotlib', 'rosbags'],
     extras_require={
         'ros': ROS_WHEELS,
         # The compiled offline loop (direct_str_ros.offline.compiled_loop); everything else
@@ -35,6 +36,9 @@ setup(
             'numba',
             'pytest',
             'pytest-timeout',
+            # an independent reader of the bags run_scenario writes
+            'mcap',
+            'mcap-ros2-support',
             'colcon-common-extensions',
             'catkin_pkg',
             'ros-jazzy-ament-flake8',
@@ -64,6 +68,7 @@ setup(
             'controller = direct_str_ros.nodes.controller_node:main',
             'lockstep_clock = direct_str_ros.nodes.lockstep_clock_node:main',
             'run_scenario = direct_str_ros.tools.scenario:main',
+            'record = direct_str_ros.tools.record:main',
             'benchmark = direct_str_ros.tools.benchmark:main',
         ],
     },

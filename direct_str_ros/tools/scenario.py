@@ -16,10 +16,12 @@ import json
 import math
 import os
 from pathlib import Path
+import shutil
 import sys
 import time
 from typing import Any, Callable, Collection, Optional, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray
 from direct_str_ros.core.matching import ideal_gains
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
@@ -33,6 +35,7 @@ from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
 from direct_str_ros.offline.sampled_loop import COLUMNS
+from direct_str_ros.tools.bag import BagError, BagRecorder, check_bag_directory
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.domain import NoFreeDomain, take_free_domain
 from direct_str_ros.tools.params_file import (
@@ -42,8 +45,11 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
 
 #: The scenario's nodes by name, in the order they are created.
 NODES = {
@@ -56,6 +62,8 @@ CLOCK = 'lockstep_clock'
 
 #: A long run reports its progress at least this often, wall seconds.
 PROGRESS_SECONDS = 10.0
+#: Besides the rows' topics, what a bag of the run holds (made sync topics, so none is lost).
+RECORDED_TOPICS = ('controller/tracking_error', 'controller/excitation', 'controller/saturation')
 
 DEFAULT_RATE_HZ = 500.0
 DEFAULT_DURATION = 40.0
@@ -139,7 +147,8 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
               node_order: Sequence[str] = tuple(NODES),
               executor: str = DEFAULT_EXECUTOR, handle_signals: bool = False,
               shared: Collection[str] = (), sink: Optional[Callable[[tuple], None]] = None,
-              domain_id: Optional[int] = None) -> ScenarioRun:
+              domain_id: Optional[int] = None,
+              recorder: Optional[BagRecorder] = None) -> ScenarioRun:
     """
     Run the four nodes and the lockstep clock in one executor and record the run.
 
@@ -160,6 +169,7 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     :param sink: called with each row (in :data:`COLUMNS` order) as the run makes it; None
         keeps the rows and returns them as columns
     :param domain_id: the ROS domain to run in (None: ``ROS_DOMAIN_ID``)
+    :param recorder: also write every data topic, ``/clock`` and ``/diagnostics`` to a bag
     :return: the recorded run (``columns`` is None with a ``sink``)
     :raises ScenarioError: on a bad configuration
     :raises ScenarioStalled: if the run stalls, or another publisher appears on its topics
@@ -172,7 +182,18 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
         raise ScenarioError(f'parameters for unknown nodes {unknown_nodes}; '
                             f'known: {sorted({*NODES, CLOCK})}')
     rows: list[tuple] = []
-    assembler = RowAssembler(period_ns(rate_hz), rows.append if sink is None else sink)
+    step_ns = period_ns(rate_hz)
+    assembler = RowAssembler(step_ns, rows.append if sink is None else sink)
+
+    def on_sample(topic: str, index: int, value: float) -> None:
+        assembler.offer(topic, index, value)
+        if recorder is not None:
+            stamp_ns = (index + 1) * step_ns  # sample i is published at tick i + 1
+            recorder.write(f'/{topic}', Float64(data=value), stamp_ns)
+            if topic == 'reference':  # one per tick: the time the clock published
+                clock_message = Clock()
+                clock_message.clock.sec, clock_message.clock.nanosec = divmod(stamp_ns, 10**9)
+                recorder.write('/clock', clock_message, stamp_ns)
     context = Context()
     rclpy.init(context=context, args=[], domain_id=domain_id, signal_handler_options=(
         SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO))
@@ -184,16 +205,24 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
             node = _create(name, NODES[name], context, table.get(name, {}), forced, shared)
             nodes.append(node)
             shared_used.update(k for k in shared if node.has_parameter(k))
+        recorded = set(RECORDED_TOPICS if recorder is not None else ())
         clock_forced = {'rate_hz': float(rate_hz), 'duration': float(duration),
                         'stall_timeout': float(stall_timeout),
-                        'sync_topics': sorted({*DEFAULT_SYNC_TOPICS, *ROW_TOPICS})}
+                        'sync_topics': sorted({*DEFAULT_SYNC_TOPICS, *ROW_TOPICS, *recorded})}
         for name in ('sync_topics', 'results_file'):
             if name in table.get(CLOCK, {}):
                 raise ScenarioError(f"node '{CLOCK}': parameter '{name}' is set by "
                                     'run_scenario (it records every topic it needs)')
-        clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=assembler.offer),
+        clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=on_sample),
                         context, table.get(CLOCK, {}), clock_forced, shared)
         nodes.append(clock)
+        if recorder is not None:
+            # /diagnostics (wall-clock timed) stamped with the simulated time of its arrival
+            listener = Node('bag_recorder', context=context)
+            listener.create_subscription(
+                DiagnosticArray, '/diagnostics', lambda message: recorder.write(
+                    '/diagnostics', message, clock.tick * step_ns), 100)
+            nodes.append(listener)
         shared_used.update(k for k in shared if clock.has_parameter(k))
         unused = sorted(set(shared) - shared_used - {'use_sim_time'})
         if unused:
@@ -396,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--domain-id', type=whole(0, at_most=232), metavar='ID',
                         help='ROS domain to run in (default: one no other run holds, so that '
                              'nothing else in ROS_DOMAIN_ID can talk to the run)')
+    parser.add_argument('--bag', type=Path, metavar='DIR',
+                        help='also record the run as a rosbag2 (MCAP) into this new directory: '
+                             'every data topic, /clock and /diagnostics')
     parser.add_argument('--stall-timeout', type=real(above=0.0), default=30.0,
                         metavar='SECONDS', help='wall seconds without a tick before the run '
                         'is given up (default 30)')
@@ -468,6 +500,11 @@ def main(args: Optional[list[str]] = None) -> int:
         clock_table.pop('duration', None)
         table = {**table, CLOCK: clock_table}
         paths = prepare_outputs(options.output_dir, not options.no_plot)
+        if options.bag is not None:
+            try:
+                check_bag_directory(options.bag)
+            except BagError as error:
+                raise ScenarioError(str(error)) from None
         domain = options.domain_id if options.domain_id is not None else take_free_domain()
         stream = ResultsStream(paths['results.csv'], options.rms_from)
     except (ParametersFileError, ScenarioError, NoFreeDomain, OSError) as error:
@@ -477,19 +514,25 @@ def main(args: Optional[list[str]] = None) -> int:
         print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time, '
               f'ROS_DOMAIN_ID {domain}', file=sys.stderr, flush=True)
     quiet_interrupts()
+    recorder = BagRecorder(options.bag) if options.bag is not None else None
     try:
         run = run_nodes(table, duration, rate, None if options.quiet else _print_progress,
                         stall_timeout=options.stall_timeout, executor=options.executor,
-                        handle_signals=True, shared=shared, sink=stream.add, domain_id=domain)
-    except KeyboardInterrupt:
+                        handle_signals=True, shared=shared, sink=stream.add, domain_id=domain,
+                        recorder=recorder)
+    except (KeyboardInterrupt, ScenarioError) as error:
         stream.discard()
-        print('run_scenario: interrupted; no results written', file=sys.stderr)
-        return 130
-    except ScenarioError as error:
-        stream.discard()
+        if recorder is not None:
+            recorder.close()
+            shutil.rmtree(options.bag, ignore_errors=True)
+        if isinstance(error, KeyboardInterrupt):
+            print('run_scenario: interrupted; no results written', file=sys.stderr)
+            return 130
         print(f'run_scenario: error: {error}; no results written', file=sys.stderr)
         return 1 if isinstance(error, ScenarioStalled) else 2
     stream.finish()
+    if recorder is not None:
+        recorder.close()
     summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
     written = [paths['results.csv']]
     if not options.no_plot:
@@ -500,6 +543,8 @@ def main(args: Optional[list[str]] = None) -> int:
     paths['summary.json'].write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
                                      encoding='utf-8')
     written.append(paths['summary.json'])
+    if recorder is not None:
+        written.append(options.bag)
     print(report(summary))
     print('Wrote ' + ', '.join(str(path) for path in written))
     return 0

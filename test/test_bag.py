@@ -1,0 +1,75 @@
+"""run_scenario --bag: a rosbag2 (MCAP) that an independent reader opens, sample for sample."""
+
+from pathlib import Path
+import subprocess
+import sys
+
+from direct_str_ros.tools.processes import start_node, stop
+from direct_str_ros.tools.results import read_csv
+from direct_str_ros.tools.scenario import main
+from helpers import Driver, spin_until
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+
+
+def read_bag(directory):
+    """Read every message of the bag's MCAP file with the mcap library, by topic."""
+    (path,) = directory.glob('*.mcap')
+    topics: dict[str, list] = {}
+    with open(path, 'rb') as file:
+        reader = make_reader(file, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            topics.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return topics
+
+
+def test_the_bag_holds_every_sample_of_the_results(tmp_path):
+    out, bag = tmp_path / 'out', tmp_path / 'bag'
+    assert main(['--duration', '1.5', '--rate', '100', '--output-dir', str(out), '--quiet',
+                 '--no-plot', '--bag', str(bag)]) == 0
+    assert (bag / 'metadata.yaml').is_file()
+    topics = read_bag(bag)
+    columns = read_csv(out / 'results.csv')
+    for topic, column in (('/reference', 'reference'), ('/plant_output', 'plant_output'),
+                          ('/model_output', 'model_output'), ('/control', 'control'),
+                          ('/controller/gain_y', 'gain_y'), ('/controller/gain_r', 'gain_r')):
+        stamps, values = zip(*((stamp, message.data) for stamp, message in topics[topic]))
+        assert np.array_equal(np.array(values), columns[column]), topic
+        assert np.array_equal(np.array(stamps) / 1e9, columns['time']), topic
+    clock = [message.clock.sec * 10**9 + message.clock.nanosec for _, message in topics['/clock']]
+    assert clock == [k * 10_000_000 for k in range(1, 151)]
+    for topic in ('/controller/tracking_error', '/controller/excitation',
+                  '/controller/saturation'):
+        assert len(topics[topic]) == 150, topic
+
+
+def test_an_existing_bag_directory_is_refused_before_the_run(tmp_path, capsys):
+    (tmp_path / 'bag').mkdir()
+    assert main(['--duration', '1', '--output-dir', str(tmp_path / 'out'),
+                 '--bag', str(tmp_path / 'bag')]) == 2
+    assert 'already exists' in capsys.readouterr().err
+    assert not (tmp_path / 'out' / 'results.csv').exists()
+
+
+def test_record_writes_a_wall_clock_loop_until_ctrl_c(ros, tmp_path, processes):
+    processes += [start_node(name, '-r', '__ns:=/rec') for name in ('reference_generator',
+                                                                    'plant')]
+    bag = tmp_path / 'bag'
+    recorder = subprocess.Popen([str(Path(sys.executable).parent / 'record'), str(bag),
+                                 '--ros-args', '-r', '__ns:=/rec'],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes.append(recorder)
+    driver = ros.node(Driver(ros.context, listen_to=('/rec/reference',)))
+    executor = ros.executor(driver)
+    # the recorder has matched the generator once it is the topic's second subscriber
+    spin_until(executor, lambda: driver.count_subscribers('/rec/reference') >= 2,
+               timeout=60.0, what='the recorder to subscribe')
+    count = len(driver.received['/rec/reference'])
+    spin_until(executor, lambda: len(driver.received['/rec/reference']) >= count + 50,
+               timeout=60.0, what='50 samples recorded meanwhile')
+    assert stop([recorder]) == [0], recorder.stdout.read()
+    topics = read_bag(bag)
+    assert len(topics['/rec/reference']) >= 40  # best effort on the loopback: nearly all
+    assert len(topics['/rec/plant_output']) >= 40
+    assert all(isinstance(message.data, float) for _, message in topics['/rec/reference'])
