@@ -64,6 +64,8 @@ CLOCK = 'lockstep_clock'
 PROGRESS_SECONDS = 10.0
 #: Besides the rows' topics, what a bag of the run holds (made sync topics, so none is lost).
 RECORDED_TOPICS = ('controller/tracking_error', 'controller/excitation', 'controller/saturation')
+#: The topics a loop's rows are made of.
+RECORDABLE = frozenset(ROW_TOPICS)
 
 DEFAULT_RATE_HZ = 500.0
 DEFAULT_DURATION = 40.0
@@ -118,27 +120,70 @@ def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) ->
 
 def read_scenario_file(paths: Sequence[Path]) -> tuple[dict[str, dict[str, Any]], set[str]]:
     """
-    Read what parameter files give each node of the scenario, as ``ros2 run`` would.
+    Read what parameter files give each node of a one-loop scenario, as ``ros2 run`` would.
 
     :param paths: the parameter files; a later one overrides an earlier one
-    :return: ``(parameters by node name, the names set under /** for every node)``
-    :raises ParametersFileError: if the file is not a ROS 2 parameter file
-    :raises ScenarioError: if it has a section for a node the scenario does not have
+    :return: ``(parameters by node name, the clock's included; the names set under /**)``
+    :raises ParametersFileError: if a file is not a ROS 2 parameter file
+    :raises ScenarioError: if it has a section for a node the scenario does not have, or
+        describes several loops
     """
-    known = {*NODES, CLOCK}
+    loops, clock, shared = read_loops(paths)
+    if set(loops) != {'/'}:
+        raise ScenarioError(f'the files describe the loops {sorted(loops)}: read_loops')
+    return {**loops['/'], CLOCK: clock}, shared
+
+
+#: What :func:`read_loops` returns: each loop's parameters, the clock's, the /** names.
+Loops = tuple[dict[str, dict[str, dict[str, Any]]], dict[str, Any], set[str]]
+
+
+def read_loops(paths: Sequence[Path]) -> Loops:
+    """
+    Read the loops parameter files describe: one per namespace of their node sections.
+
+    Sections like ``/loop_1/controller:`` put a loop in ``/loop_1``; ``/**`` and
+    ``/**/controller`` apply to every loop; without namespaced sections there is one loop
+    in the root namespace. What each node gets is what rcl gives it, as for ``ros2 run``.
+
+    :param paths: the parameter files; a later one overrides an earlier one
+    :return: ``(parameters by node name, by loop namespace; the clock's parameters; the names
+        set under /**)``
+    :raises ParametersFileError: if a file is not a ROS 2 parameter file
+    :raises ScenarioError: naming a section that is for no node of the loops
+    """
     shared: set[str] = set()
+    namespaces: set[str] = set()
+    root_sections: list[str] = []
     for path in paths:
         sections = check_parameter_file(path)
         for key in sections:
             *namespace, name = key.rstrip('/').split('/')
-            root = all(part in ('', '*', '**') for part in namespace)
-            if root and (name in known or name == '**'):
+            parts = [part for part in namespace if part]
+            if name == '**' and not parts:
+                continue
+            if name == CLOCK and not parts:
+                continue
+            if name in NODES and all(part in ('*', '**') for part in parts):
+                if not parts:
+                    root_sections.append(key)
+                continue
+            if name in NODES and not any(part in ('*', '**') for part in parts):
+                namespaces.add('/' + '/'.join(parts))
                 continue
             raise ScenarioError(
                 f"{path}: section '{key}' is for no node of the scenario; its nodes are "
-                f'{sorted(known)} (in the root namespace), and {WILDCARD} is for all of them')
+                f'{sorted(NODES)} (a loop per namespace, e.g. /loop_1/plant), {CLOCK} and '
+                f'{WILDCARD} for all of them')
         shared |= set(sections.get(WILDCARD, {}))
-    return node_parameters(list(paths), sorted(known)), shared
+    if namespaces and root_sections:
+        raise ScenarioError(
+            f'sections {root_sections} are for nodes in the root namespace, but the loops run '
+            f'in {sorted(namespaces)}: write /**/<node> for all loops')
+    loops = {namespace: node_parameters(list(paths), sorted(NODES), namespace)
+             for namespace in sorted(namespaces or {'/'})}
+    clock = node_parameters(list(paths), [CLOCK])[CLOCK]
+    return loops, clock, shared
 
 
 def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
@@ -175,46 +220,87 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     :raises ScenarioStalled: if the run stalls, or another publisher appears on its topics
     :raises KeyboardInterrupt: if interrupted (with ``handle_signals``)
     """
+    clock_table = {CLOCK: table[CLOCK]} if CLOCK in table else {}
+    loop = {name: values for name, values in table.items() if name != CLOCK}
+    return run_loops({'/': loop}, duration, rate_hz, progress, stall_timeout, node_order,
+                     executor, handle_signals, shared,
+                     None if sink is None else {'/': sink}, domain_id, recorder,
+                     clock_table.get(CLOCK, {}))['/']
+
+
+def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate_hz: float,
+              progress: Optional[Callable[[float, float, float], None]] = None,
+              stall_timeout: float = 30.0,
+              node_order: Sequence[str] = tuple(NODES),
+              executor: str = DEFAULT_EXECUTOR, handle_signals: bool = False,
+              shared: Collection[str] = (),
+              sinks: Optional[dict[str, Callable[[tuple], None]]] = None,
+              domain_id: Optional[int] = None, recorder: Optional[BagRecorder] = None,
+              clock_parameters: Optional[dict[str, Any]] = None) -> dict[str, ScenarioRun]:
+    """
+    Run several complete loops, each in its namespace, with one lockstep clock.
+
+    Every loop's four nodes and the clock share one executor; the loops do not see each
+    other's topics (they are relative), and one loop's results are those it would have run
+    alone, bit for bit (tested).
+
+    :param loops: the parameters of each loop's nodes by namespace (``'/'``, ``'/loop_1'``)
+    :param clock_parameters: the lockstep clock's parameters (see :func:`run_nodes` for the
+        others, which apply per loop)
+    :return: each loop's run, by namespace
+    """
     if sorted(node_order) != sorted(NODES):
         raise ValueError(f'node_order must order exactly the nodes {list(NODES)}')
-    unknown_nodes = sorted(set(table) - {*NODES, CLOCK})
-    if unknown_nodes:
-        raise ScenarioError(f'parameters for unknown nodes {unknown_nodes}; '
-                            f'known: {sorted({*NODES, CLOCK})}')
-    rows: list[tuple] = []
+    for namespace, table in loops.items():
+        unknown_nodes = sorted(set(table) - set(NODES))
+        if unknown_nodes:
+            raise ScenarioError(f'parameters for unknown nodes {unknown_nodes}; '
+                                f'known: {sorted({*NODES, CLOCK})}')
     step_ns = period_ns(rate_hz)
-    assembler = RowAssembler(step_ns, rows.append if sink is None else sink)
+    prefixes = {namespace: namespace.strip('/') + '/' if namespace != '/' else ''
+                for namespace in loops}
+    rows: dict[str, list[tuple]] = {namespace: [] for namespace in loops}
+    assemblers = {namespace: RowAssembler(step_ns, rows[namespace].append if sinks is None
+                                          else sinks[namespace]) for namespace in loops}
 
     def on_sample(topic: str, index: int, value: float) -> None:
-        assembler.offer(topic, index, value)
+        for namespace, prefix in prefixes.items():
+            if topic.startswith(prefix) and topic[len(prefix):] in RECORDABLE:
+                assemblers[namespace].offer(topic[len(prefix):], index, value)
         if recorder is not None:
             stamp_ns = (index + 1) * step_ns  # sample i is published at tick i + 1
             recorder.write(f'/{topic}', Float64(data=value), stamp_ns)
-            if topic == 'reference':  # one per tick: the time the clock published
+            if topic == sync[0]:  # one per tick: the time the clock published
                 clock_message = Clock()
                 clock_message.clock.sec, clock_message.clock.nanosec = divmod(stamp_ns, 10**9)
                 recorder.write('/clock', clock_message, stamp_ns)
+
+    recorded = set(RECORDED_TOPICS if recorder is not None else ())
+    sync = [prefixes[namespace] + topic for namespace in sorted(loops)
+            for topic in sorted({*DEFAULT_SYNC_TOPICS, *ROW_TOPICS, *recorded})]
     context = Context()
     rclpy.init(context=context, args=[], domain_id=domain_id, signal_handler_options=(
         SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO))
-    nodes = []
+    nodes, loop_nodes = [], {namespace: [] for namespace in loops}
     try:
         shared_used = set()
         forced = {'use_sim_time': True, 'lockstep': True, 'rate_hz': float(rate_hz)}
-        for name in node_order:
-            node = _create(name, NODES[name], context, table.get(name, {}), forced, shared)
-            nodes.append(node)
-            shared_used.update(k for k in shared if node.has_parameter(k))
-        recorded = set(RECORDED_TOPICS if recorder is not None else ())
+        for namespace in sorted(loops):
+            for name in node_order:
+                node = _create(name, functools.partial(NODES[name], namespace=namespace),
+                               context, loops[namespace].get(name, {}), forced, shared)
+                nodes.append(node)
+                loop_nodes[namespace].append(node)
+                shared_used.update(k for k in shared if node.has_parameter(k))
         clock_forced = {'rate_hz': float(rate_hz), 'duration': float(duration),
-                        'stall_timeout': float(stall_timeout),
-                        'sync_topics': sorted({*DEFAULT_SYNC_TOPICS, *ROW_TOPICS, *recorded})}
+                        'stall_timeout': float(stall_timeout), 'sync_topics': sync}
+        given = clock_parameters or {}
         for name in ('sync_topics', 'results_file'):
-            if name in table.get(CLOCK, {}):
+            if name in given:
                 raise ScenarioError(f"node '{CLOCK}': parameter '{name}' is set by "
                                     'run_scenario (it records every topic it needs)')
         clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=on_sample),
-                        context, table.get(CLOCK, {}), clock_forced, shared)
+                        context, given, clock_forced, shared)
         nodes.append(clock)
         if recorder is not None:
             # /diagnostics (wall-clock timed) stamped with the simulated time of its arrival
@@ -227,19 +313,23 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
         unused = sorted(set(shared) - shared_used - {'use_sim_time'})
         if unused:
             raise ScenarioError(f'no node has the {WILDCARD} parameters {unused}')
-        parameters = {node.get_name(): {n: p.value for n, p in
-                                        node.get_parameters_by_prefix('').items()}
-                      for node in nodes}
+        parameters = {namespace: {node.get_name(): {
+            n: p.value for n, p in node.get_parameters_by_prefix('').items()}
+            for node in members} for namespace, members in loop_nodes.items()}
         wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor)
     finally:
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()
-    columns = None
-    if sink is None:
-        data = np.array(rows, dtype=float).reshape(-1, len(COLUMNS))[:clock.last_tick]
-        columns = {name: data[:, index] for index, name in enumerate(COLUMNS)}
-    return ScenarioRun(columns, parameters, wall)
+    runs = {}
+    for namespace in loops:
+        columns = None
+        if sinks is None:
+            data = np.array(rows[namespace], dtype=float).reshape(
+                -1, len(COLUMNS))[:clock.last_tick]
+            columns = {name: data[:, index] for index, name in enumerate(COLUMNS)}
+        runs[namespace] = ScenarioRun(columns, parameters[namespace], wall)
+    return runs
 
 
 def _create(name: str, node_class: Callable[..., Any], context: Context,
@@ -486,11 +576,18 @@ def main(args: Optional[list[str]] = None) -> int:
     # One process talks only to itself: keep its DDS traffic on the loopback by default.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
-        table, shared = read_scenario_file(options.params_file) if options.params_file \
-            else ({}, set())
-        rate = scenario_rate(table, options.rate)
+        loops, clock_table, shared = read_loops(options.params_file) \
+            if options.params_file else ({'/': {}}, {}, set())
+        rate = options.rate
+        for namespace, table in loops.items():
+            loop_rate = scenario_rate({**table, CLOCK: clock_table}, options.rate)
+            if rate is not None and loop_rate != rate:
+                raise ScenarioError(f'rate_hz differs between loops ({rate:g} Hz and '
+                                    f'{loop_rate:g} Hz in {namespace}): a lockstep run needs '
+                                    'one rate; set it once under /** or pass --rate')
+            rate = loop_rate
         duration = options.duration
-        clock_table = dict(table.get(CLOCK, {}))
+        clock_table = dict(clock_table)
         if duration is None:
             try:
                 duration = require_finite('duration', clock_table.get('duration', 0.0))
@@ -498,30 +595,38 @@ def main(args: Optional[list[str]] = None) -> int:
                 raise ScenarioError(f"node '{CLOCK}': {error}") from None
             duration = duration if duration > 0.0 else DEFAULT_DURATION
         clock_table.pop('duration', None)
-        table = {**table, CLOCK: clock_table}
-        paths = prepare_outputs(options.output_dir, not options.no_plot)
+        clock_table.pop('rate_hz', None)
+        # one loop: results in the output directory; several: a directory per loop
+        directories = {namespace: options.output_dir if namespace == '/' else
+                       options.output_dir / namespace.strip('/') for namespace in loops}
+        paths = {namespace: prepare_outputs(directory, not options.no_plot)
+                 for namespace, directory in directories.items()}
         if options.bag is not None:
             try:
                 check_bag_directory(options.bag)
             except BagError as error:
                 raise ScenarioError(str(error)) from None
         domain = options.domain_id if options.domain_id is not None else take_free_domain()
-        stream = ResultsStream(paths['results.csv'], options.rms_from)
+        streams = {namespace: ResultsStream(paths[namespace]['results.csv'], options.rms_from)
+                   for namespace in loops}
     except (ParametersFileError, ScenarioError, NoFreeDomain, OSError) as error:
         print(f'run_scenario: error: {error}', file=sys.stderr)
         return 2
     if not options.quiet:
+        names = '' if set(loops) == {'/'} else f", loops {', '.join(sorted(loops))}"
         print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time, '
-              f'ROS_DOMAIN_ID {domain}', file=sys.stderr, flush=True)
+              f'ROS_DOMAIN_ID {domain}{names}', file=sys.stderr, flush=True)
     quiet_interrupts()
     recorder = BagRecorder(options.bag) if options.bag is not None else None
     try:
-        run = run_nodes(table, duration, rate, None if options.quiet else _print_progress,
-                        stall_timeout=options.stall_timeout, executor=options.executor,
-                        handle_signals=True, shared=shared, sink=stream.add, domain_id=domain,
-                        recorder=recorder)
+        runs = run_loops(loops, duration, rate, None if options.quiet else _print_progress,
+                         stall_timeout=options.stall_timeout, executor=options.executor,
+                         handle_signals=True, shared=shared,
+                         sinks={namespace: stream.add for namespace, stream in streams.items()},
+                         domain_id=domain, recorder=recorder, clock_parameters=clock_table)
     except (KeyboardInterrupt, ScenarioError) as error:
-        stream.discard()
+        for stream in streams.values():
+            stream.discard()
         if recorder is not None:
             recorder.close()
             shutil.rmtree(options.bag, ignore_errors=True)
@@ -530,22 +635,29 @@ def main(args: Optional[list[str]] = None) -> int:
             return 130
         print(f'run_scenario: error: {error}; no results written', file=sys.stderr)
         return 1 if isinstance(error, ScenarioStalled) else 2
-    stream.finish()
     if recorder is not None:
         recorder.close()
-    summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
-    written = [paths['results.csv']]
-    if not options.no_plot:
-        plot(paths['results.png'], stream.plot_columns(),
-             f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz): no estimates '
-             'of a or b', diverged_at=summary['diverged_at'])
-        written.append(paths['results.png'])
-    paths['summary.json'].write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
-                                     encoding='utf-8')
-    written.append(paths['summary.json'])
+    written = []
+    for namespace in sorted(loops):
+        stream, files = streams[namespace], paths[namespace]
+        stream.finish()
+        run = runs[namespace]
+        summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
+        written.append(files['results.csv'])
+        if not options.no_plot:
+            where = '' if namespace == '/' else f', loop {namespace}'
+            plot(files['results.png'], stream.plot_columns(),
+                 f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz{where}): no '
+                 'estimates of a or b', diverged_at=summary['diverged_at'])
+            written.append(files['results.png'])
+        files['summary.json'].write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+                                         encoding='utf-8')
+        written.append(files['summary.json'])
+        if namespace != '/':
+            print(f'== loop {namespace}')
+        print(report(summary))
     if recorder is not None:
         written.append(options.bag)
-    print(report(summary))
     print('Wrote ' + ', '.join(str(path) for path in written))
     return 0
 
