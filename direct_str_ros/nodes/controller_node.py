@@ -69,7 +69,7 @@ class ControllerNode(SampledNode):
         self._discarded_updates = 0
         self._discarded_reported = 0
         self._saturated_ticks = 0
-        self._window_ticks = 0
+        self._report_ticks = 0
         self._last_error = math.nan
         self._last_plant_sample: Optional[float] = None
         self._store_problem: Optional[str] = None
@@ -242,7 +242,7 @@ class ControllerNode(SampledNode):
         self._log_transition(state)
         self._state = state
         self._last_error = error
-        self._window_ticks += 1
+        self._report_ticks += 1
         self._saturated_ticks += saturation != 0
         gain_y, gain_r = controller.gains
         return control, error, gain_y, gain_r, controller.excitation, float(saturation)
@@ -370,8 +370,8 @@ class ControllerNode(SampledNode):
         if discarded:
             causes['discarded'] = (ERROR, f'{discarded} gain updates discarded since the last '
                                    'report (they would have made a gain non-finite)')
-        fraction = self._saturated_ticks / self._window_ticks if self._window_ticks else 0.0
-        self._saturated_ticks = self._window_ticks = 0
+        fraction = self._saturated_ticks / self._report_ticks if self._report_ticks else 0.0
+        self._saturated_ticks = self._report_ticks = 0
         if fraction > SATURATION_WARN_FRACTION:
             causes['saturated'] = (WARN, f'control saturated in {100 * fraction:.0f}% of the '
                                    'ticks of the last report period')
