@@ -85,7 +85,12 @@ def main(args: Optional[list[str]] = None) -> int:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         while context.ok():
-            executor.spin_once(timeout_sec=0.2)
+            try:
+                executor.spin_once(timeout_sec=0.2)
+            except Exception:  # noqa: B902 (only to tell Ctrl-C from a failure)
+                if context.ok():
+                    raise
+                break  # Ctrl-C shut the context down under spin_once: the way out
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
