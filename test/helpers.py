@@ -159,3 +159,40 @@ def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:
             executor.spin_once(timeout_sec=0.01)
             if node.ticks != before:
                 break
+
+
+def four_nodes(ros, **parameters):
+    """
+    Create the four nodes on simulated time, a driver, and a list of every status reported.
+
+    :param ros: the test's :class:`RosSession`
+    :param parameters: parameters of every node (``use_sim_time`` is set)
+    :return: ``(nodes, driver, reports, executor)``
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    from direct_str_ros.tools.scenario import NODES
+    nodes = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
+        **parameters))) for name in NODES]
+    driver = ros.node(Driver(ros.context))
+    reports: list = []
+    driver.create_subscription(DiagnosticArray, '/diagnostics',
+                               lambda msg: reports.extend(msg.status), 50)
+    return nodes, driver, reports, ros.executor(*nodes, driver)
+
+
+def advance_all(executor, driver: Driver, nodes, nanoseconds: int) -> None:
+    """
+    Publish a simulated time until every node in ``nodes`` has ticked at it.
+
+    :param executor: the executor spinning them
+    :param driver: publishes /clock
+    :param nodes: sampled-data nodes
+    :param nanoseconds: the time
+    """
+    before = [node.ticks for node in nodes]
+    deadline = time.monotonic() + WAIT
+    while any(node.ticks == count for node, count in zip(nodes, before)):
+        if time.monotonic() > deadline:
+            raise AssertionError(f'not every node ticked at {nanoseconds} ns')
+        driver.publish_time(nanoseconds)
+        executor.spin_once(timeout_sec=0.01)

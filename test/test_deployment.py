@@ -8,14 +8,11 @@ keeps what it learned across a restart.
 import json
 import math
 import signal
-import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
 from direct_str_ros.tools.processes import read_until, start_node, stop
-from direct_str_ros.tools.scenario import NODES
-from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
+from helpers import advance_all, advance_clock, Driver, four_nodes, sim_params, spin_until
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -148,31 +145,15 @@ def test_excitation_is_published_every_tick(ros):
 
 @pytest.mark.parametrize('jump_to', [2_000_000_000, 50_000_000], ids=['forward', 'backward'])
 def test_every_node_survives_a_clock_jump_and_counts_it(ros, jump_to):
-    nodes = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
-        rate_hz=100.0, diagnostics_period=0.1))) for name in NODES]
-    driver = ros.node(Driver(ros.context))
-    reports = []
-    driver.create_subscription(DiagnosticArray, '/diagnostics',
-                               lambda msg: reports.extend(msg.status), 50)
-    executor = ros.executor(*nodes, driver)
-
-    def advance_all(nanoseconds):
-        before = [node.ticks for node in nodes]
-        deadline = time.monotonic() + WAIT
-        while any(node.ticks == count for node, count in zip(nodes, before)):
-            assert time.monotonic() < deadline, f'not every node ticked at {nanoseconds} ns'
-            driver.publish_time(nanoseconds)
-            for _ in range(10):
-                executor.spin_once(timeout_sec=0.01)
-
+    nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, diagnostics_period=0.1)
     for k in range(1, 60):  # 0.59 s, so that the backward jump goes below where they were
-        advance_all(k * 10_000_000)
+        advance_all(executor, driver, nodes, k * 10_000_000)
     # The jump itself: a forward one fires the timer, a backward one re-arms it a period on.
     for _ in range(20):
         driver.publish_time(jump_to)
         executor.spin_once(timeout_sec=0.01)
     for k in range(1, 6):
-        advance_all(jump_to + k * 10_000_000)
+        advance_all(executor, driver, nodes, jump_to + k * 10_000_000)
 
     def counted():
         latest = {s.name: s for s in reports if s.name.endswith(

@@ -88,17 +88,10 @@ def test_every_node_reports_the_tick_rate_it_runs_at(ros):
     # ticks per second of node time are what the node runs at, within one tick a report.
     import time
 
-    from diagnostic_msgs.msg import DiagnosticArray
     from direct_str_ros.tools.scenario import NODES
-    from helpers import Driver, sim_params, WAIT
+    from helpers import advance_all, four_nodes, WAIT
 
-    nodes = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
-        rate_hz=100.0, diagnostics_period=0.2))) for name in NODES]
-    driver = ros.node(Driver(ros.context))
-    reports = []
-    driver.create_subscription(DiagnosticArray, '/diagnostics',
-                               lambda msg: reports.extend(msg.status), 50)
-    executor = ros.executor(*nodes, driver)
+    nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, diagnostics_period=0.2)
 
     def rated(name):
         return [s for s in reports if s.name == f'{name}: tick rate' and
@@ -108,10 +101,7 @@ def test_every_node_reports_the_tick_rate_it_runs_at(ros):
     while not all(len(rated(name)) >= 3 for name in NODES):
         assert time.monotonic() < deadline, 'no tick-rate reports while ticking'
         k += 1
-        ticks = [node.ticks for node in nodes]
-        while any(node.ticks == count for node, count in zip(nodes, ticks)):
-            driver.publish_time(k * 10_000_000)
-            executor.spin_once(timeout_sec=0.01)
+        advance_all(executor, driver, nodes, k * 10_000_000)
     for name in NODES:
         for status in rated(name)[1:]:  # the first report's window began at the start
             assert status.message == 'desired tick rate met', (name, status.message)
