@@ -12,6 +12,8 @@ PACKAGE = 'direct_str_ros'
 ROS_WHEELS = [
     'ros-jazzy-rclpy',
     'ros-jazzy-common-interfaces',
+    'ros-jazzy-rcl-lifecycle',
+    'ros-jazzy-lifecycle-msgs',
     'ros-jazzy-rmw-fastrtps-cpp',
 ]
 

@@ -16,6 +16,13 @@ wall-clock time the gains integrate only on a fresh plant sample, never on a hel
 ``~/set_adaptation`` freezes and resumes adaptation by hand (the control keeps running with
 the held gains); ``~/reset`` restores the initial gains; with ``gain_store`` set, the gains
 are saved periodically, on ``~/save_gains`` and at shutdown, and resumed at start.
+
+The controller is a managed (lifecycle) node, as ros2_control users expect: configure builds
+the law from the parameters, activate starts ticking (and resumes stored gains), deactivate
+publishes ``safe_control`` once and stops ticking with the gains held, cleanup returns to
+unconfigured (gains back to their initial values; the topics stay advertised, silent), and
+shutdown saves the gains and stops. With ``autostart`` (the default) it configures and
+activates itself at start, so ``ros2 run direct_str_ros controller`` runs at once.
 """
 
 import math
@@ -33,8 +40,9 @@ from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
-from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.parameters import describe, parameter_values
 from direct_str_ros.nodes.sampled_node import SampledNode
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import SetBool, Trigger
 
@@ -49,7 +57,7 @@ SATURATION_WARN_FRACTION = 0.25
 MAX_MAGNITUDE_LIMIT = 1.0e12
 
 
-class ControllerNode(SampledNode):
+class ControllerNode(SampledNode, LifecycleNode):
     """
     The direct adaptive controller with its safety and diagnostics shell.
 
@@ -73,18 +81,111 @@ class ControllerNode(SampledNode):
         self._last_error = math.nan
         self._last_plant_sample: Optional[float] = None
         self._store_problem: Optional[str] = None
+        self._configured = False
+        self._store_timer = None
         self.create_service(Trigger, '~/reset', self._reset)
         self.create_service(SetBool, '~/set_adaptation', self._set_adaptation)
         self.create_service(Trigger, '~/save_gains', self._save_gains)
-        self.start()
+        self._configured_at_start = False
+        if self.get_parameter('autostart').value:
+            self._configure()  # a ParameterError here stops the node, as for every node
+            self._configured_at_start = True
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def _configure(self) -> None:
+        if not self._configured:
+            self.start(ticking=False)
+            self._configured = True
+        else:  # again, after a cleanup: the parameters as they are now
+            self.apply_config(self.build_config(parameter_values(self)))
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Build the law from the parameters; refuse (FAILURE) if one breaks a rule.
+
+        :param state: the state transitioned from
+        :return: SUCCESS or FAILURE
+        """
+        if self._configured_at_start:  # autostart has just done it
+            self._configured_at_start = False
+            return TransitionCallbackReturn.SUCCESS
+        try:
+            self._configure()
+        except ParameterError as error:
+            self.get_logger().error(f'configure failed: {error}')
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Resume stored gains, start the gain store and the ticks.
+
+        :param state: the state transitioned from
+        :return: SUCCESS
+        """
         self._resume_gains()
-        if self._store_path is not None:
-            self.create_timer(self.get_parameter('gain_store_period').value, self._store,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if self._store_path is not None and self._store_timer is None:
+            self._store_timer = self.create_timer(
+                self.get_parameter('gain_store_period').value, self._store,
+                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._adapt = True
+        self.resume_ticks()
+        self.get_logger().info('active: ticking')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Stop ticking with the gains held, and hand the plant ``safe_control``.
+
+        :param state: the state transitioned from
+        :return: SUCCESS
+        """
+        self._halt()
+        self.get_logger().info('inactive: safe_control published, gains held')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Return to unconfigured: no ticks, the gains back to their initial values.
+
+        :param state: the state transitioned from
+        :return: SUCCESS
+        """
+        self.pause_ticks()
+        self._controller.reset()
+        self._state = 'waiting'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Save the gains (with a gain store), publish ``safe_control`` and stop ticking.
+
+        :param state: the state transitioned from
+        :return: SUCCESS
+        """
+        if self._configured:
+            self._halt()
+            if self._store_path is not None:
+                self._store()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _halt(self) -> None:
+        self.pause_ticks()
+        if self._store_timer is not None:
+            self.destroy_timer(self._store_timer)
+            self._store_timer = None
+        self._controller.hold(self._controller.config.safe_control)
+        self._outputs[0].publish(self._controller.config.safe_control)
 
     def _declare_parameters(self) -> None:
         law, limits, excitation = AdaptiveLawConfig(), ControlLimitsConfig(), ExcitationConfig()
         declare = self.declare_parameter
+        declare('autostart', True, describe(
+            'Configure and activate at start (the lifecycle services change the state '
+            'then on); false: stay unconfigured until told.', read_only=True))
         declare('gamma_y', law.gamma_y, describe(
             'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
         declare('gamma_r', law.gamma_r, describe(

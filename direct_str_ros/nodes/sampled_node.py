@@ -166,10 +166,11 @@ class SampledNode(Node):
 
     # -- set-up ------------------------------------------------------------------------------
 
-    def start(self) -> None:
+    def start(self, ticking: bool = True) -> None:
         """
         Validate every parameter, then create the subscriptions, publishers and timers.
 
+        :param ticking: start the ticks at once (False: :meth:`resume_ticks` starts them)
         :raises ParameterError: if a parameter breaks a rule (the node must not run)
         """
         values = parameter_values(self)
@@ -199,7 +200,8 @@ class SampledNode(Node):
         if settings.timing_log:
             self._tick_log = TickLog(self._input_names)
         self._scheduler = TickScheduler(self, self._clock, self._on_timer)
-        self._scheduler.start(settings.period_ns, settings.offset_ns, align=not self.lockstep)
+        if ticking:
+            self.resume_ticks()
         # Backward jumps, a switch of use_sim_time, and forward jumps of more than a second
         # (at least 10 periods): a simulator reset, a looping bag.
         self._jump_handle = self._clock.create_jump_callback(JumpThreshold(
@@ -207,6 +209,15 @@ class SampledNode(Node):
             min_backward=Duration(nanoseconds=-1), on_clock_change=True),
             post_callback=self._on_clock_jump)
         watch_parameters(self, self._check_parameters, self._apply_parameters)
+
+    def resume_ticks(self) -> None:
+        """Start (or restart) the ticks on the grid."""
+        self._scheduler.start(self._settings.period_ns, self._settings.offset_ns,
+                              align=not self.lockstep)
+
+    def pause_ticks(self) -> None:
+        """Stop the ticks; the node keeps its state and its topics."""
+        self._scheduler.stop()
 
     # -- what the node offers ----------------------------------------------------------------
 
@@ -415,10 +426,10 @@ class SampledNode(Node):
         values = parameter_values(self)
         self.apply_config(self.build_config(values))
         settings = sampling_settings(values, {})
-        if settings.period_ns != self._settings.period_ns:
-            self._scheduler.start(settings.period_ns, settings.offset_ns,
-                                  align=not self.lockstep)
+        restart = settings.period_ns != self._settings.period_ns and self._scheduler.started
         self._settings = settings
+        if restart:
+            self.resume_ticks()
         self.get_logger().info(
             'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
 

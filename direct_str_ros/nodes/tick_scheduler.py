@@ -95,6 +95,10 @@ class TickScheduler:
         else:
             self._timer = self._node.create_timer(seconds(wait_ns), self._on_aligned)
 
+    def stop(self) -> None:
+        """Stop the ticks (:meth:`start` starts them again)."""
+        self._cancel()
+
     def _on_aligned(self) -> None:
         self._cancel()
         late_ns = lateness_ns(self._now(), self._offset_ns, self._period_ns)
