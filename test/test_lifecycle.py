@@ -1,6 +1,7 @@
 """The controller as a managed node: every transition through the lifecycle services."""
 
 from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.tools.processes import start_node, stop
 from helpers import advance_clock, Driver, sim_params, spin_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -93,3 +94,22 @@ def test_a_bad_parameter_fails_the_configure_transition_and_it_stays_unconfigure
     assert not loop.transition(Transition.TRANSITION_CONFIGURE)
     assert loop.state() == State.PRIMARY_STATE_UNCONFIGURED
     assert loop.advance() == 0
+
+
+def test_a_managed_controller_process_waits_unconfigured_and_follows_the_services(
+        ros, processes):
+    process = start_node('controller', '-p', 'autostart:=false', '-r', '__ns:=/managed')
+    processes.append(process)
+    driver = ros.node(Driver(ros.context, listen_to=('/managed/control',)))
+    executor = ros.executor(driver)
+    change = driver.create_client(ChangeState, '/managed/controller/change_state')
+    get = driver.create_client(GetState, '/managed/controller/get_state')
+    spin_until(executor, lambda: change.service_is_ready() and get.service_is_ready(),
+               timeout=60.0, what='the lifecycle services of the process')
+    for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        future = change.call_async(ChangeState.Request(transition=Transition(id=transition)))
+        spin_until(executor, future.done, what='the transition')
+        assert future.result().success
+    spin_until(executor, lambda: len(driver.received['/managed/control']) > 10,
+               timeout=60.0, what='the active controller to publish')
+    assert stop([process]) == [0], process.stdout.read()

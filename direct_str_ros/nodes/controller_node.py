@@ -42,8 +42,8 @@ from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
 from direct_str_ros.nodes.parameters import describe, parameter_values
 from direct_str_ros.nodes.sampled_node import SampledNode
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import SetBool, Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.update` receives them.

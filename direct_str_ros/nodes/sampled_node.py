@@ -280,6 +280,8 @@ class SampledNode(Node):
         :return: the future
         """
         future = Future()
+        if self._settings is None:  # not started yet (a managed node, unconfigured)
+            return future  # the spin's idle timeout comes back instead
         self._checkpoint = (self._tick + max(1, round(0.5e9 / self._settings.period_ns)),
                             future)
         return future

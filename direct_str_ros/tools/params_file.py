@@ -18,7 +18,11 @@ override it receives, so node sections, namespaces and wildcards match exactly a
 a node started with ``ros2 run``.
 """
 
+import json
+import os
 from pathlib import Path
+import subprocess
+import sys
 from typing import Any, Sequence, Union
 
 import rclpy
@@ -102,10 +106,19 @@ def check_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
     return sections
 
 
+#: Wall seconds a probe process may take before the file counts as unreadable.
+PROBE_TIMEOUT = 60.0
+
+
 def node_parameters(path: Union[Path, Sequence[Path]], names: list[str],
                     namespace: str = '/') -> dict[str, dict]:
     """
     Return what parameter files give each of some nodes, exactly as rcl gives it to them.
+
+    The probe runs in a child process of its own (:func:`probe`): a fresh process reads the
+    files exactly as ``ros2 run`` would, and rclpy's node teardown, which now and then hangs
+    in ``destroy_when_not_in_use`` after many contexts in one process, cannot hang the
+    caller (the probe is killed after :data:`PROBE_TIMEOUT`).
 
     :param path: a file :func:`check_parameter_file` accepted, or several (later files
         override earlier ones, as with several ``--params-file`` arguments)
@@ -113,9 +126,33 @@ def node_parameters(path: Union[Path, Sequence[Path]], names: list[str],
     :param namespace: the nodes' namespace
     :return: ``{node name: {parameter: value}}``, without the parameters rclpy declares on
         every node (``use_sim_time``, ``start_type_description_service``)
-    :raises ParametersFileError: if rcl cannot parse the file
+    :raises ParametersFileError: if rcl cannot parse the file, or the probe fails
     """
-    paths = [path] if isinstance(path, (str, Path)) else list(path)
+    paths = [str(path)] if isinstance(path, (str, Path)) else [str(one) for one in path]
+    request = json.dumps({'paths': paths, 'names': list(names), 'namespace': namespace})
+    try:
+        done = subprocess.run([sys.executable, '-m', 'direct_str_ros.tools.params_file'],
+                              input=request, capture_output=True, text=True,
+                              timeout=PROBE_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        raise ParametersFileError(f'{paths}: reading the parameters took more than '
+                                  f'{PROBE_TIMEOUT:g} s') from None
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ['no output'])[-1]
+        raise ParametersFileError(f'{", ".join(paths)}: {last}')
+    return json.loads(done.stdout)
+
+
+def probe(paths: Sequence[str], names: list[str], namespace: str) -> dict[str, dict]:
+    """
+    Read what rcl gives each node from the files, in this process (see node_parameters).
+
+    :param paths: the parameter files
+    :param names: the nodes' names
+    :param namespace: the nodes' namespace
+    :return: ``{node name: {parameter: value}}``
+    :raises ParametersFileError: if rcl cannot parse the files
+    """
     arguments = ['--ros-args']
     for one in paths:
         arguments += ['--params-file', str(one)]
@@ -123,24 +160,36 @@ def node_parameters(path: Union[Path, Sequence[Path]], names: list[str],
     try:
         rclpy.init(context=context, args=arguments)
     except _rclpy.RCLError as error:
-        raise ParametersFileError(f'{path}: rcl cannot parse it: {error}') from None
+        raise ParametersFileError(f'rcl cannot parse it: {error}') from None
     result = {}
     try:
         # The parameters rclpy declares on every node (use_sim_time, ...), whatever the file.
         plain = Node('params_file_probe', context=context, start_parameter_services=False,
                      enable_rosout=False)
         builtin = set(plain.get_parameters_by_prefix(''))
-        plain.destroy_node()
         for name in names:
-            probe = Node(name, namespace=namespace, context=context,
-                         automatically_declare_parameters_from_overrides=True,
-                         start_parameter_services=False, enable_rosout=False)
-            try:
-                result[name] = {key: parameter.value for key, parameter in
-                                probe.get_parameters_by_prefix('').items()
-                                if key not in builtin}
-            finally:
-                probe.destroy_node()
+            node = Node(name, namespace=namespace, context=context,
+                        automatically_declare_parameters_from_overrides=True,
+                        start_parameter_services=False, enable_rosout=False)
+            result[name] = {key: parameter.value for key, parameter in
+                            node.get_parameters_by_prefix('').items() if key not in builtin}
     finally:
-        context.try_shutdown()
+        context.try_shutdown()  # the process ends here: no node teardown to wait for
     return result
+
+
+if __name__ == '__main__':
+    # The probe process of node_parameters: a request on stdin, the answer on stdout.
+    request = json.loads(sys.stdin.read())
+    try:
+        answer = probe(request['paths'], request['names'], request['namespace'])
+    except ParametersFileError as error:
+        print(error, file=sys.stderr)
+        sys.exit(2)
+    # Arrays come back as array.array or numpy: make them lists.
+    print(json.dumps({name: {key: list(value) if hasattr(value, '__len__') and
+                             not isinstance(value, str) else value
+                             for key, value in values.items()}
+                      for name, values in answer.items()}))
+    sys.stdout.flush()
+    os._exit(0)  # skip interpreter teardown: nothing to clean up, nothing to hang on
