@@ -97,7 +97,7 @@ def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) ->
     """
     Return the one sample rate of a lockstep run: explicit, else the nodes', else 500 Hz.
 
-    :param table: the parameters each node is given (see :func:`read_scenario_file`)
+    :param table: the parameters each node is given (see :func:`read_loops`)
     :param rate_hz: the rate given on the command line, or None
     :return: the rate, Hz
     :raises ScenarioError: if the nodes are given different rates, or a rate is not a number
@@ -116,22 +116,6 @@ def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) ->
             f'rate_hz differs between nodes ({rates}): a lockstep run needs one rate; '
             'set it once under /** or pass --rate')
     return next(iter(rates.values())) if rates else DEFAULT_RATE_HZ
-
-
-def read_scenario_file(paths: Sequence[Path]) -> tuple[dict[str, dict[str, Any]], set[str]]:
-    """
-    Read what parameter files give each node of a one-loop scenario, as ``ros2 run`` would.
-
-    :param paths: the parameter files; a later one overrides an earlier one
-    :return: ``(parameters by node name, the clock's included; the names set under /**)``
-    :raises ParametersFileError: if a file is not a ROS 2 parameter file
-    :raises ScenarioError: if it has a section for a node the scenario does not have, or
-        describes several loops
-    """
-    loops, clock, shared = read_loops(paths)
-    if set(loops) != {'/'}:
-        raise ScenarioError(f'the files describe the loops {sorted(loops)}: read_loops')
-    return {**loops['/'], CLOCK: clock}, shared
 
 
 #: What :func:`read_loops` returns: each loop's parameters, the clock's, the /** names.
@@ -198,7 +182,7 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     Run the four nodes and the lockstep clock in one executor and record the run.
 
     :param table: parameters per node name, the clock's included (see
-        :func:`read_scenario_file`; may be empty)
+        :func:`read_loops`; may be empty)
     :param duration: simulated seconds to run
     :param rate_hz: the sample rate of every node and of the clock
     :param progress: called with ``(simulated time, duration, wall seconds)`` every 2% of the
