@@ -27,6 +27,7 @@ import time
 from typing import Iterator, Optional
 
 from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.tools.processes import stop
 from direct_str_ros.tools.results import read_csv, write_csv
 
 HOSTS = {'plant_host': '10.231.0.1', 'controller_host': '10.231.0.2'}
@@ -105,19 +106,6 @@ def start_on(host: Optional[str], node: str, *ros_args: str, domain: int,
     return subprocess.Popen(command, stdout=log.open('w'), stderr=subprocess.STDOUT)
 
 
-def stop_all(processes: list[subprocess.Popen]) -> None:
-    """Stop processes like Ctrl-C, kill what does not exit within 15 s."""
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(2)
-    for process in processes:
-        try:
-            process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 def run_lockstep(directory: Path, duration: float, rate: float, domain: int) -> Path:
     """
     Run the study across the hosts in lockstep; return the clock's results.csv.
@@ -142,7 +130,7 @@ def run_lockstep(directory: Path, duration: float, rate: float, domain: int) -> 
     try:
         code = clock.wait(timeout=600)
     finally:
-        stop_all(processes + [clock])
+        stop(processes + [clock])
     if code != 0:
         raise RuntimeError(f'the lockstep clock exited with {code}: '
                            f"{(directory / 'lockstep_clock.log').read_text()[-2000:]}")
@@ -177,7 +165,7 @@ def run_wall_clock(directory: Path, duration: float, rate: float, domain: int,
         time.sleep(3.0 + duration)  # start-up and discovery, then the measured run
         window = (time.monotonic_ns() - round(duration * 1e9), time.monotonic_ns())
     finally:
-        stop_all(processes)
+        stop(processes)
     logs = {name: load(directory / f'{name}.npz') for name in (*PLANT_SIDE, 'controller')}
     metrics = loop_metrics(logs, window, rate)
     plant, model = logs['plant'], logs['reference_model']
