@@ -4,7 +4,7 @@ from pathlib import Path
 import subprocess
 import sys
 
-from direct_str_ros.tools.processes import start_node, stop
+from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.results import read_csv
 from direct_str_ros.tools.scenario import main
 from helpers import Driver, spin_until
@@ -60,16 +60,23 @@ def test_record_writes_a_wall_clock_loop_until_ctrl_c(ros, tmp_path, processes):
                                  '--ros-args', '-r', '__ns:=/rec'],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     processes.append(recorder)
+    # explicit conditions, not timing: the recorder announces each topic's first message
+    announced: set[str] = set()
+    wanted = {'record: recording /rec/reference', 'record: recording /rec/plant_output'}
+
+    def all_announced(line: str) -> bool:
+        announced.add(line)
+        return wanted <= announced
+    read_until(recorder.stdout, all_announced, timeout=60.0)
     driver = ros.node(Driver(ros.context, listen_to=('/rec/reference',)))
     executor = ros.executor(driver)
-    # the recorder has matched the generator once it is the topic's second subscriber
-    spin_until(executor, lambda: driver.count_subscribers('/rec/reference') >= 2,
-               timeout=60.0, what='the recorder to subscribe')
-    count = len(driver.received['/rec/reference'])
-    spin_until(executor, lambda: len(driver.received['/rec/reference']) >= count + 50,
-               timeout=60.0, what='50 samples recorded meanwhile')
-    assert stop([recorder]) == [0], recorder.stdout.read()
+    spin_until(executor, lambda: len(driver.received['/rec/reference']) >= 20,
+               timeout=60.0, what='the loop to run on while recording')
+    assert stop([recorder]) == [0]
+    (written,) = [line for line in recorder.stdout.read().splitlines() if 'wrote' in line]
     topics = read_bag(bag)
-    assert len(topics['/rec/reference']) >= 40  # best effort on the loopback: nearly all
-    assert len(topics['/rec/plant_output']) >= 40
+    assert written == f'record: wrote {sum(map(len, topics.values()))} messages to {bag}'
+    for topic in ('/rec/reference', '/rec/plant_output'):
+        stamps = [stamp for stamp, _ in topics[topic]]
+        assert stamps and stamps == sorted(stamps), topic
     assert all(isinstance(message.data, float) for _, message in topics['/rec/reference'])

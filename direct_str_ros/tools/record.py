@@ -3,7 +3,8 @@
 
 Subscribes to every data topic of the loop (relative names, so ``--ros-args -r
 __ns:=/robot1`` records that loop), ``/diagnostics`` and ``/clock``, and writes each message
-stamped with its arrival time on the node clock (simulated time with ``use_sim_time``)::
+stamped with its arrival time on the node clock (simulated time with ``use_sim_time``). The
+first message on each topic is announced (``record: recording /robot1/reference``)::
 
     record /tmp/run_bag --ros-args -r __ns:=/robot1
 
@@ -44,6 +45,7 @@ class Recorder(Node):
     def __init__(self, bag: BagRecorder, **kwargs: Any) -> None:
         super().__init__('record', **kwargs)
         self._bag = bag
+        self._heard: set[str] = set()
         for topic in DATA_TOPICS:
             self.create_subscription(Float64, topic, self._writer(topic),
                                      WALL_SUBSCRIPTION_QOS)
@@ -56,6 +58,9 @@ class Recorder(Node):
 
         def write(message: Any) -> None:
             self._bag.write(name, message, self.get_clock().now().nanoseconds)
+            if name not in self._heard:
+                self._heard.add(name)
+                print(f'record: recording {name}', file=sys.stderr, flush=True)
         return write
 
 
