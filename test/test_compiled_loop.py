@@ -57,3 +57,35 @@ def test_every_waveform_compiles_to_the_same_command(waveform):
         waveform=waveform, angular_frequency=2.0, step_time=0.5))
     assert np.array_equal(simulate_compiled(scenario)['reference'],
                           simulate(scenario)['reference'])
+
+
+def test_the_cache_is_keyed_by_the_source_of_every_compiled_function(monkeypatch):
+    from direct_str_ros.core import plant
+    from direct_str_ros.offline import compiled_loop
+    key = compiled_loop.source_key()
+    assert compiled_loop.cache_directory().name == key
+    # a change in a core function the loop inlines changes the key: nothing stale is loaded
+    original = plant.advance_output
+
+    def changed(times, a, b, y, u, t_start, t_end):
+        return original(times, a, b, y, u, t_start, t_end)
+    monkeypatch.setattr(compiled_loop, '_INLINED', (*compiled_loop._INLINED[:1], changed,
+                                                    *compiled_loop._INLINED[2:]))
+    assert compiled_loop.source_key() != key
+
+
+def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):
+    import os
+    import subprocess
+    import sys
+    program = ('from direct_str_ros.offline.compiled_loop import simulate_compiled\n'
+               'from direct_str_ros.offline.sampled_loop import Scenario\n'
+               'run = simulate_compiled(Scenario(duration=0.5))\n'
+               'print(len(run["time"]))\n')
+    environment = dict(os.environ, DIRECT_STR_ROS_CACHE=str(tmp_path), NUMBA_DEBUG_CACHE='1')
+    outputs = [subprocess.run([sys.executable, '-c', program], env=environment, timeout=240,
+                              capture_output=True, text=True, check=True).stdout
+               for _ in range(2)]
+    assert outputs[0].splitlines()[-1] == outputs[1].splitlines()[-1] == '250'
+    assert 'data saved to' in outputs[0] and 'data saved to' not in outputs[1]
+    assert 'index loaded from' in outputs[1]

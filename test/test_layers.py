@@ -49,7 +49,7 @@ def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
 def test_the_core_has_each_concept_in_a_file_named_after_it():
     assert CORE_MODULES == ['adaptive_law', 'control_limits', 'controller', 'discretization',
                             'excitation', 'matching', 'plant', 'reference_model',
-                            'reference_signal', 'sample_period', 'validation']
+                            'reference_signal', 'sample_period', 'step_memo', 'validation']
 
 
 def test_a_runs_own_domain_is_never_the_environments(monkeypatch):

@@ -3,7 +3,8 @@
 import math
 
 from direct_str_ros.core.plant import (
-    advance_with_actuator, FirstOrderPlant, measurement_noise, PlantConfig, zoh_matrices)
+    advance_with_actuator, FirstOrderPlant, measurement_noise, plant_memo, PlantConfig,
+    zoh_matrices)
 from direct_str_ros.core.validation import ParameterError
 import numpy as np
 import pytest
@@ -91,9 +92,9 @@ def rk4_plant_with_actuator(a, b, wn, zeta, u, seconds, h=1e-5):
 @pytest.mark.parametrize('wn, zeta', [(15.1327, 0.99124), (5.0, 0.2), (30.0, 2.0)])
 def test_actuator_dynamics_are_discretized_exactly(wn, zeta):
     # Rohrs' actuator 229/(s^2 + 30 s + 229) and two others, against a fine RK4
-    state = np.zeros(3)
+    state, memo = np.zeros(3), plant_memo()
     for k in range(50):  # 50 steps of 10 ms, then compare at 0.5 s
-        advance_with_actuator((0.0,), (-1.0,), (2.0,), wn, zeta, state, 1.0, k * 0.01,
+        advance_with_actuator(memo, (0.0,), (-1.0,), (2.0,), wn, zeta, state, 1.0, k * 0.01,
                               (k + 1) * 0.01)
     np.testing.assert_allclose(state, rk4_plant_with_actuator(-1.0, 2.0, wn, zeta, 1.0, 0.5),
                                rtol=1e-9, atol=1e-12)
@@ -131,7 +132,7 @@ def test_input_disturbance_is_added_to_the_control():
     assert with_offset.advance(1.0, 0.0, 0.5) == plain.advance(1.25, 0.0, 0.5)
 
 
-def test_the_plants_cached_actuator_steps_equal_the_plain_function_bit_for_bit():
+def test_the_plants_memo_of_actuator_steps_changes_no_bit():
     config = PlantConfig(schedule_times=[0.0, 0.0105], schedule_a=[-1.0, -2.0],
                          schedule_b=[2.0, 1.0], actuator_natural_frequency=15.0,
                          input_disturbance=0.1)
@@ -139,8 +140,10 @@ def test_the_plants_cached_actuator_steps_equal_the_plain_function_bit_for_bit()
     for k in range(20):  # the schedule changes inside the sixth step
         t0, t1 = k * 0.002, (k + 1) * 0.002
         u = math.sin(k)
-        expected = advance_with_actuator(config.schedule_times, config.schedule_a,
-                                         config.schedule_b, 15.0, 1.0, state, u + 0.1, t0, t1)
+        # a fresh memo: each step computed anew
+        expected = advance_with_actuator(plant_memo(), config.schedule_times,
+                                         config.schedule_a, config.schedule_b, 15.0, 1.0,
+                                         state, u + 0.1, t0, t1)
         assert plant.advance(u, t0, t1) == expected, k
 
 

@@ -13,6 +13,7 @@ import math
 from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
+from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
 from direct_str_ros.core.validation import (
     ParameterError, require_finite, require_finite_sequence)
 import numpy as np
@@ -98,14 +99,15 @@ def _matmul4(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def advance_with_actuator(times: Sequence[float], a: Sequence[float], b: Sequence[float],
-                          natural_frequency: float, damping: float, state: np.ndarray,
-                          u: float, t_start: float, t_end: float) -> float:
+def advance_with_actuator(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
+                          b: Sequence[float], natural_frequency: float, damping: float,
+                          state: np.ndarray, u: float, t_start: float, t_end: float) -> float:
     """
     Advance ``state = [y, p, v]`` exactly over ``[t_start, t_end]`` with ``u`` held.
 
     Split at every schedule breakpoint inside the interval, as :func:`advance_output`.
 
+    :param memo: the plant's memo of steps (:func:`plant_memo`)
     :param times: the schedule's interval start times
     :param a: the plant coefficient of each interval
     :param b: the plant input gain of each interval
@@ -122,8 +124,15 @@ def advance_with_actuator(times: Sequence[float], a: Sequence[float], b: Sequenc
     while True:
         boundary = times[index + 1] if index + 1 < len(times) else t_end
         segment_end = min(boundary, t_end)
-        y = apply_zoh(zoh_matrices(a[index], b[index], natural_frequency, damping,
-                                   segment_end - t), state, u)
+        h = segment_end - t
+        row, found = memo_row(memo, a[index], b[index], h)
+        if not found:
+            step = zoh_matrices(a[index], b[index], natural_frequency, damping, h)
+            for i in range(3):
+                for j in range(4):
+                    memo[row, 1 + 4 * i + j] = step[i, j]
+            memo_keep(memo, row, h)
+        y = apply_zoh(memo[row, 1:], state, u)
         if segment_end >= t_end:
             return y
         t = segment_end
@@ -134,14 +143,14 @@ def apply_zoh(step: np.ndarray, state: np.ndarray, u: float) -> float:
     """
     Apply one exact step ``x+ = Phi x + Gamma u`` to ``state = [y, p, v]`` in place.
 
-    :param step: ``[Phi | Gamma]`` from :func:`zoh_matrices`
+    :param step: ``[Phi | Gamma]`` of :func:`zoh_matrices`, row by row (12 values)
     :param state: the state, updated in place
     :param u: the held input
     :return: the new ``y``
     """
-    y = step[0, 0] * state[0] + step[0, 1] * state[1] + step[0, 2] * state[2] + step[0, 3] * u
-    p = step[1, 0] * state[0] + step[1, 1] * state[1] + step[1, 2] * state[2] + step[1, 3] * u
-    v = step[2, 0] * state[0] + step[2, 1] * state[1] + step[2, 2] * state[2] + step[2, 3] * u
+    y = step[0] * state[0] + step[1] * state[1] + step[2] * state[2] + step[3] * u
+    p = step[4] * state[0] + step[5] * state[1] + step[6] * state[2] + step[7] * u
+    v = step[8] * state[0] + step[9] * state[1] + step[10] * state[2] + step[11] * u
     state[0], state[1], state[2] = y, p, v
     return y
 
@@ -329,9 +338,7 @@ class FirstOrderPlant:
     def __init__(self, config: PlantConfig) -> None:
         self._config = config
         self._state = np.array([config.initial_output, 0.0, 0.0])
-        # The actuator's exact step costs about a millisecond in CPython; a lockstep run has
-        # only a handful of distinct step lengths, so the steps are kept by (a, b, h).
-        self._steps: dict[tuple[float, float, float], np.ndarray] = {}
+        self._memo = plant_memo()
         self._delayed: Optional[deque] = None
 
     @property
@@ -351,7 +358,7 @@ class FirstOrderPlant:
         :param config: the new configuration (its ``initial_output`` applies at the next reset)
         """
         self._config = config
-        self._steps.clear()
+        self._memo = plant_memo()
 
     def reset(self) -> None:
         """Return the output to the configured initial output, the actuator to rest."""
@@ -376,23 +383,10 @@ class FirstOrderPlant:
 
     def _advance(self, u: float, t_start: float, t_end: float) -> float:
         c = self._config
-        index = schedule_index(c.schedule_times, t_start)
-        inside = index + 1 < len(c.schedule_times) and c.schedule_times[index + 1] < t_end
-        if c.actuator_natural_frequency > 0.0 and not inside:
-            # One segment: the same step advance_with_actuator takes, from the cache.
-            key = (c.schedule_a[index], c.schedule_b[index], t_end - t_start)
-            step = self._steps.get(key)
-            if step is None:
-                if len(self._steps) > 256:
-                    self._steps.clear()
-                step = self._steps[key] = zoh_matrices(
-                    key[0], key[1], c.actuator_natural_frequency, c.actuator_damping_ratio,
-                    key[2])
-            held = u + c.input_disturbance if c.input_disturbance != 0.0 else u
-            return float(apply_zoh(step, self._state, held))
         self._state[0] = plant_step(
-            c.schedule_times, c.schedule_a, c.schedule_b, c.actuator_natural_frequency,
-            c.actuator_damping_ratio, c.input_disturbance, self._state, u, t_start, t_end)
+            self._memo, c.schedule_times, c.schedule_a, c.schedule_b,
+            c.actuator_natural_frequency, c.actuator_damping_ratio, c.input_disturbance,
+            self._state, u, t_start, t_end)
         return float(self._state[0])
 
     def channel(self, measurement: float, tick: int) -> float:
@@ -435,12 +429,28 @@ class FirstOrderPlant:
                        c.output_disturbance_frequency, noise, t)
 
 
-def plant_step(times: Sequence[float], a: Sequence[float], b: Sequence[float],
-               natural_frequency: float, damping: float, input_disturbance: float,
-               state: np.ndarray, u: float, t_start: float, t_end: float) -> float:
+def plant_memo() -> np.ndarray:
+    """
+    Return an empty memo of the plant's exact steps with the actuator, for :func:`plant_step`.
+
+    The actuator's step (a 4x4 matrix exponential) costs far more than applying it; the
+    scalar step without the actuator (two ``exp``) costs about what a lookup does, so only
+    the actuator's steps are kept. The memo is keyed by ``(a, b)`` and holds the steps of one
+    actuator (``wn``, damping): a plant whose actuator changes takes a new memo.
+
+    :return: the memo (steps of 12 values: the actuator's ``[Phi | Gamma]``)
+    """
+    return step_memo(12)
+
+
+def plant_step(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
+               b: Sequence[float], natural_frequency: float, damping: float,
+               input_disturbance: float, state: np.ndarray, u: float, t_start: float,
+               t_end: float) -> float:
     """
     Advance the plant's state over one interval: with or without the actuator.
 
+    :param memo: the plant's memo of the actuator's steps (:func:`plant_memo`)
     :param times: the schedule's interval start times
     :param a: the plant coefficient of each interval
     :param b: the plant input gain of each interval
@@ -457,7 +467,7 @@ def plant_step(times: Sequence[float], a: Sequence[float], b: Sequence[float],
     if input_disturbance != 0.0:
         u = u + input_disturbance
     if natural_frequency > 0.0:
-        return advance_with_actuator(times, a, b, natural_frequency, damping, state, u,
+        return advance_with_actuator(memo, times, a, b, natural_frequency, damping, state, u,
                                      t_start, t_end)
     return advance_output(times, a, b, state[0], u, t_start, t_end)
 

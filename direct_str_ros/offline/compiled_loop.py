@@ -7,34 +7,66 @@ plain functions it calls, as they are, so the compiled loop computes bit for bit
 pure-Python loop and the nodes compute (tested). numba is optional
 (``pip install direct_str_ros[fast]``); :func:`available` tells, and nothing else in the
 package needs it.
+
+Where the compiled loop's time went, measured on the project's 2-core machine (the lesson's
+study, 20,000 ticks): a third of it in the atomic reference counts numba takes on every
+array passed to a function that is not inlined. So the core functions that take arrays are
+inlined into the loop (``inline='always'``), and the loop runs on views of its arrays
+without numba's reference counts (:func:`_view`; the caller keeps the arrays alive for the
+call). The compiled code is cached on disk under a key made of the source of every function
+it contains, so a change in any of them compiles anew and nothing stale is ever loaded.
 """
 
+import hashlib
+import inspect
+import os
+from pathlib import Path
 from typing import Optional
 
 from direct_str_ros.core import adaptive_law, control_limits, controller, discretization
-from direct_str_ros.core import excitation, plant, reference_signal, sample_period
+from direct_str_ros.core import excitation, plant, reference_signal, sample_period, step_memo
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
 import numpy as np
 
 try:
     import numba
-    from numba.extending import register_jitable
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic, overload, register_jitable
 except ImportError:  # pragma: no cover - depends on the installation
     numba = None
 
-#: The core's plain functions the tick loop calls, directly or indirectly.
-_KERNEL_FUNCTIONS = (
-    sample_period.seconds, discretization.zoh_coefficients, discretization.zoh_step,
-    plant.schedule_index, plant.advance_output, plant.zoh_matrices, plant._matmul4,
-    plant.apply_zoh,
-    plant.advance_with_actuator, plant.plant_step, plant.measure,
-    reference_signal.reference_value,
+#: The core's plain functions the tick loop calls that take arrays: inlined into the loop.
+_INLINED = (
+    plant.plant_step, plant.advance_output, controller.controller_update,
+    excitation.excitation_update, adaptive_law.integrate_gains, control_limits.limit_control,
+)
+#: The other core functions it calls, directly or indirectly: compiled as functions.
+_CALLED = (
+    sample_period.seconds, step_memo.step_memo, step_memo.memo_row, step_memo.memo_keep,
+    discretization.zoh_coefficients, discretization.zoh_step, plant.plant_memo,
+    plant.schedule_index, plant.zoh_matrices, plant._matmul4, plant.apply_zoh,
+    plant.advance_with_actuator, plant.measure, reference_signal.reference_value,
     adaptive_law.control, adaptive_law.dead_zone_error, adaptive_law.gain_rate,
-    adaptive_law._constrained_rate, adaptive_law.integrate_gains,
-    adaptive_law.clamp_integration_step, control_limits.limit_control,
-    excitation.smallest_eigenvalue, excitation.excitation_update, controller.controller_update,
+    adaptive_law._constrained_rate, adaptive_law.clamp_integration_step,
+    excitation.smallest_eigenvalue,
 )
 _compiled: Optional[TickLoop] = None
+# the compiled parts of _views_of, set by compiled_tick_loop
+_loop: Optional[TickLoop] = None
+_view = None
+
+if numba is not None:
+    @intrinsic
+    def _address_as_pointer(typing_context, address):
+        """Return the integer ``address`` as a pointer (numba intrinsic)."""
+        def generate(context, builder, signature, arguments):
+            return builder.inttoptr(arguments[0], cgutils.voidptr_t)
+        return types.voidptr(address), generate
+
+
+def _uncounted_view(array: np.ndarray) -> np.ndarray:
+    """Return a float64 view of ``array``'s memory that numba keeps no reference count of."""
+    return numba.carray(_address_as_pointer(array.ctypes.data), array.shape, np.float64)
 
 
 def available() -> bool:
@@ -46,24 +78,74 @@ def available() -> bool:
     return numba is not None
 
 
+def source_key() -> str:
+    """
+    Return a digest of the source of every function the compiled loop is made of.
+
+    :return: 16 hex digits; they change whenever any of those functions changes
+    """
+    digest = hashlib.sha256(numba.__version__.encode() if numba else b'')
+    for function in (run_ticks, _views_of, _uncounted_view, *_INLINED, *_CALLED):
+        digest.update(inspect.getsource(function).encode())
+    return digest.hexdigest()[:16]
+
+
+def cache_directory() -> Path:
+    """
+    Return where the compiled loop is cached: one directory per :func:`source_key`.
+
+    ``DIRECT_STR_ROS_CACHE`` overrides the base directory (default: ``$XDG_CACHE_HOME`` or
+    ``~/.cache``, then ``direct_str_ros/compiled_loop``).
+
+    :return: the directory (not created here)
+    """
+    base = os.environ.get('DIRECT_STR_ROS_CACHE') or os.path.join(
+        os.environ.get('XDG_CACHE_HOME') or os.path.expanduser('~/.cache'),
+        'direct_str_ros', 'compiled_loop')
+    return Path(base) / source_key()
+
+
+def _inline(function) -> None:
+    """Have numba inline ``function`` wherever compiled code calls it."""
+    def typing(*args):
+        return function
+    typing.__signature__ = inspect.signature(function)
+    overload(function, inline='always')(typing)
+
+
+def _views_of(out, step_ns, reference, plant_times, plant_a, plant_b, plant_state,
+              plant_extra, noise, delayed, dropped, model_a, model_b, model_initial, law,
+              limits, excitation, state, ring, window, memo):
+    """Call the compiled ``run_ticks`` on views of its arrays without reference counts."""
+    _loop(_view(out), step_ns, reference, _view(plant_times), _view(plant_a), _view(plant_b),
+          _view(plant_state), plant_extra, _view(noise), _view(delayed), _view(dropped),
+          model_a, model_b, model_initial, law, limits, excitation, _view(state), _view(ring),
+          _view(window), _view(memo))
+
+
 def compiled_tick_loop() -> TickLoop:
     """
-    Return ``run_ticks`` compiled with numba (compiled at the first call, then reused).
+    Return ``run_ticks`` compiled with numba (compiled or loaded at the first call).
 
-    The core's functions stay ordinary Python functions; ``register_jitable`` only tells
-    numba to compile them where the compiled loop calls them.
+    The core's functions stay ordinary Python functions; numba is only told to compile (or
+    inline) them where the compiled loop calls them.
 
-    :return: the compiled loop
+    :return: the compiled loop, with the signature of ``run_ticks``
     :raises ImportError: if numba is not installed
     """
-    global _compiled
+    global _compiled, _loop, _view
     if not available():
         raise ImportError('the compiled loop needs numba: pip install direct_str_ros[fast]')
     if _compiled is None:
-        for function in _KERNEL_FUNCTIONS:
+        for function in _INLINED:
+            _inline(function)
+        for function in _CALLED:
             register_jitable(function)
-        # No on-disk cache: numba's cache would not notice a change in the core's functions.
-        _compiled = numba.njit(run_ticks)
+        # read when caching is enabled, i.e. by the decorations below
+        numba.config.CACHE_DIR = str(cache_directory())
+        _view = numba.njit(cache=True)(_uncounted_view)
+        _loop = numba.njit(cache=True)(run_ticks)
+        _compiled = numba.njit(cache=True)(_views_of)
     return _compiled
 
 

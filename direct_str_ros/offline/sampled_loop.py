@@ -24,7 +24,7 @@ from direct_str_ros.core.controller import (
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.plant import (
-    dropout_draw, measure, measurement_noise, plant_step, PlantConfig)
+    dropout_draw, measure, measurement_noise, plant_memo, plant_step, PlantConfig)
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
@@ -56,7 +56,8 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
               noise: np.ndarray, delayed: np.ndarray, dropped: np.ndarray,
               model_a: float, model_b: float, model_initial: float,
               law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
-              state: np.ndarray, ring: np.ndarray, window: np.ndarray) -> None:
+              state: np.ndarray, ring: np.ndarray, window: np.ndarray,
+              memo: np.ndarray) -> None:
     """
     Run ``out.shape[0]`` ticks of the four nodes' loop; row ``k - 1`` gets tick ``k``.
 
@@ -86,6 +87,7 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         ``safe_control``, published at tick 1 before any input arrived); updated in place
     :param ring: the excitation window's ring buffer
     :param window: the excitation window's running state
+    :param memo: the plant's memo of the actuator's steps (``plant_memo()``)
     """
     waveform, offset, amplitude, frequency, step_time = reference
     natural_frequency, damping, input_disturbance, disturbance, disturbance_frequency = \
@@ -100,8 +102,8 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
         y_m = zoh_step(model_a, model_b, y_m, r_prev, period)
-        plant_state[0] = plant_step(plant_times, plant_a, plant_b, natural_frequency, damping,
-                                    input_disturbance, plant_state, u, previous, now)
+        plant_state[0] = plant_step(memo, plant_times, plant_a, plant_b, natural_frequency,
+                                    damping, input_disturbance, plant_state, u, previous, now)
         y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
         if delay > 0:  # the channel: the measurement of tick k - delay
             delayed[k % (delay + 1)] = y
@@ -164,7 +166,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
          np.array([plant.initial_output, 0.0, 0.0]), extra, noise, delayed, dropped,
          model.a_m, model.b_m,
          model.initial_output, law.settings(), scenario.limits.limits(),
-         scenario.excitation.settings(), state, ring, window)
+         scenario.excitation.settings(), state, ring, window, plant_memo())
     return {name: out[:, index] for index, name in enumerate(COLUMNS)}
 
 
