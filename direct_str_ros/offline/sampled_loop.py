@@ -13,14 +13,15 @@ numba for long or many runs. It is the reference the node suite is tested agains
 fast way to run a scenario without ROS.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 import math
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, clamp_integration_step, LawSettings
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig
 from direct_str_ros.core.controller import (
-    controller_update, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y, LAST_CONTROL)
+    controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y,
+    LAST_CONTROL)
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.plant import (
@@ -48,6 +49,64 @@ class Scenario:
     duration: float = 40.0
     limits: ControlLimitsConfig = ControlLimitsConfig()
     excitation: ExcitationConfig = ExcitationConfig()
+
+
+#: Which part of a :class:`Scenario` each node's parameters configure (the configurations'
+#: field names are the parameter names), besides the controller's ``safe_control``.
+NODE_CONFIGS = {
+    'reference_generator': {'reference': ReferenceSignalConfig},
+    'reference_model': {'model': ReferenceModelConfig},
+    'plant': {'plant': PlantConfig},
+    'controller': {'law': AdaptiveLawConfig, 'limits': ControlLimitsConfig,
+                   'excitation': ExcitationConfig},
+}
+
+
+def offline_parameters(node: str) -> dict[str, Any]:
+    """
+    Return the parameters of a node that the offline loop uses, with their defaults.
+
+    :param node: one of :data:`NODE_CONFIGS`
+    :return: parameter name -> default value
+    """
+    names = {field.name: field.default for config in NODE_CONFIGS[node].values()
+             for field in fields(config)}
+    if node == 'controller':
+        names['safe_control'] = Scenario.safe_control
+    return names
+
+
+def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: float,
+                             rate_hz: float) -> tuple[Scenario, dict[str, list[str]]]:
+    """
+    Return the scenario the nodes would run with these parameters, and what it leaves out.
+
+    :param table: parameter values by node name (any subset; the rest keep their defaults)
+    :param duration: the run's length, seconds
+    :param rate_hz: the sample rate of every node
+    :return: ``(scenario, unused)``: ``unused`` names, by node, the parameters that only the
+        nodes have (``rate_hz`` aside: timing, diagnostics, QoS, stores)
+    :raises ParameterError: naming the first value that breaks a rule
+    :raises KeyError: for a node that is not one of :data:`NODE_CONFIGS`
+    """
+    parts: dict[str, Any] = {}
+    unused: dict[str, list[str]] = {}
+    for node, values in table.items():
+        configs = NODE_CONFIGS[node]
+        for part, config in configs.items():
+            names = {field.name for field in fields(config)}
+            parts[part] = config(**{name: value for name, value in values.items()
+                                    if name in names})
+        known = set(offline_parameters(node))
+        if node == 'controller' and 'safe_control' in values:
+            parts['safe_control'] = values['safe_control']
+        extra = sorted(set(values) - known - {'rate_hz'})
+        if extra:
+            unused[node] = extra
+    scenario = replace(Scenario(), duration=duration, rate_hz=rate_hz, **parts)
+    # the controller's rules across its parts (safe_control finite, within the limits)
+    ControllerConfig(scenario.law, scenario.limits, scenario.excitation, scenario.safe_control)
+    return scenario, unused
 
 
 def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float, float, float],

@@ -94,6 +94,58 @@ class RowAssembler:
             self._on_row(tuple(values[name] for name in COLUMNS))
 
 
+def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[str, Any]:
+    """
+    Return the summary numbers of a whole run's columns, by the rules of :class:`ResultsStream`.
+
+    For runs held in memory (the offline loops, a sweep); the same numbers, bit for bit, as
+    a :class:`ResultsStream` fed the same rows returns (tested): the squares are summed in
+    row order.
+
+    :param columns: one array per name in :data:`COLUMNS`
+    :param rms_from: the RMS covers rows with ``time >= rms_from``
+    :return: what :meth:`ResultsStream.summary` returns
+    """
+    time, output = columns['time'], columns['plant_output']
+    lost = np.isnan(output)
+    counted = ~lost & (time >= rms_from)
+    rms = None
+    if counted.any():
+        errors = columns['tracking_error'][counted]
+        with np.errstate(over='ignore', invalid='ignore'):
+            value = math.sqrt(float(np.cumsum(errors * errors)[-1]) / errors.size)
+        rms = value if math.isfinite(value) else None
+    diverged_at = divergence = None
+    with np.errstate(invalid='ignore'):
+        beyond = {name: ~(np.abs(columns[name]) <= DIVERGENCE_LIMIT)
+                  for name in ('plant_output', 'control', 'gain_y', 'gain_r')}
+    beyond['plant_output'] &= ~lost
+    first = {name: int(np.argmax(rows)) for name, rows in beyond.items() if rows.any()}
+    if first:
+        row = min(first.values())
+        name = next(name for name in ('plant_output', 'control', 'gain_y', 'gain_r')
+                    if first.get(name) == row)
+        diverged_at = float(time[row])
+        divergence = f'{name} = {float(columns[name][row])!r} at t = {diverged_at:g} s'
+
+    def finite(values: np.ndarray) -> Optional[float]:
+        return float(values[-1]) if values.size and math.isfinite(values[-1]) else None
+
+    return {
+        'rms_from': rms_from,
+        'rms_tracking_error': rms,
+        'final_gain_y': finite(columns['gain_y']),
+        'final_gain_r': finite(columns['gain_r']),
+        'diverged': diverged_at is not None,
+        'diverged_at': diverged_at,
+        'divergence': divergence,
+        'divergence_limit': DIVERGENCE_LIMIT,
+        'samples': int(time.size),
+        'lost_measurements': int(lost.sum()),
+        'duration': finite(time),
+    }
+
+
 class ResultsStream:
     """
     Writes a run's rows as they come and keeps what the summary and the figure need.

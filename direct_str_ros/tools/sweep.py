@@ -1,0 +1,610 @@
+"""
+``sweep``: the scenario run over a grid or a random sample of parameters, offline and fast.
+
+Each run is the scenario ``run_scenario`` would run on the nodes with the same parameter files
+and the swept values (the compiled offline loop computes the nodes' numbers bit for bit;
+tested against ``run_scenario`` itself), on every core, with a progress line::
+
+    sweep --params-file config/lesson_study.yaml --vary plant.measurement_delay=0:200:21
+
+A swept parameter is ``node.name`` (or ``name`` if only one node has it; ``rate_hz`` is the
+rate of all of them), with an index for one entry of a list (``plant.schedule_a[1]``). Its
+values: ``start:stop:count`` (``count`` evenly spaced values, both ends included),
+``v1,v2,...``, or, with ``--random N``, ``low:high`` (uniform; whole numbers for a whole-number
+parameter). Writes ``sweep.csv`` (one row per run: the swept values, the RMS tracking error,
+the final gains, whether the run stayed bounded, when it diverged, the lost measurements),
+``sweep.png`` (for two swept parameters a heat map of the RMS, for one a curve) and
+``sweep.json``.
+"""
+
+import argparse
+import csv
+from dataclasses import dataclass
+import itertools
+import json
+import math
+import multiprocessing
+import os
+from pathlib import Path
+import re
+import sys
+import time
+from typing import Any, Callable, Iterator, Optional, Sequence
+
+from direct_str_ros.core.sample_period import tick_count
+from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.offline import compiled_loop
+from direct_str_ros.offline.sampled_loop import (
+    NODE_CONFIGS, offline_parameters, Scenario, scenario_from_parameters, simulate)
+from direct_str_ros.tools.command_line import real, whole
+from direct_str_ros.tools.params_file import ParametersFileError
+from direct_str_ros.tools.results import summarize_columns
+import numpy as np
+
+#: The columns of sweep.csv after the swept parameters.
+RESULT_COLUMNS = ('rms_tracking_error', 'final_gain_y', 'final_gain_r', 'bounded',
+                  'diverged_at', 'lost_measurements')
+RATE = 'rate_hz'
+DEFAULT_RMS_FROM = 25.0
+#: The most runs one sweep may ask for.
+MAX_RUNS = 1_000_000
+
+
+class SweepError(ValueError):
+    """A sweep that cannot be run as asked; the message names the value and the rule."""
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter: where it goes and its values."""
+
+    #: as the user wrote it, and the CSV column's name
+    label: str
+    node: Optional[str]
+    name: str
+    index: Optional[int]
+    values: tuple
+
+
+def resolve_name(text: str) -> tuple[Optional[str], str, Optional[int]]:
+    """
+    Find the parameter ``text`` names: ``node.name``, ``name`` or either with ``[index]``.
+
+    :param text: what the user wrote before ``=``
+    :return: ``(node, name, index)``; ``node`` is None for ``rate_hz``
+    :raises SweepError: for a name no node has, one that several nodes have, or an index on
+        a parameter that is not a list
+    """
+    match = re.fullmatch(r'(?:(\w+)\.)?(\w+)(?:\[(\d+)\])?', text.strip())
+    if not match:
+        raise SweepError(f"'{text}': a swept parameter is node.name, name or name[index]")
+    node, name, index = match.group(1), match.group(2), match.group(3)
+    if name == RATE and node is None:
+        if index is not None:
+            raise SweepError(f"'{text}': rate_hz is a number, not a list")
+        return None, RATE, None
+    owners = [owner for owner in NODE_CONFIGS if name in offline_parameters(owner)]
+    if node is not None:
+        if node not in NODE_CONFIGS:
+            raise SweepError(f"'{text}': no node '{node}'; the nodes are {sorted(NODE_CONFIGS)}")
+        if node not in owners:
+            raise SweepError(f"'{text}': node '{node}' has no parameter '{name}' that the loop "
+                             f'uses; its parameters are {sorted(offline_parameters(node))}')
+    elif not owners:
+        raise SweepError(f"'{text}': no node has a parameter '{name}' that the loop uses")
+    elif len(owners) > 1:
+        raise SweepError(f"'{text}': {' and '.join(owners)} both have '{name}': write "
+                         f'{owners[0]}.{name} or {owners[1]}.{name}')
+    else:
+        node = owners[0]
+    default = offline_parameters(node)[name]
+    is_list = isinstance(default, (tuple, list))
+    if index is not None and not is_list:
+        raise SweepError(f"'{text}': {node}.{name} is not a list, it takes no [index]")
+    if index is None and is_list:
+        raise SweepError(f"'{text}': {node}.{name} is a list; sweep one entry, e.g. "
+                         f'{node}.{name}[0]')
+    return node, name, None if index is None else int(index)
+
+
+def _kind(node: Optional[str], name: str) -> type:
+    """Return the type of a parameter's value: float, int, bool or str."""
+    if node is None:
+        return float
+    default = offline_parameters(node)[name]
+    if isinstance(default, (tuple, list)):
+        return float
+    return type(default)
+
+
+def _convert(text: str, kind: type, label: str) -> Any:
+    text = text.strip()
+    if kind is str:
+        return text
+    if kind is bool:
+        if text.lower() not in ('true', 'false'):
+            raise SweepError(f"{label}: '{text}' is not true or false")
+        return text.lower() == 'true'
+    try:
+        value = float(text)
+    except ValueError:
+        raise SweepError(f"{label}: '{text}' is not a number") from None
+    if not math.isfinite(value):
+        raise SweepError(f"{label}: '{text}' must be finite")
+    if kind is int:
+        if value != round(value):
+            raise SweepError(f'{label}: {text} is not a whole number ({label} takes whole '
+                             'numbers)')
+        return int(round(value))
+    return value
+
+
+def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tuple]]:
+    """
+    Parse one ``--vary NAME=VALUES``.
+
+    :param text: the option's value
+    :param random_runs: the ``--random`` sample size, None for a grid
+    :return: ``(axis, bounds)``: for a grid the axis holds its values and ``bounds`` is None;
+        for a random sample ``bounds`` is ``(low, high)`` and the values come later
+    :raises SweepError: naming the part that is wrong and the rule
+    """
+    if '=' not in text:
+        raise SweepError(f"--vary '{text}': write NAME=VALUES, e.g. controller.gamma_y=0.5:3:6")
+    label, spec = (part.strip() for part in text.split('=', 1))
+    node, name, index = resolve_name(label)
+    kind = _kind(node, name)
+    parts = spec.split(':')
+    if random_runs is not None:
+        if len(parts) != 2 or kind not in (int, float):
+            raise SweepError(f"--vary {text}: with --random, a numeric parameter's range is "
+                             'low:high')
+        low, high = (_convert(part, kind, label) for part in parts)
+        if not low < high:
+            raise SweepError(f'--vary {text}: low must be below high')
+        return Axis(label, node, name, index, ()), (low, high)
+    if len(parts) == 3:
+        if kind not in (int, float):
+            raise SweepError(f'--vary {text}: {label} is not a number; list its values: a,b,c')
+        start, stop = (_convert(part, float, label) for part in parts[:2])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise SweepError(f"--vary {text}: the count '{parts[2]}' is not a whole number") \
+                from None
+        if count < 1:
+            raise SweepError(f'--vary {text}: the count must be >= 1')
+        # 12 significant digits: 0:0.5:6 gives 0.3, not linspace's 0.30000000000000004
+        values = tuple(_convert(f'{value:.12g}', kind, label)
+                       for value in np.linspace(start, stop, count))
+    elif len(parts) == 1:
+        values = tuple(_convert(part, kind, label) for part in spec.split(','))
+    else:
+        raise SweepError(f'--vary {text}: values are start:stop:count or a,b,c')
+    return Axis(label, node, name, index, values), None
+
+
+def grid(axes: Sequence[Axis]) -> Iterator[tuple]:
+    """
+    Yield every combination of the axes' values, the last axis varying fastest.
+
+    :param axes: the swept parameters
+    :return: an iterator of value tuples, one per run
+    """
+    return itertools.product(*(axis.values for axis in axes))
+
+
+def random_sample(axes: Sequence[Axis], bounds: Sequence[tuple], runs: int,
+                  seed: int) -> list[tuple]:
+    """
+    Draw ``runs`` points uniformly in the axes' ranges (seeded: the same seed, the same runs).
+
+    :param axes: the swept parameters
+    :param bounds: ``(low, high)`` of each
+    :param runs: how many points
+    :param seed: the random generator's seed
+    :return: one value tuple per run
+    """
+    generator = np.random.default_rng(seed)
+    columns = []
+    for axis, (low, high) in zip(axes, bounds):
+        if _kind(axis.node, axis.name) is int:
+            columns.append([int(value) for value in generator.integers(low, high,
+                                                                       endpoint=True,
+                                                                       size=runs)])
+        else:
+            columns.append([float(value) for value in generator.uniform(low, high, size=runs)])
+    return list(zip(*columns))
+
+
+def apply_values(table: dict[str, dict[str, Any]], rate_hz: float, axes: Sequence[Axis],
+                 values: Sequence[Any]) -> tuple[dict[str, dict[str, Any]], float]:
+    """
+    Return the parameter table and rate of one run: the files' values with the swept ones.
+
+    :param table: parameters by node, as the files give them
+    :param rate_hz: the rate the files give
+    :param axes: the swept parameters
+    :param values: this run's value of each
+    :return: ``(table, rate_hz)`` of the run
+    """
+    run = {node: dict(table.get(node, {})) for node in NODE_CONFIGS}
+    for axis, value in zip(axes, values):
+        if axis.node is None:
+            rate_hz = value
+            continue
+        if axis.index is None:
+            run[axis.node][axis.name] = value
+            continue
+        entries = list(run[axis.node].get(axis.name, offline_parameters(axis.node)[axis.name]))
+        if axis.index >= len(entries):
+            raise SweepError(f'{axis.label}: {axis.node}.{axis.name} has {len(entries)} '
+                             f'entries, there is no entry {axis.index}')
+        entries[axis.index] = value
+        run[axis.node][axis.name] = entries
+    return run, rate_hz
+
+
+def run_summary(scenario: Scenario, rms_from: float) -> tuple:
+    """
+    Run one scenario with the compiled loop (pure Python without numba) and summarize it.
+
+    :param scenario: the run
+    :param rms_from: the RMS covers t >= this
+    :return: the values of :data:`RESULT_COLUMNS`
+    """
+    loop = compiled_loop.compiled_tick_loop() if compiled_loop.available() else None
+    columns = simulate(scenario, loop) if loop is not None else simulate(scenario)
+    summary = summarize_columns(columns, rms_from)
+    return (summary['rms_tracking_error'], summary['final_gain_y'], summary['final_gain_r'],
+            not summary['diverged'], summary['diverged_at'], summary['lost_measurements'])
+
+
+def _worker_start() -> None:
+    if compiled_loop.available():
+        compiled_loop.compiled_tick_loop()  # loads what the parent compiled into the cache
+
+
+def _run_chunk(chunk: tuple[list[Scenario], float]) -> list[tuple]:
+    scenarios, rms_from = chunk
+    return [run_summary(scenario, rms_from) for scenario in scenarios]
+
+
+def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
+            progress: Optional[Callable[[int, int, float], None]] = None) -> list[tuple]:
+    """
+    Run every scenario, ``jobs`` at a time, and return their summaries in order.
+
+    :param scenarios: the runs
+    :param rms_from: the RMS covers t >= this
+    :param jobs: worker processes (1: in this process)
+    :param progress: called with ``(runs done, runs, wall seconds since the loop was
+        ready)`` as chunks complete
+    :return: one :data:`RESULT_COLUMNS` tuple per scenario
+    """
+    if compiled_loop.available():  # compiled (or loaded from the cache) once, for all workers
+        simulate(Scenario(duration=0.01), compiled_loop.compiled_tick_loop())
+    start = time.monotonic()
+    size = max(1, min(200, len(scenarios) // (8 * jobs) or 1))
+    chunks = [(list(scenarios[i:i + size]), rms_from) for i in range(0, len(scenarios), size)]
+    results: list[tuple] = []
+    if jobs == 1:
+        for chunk in chunks:
+            results += _run_chunk(chunk)
+            if progress:
+                progress(len(results), len(scenarios), time.monotonic() - start)
+        return results
+    # spawned, not forked: a fork of a process with threads (DDS, after rclpy) can deadlock
+    with multiprocessing.get_context('spawn').Pool(jobs, initializer=_worker_start) as pool:
+        for part in pool.imap(_run_chunk, chunks):
+            results += part
+            if progress:
+                progress(len(results), len(scenarios), time.monotonic() - start)
+    return results
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """
+    Return the command-line parser of ``sweep``.
+
+    :return: the parser
+    """
+    parser = argparse.ArgumentParser(prog='sweep', description=__doc__.splitlines()[1],
+                                     epilog='example: sweep --vary controller.gamma_y=0.5:3:6 '
+                                            '--vary plant.measurement_delay=0,50,100')
+    parser.add_argument('--params-file', type=Path, metavar='FILE', action='append',
+                        help='ROS 2 parameter file of the scenario, as for run_scenario (may '
+                             'be given more than once; later files override earlier ones)')
+    parser.add_argument('--vary', action='append', metavar='NAME=VALUES', required=True,
+                        help='a swept parameter and its values (see above); once per parameter')
+    parser.add_argument('--random', type=whole(1, at_most=MAX_RUNS), metavar='N',
+                        help='N runs at random points of the ranges instead of the grid')
+    parser.add_argument('--seed', type=whole(0), default=0,
+                        help='seed of --random (default 0)')
+    parser.add_argument('--duration', type=real(above=0.0), metavar='SECONDS',
+                        help='simulated seconds of each run (default: as run_scenario)')
+    parser.add_argument('--rate', type=real(above=0.0), metavar='HZ',
+                        help='sample rate (default: as run_scenario)')
+    parser.add_argument('--rms-from', type=real(at_least=0.0), default=DEFAULT_RMS_FROM,
+                        metavar='SECONDS', help='RMS error over t >= this (default 25)')
+    parser.add_argument('--jobs', type=whole(1), default=os.cpu_count() or 1,
+                        help='worker processes (default: one per core)')
+    parser.add_argument('--output-dir', type=Path, default=Path('.'), metavar='DIR',
+                        help='where to write sweep.csv, sweep.png, sweep.json (default: .)')
+    parser.add_argument('--title', default='', help="the figure's title, before what it shows")
+    parser.add_argument('--no-plot', action='store_true', help='skip sweep.png')
+    parser.add_argument('--quiet', action='store_true', help='no progress line')
+    return parser
+
+
+def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[Scenario],
+                                                  dict[str, list[str]]]:
+    """
+    Turn the options into the runs, every one validated before any runs.
+
+    :param options: the parsed command line
+    :return: ``(axes, values of each run, scenario of each run, node-only parameters)``
+    :raises SweepError: for a sweep that cannot run, naming the value and the rule
+    :raises ParametersFileError: for a file that is not a ROS 2 parameter file
+    """
+    from direct_str_ros.tools.scenario import (
+        CLOCK, DEFAULT_DURATION, read_loops, scenario_rate, ScenarioError)
+    try:
+        if options.params_file:
+            loops, clock, _ = read_loops(options.params_file)
+        else:
+            loops, clock = {'/': {}}, {}
+        if len(loops) != 1:
+            raise SweepError(f'the files describe {len(loops)} loops ({", ".join(sorted(loops))}'
+                             '); a sweep runs one')
+        (table,) = loops.values()
+        rate = scenario_rate({**table, CLOCK: clock}, options.rate)
+    except ScenarioError as error:
+        raise SweepError(str(error)) from None
+    duration = options.duration or clock.get('duration') or DEFAULT_DURATION
+    parsed = [parse_axis(text, options.random) for text in options.vary]
+    axes = [axis for axis, _ in parsed]
+    labels = [(axis.node, axis.name, axis.index) for axis in axes]
+    for position, key in enumerate(labels):
+        if key in labels[:position]:
+            raise SweepError(f'--vary {axes[position].label} is given twice')
+    if options.random:
+        points = random_sample(axes, [bounds for _, bounds in parsed], options.random,
+                               options.seed)
+    else:
+        count = math.prod(len(axis.values) for axis in axes)
+        if count > MAX_RUNS:
+            raise SweepError(f'the grid has {count} runs; at most {MAX_RUNS} (use --random)')
+        points = list(grid(axes))
+    scenarios = []
+    unused: dict[str, list[str]] = {}
+    for values in points:
+        run_table, run_rate = apply_values(table, rate, axes, values)
+        try:
+            scenario, unused = scenario_from_parameters(run_table, duration, run_rate)
+            tick_count(duration, run_rate)  # the rate's and the duration's rules
+        except ParameterError as error:
+            where = ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, values))
+            raise SweepError(f'the run with {where}: {error}') from None
+        scenarios.append(scenario)
+    return axes, points, scenarios, unused
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, bool):
+        return '1' if value else '0'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def write_results(path: Path, axes: Sequence[Axis], points: Sequence[tuple],
+                  results: Sequence[tuple]) -> None:
+    """
+    Write sweep.csv: a row per run; empty cells for values that are not finite.
+
+    :param path: the file
+    :param axes: the swept parameters
+    :param points: each run's values
+    :param results: each run's :data:`RESULT_COLUMNS`
+    """
+    partial = path.with_name(path.name + '.partial')
+    with open(partial, 'w', newline='', encoding='utf-8') as file:
+        writer = csv.writer(file, lineterminator='\n')
+        writer.writerow(['run', *(axis.label for axis in axes), *RESULT_COLUMNS])
+        for run, (values, result) in enumerate(zip(points, results)):
+            writer.writerow([run, *map(_cell, values), *map(_cell, result)])
+    os.replace(partial, path)
+
+
+def plot_sweep(path: Path, axes: Sequence[Axis], points: Sequence[tuple],
+               results: Sequence[tuple], random: bool, title: str) -> bool:
+    """
+    Draw sweep.png: a heat map of the RMS over two swept parameters, a curve over one.
+
+    Parameters given a single value are named in the title, not drawn.
+
+    :param path: the file
+    :param axes: the swept parameters
+    :param points: each run's values
+    :param results: each run's :data:`RESULT_COLUMNS`
+    :param random: True for a random sample (a scatter instead of a heat map)
+    :param title: the figure's title
+    :return: False if there is no figure for this sweep (more than two parameters take more
+        than one value, or one of them is text)
+    """
+    shown_axes = [i for i, axis in enumerate(axes) if random or len(axis.values) > 1]
+    fixed = [f'{axis.label} = {axis.values[0]}' for i, axis in enumerate(axes)
+             if i not in shown_axes]
+    numeric = all(_kind(axes[i].node, axes[i].name) in (int, float) for i in shown_axes)
+    if not 1 <= len(shown_axes) <= 2 or not numeric:
+        return False
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    rms = np.array([math.nan if result[0] is None else result[0] for result in results])
+    bounded = np.array([result[3] for result in results])
+    coordinates = [np.array([values[i] for values in points], dtype=float)
+                   for i in shown_axes]
+    labels = [axes[i].label for i in shown_axes]
+    figure, axis = plt.subplots(figsize=(8, 5.5), constrained_layout=True)
+    if len(shown_axes) == 1:
+        x = coordinates[0]
+        axis.semilogy(x[bounded], rms[bounded], 'o-', label='bounded')
+        if (~bounded).any():
+            top = np.nanmax(rms[bounded]) if bounded.any() else 1.0
+            axis.semilogy(x[~bounded], np.full((~bounded).sum(), top), 'rx', markersize=9,
+                          label='diverged')
+        axis.set_xlabel(labels[0])
+        axis.set_ylabel('RMS tracking error')
+        axis.grid(True, which='both')
+        axis.legend()
+    else:
+        with np.errstate(divide='ignore', invalid='ignore'):
+            level = np.where(bounded, np.log10(rms), np.nan)
+        if random:
+            x, y = coordinates
+            shown = axis.scatter(x[bounded], y[bounded], c=level[bounded], cmap='viridis', s=12)
+            axis.scatter(x[~bounded], y[~bounded], marker='x', color='red', s=16,
+                         label='diverged')
+            if (~bounded).any():
+                axis.legend(loc='upper right')
+        else:
+            xs, ys = (axes[i].values for i in shown_axes)
+            image = level.reshape(len(xs), len(ys)).T
+            shown = axis.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image),
+                                    cmap='viridis', shading='flat')
+            axis.set_facecolor('#d62728')  # diverged cells show the background
+        figure.colorbar(shown, ax=axis, label='log10 RMS tracking error (red: diverged)')
+        axis.set_xlabel(labels[0])
+        axis.set_ylabel(labels[1])
+    axis.set_title(title + ('\n' + ', '.join(fixed) if fixed else ''))
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return True
+
+
+def _edges(values: Sequence[float]) -> np.ndarray:
+    """Return the cell edges around sorted grid values (for pcolormesh)."""
+    centres = np.array(values, dtype=float)
+    if centres.size == 1:
+        return np.array([centres[0] - 0.5, centres[0] + 0.5])
+    middles = 0.5 * (centres[1:] + centres[:-1])
+    return np.concatenate([[2 * centres[0] - middles[0]], middles,
+                           [2 * centres[-1] - middles[-1]]])
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    """
+    Run a sweep from the command line.
+
+    :param args: command-line arguments (``sys.argv[1:]`` when None)
+    :return: the exit code: 0, 2 for a sweep that cannot run, 130 if interrupted
+    """
+    options = build_parser().parse_args(args)
+    started = time.monotonic()
+    try:
+        axes, points, scenarios, unused = prepare(options)
+        options.output_dir.mkdir(parents=True, exist_ok=True)
+        if not os.access(options.output_dir, os.W_OK):
+            raise SweepError(f'--output-dir {options.output_dir}: not writable')
+    except (SweepError, ParametersFileError, OSError) as error:
+        print(f'sweep: error: {error}', file=sys.stderr)
+        return 2
+    for node, names in unused.items():
+        print(f'sweep: {node}: {", ".join(names)} only matter on the nodes, not in the loop',
+              file=sys.stderr)
+    compiled = compiled_loop.available()
+    if not options.quiet:
+        print(f'sweep: {len(scenarios)} runs of {scenarios[0].duration:g} s, {options.jobs} '
+              f'worker(s), {"compiled" if compiled else "pure-Python (no numba)"} loop',
+              file=sys.stderr, flush=True)
+        if compiled and not compiled_loop.cache_directory().is_dir():
+            print(f'sweep: compiling the loop (once: cached in '
+                  f'{compiled_loop.cache_directory()})', file=sys.stderr, flush=True)
+    bar = None if options.quiet else ProgressLine(sys.stderr)
+    try:
+        results = run_all(scenarios, options.rms_from, min(options.jobs, len(scenarios)),
+                          bar.update if bar else None)
+    except KeyboardInterrupt:
+        print('\nsweep: interrupted; no results written', file=sys.stderr)
+        return 130
+    if bar:
+        bar.close()
+    wall = time.monotonic() - started
+    paths = {name: options.output_dir / f'sweep.{name}' for name in ('csv', 'png', 'json')}
+    write_results(paths['csv'], axes, points, results)
+    written = [paths['csv']]
+    if not options.no_plot:
+        title = (f'{options.title}: ' if options.title else '') + \
+            f'{len(scenarios)} runs, RMS error for t >= {options.rms_from:g} s'
+        if plot_sweep(paths['png'], axes, points, results, bool(options.random), title):
+            written.append(paths['png'])
+    bounded = [result for result in results if result[3] and result[0] is not None]
+    best = min(range(len(results)), key=lambda i: (results[i][0] is None or not results[i][3],
+                                                   results[i][0] or 0.0))
+    summary = {
+        'runs': len(results), 'bounded': sum(1 for result in results if result[3]),
+        'swept': [axis.label for axis in axes],
+        'best': {'run': best, **dict(zip((axis.label for axis in axes), points[best])),
+                 'rms_tracking_error': results[best][0]},
+        'duration': scenarios[0].duration, 'rms_from': options.rms_from,
+        'jobs': options.jobs, 'compiled': compiled, 'wall_seconds': wall,
+        'runs_per_second': len(results) / wall if wall > 0 else None,
+    }
+    paths['json'].write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
+    written.append(paths['json'])
+    print(f'{summary["bounded"]} of {len(results)} runs bounded; smallest RMS '
+          f'{results[best][0]!r} at run {best} ('
+          + ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, points[best]))
+          + f'); {wall:.1f} s wall' + ('' if bounded else '; no run stayed bounded'))
+    print('Wrote ' + ', '.join(str(path) for path in written))
+    return 0
+
+
+class ProgressLine:
+    """
+    A progress line on a terminal (rewritten in place), or a line every 10% elsewhere.
+
+    :param stream: where to write it
+    """
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+        self._tty = stream.isatty()
+        self._shown = -1
+
+    def update(self, done: int, total: int, wall: float) -> None:
+        """
+        Show that ``done`` of ``total`` runs are done after ``wall`` seconds.
+
+        :param done: runs done
+        :param total: runs in all
+        :param wall: wall seconds since the start
+        """
+        tenth = 10 * done // total
+        if not self._tty and tenth == self._shown and done < total:
+            return
+        self._shown = tenth
+        width = 30
+        filled = width * done // total
+        left = wall * (total - done) / done if done else math.inf
+        text = (f'[{"#" * filled}{"." * (width - filled)}] {done}/{total} runs, '
+                f'{wall:.1f} s, about {left:.0f} s to go')
+        if self._tty:
+            self._stream.write('\r' + text)
+        else:
+            self._stream.write(text + '\n')
+        self._stream.flush()
+
+    def close(self) -> None:
+        """End the line."""
+        if self._tty:
+            self._stream.write('\n')
+            self._stream.flush()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,184 @@
+"""sweep: every row is the run of its parameters; bad sweeps are refused before any run."""
+
+import csv
+import json
+import math
+from pathlib import Path
+import re
+import shlex
+import subprocess
+import sys
+
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.plant import PlantConfig
+from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, simulate
+from direct_str_ros.tools import scenario as run_scenario
+from direct_str_ros.tools.results import ResultsStream, summarize_columns
+from direct_str_ros.tools.sweep import main
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def read_rows(directory):
+    """Read sweep.csv as a list of dicts of strings."""
+    with open(directory / 'sweep.csv', newline='', encoding='utf-8') as file:
+        return list(csv.DictReader(file))
+
+
+def number(text):
+    """Return a CSV cell as a float, None for an empty cell."""
+    return None if text == '' else float(text)
+
+
+def test_each_grid_row_is_the_offline_run_of_its_parameters_with_any_number_of_jobs(tmp_path):
+    args = ['--vary', 'controller.gamma_y=1:2:2', '--vary', 'measurement_delay=0,10,60',
+            '--duration', '3', '--rate', '100', '--rms-from', '1', '--quiet']
+    assert main(args + ['--jobs', '2', '--output-dir', str(tmp_path / 'two')]) == 0
+    assert main(args + ['--jobs', '1', '--output-dir', str(tmp_path / 'one'), '--no-plot']) == 0
+    rows = read_rows(tmp_path / 'two')
+    assert (tmp_path / 'two' / 'sweep.csv').read_bytes() == \
+        (tmp_path / 'one' / 'sweep.csv').read_bytes()
+    assert [(row['controller.gamma_y'], row['measurement_delay']) for row in rows] == [
+        ('1.0', '0'), ('1.0', '10'), ('1.0', '60'), ('2.0', '0'), ('2.0', '10'), ('2.0', '60')]
+    for row in rows:
+        expected = summarize_columns(simulate(Scenario(
+            rate_hz=100.0, duration=3.0, law=AdaptiveLawConfig(gamma_y=float(
+                row['controller.gamma_y'])),
+            plant=PlantConfig(measurement_delay=int(row['measurement_delay'])))), 1.0)
+        assert number(row['rms_tracking_error']) == expected['rms_tracking_error']
+        assert number(row['final_gain_y']) == expected['final_gain_y']
+        assert number(row['final_gain_r']) == expected['final_gain_r']
+        assert row['bounded'] == ('0' if expected['diverged'] else '1')
+    assert (tmp_path / 'two' / 'sweep.png').stat().st_size > 10000
+    assert not (tmp_path / 'one' / 'sweep.png').exists()
+    summary = json.loads((tmp_path / 'two' / 'sweep.json').read_text())
+    assert summary['runs'] == 6 and summary['swept'] == ['controller.gamma_y',
+                                                         'measurement_delay']
+
+
+def test_a_row_equals_run_scenario_on_the_nodes_with_the_same_files(tmp_path):
+    lesson = REPO / 'config' / 'lesson_study.yaml'
+    lossy = tmp_path / 'lossy.yaml'
+    lossy.write_text('plant:\n  ros__parameters:\n    measurement_dropout: 0.2\n'
+                     '    measurement_delay: 3\n')
+    assert main(['--params-file', str(lesson), '--vary', 'plant.measurement_dropout=0.2',
+                 '--vary', 'plant.measurement_delay=3', '--duration', '2', '--rms-from', '1',
+                 '--quiet', '--no-plot', '--output-dir', str(tmp_path / 'sweep')]) == 0
+    (row,) = read_rows(tmp_path / 'sweep')
+    assert run_scenario.main(['--params-file', str(lesson), '--params-file', str(lossy),
+                              '--duration', '2', '--rms-from', '1', '--quiet', '--no-plot',
+                              '--output-dir', str(tmp_path / 'nodes')]) == 0
+    nodes = json.loads((tmp_path / 'nodes' / 'summary.json').read_text())
+    assert number(row['rms_tracking_error']) == nodes['rms_tracking_error']
+    assert number(row['final_gain_y']) == nodes['final_gain_y']
+    assert number(row['final_gain_r']) == nodes['final_gain_r']
+    assert int(row['lost_measurements']) == nodes['lost_measurements'] > 100
+
+
+@pytest.mark.parametrize('scenario', [
+    Scenario(duration=4.0, rate_hz=200.0, plant=PlantConfig(measurement_dropout=0.3)),
+    Scenario(duration=6.0, rate_hz=100.0, law=AdaptiveLawConfig(gamma_y=80.0, gamma_r=80.0),
+             plant=PlantConfig(measurement_delay=40, measurement_dropout=0.1)),
+], ids=['lossy', 'diverging'])
+def test_the_summary_of_columns_is_the_summary_of_the_streamed_rows(tmp_path, scenario):
+    with np.errstate(all='ignore'):  # the diverging run overflows, as it should
+        columns = simulate(scenario)
+    stream = ResultsStream(tmp_path / 'results.csv', 1.0)
+    for row in zip(*(columns[name].tolist() for name in COLUMNS)):
+        stream.add(row)  # floats, as the nodes' samples arrive
+    stream.finish()
+    expected = stream.summary()
+    assert summarize_columns(columns, 1.0) == expected
+    assert expected['lost_measurements'] > 0
+    if scenario.law.gamma_y > 10:
+        assert expected['diverged'] and expected['rms_tracking_error'] is None
+
+
+def test_a_random_sample_is_reproducible_and_stays_in_its_ranges(tmp_path):
+    args = ['--vary', 'measurement_delay=0:30', '--vary', 'reference_generator.amplitude=0.1:1',
+            '--random', '12', '--seed', '7', '--duration', '1', '--rate', '100', '--quiet',
+            '--rms-from', '0']
+    for name in ('a', 'b'):
+        assert main(args + ['--output-dir', str(tmp_path / name)]) == 0
+    assert (tmp_path / 'a' / 'sweep.csv').read_bytes() == \
+        (tmp_path / 'b' / 'sweep.csv').read_bytes()
+    rows = read_rows(tmp_path / 'a')
+    assert len(rows) == 12
+    delays = [row['measurement_delay'] for row in rows]
+    assert all(text.isdigit() and 0 <= int(text) <= 30 for text in delays)
+    assert len(set(delays)) > 3
+    assert all(0.1 <= float(row['reference_generator.amplitude']) <= 1.0 for row in rows)
+    assert (tmp_path / 'a' / 'sweep.png').is_file()  # a scatter of the two
+
+
+def test_text_parameters_sweep_by_list_and_a_list_entry_by_index(tmp_path):
+    assert main(['--vary', 'leakage=none,sigma', '--vary', 'leakage_gain=0.5',
+                 '--vary', 'plant.schedule_b[1]=0.8,-0.8', '--duration', '2', '--rate', '100',
+                 '--quiet', '--rms-from', '0', '--output-dir', str(tmp_path)]) == 0
+    rows = read_rows(tmp_path)
+    assert [(row['leakage'], row['plant.schedule_b[1]']) for row in rows] == [
+        ('none', '0.8'), ('none', '-0.8'), ('sigma', '0.8'), ('sigma', '-0.8')]
+    expected = summarize_columns(simulate(Scenario(
+        rate_hz=100.0, duration=2.0, law=AdaptiveLawConfig(leakage='sigma', leakage_gain=0.5),
+        plant=PlantConfig(schedule_b=(1.2, -0.8)))), 0.0)
+    assert number(rows[3]['final_gain_y']) == expected['final_gain_y']
+    assert not (tmp_path / 'sweep.png').exists()  # no figure over a text parameter
+
+
+@pytest.mark.parametrize('vary, message', [
+    (['gama_y=1,2'], "no node has a parameter 'gama_y'"),
+    (['initial_output=0,1'], 'reference_model and plant both have'),
+    (['plant.gamma_y=1'], "node 'plant' has no parameter 'gamma_y'"),
+    (['schedule_a=1'], 'is a list; sweep one entry'),
+    (['plant.schedule_a[5]=-1'], 'there is no entry 5'),
+    (['gamma_y[0]=1'], 'is not a list'),
+    (['measurement_delay=0:1:3'], '0.5 is not a whole number'),
+    (['gamma_y=0,1'], "'gamma_y' = 0.0 is invalid: must be > 0"),
+    (['gamma_y=1:2'], 'start:stop:count or a,b,c'),
+    (['gamma_y'], 'write NAME=VALUES'),
+    (['gamma_y=1,x'], "'x' is not a number"),
+    (['gamma_y=1', 'controller.gamma_y=2'], 'is given twice'),
+    (['rate_hz=0,100'], "'rate_hz' = 0.0 is invalid"),
+    (['freeze_on_low_excitation=maybe'], "'maybe' is not true or false"),
+])
+def test_a_bad_sweep_is_refused_before_any_run_naming_the_rule(tmp_path, capsys, vary, message):
+    args = [part for text in vary for part in ('--vary', text)]
+    assert main(args + ['--duration', '1', '--output-dir', str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith('sweep: error:') and message in error, error
+    assert not (tmp_path / 'sweep.csv').exists()
+
+
+def test_node_only_parameters_of_the_files_are_named_and_progress_is_shown(tmp_path, capsys):
+    assert main(['--params-file', str(REPO / 'config' / 'lesson_study.yaml'),
+                 '--vary', 'gamma_r=1,2,3', '--duration', '1', '--jobs', '1', '--rms-from', '0',
+                 '--output-dir', str(tmp_path), '--no-plot']) == 0
+    captured = capsys.readouterr()
+    assert 'sweep: controller: input_timeout only matter on the nodes' in captured.err
+    progress = [line for line in captured.err.splitlines() if 'runs,' in line]
+    assert progress and progress[-1].startswith('[' + '#' * 30 + '] 3/3 runs')
+    assert '3 of 3 runs bounded' in captured.out
+    assert math.isfinite(float(read_rows(tmp_path)[0]['rms_tracking_error']))
+
+
+@pytest.mark.slow
+def test_the_readme_sweeps_run_as_written(tmp_path):
+    text = (REPO / 'README.md').read_text()
+    section = text[text.index('## Sweeps: many runs offline'):]
+    block = re.search(r'```bash\n(.*?)```', section, re.S).group(1)
+    commands = [shlex.split(command) for command in block.replace('\\\n', ' ').splitlines()]
+    expected_runs = {'/tmp/gains': 400, '/tmp/monte_carlo': 1000, '/tmp/random': 1000}
+    assert len(commands) == len(expected_runs)
+    for words in commands:
+        assert words[0] == '.venv/bin/sweep'
+        directory = words[words.index('--output-dir') + 1]
+        out = tmp_path / Path(directory).name  # the one change: a directory of the test's
+        words = [str(Path(sys.executable).parent / 'sweep'),
+                 *[str(out) if word == directory else word for word in words[1:]]]
+        result = subprocess.run(words, cwd=REPO, capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        rows = read_rows(out)
+        assert len(rows) == expected_runs[directory]
+        assert (out / 'sweep.png').is_file() and (out / 'sweep.json').is_file()
