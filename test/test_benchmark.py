@@ -117,20 +117,30 @@ def test_the_lessons_program_is_the_reference_of_the_core_section(tmp_path):
 def test_every_section_runs_on_the_real_nodes(tmp_path):
     """A short run of each section: the benchmark works end to end (numbers not judged)."""
     output = tmp_path / 'b.json'
-    assert main(['--sections', 'lockstep,wall,profile', '--repeat', '1', '--rates', '200',
-                 '--lockstep-duration', '0.5', '--wall-duration', '0.5',
-                 '--output', str(output)]) == 0
+    assert main(['--sections', 'lockstep,wall,profile,sweep,soak', '--repeat', '1',
+                 '--rates', '200', '--lockstep-duration', '0.5', '--wall-duration', '0.5',
+                 '--sweep-grid', '3', '--soak-duration', '12', '--output', str(output),
+                 '--markdown', str(tmp_path / 'b.md')]) == 0
     results = json.loads(output.read_text())
     assert [(row['mode'], row['executor']) for row in results['lockstep']] == [
         ('one process', 'events'), ('one process', 'single'), ('one per node', 'events'),
         ('one per node', 'single')]
     assert all(row['wall_s'] > 0 for row in results['lockstep'])
-    assert len(results['wall']) == 3
+    assert [(row['mode'], row['trigger']) for row in results['wall']] == [
+        ('one process', 'timer'), ('one process', 'input'), ('one process', 'timer'),
+        ('one per node', 'timer'), ('one per node', 'input')]
     for row in results['wall']:
         assert row['rate_hz'] == 200.0
         assert row['achieved_rate_hz'] > 0
-        assert row['controller_offset_us'] == 1250.0
+        assert row['latency_samples'] > 0
+        assert row['controller_offset_us'] == (1250.0 if row['trigger'] == 'timer' else 0.0)
     assert results['profile'] and results['profile'][0]['calls'] > 0
+    assert results['sweep']['runs'] == 9 and results['sweep']['runs_wall_s'] > 0
+    soak = results['soak']
+    assert len(soak['times_s']) >= 2
+    assert all(len(series) == len(soak['times_s']) for series in soak['rss_mib'].values())
+    assert all(soak['achieved_rate_hz'][name] for name in soak['rss_mib'])
+    assert '## Soak' in (tmp_path / 'b.md').read_text()
 
 
 def test_median_of_runs_is_taken_per_measurement():

@@ -200,3 +200,82 @@ def test_gains_integrate_over_the_measured_interval_clamped_after_a_stall(ros):
     advance_clock(loop.executor, loop.driver, loop.controller, 525_000_000)
     expected = law.step(0.5, 1.0, 0.4, 0.02)
     assert loop.controller.gains == (expected.gain_y, expected.gain_r)
+
+
+# -- trigger: input ---------------------------------------------------------------------------
+
+def delivered(loop):
+    """Wait until every control the controller published has arrived; return the list."""
+    controls = loop.driver.received['control']
+    spin_until(loop.executor, lambda: len(controls) == loop.controller.ticks,
+               what='the controls in flight')
+    return controls
+
+
+def set_time(loop, nanoseconds):
+    """Set simulated time and wait until the controller's clock reads it."""
+    def there():
+        loop.driver.publish_time(nanoseconds)  # re-published: /clock is best effort
+        return loop.controller.get_clock().now().nanoseconds == nanoseconds
+    spin_until(loop.executor, there, what=f'the clock at {nanoseconds} ns')
+
+
+def test_with_trigger_input_each_plant_sample_runs_a_tick_at_once(ros):
+    loop = Loop(ros, trigger='input', initial_gain_y=0.5, initial_gain_r=1.0)
+    set_time(loop, 105_000_000)  # between the grid points 0.10 and 0.11 s
+    spin_until(loop.executor, lambda: loop.controller.ticks >= 1,
+               what='the timer to tick while no plant sample has arrived')
+    loop.feed(reference=1.0, model_output=0.5)
+    controls = delivered(loop)
+    ticks, count = loop.controller.ticks, len(controls)
+    # The clock stands still, so no timer can fire: every tick from here is a sample's.
+    for n, y in enumerate((0.2, 0.3, 0.4), start=1):
+        loop.driver.publish('plant_output', y)
+        spin_until(loop.executor, lambda: len(controls) >= count + n,
+                   what=f'the control for sample {n}')
+        assert controls[-1] == pytest.approx(0.5 * y + 1.0)  # u = k_y*y + k_r*r, at once
+    assert loop.controller.ticks == ticks + 3
+    status = {pair.key: pair.value for pair in loop.diagnostics[-1].values} \
+        if loop.diagnostics else {}
+    assert status.get('trigger', 'each plant_output sample') == 'each plant_output sample'
+
+
+def test_with_trigger_input_the_timer_adds_no_tick_while_samples_are_on_time(ros):
+    loop = Loop(ros, trigger='input', input_timeout=0.05)
+    set_time(loop, 5_000_000)
+    loop.feed(reference=1.0, model_output=0.5)
+    controls = loop.driver.received['control']
+    for step in range(1, 21):  # a plant sample every 5 ms (twice the rate): always on time
+        set_time(loop, 5_000_000 * (step + 1))
+        count = len(delivered(loop))
+        loop.driver.publish('plant_output', 0.1 * step)
+        spin_until(loop.executor, lambda: len(controls) > count, what=f'control {step}')
+    ticks = loop.controller.ticks
+    gains = loop.driver.received['controller/gain_y']
+    assert gains[-1] != 0.0  # adapted over the measured intervals
+    # ticks: the timer's while nothing had arrived (at most one, at 0.01 s) and one per sample
+    assert ticks - 20 in (0, 1), ticks
+
+
+def test_with_trigger_input_the_watchdog_still_runs_on_time(ros):
+    loop = Loop(ros, trigger='input', input_timeout=0.05, safe_control=0.25)
+    set_time(loop, 5_000_000)
+    loop.feed(reference=1.0, model_output=0.5, plant_output=0.3)
+    controls = loop.driver.received['control']
+    # the plant goes silent: the timer's ticks take over once its sample is overdue, and
+    # after input_timeout the controller publishes safe_control
+    ticks = loop.controller.ticks
+    for tick in range(1, 12):
+        set_time(loop, tick * PERIOD_NS)
+    spin_until(loop.executor, lambda: controls and controls[-1] == 0.25,
+               what='safe_control after input_timeout')
+    assert loop.controller.ticks > ticks  # the timer's ticks, with no new sample
+
+
+def test_trigger_input_is_refused_in_lockstep(ros):
+    with pytest.raises(Exception, match="'trigger' = 'input' is invalid: must be timer in "
+                                        'lockstep mode'):
+        ControllerNode(context=ros.context, parameter_overrides=sim_params(
+            lockstep=True, trigger='input'))
+    with pytest.raises(Exception, match="'trigger' = 'sample' is invalid: must be one of"):
+        ControllerNode(context=ros.context, parameter_overrides=sim_params(trigger='sample'))

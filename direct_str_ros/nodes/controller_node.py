@@ -48,6 +48,8 @@ from std_srvs.srv import SetBool, Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.update` receives them.
 INPUTS = ('reference', 'plant_output', 'model_output')
+#: What can run the controller's ticks (parameter ``trigger``).
+TRIGGERS = ('timer', 'input')
 #: Output topics, in the order :meth:`ControllerNode.update` returns them.
 OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation',
            '~/saturation')
@@ -97,6 +99,8 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def _configure(self) -> None:
         if not self._configured:
+            if self.get_parameter('trigger').value == 'input':
+                self.trigger_input = 'plant_output'
             self.start(ticking=False)
             self._configured = True
         else:  # again, after a cleanup: the parameters as they are now
@@ -186,6 +190,12 @@ class ControllerNode(SampledNode, LifecycleNode):
         declare('autostart', True, describe(
             'Configure and activate at start (the lifecycle services change the state '
             'then on); false: stay unconfigured until told.', read_only=True))
+        declare('trigger', 'timer', describe(
+            'What runs a tick on wall-clock time: timer (every 1/rate_hz) or input (each new '
+            'plant_output sample, at once: the latency is the delivery alone; the timer then '
+            'acts only when the sample is overdue, so stale inputs still reach safe_control '
+            'on time).', read_only=True, constraints=f'one of {list(TRIGGERS)}; timer in '
+            'lockstep'))
         declare('gamma_y', law.gamma_y, describe(
             'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
         declare('gamma_r', law.gamma_r, describe(
@@ -259,6 +269,12 @@ class ControllerNode(SampledNode, LifecycleNode):
         :param values: every declared parameter's value
         :return: ``(configuration, magnitude_limit)``
         """
+        trigger = values['trigger']
+        if trigger not in TRIGGERS:
+            raise ParameterError('trigger', trigger, f'must be one of {list(TRIGGERS)}')
+        if trigger == 'input' and values['lockstep']:
+            raise ParameterError('trigger', trigger, 'must be timer in lockstep mode (a lockstep '
+                                 'tick already runs when its inputs have arrived)')
         law = AdaptiveLawConfig(**{name: values[name] for name in (
             'gamma_y', 'gamma_r', 'sign_b', 'initial_gain_y', 'initial_gain_r', 'leakage',
             'leakage_gain', 'dead_zone', 'normalization', 'gain_y_min', 'gain_y_max',
@@ -486,6 +502,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             causes['store'] = (WARN, self._store_problem)
         values = [
             ('state', self._state),
+            ('trigger', 'each plant_output sample' if self.trigger_input else 'timer'),
             ('adaptation', 'on' if self._adapt else 'frozen by ~/set_adaptation'),
             ('gain_y', f'{gain_y:.6g}'),
             ('gain_r', f'{gain_r:.6g}'),

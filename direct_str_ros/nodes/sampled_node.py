@@ -55,6 +55,9 @@ from rclpy.publisher import Publisher
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
+#: With a trigger input, a timer tick runs once its sample is this many periods old.
+TRIGGER_OVERDUE_PERIODS = 1.5
+
 
 class Float64Output:
     """
@@ -97,6 +100,10 @@ class SampledNode(Node):
 
     #: the message of the node's status when nothing is wrong
     ok_message = 'running'
+    #: the input whose every new sample runs a tick (wall-clock mode; None: the timer alone).
+    #: The timer then runs a tick only when that input's sample is overdue (1.5 periods), so
+    #: that the node still acts on time, e.g. on stale inputs; a subclass sets it before start.
+    trigger_input: Optional[str] = None
 
     def __init__(self, node_name: str, task: str, inputs: Sequence[str],
                  outputs: Sequence[str], **kwargs: Any) -> None:
@@ -181,6 +188,8 @@ class SampledNode(Node):
         self._start_ns = settings.start_ns or self._clock.now().nanoseconds
         self._window_start_ns = self._start_ns
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
+        self._trigger = None if self.lockstep or self.trigger_input is None else \
+            self._inputs[self._input_names.index(self.trigger_input)]
         self._gate = LockstepGate(self._inputs)
         for sampled_input in self._inputs:
             self.create_subscription(
@@ -347,8 +356,8 @@ class SampledNode(Node):
     def _timer_tick(self) -> None:
         now_ns = self._clock.now().nanoseconds
         if not self.lockstep:
-            if now_ns >= self._start_ns:  # nothing before start_time
-                self._run_tick(now_ns, consume=False)
+            if now_ns >= self._start_ns and self._trigger_overdue(now_ns):
+                self._run_tick(now_ns, consume=False)  # (nothing before start_time)
             return
         if now_ns <= self._last_armed_ns:
             self._duplicate_timer_events += 1
@@ -361,6 +370,12 @@ class SampledNode(Node):
                 f'lockstep overrun at t={seconds(now_ns):.6f}: tick still waiting for '
                 f'{self._gate.waiting_for()}', throttle_duration_sec=1.0)
         self._run_released()
+
+    def _trigger_overdue(self, now_ns: int) -> bool:
+        """Tell whether a timer tick runs: always, or if the trigger input's sample is late."""
+        trigger = self._trigger
+        return trigger is None or trigger.last_good_time is None or \
+            trigger.age(seconds(now_ns)) > TRIGGER_OVERDUE_PERIODS * self._settings.period
 
     def _run_released(self) -> None:
         first = self._tick == 0
@@ -414,6 +429,14 @@ class SampledNode(Node):
                     self._run_released()
                 except Exception as error:  # noqa: B902 (a failed tick must not end the node)
                     self._fail_tick(error)
+            elif sampled_input is self._trigger and self._scheduler.started and \
+                    sampled_input.last_good_time == now:
+                now_ns = self._clock.now().nanoseconds
+                if now_ns >= self._start_ns:
+                    try:  # a new sample of the trigger input: tick now
+                        self._run_tick(now_ns, consume=False)
+                    except Exception as error:  # noqa: B902 (must not end the node)
+                        self._fail_tick(error)
             if log is not None:
                 log.callback_cpu_ns += thread_time_ns() - cpu
         return receive

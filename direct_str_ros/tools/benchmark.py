@@ -10,10 +10,14 @@ Sections (each can be chosen with ``--sections``):
 - ``lockstep``: the lesson's 40 s study at 500 Hz in lockstep on simulated time, all nodes in
   one process (each executor) and one process per node;
 - ``wall``: the loop on wall-clock time at several rates, all nodes in one process and one
-  process per node (as ``ros2 run`` starts them): achieved rate of ``control``, tick-period
-  error, missed ticks, sensor-to-actuation latency and CPU time per node, from the nodes' own
-  timing logs (``timing_log``);
-- ``profile``: where the time of a lockstep run goes (cProfile, top functions).
+  process per node (as ``ros2 run`` starts them), the controller on its timer and on each
+  plant sample (``trigger``): achieved rate of ``control``, tick-period error, missed ticks,
+  sensor-to-actuation latency and CPU time per node, from the nodes' own timing logs
+  (``timing_log``);
+- ``profile``: where the time of a lockstep run goes (cProfile, top functions);
+- ``sweep``: the ``sweep`` command as a user starts it, 10,000 runs of the study;
+- ``soak`` (only when asked for: ten minutes): the four nodes as processes at 500 Hz,
+  resident memory of each every 10 s and the worst 10 s window of missed ticks.
 
 It prints Markdown tables, writes everything as JSON (``--output``), and optionally the
 Markdown report to a file (``--markdown``). Every DDS participant it starts stays on the
@@ -32,6 +36,7 @@ from pathlib import Path
 import platform
 import pstats
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -220,14 +225,16 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
 
 # -- wall clock ------------------------------------------------------------------------------
 
-def offsets(rate: float) -> dict[str, float]:
+def offsets(rate: float, trigger: str = 'timer') -> dict[str, float]:
     """
     Return the tick phase of each node: the controller just after the plant.
 
     :param rate: sample rate, Hz
+    :param trigger: the controller's ``trigger``; with ``input`` it ticks on the plant's
+        samples and needs no phase
     :return: ``tick_offset`` by node name
     """
-    lag = CONTROLLER_LAG / rate
+    lag = CONTROLLER_LAG / rate if trigger == 'timer' else 0.0
     return {'reference_generator': 0.0, 'reference_model': 0.0, 'plant': 0.0,
             'controller': lag}
 
@@ -313,7 +320,7 @@ def median_of(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def bench_wall_one_process(rate: float, duration: float, executor: str,
-                           directory: Path) -> dict[str, Any]:
+                           directory: Path, trigger: str = 'timer') -> dict[str, Any]:
     """
     Run the four nodes in one process on wall-clock time and measure the loop.
 
@@ -321,6 +328,7 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     :param duration: measured seconds (after one second of warm-up)
     :param executor: the executor name
     :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger`` (timer or input)
     :return: the loop's metrics, CPU per node, offsets used
     """
     import rclpy
@@ -329,15 +337,16 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     from direct_str_ros.nodes.executors import create_executor, spin
     from direct_str_ros.tools.scenario import NODES
 
-    phase = offsets(rate)
+    phase = offsets(rate, trigger)
     context = Context()
     rclpy.init(context=context, args=[])
     nodes, logs = {}, {}
     try:
         for name, node_class in NODES.items():
+            extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
             nodes[name] = node_class(context=context, parameter_overrides=[
                 Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
-                Parameter('timing_log', value=str(directory / f'{name}.npz'))])
+                Parameter('timing_log', value=str(directory / f'{name}.npz')), *extra])
         executor_ = create_executor(executor, context)
         for node in nodes.values():
             executor_.add_node(node)
@@ -375,7 +384,7 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
 
 
 def bench_wall_processes(rate: float, duration: float, executor: str,
-                         directory: Path) -> dict[str, Any]:
+                         directory: Path, trigger: str = 'timer') -> dict[str, Any]:
     """
     Run one process per node on wall-clock time and measure the loop.
 
@@ -383,16 +392,18 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
     :param duration: measured seconds (after the nodes run and one second of warm-up)
     :param executor: the executor every process spins with
     :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger`` (timer or input)
     :return: the loop's metrics, CPU per process, offsets used
     """
     from direct_str_ros.nodes.tick_log import load
 
     from direct_str_ros.tools.scenario import NODES
 
-    phase = offsets(rate)
+    phase = offsets(rate, trigger)
     processes = {name: start_node(
         name, '-p', f'rate_hz:={rate}', '-p', f'tick_offset:={phase[name]}',
-        '-p', f'timing_log:={directory / (name + ".npz")}', executor=executor)
+        '-p', f'timing_log:={directory / (name + ".npz")}',
+        *(('-p', f'trigger:={trigger}') if name == 'controller' else ()), executor=executor)
         for name in NODES}
     try:
         time.sleep(3.0)  # start-up (imports, discovery) and warm-up; not measured
@@ -412,6 +423,135 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
     result['cpu_process_s_per_s'] = {name: (cpu1[name] - cpu0[name]) / span
                                      for name in processes}
     result['controller_offset_us'] = phase['controller'] * 1e6
+    return result
+
+
+# -- sweep and soak --------------------------------------------------------------------------
+
+def bench_sweep(runs_per_axis: int, directory: Path) -> dict[str, Any]:
+    """
+    Time the ``sweep`` command as a user starts it: the lesson's study over a gamma grid.
+
+    :param runs_per_axis: values of gamma_y and of gamma_r (runs: its square)
+    :param directory: where the sweep writes
+    :return: runs, workers, the command's wall time, the time of the runs alone, and one
+        compiled run on one core
+    """
+    from direct_str_ros.offline import compiled_loop
+    from direct_str_ros.offline.sampled_loop import Scenario
+    from direct_str_ros.tools.sweep import run_summary
+    command = [str(Path(sys.executable).parent / 'sweep'),
+               '--vary', f'controller.gamma_y=0.5:5:{runs_per_axis}',
+               '--vary', f'controller.gamma_r=0.5:5:{runs_per_axis}',
+               '--output-dir', str(directory), '--quiet', '--no-plot']
+    subprocess.run(command[:3] + ['--vary', 'controller.gamma_r=1', '--output-dir',
+                                  str(directory), '--quiet', '--no-plot'],
+                   check=True, capture_output=True, timeout=600)  # compiled into the cache
+    start = time.monotonic()
+    subprocess.run(command, check=True, capture_output=True, timeout=1800)
+    wall = time.monotonic() - start
+    summary = json.loads((directory / 'sweep.json').read_text())
+    one = median_time(lambda: run_summary(Scenario(), 25.0), 20) \
+        if compiled_loop.available() else math.nan
+    return {'runs': summary['runs'], 'jobs': summary['jobs'], 'command_wall_s': wall,
+            'runs_wall_s': summary['wall_seconds'], 'one_run_one_core_ms': one * 1e3}
+
+
+def rss_megabytes(pid: int) -> float:
+    """
+    Return the resident memory of a process.
+
+    :param pid: the process id
+    :return: VmRSS in MiB
+    """
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
+def bench_soak(duration: float, rate: float, sample_every: float = 10.0) -> dict[str, Any]:
+    """
+    Run the four nodes as processes on wall-clock time for a long time; watch memory and rate.
+
+    Resident memory of each process every ``sample_every`` seconds, and each node's achieved
+    tick rate from its ``tick rate`` status on /diagnostics (once a second), so nothing the
+    benchmark adds to the nodes (a timing log) grows with the run.
+
+    :param duration: seconds
+    :param rate: sample rate, Hz
+    :param sample_every: seconds between memory samples, and the window of the missed ticks
+    :return: the series and the verdicts: memory growth after the first minute, the worst
+        window's missed ticks
+    """
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from direct_str_ros.tools.scenario import NODES
+
+    processes = {name: start_node(name, '-p', f'rate_hz:={rate}', '-r', '__ns:=/soak')
+                 for name in NODES}
+    rates: dict[str, list[tuple[float, float]]] = {name: [] for name in NODES}
+    memory: dict[str, list[float]] = {name: [] for name in NODES}
+    times: list[float] = []
+    context = Context()
+    rclpy.init(context=context, args=[])
+    node = executor = None
+    try:
+        node = Node('soak_watch', context=context)
+        start = time.monotonic()
+
+        def keep(message: DiagnosticArray) -> None:
+            for status in message.status:
+                owner, _, task = status.name.partition(': ')
+                name = owner.rsplit('/', 1)[-1]
+                if task == 'tick rate' and name in rates and owner.startswith('soak/'):
+                    values = {pair.key: pair.value for pair in status.values}
+                    if 'achieved_rate_hz' in values:
+                        rates[name].append((time.monotonic() - start,
+                                            float(values['achieved_rate_hz'])))
+        node.create_subscription(DiagnosticArray, '/diagnostics', keep, 100)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        next_sample = start
+        while time.monotonic() - start < duration:
+            for name, process in processes.items():
+                if process.poll() is not None:
+                    raise RuntimeError(f'{name} exited during the soak: {process.stdout.read()}')
+            if time.monotonic() >= next_sample:
+                times.append(time.monotonic() - start)
+                for name, process in processes.items():
+                    memory[name].append(rss_megabytes(process.pid))
+                next_sample += sample_every
+                if len(times) % 6 == 1:
+                    log(f'soak: {times[-1]:.0f} / {duration:g} s')
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+        stop(list(processes.values()))
+    result: dict[str, Any] = {'rate_hz': rate, 'duration_s': duration, 'times_s': times,
+                              'rss_mib': memory, 'growth_after_first_minute_pct': {},
+                              'worst_window_missed_pct': {}, 'achieved_rate_hz': {}}
+    after = [i for i, t in enumerate(times) if t >= 60.0]
+    for name in NODES:
+        if after:
+            first, last = memory[name][after[0]], memory[name][-1]
+            result['growth_after_first_minute_pct'][name] = 100.0 * (last - first) / first
+        series = rates[name]
+        result['achieved_rate_hz'][name] = [value for _, value in series]
+        worst = 0.0
+        for window_start in np.arange(0.0, duration, sample_every):
+            window = [value for at, value in series
+                      if window_start <= at < window_start + sample_every]
+            if window:
+                worst = max(worst, 100.0 * max(0.0, 1.0 - float(np.mean(window)) / rate))
+        result['worst_window_missed_pct'][name] = worst
     return result
 
 
@@ -485,13 +625,15 @@ def markdown(results: dict[str, Any]) -> str:
         lines += ['## Wall-clock loop', '',
                   'Controller tick period error |actual - nominal| and missed ticks from the '
                   "controller's own log; latency from the plant having published y to the "
-                  'controller having published the control computed from it; the controller '
-                  'ticks `tick_offset` after the plant. CPU: seconds per second of each node '
+                  'controller having published the control computed from it; with trigger '
+                  'timer the controller ticks `tick_offset` after the plant, with trigger '
+                  'input on each plant sample. CPU: seconds per second of each node '
                   "process, or, in one process, of the whole process and of each node's own "
                   'callbacks.', '',
-                  '| nodes | executor | rate Hz | achieved Hz | period error p50 / p99 / max '
-                  '(% of period) | missed % (worst node) | latency p50 / p99 us | offset us | '
-                  'CPU s/s |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+                  '| nodes | executor | trigger | rate Hz | achieved Hz | period error p50 / '
+                  'p99 / max (% of period) | missed % (worst node) | latency p50 / p99 us | '
+                  'offset us | CPU s/s |',
+                  '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
         for row in wall:
             cpu = row['cpu_process_s_per_s']
             per_node = cpu if isinstance(cpu, dict) else row['cpu_callbacks_s_per_s']
@@ -500,12 +642,34 @@ def markdown(results: dict[str, Any]) -> str:
             if not isinstance(cpu, dict):
                 cpu_text = f'process {cpu:.2f}: callbacks {cpu_text}'
             lines.append(
-                f"| {row['mode']} | {row['executor']} | {row['rate_hz']:g} | "
+                f"| {row['mode']} | {row['executor']} | {row.get('trigger', 'timer')} | "
+                f"{row['rate_hz']:g} | "
                 f"{row['achieved_rate_hz']:.1f} | {row['period_error_p50_pct']:.1f} / "
                 f"{row['period_error_p99_pct']:.1f} / {row['period_error_max_pct']:.1f} | "
                 f"{row['missed_ticks_pct']:.2f} ({row['worst_node_missed_ticks_pct']:.2f}) | "
                 f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
                 f"{row['controller_offset_us']:.0f} | {cpu_text} |")
+        lines.append('')
+    sweep = results.get('sweep')
+    if sweep:
+        lines += ['## Sweep (`sweep`, the study over a grid of adaptation gains)', '',
+                  '| runs | workers | command wall s | runs alone s | one run on one core ms |',
+                  '| --- | --- | --- | --- | --- |',
+                  f"| {sweep['runs']} | {sweep['jobs']} | {sweep['command_wall_s']:.1f} | "
+                  f"{sweep['runs_wall_s']:.1f} | {sweep['one_run_one_core_ms']:.2f} |", '']
+    soak = results.get('soak')
+    if soak:
+        lines += [f"## Soak: the four nodes as processes at {soak['rate_hz']:g} Hz for "
+                  f"{soak['duration_s']:g} s", '',
+                  '| node | RSS MiB at 1 min / end | growth after 1 min | worst 10 s window: '
+                  'missed ticks |', '| --- | --- | --- | --- |']
+        times = soak['times_s']
+        minute = next((i for i, t in enumerate(times) if t >= 60.0), 0)
+        for name, series in soak['rss_mib'].items():
+            growth = soak['growth_after_first_minute_pct'].get(name, math.nan)
+            missed = soak['worst_window_missed_pct'][name]
+            lines.append(f'| {name} | {series[minute]:.1f} / {series[-1]:.1f} | '
+                         f'{growth:+.1f}% | {missed:.2f}% |')
         lines.append('')
     profile = results.get('profile')
     if profile:
@@ -543,7 +707,9 @@ def _rates(text: str) -> list[float]:
     return rates
 
 
-SECTIONS = ('core', 'lockstep', 'wall', 'profile')
+SECTIONS = ('core', 'lockstep', 'wall', 'profile', 'sweep', 'soak')
+#: The sections run unless --sections names others (the soak takes ten minutes).
+DEFAULT_SECTIONS = ('core', 'lockstep', 'wall', 'profile', 'sweep')
 
 
 def _sections(text: str) -> list[str]:
@@ -563,8 +729,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='benchmark', description='Measure the speed of the control loop on the real '
         'nodes; print Markdown tables and write them as JSON.')
-    parser.add_argument('--sections', type=_sections, default=list(SECTIONS),
-                        help=f"comma-separated, from {','.join(SECTIONS)} (default: all)")
+    parser.add_argument('--sections', type=_sections, default=list(DEFAULT_SECTIONS),
+                        help=f"comma-separated, from {','.join(SECTIONS)} (default: all but "
+                             'soak)')
+    parser.add_argument('--sweep-grid', type=whole(1), default=100,
+                        help='values per axis of the sweep section (runs: its square; '
+                             'default 100)')
+    parser.add_argument('--soak-duration', type=real(above=0.0), default=600.0,
+                        help='seconds of the soak section (default 600)')
     parser.add_argument('--repeat', type=whole(1), default=3,
                         help='runs of each repeated measurement (default 3; medians)')
     parser.add_argument('--rates', type=_rates, default=list(DEFAULT_RATES),
@@ -615,24 +787,33 @@ def main(args: Optional[list[str]] = None,
         rows = []
         with tempfile.TemporaryDirectory(prefix='direct_str_ros_benchmark_') as directory:
             for rate in options.rates:
-                for mode, executor, function in (
-                        ('one process', 'events', bench_wall_one_process),
-                        ('one process', 'single', bench_wall_one_process),
-                        ('one per node', 'events', bench_wall_processes)):
+                for mode, executor, trigger, function in (
+                        ('one process', 'events', 'timer', bench_wall_one_process),
+                        ('one process', 'events', 'input', bench_wall_one_process),
+                        ('one process', 'single', 'timer', bench_wall_one_process),
+                        ('one per node', 'events', 'timer', bench_wall_processes),
+                        ('one per node', 'events', 'input', bench_wall_processes)):
                     runs = []
                     for index in range(options.repeat):
-                        log(f'wall clock, {mode}, {executor}, {rate:g} Hz: run '
-                            f'{index + 1}/{options.repeat}')
+                        log(f'wall clock, {mode}, {executor}, trigger {trigger}, {rate:g} Hz: '
+                            f'run {index + 1}/{options.repeat}')
                         runs.append(function(rate, options.wall_duration, executor,
-                                             Path(directory)))
+                                             Path(directory), trigger))
                     row = median_of(runs)
-                    row.update({'mode': mode, 'executor': executor, 'rate_hz': rate,
-                                'runs': len(runs)})
+                    row.update({'mode': mode, 'executor': executor, 'trigger': trigger,
+                                'rate_hz': rate, 'runs': len(runs)})
                     rows.append(row)
         results['wall'] = rows
     if 'profile' in sections:
         log('profile: 4 s lockstep run')
         results['profile'] = bench_profile(4.0)
+    if 'sweep' in sections:
+        log(f'sweep: {options.sweep_grid ** 2} runs of the study')
+        with tempfile.TemporaryDirectory(prefix='direct_str_ros_sweep_') as directory:
+            results['sweep'] = bench_sweep(options.sweep_grid, Path(directory))
+    if 'soak' in sections:
+        log(f'soak: the four nodes at 500 Hz for {options.soak_duration:g} s')
+        results['soak'] = bench_soak(options.soak_duration, 500.0)
     report = markdown(results)
     print(report)
     options.output.write_text(
