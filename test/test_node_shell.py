@@ -10,7 +10,8 @@ from direct_str_ros.nodes.tick_scheduler import align_tolerance_ns, grid_wait_ns
 import pytest
 
 SAMPLING = {'rate_hz': 100.0, 'lockstep': True, 'use_sim_time': True,
-            'diagnostics_period': 1.0, 'tick_offset': 0.0, 'timing_log': '', 'start_time': 0.0}
+            'diagnostics_period': 1.0, 'tick_offset': 0.0, 'timing_log': '', 'start_time': 0.0,
+            'realtime_priority': 0, 'cpu': -1, 'lock_memory': False}
 
 
 def test_gate_runs_the_first_tick_at_once_and_later_ones_when_every_input_is_ready():

@@ -11,11 +11,13 @@ node keeps its old values (:func:`watch_parameters`).
 
 from dataclasses import dataclass
 import math
+import os
 from pathlib import Path
 from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.nodes.realtime import MAX_PRIORITY
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.node import Node
@@ -80,6 +82,17 @@ def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
         'does not tick before it. Give nodes started separately the same start_time and '
         'they count from the same instant. 0: the own start of the node.', read_only=True,
         constraints='finite, >= 0; 0 in lockstep'))
+    node.declare_parameter('realtime_priority', 0, describe(
+        'SCHED_FIFO priority of every thread of the process (executor and DDS); 0: normal '
+        'scheduling. The node refuses to start where it is not permitted.', read_only=True,
+        constraints=f'0..{MAX_PRIORITY}; needs CAP_SYS_NICE or an rtprio limit',
+        int_range=(0, MAX_PRIORITY, 1)))
+    node.declare_parameter('cpu', -1, describe(
+        'CPU to pin every thread of the process to; -1: any.', read_only=True,
+        constraints='-1, or one of the CPUs the process may use'))
+    node.declare_parameter('lock_memory', False, describe(
+        "Lock the process's memory into RAM (mlockall): no page faults in a tick.",
+        read_only=True, constraints='needs CAP_IPC_LOCK or a memlock limit'))
     node.declare_parameter('timing_log', '', describe(
         'File (.npz) the node writes its per-tick wall-clock timings to when it is '
         'destroyed, for the benchmark; empty: no timings are kept.', read_only=True))
@@ -103,6 +116,10 @@ class SamplingSettings:
     input_timeout: float
     #: the instant the node counts from, node clock nanoseconds (0: its own start)
     start_ns: int = 0
+    #: SCHED_FIFO priority (0: none), the CPU to pin to (-1: none), mlockall
+    realtime_priority: int = 0
+    cpu: int = -1
+    lock_memory: bool = False
 
     @property
     def period(self) -> float:
@@ -148,6 +165,13 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
     if start and values['lockstep']:
         raise ParameterError('start_time', start, 'must be 0 in lockstep mode (the lockstep '
                              'clock starts every node at t = 0)')
+    priority = values['realtime_priority']
+    if not 0 <= priority <= MAX_PRIORITY:
+        raise ParameterError('realtime_priority', priority, f'must be in 0..{MAX_PRIORITY}')
+    cpu = values['cpu']
+    if cpu != -1 and cpu not in os.sched_getaffinity(0):
+        raise ParameterError('cpu', cpu, 'must be -1 or one of the CPUs this process may use '
+                             f'{sorted(os.sched_getaffinity(0))}')
     timeout = math.inf
     if 'input_timeout' in values:
         timeout = require_finite('input_timeout', values['input_timeout'])
@@ -164,7 +188,8 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
                 name, values[name], f'input_timeout must be longer than two sample periods '
                 f'(input_timeout = {timeout:g} s, 2/rate_hz = {shortest:g} s)')
     return SamplingSettings(step_ns, bool(values['lockstep']), diagnostics,
-                            round(offset * 1e9), log, timeout, round(start * 1e9))
+                            round(offset * 1e9), log, timeout, round(start * 1e9), priority,
+                            cpu, bool(values['lock_memory']))
 
 
 def parameter_values(node: Node) -> dict[str, Any]:

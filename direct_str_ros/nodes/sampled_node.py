@@ -34,6 +34,7 @@ from time import monotonic_ns, thread_time_ns
 from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.sample_period import seconds
+from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, Episodes, ERROR, OK, RATE_TOLERANCE, Report, tick_rate_report,
     WARN, worst)
@@ -43,6 +44,7 @@ from direct_str_ros.nodes.parameters import (
     declare_sampling_parameters, parameter_values, sampling_settings, SamplingSettings,
     watch_parameters)
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
+from direct_str_ros.nodes.realtime import apply_realtime, RealtimeError
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.tick_log import TickLog
 from direct_str_ros.nodes.tick_scheduler import TickScheduler
@@ -129,6 +131,7 @@ class SampledNode(Node):
         self._window_ticks = 0
         self._rejected_reported = 0
         self._received_reported: list[int] = []
+        self._realtime: list[str] = []
 
     # -- what a subclass provides ------------------------------------------------------------
 
@@ -183,6 +186,13 @@ class SampledNode(Node):
         values = parameter_values(self)
         self._settings = settings = sampling_settings(values, values)
         self.apply_config(self.build_config(values))
+        try:
+            self._realtime = apply_realtime(settings.realtime_priority, settings.cpu,
+                                            settings.lock_memory)
+        except RealtimeError as error:
+            raise ParameterError(error.name, error.value, error.reason) from None
+        if self._realtime:
+            self.get_logger().info('real-time: ' + ', '.join(self._realtime))
         self.lockstep = settings.lockstep
         self._clock = self.get_clock()
         self._start_ns = settings.start_ns or self._clock.now().nanoseconds
@@ -491,6 +501,7 @@ class SampledNode(Node):
             ('lockstep_overruns', str(self._gate.overruns)),
             ('duplicate_timer_events', str(self._duplicate_timer_events)),
             ('clock_jumps', str(self._clock_jumps)),
+            ('realtime', ', '.join(self._realtime) or 'off'),
         ]
         for index, sampled_input in enumerate(self._inputs):
             arrived = sampled_input.received - self._received_reported[index]
