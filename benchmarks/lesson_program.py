@@ -12,6 +12,7 @@ of it, and hands its RK4 loop to the package's ``benchmark`` as the reference pr
 import argparse
 from pathlib import Path
 import sys
+import tempfile
 import types
 from typing import Callable, Optional
 
@@ -67,6 +68,22 @@ def lesson_program(path: Path) -> Callable[[], np.ndarray]:
     return run
 
 
+def lesson_command(path: Path, directory: Path) -> list[str]:
+    """
+    Write the lesson's whole program to a file and return the command that runs it.
+
+    :param path: the lesson's text
+    :param directory: where the program file goes
+    :return: ``[python, file]``
+    """
+    text = path.read_text(errors='replace')
+    start = text.index('# Chapter13_Lesson1.py')
+    end = text.index('\n12. C++ Implementation', start)
+    program = directory / 'chapter13_lesson1.py'
+    program.write_text(text[start:end], encoding='utf-8')
+    return [sys.executable, str(program)]
+
+
 def main(args: Optional[list[str]] = None) -> int:
     """
     Run ``benchmark`` with the lesson's program as the core section's reference.
@@ -83,14 +100,16 @@ def main(args: Optional[list[str]] = None) -> int:
         print(f'benchmark: error: --lesson {options.lesson}: no such file', file=sys.stderr)
         return 2
     lesson = find_lesson(options.lesson)
-    reference = None
-    if lesson is not None:
-        reference = (f"the lesson's program ({lesson.name}), its RK4 loop",
-                     lesson_program(lesson))
-    else:
-        print("benchmark: the lesson's text was not found; comparing with its method",
-              file=sys.stderr)
-    return benchmark.main(rest, reference=reference)
+    reference = command = None
+    with tempfile.TemporaryDirectory(prefix='lesson_program_') as directory:
+        if lesson is not None:
+            reference = (f"the lesson's program ({lesson.name}), its RK4 loop",
+                         lesson_program(lesson))
+            command = lesson_command(lesson, Path(directory))
+        else:
+            print("benchmark: the lesson's text was not found; comparing with its method",
+                  file=sys.stderr)
+        return benchmark.main(rest, reference=reference, reference_command=command)
 
 
 if __name__ == '__main__':

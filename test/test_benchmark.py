@@ -135,6 +135,7 @@ def test_every_section_runs_on_the_real_nodes(tmp_path):
         assert row['latency_samples'] > 0
         assert row['controller_offset_us'] == (1250.0 if row['trigger'] == 'timer' else 0.0)
     assert results['profile'] and results['profile'][0]['calls'] > 0
+    assert results['hop']['hops'] == 20000 and results['hop']['hop_us'] > 0
     assert results['sweep']['runs'] == 9 and results['sweep']['runs_wall_s'] > 0
     soak = results['soak']
     assert len(soak['times_s']) >= 2

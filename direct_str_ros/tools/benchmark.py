@@ -320,7 +320,8 @@ def median_of(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def bench_wall_one_process(rate: float, duration: float, executor: str,
-                           directory: Path, trigger: str = 'timer') -> dict[str, Any]:
+                           directory: Path, trigger: str = 'timer',
+                           realtime: int = 0) -> dict[str, Any]:
     """
     Run the four nodes in one process on wall-clock time and measure the loop.
 
@@ -329,6 +330,7 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     :param executor: the executor name
     :param directory: where the timing logs go
     :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
     :return: the loop's metrics, CPU per node, offsets used
     """
     import rclpy
@@ -344,6 +346,9 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     try:
         for name, node_class in NODES.items():
             extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
+            if realtime:
+                extra += [Parameter('realtime_priority', value=realtime),
+                          Parameter('lock_memory', value=True)]
             nodes[name] = node_class(context=context, parameter_overrides=[
                 Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
                 Parameter('timing_log', value=str(directory / f'{name}.npz')), *extra])
@@ -366,6 +371,8 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
         cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
         executor_.shutdown()
     finally:
+        if realtime:  # the nodes made this thread real-time: back to normal
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         for node in nodes.values():
             node.destroy_node()
         context.try_shutdown()
@@ -384,7 +391,8 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
 
 
 def bench_wall_processes(rate: float, duration: float, executor: str,
-                         directory: Path, trigger: str = 'timer') -> dict[str, Any]:
+                         directory: Path, trigger: str = 'timer',
+                         realtime: int = 0) -> dict[str, Any]:
     """
     Run one process per node on wall-clock time and measure the loop.
 
@@ -393,6 +401,7 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
     :param executor: the executor every process spins with
     :param directory: where the timing logs go
     :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
     :return: the loop's metrics, CPU per process, offsets used
     """
     from direct_str_ros.nodes.tick_log import load
@@ -403,7 +412,9 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
     processes = {name: start_node(
         name, '-p', f'rate_hz:={rate}', '-p', f'tick_offset:={phase[name]}',
         '-p', f'timing_log:={directory / (name + ".npz")}',
-        *(('-p', f'trigger:={trigger}') if name == 'controller' else ()), executor=executor)
+        *(('-p', f'trigger:={trigger}') if name == 'controller' else ()),
+        *(('-p', f'realtime_priority:={realtime}', '-p', 'lock_memory:=true') if realtime
+          else ()), executor=executor)
         for name in NODES}
     try:
         time.sleep(3.0)  # start-up (imports, discovery) and warm-up; not measured
@@ -455,6 +466,35 @@ def bench_sweep(runs_per_axis: int, directory: Path) -> dict[str, Any]:
         if compiled_loop.available() else math.nan
     return {'runs': summary['runs'], 'jobs': summary['jobs'], 'command_wall_s': wall,
             'runs_wall_s': summary['wall_seconds'], 'one_run_one_core_ms': one * 1e3}
+
+
+def bench_commands(command: list[str], repeats: int, directory: Path) -> dict[str, Any]:
+    """
+    Time ``run_scenario`` as a user starts it against a reference program's command.
+
+    Both are whole commands (interpreter start, imports, the run, CSV and figure), best of
+    ``repeats``, each in a fresh directory.
+
+    :param command: the reference program's command line (the lesson's program)
+    :param repeats: runs of each
+    :param directory: where they run
+    :return: both best times and their ratio
+    """
+    def best(line: list[str], name: str) -> float:
+        times = []
+        for index in range(repeats):
+            where = directory / f'{name}_{index}'
+            where.mkdir()
+            start = time.monotonic()
+            subprocess.run(line, cwd=where, check=True, capture_output=True, timeout=600,
+                           env=dict(os.environ, MPLBACKEND='Agg'))
+            times.append(time.monotonic() - start)
+        return min(times)
+    scenario = best([str(Path(sys.executable).parent / 'run_scenario'), '--quiet'],
+                    'run_scenario')
+    lesson = best(command, 'lesson')
+    return {'run_scenario_s': scenario, 'lesson_program_s': lesson,
+            'ratio': scenario / lesson}
 
 
 def rss_megabytes(pid: int) -> float:
@@ -580,6 +620,68 @@ def bench_profile(duration: float) -> list[dict[str, Any]]:
     return rows
 
 
+def bench_hop(hops: int) -> dict[str, Any]:
+    """
+    Measure one DDS hop in one process: a Float64 published and its callback run.
+
+    Two nodes in one EventsExecutor play ping-pong with the QoS of a lockstep run; each
+    callback publishes the next message. A lockstep tick is made of such hops (every data
+    sample to each subscriber, /clock to every node), so their cost is the floor of a tick.
+
+    :param hops: messages in all
+    :return: microseconds per hop, and of a bare publish
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    from direct_str_ros.nodes.executors import create_executor
+    from direct_str_ros.nodes.qos import data_qos
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    nodes = []
+    try:
+        ping, pong = Node('hop_ping', context=context), Node('hop_pong', context=context)
+        nodes += [ping, pong]
+        to_pong = ping.create_publisher(Float64, 'hop_a', data_qos(True, publisher=True))
+        to_ping = pong.create_publisher(Float64, 'hop_b', data_qos(True, publisher=True))
+        count = [0]
+        message = Float64()
+
+        def bounce(publisher):
+            def callback(received: Float64) -> None:
+                count[0] += 1
+                if count[0] < hops:
+                    message.data = received.data + 1.0
+                    publisher.publish(message)
+            return callback
+        pong.create_subscription(Float64, 'hop_a', bounce(to_ping),
+                                 data_qos(True, publisher=False))
+        ping.create_subscription(Float64, 'hop_b', bounce(to_pong),
+                                 data_qos(True, publisher=False))
+        executor = create_executor('events', context)
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + 30.0
+        while (to_pong.get_subscription_count() == 0 or to_ping.get_subscription_count() == 0) \
+                and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        start = time.perf_counter()
+        to_pong.publish(message)
+        deadline = time.monotonic() + 120.0
+        while count[0] < hops and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        hop = (time.perf_counter() - start) / max(count[0], 1)
+        bare = median_time(lambda: [to_pong.publish(message) for _ in range(1000)], 3) / 1000
+        executor.shutdown()
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+    return {'hops': count[0], 'hop_us': hop * 1e6, 'publish_us': bare * 1e6}
+
+
 # -- report ----------------------------------------------------------------------------------
 
 def markdown(results: dict[str, Any]) -> str:
@@ -622,7 +724,9 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append('')
     wall = results.get('wall')
     if wall:
-        lines += ['## Wall-clock loop', '',
+        priority = wall[0].get('realtime_priority', 0)
+        lines += ['## Wall-clock loop' + (f' (every node SCHED_FIFO {priority}, memory locked)'
+                                          if priority else ''), '',
                   'Controller tick period error |actual - nominal| and missed ticks from the '
                   "controller's own log; latency from the plant having published y to the "
                   'controller having published the control computed from it; with trigger '
@@ -650,6 +754,14 @@ def markdown(results: dict[str, Any]) -> str:
                 f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
                 f"{row['controller_offset_us']:.0f} | {cpu_text} |")
         lines.append('')
+    commands = results.get('commands')
+    if commands:
+        lines += ["## `run_scenario` as a user starts it, against the lesson's program", '',
+                  'Whole commands, best of the runs: start, imports, the 40 s study, the CSV '
+                  'and the figure.', '', '| run_scenario s | lesson program s | ratio |',
+                  '| --- | --- | --- |',
+                  f"| {commands['run_scenario_s']:.2f} | {commands['lesson_program_s']:.2f} | "
+                  f"{commands['ratio']:.1f} |", '']
     sweep = results.get('sweep')
     if sweep:
         lines += ['## Sweep (`sweep`, the study over a grid of adaptation gains)', '',
@@ -671,6 +783,13 @@ def markdown(results: dict[str, Any]) -> str:
             lines.append(f'| {name} | {series[minute]:.1f} / {series[-1]:.1f} | '
                          f'{growth:+.1f}% | {missed:.2f}% |')
         lines.append('')
+    hop = results.get('hop')
+    if hop:
+        lines += ['## One DDS hop in one process (the floor of a lockstep tick)', '',
+                  'A Float64 published and its callback run, two nodes playing ping-pong in '
+                  "one EventsExecutor with a lockstep run's QoS.", '',
+                  '| hops | us per hop | us per bare publish |', '| --- | --- | --- |',
+                  f"| {hop['hops']} | {hop['hop_us']:.1f} | {hop['publish_us']:.1f} |", '']
     profile = results.get('profile')
     if profile:
         lines += ['## Where a lockstep tick goes (cProfile, one process, EventsExecutor)', '',
@@ -707,9 +826,9 @@ def _rates(text: str) -> list[float]:
     return rates
 
 
-SECTIONS = ('core', 'lockstep', 'wall', 'profile', 'sweep', 'soak')
+SECTIONS = ('core', 'lockstep', 'commands', 'wall', 'profile', 'sweep', 'soak')
 #: The sections run unless --sections names others (the soak takes ten minutes).
-DEFAULT_SECTIONS = ('core', 'lockstep', 'wall', 'profile', 'sweep')
+DEFAULT_SECTIONS = ('core', 'lockstep', 'commands', 'wall', 'profile', 'sweep')
 
 
 def _sections(text: str) -> list[str]:
@@ -741,6 +860,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='runs of each repeated measurement (default 3; medians)')
     parser.add_argument('--rates', type=_rates, default=list(DEFAULT_RATES),
                         help='wall-clock rates, Hz (default 100,250,500,1000)')
+    parser.add_argument('--realtime', type=whole(0, at_most=98), default=0, metavar='PRIORITY',
+                        help='wall section: run every node SCHED_FIFO at this priority with '
+                             'its memory locked (default 0: normal scheduling)')
     parser.add_argument('--wall-duration', type=real(above=0.0), default=5.0,
                         help='measured seconds of each wall-clock run (default 5)')
     parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
@@ -752,10 +874,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(args: Optional[list[str]] = None,
-         reference: Optional[ReferenceProgram] = None) -> int:
+         reference: Optional[ReferenceProgram] = None,
+         reference_command: Optional[list[str]] = None) -> int:
     """
     Run the benchmark.
 
+    :param reference_command: the command line of the program the ``commands`` section
+        compares ``run_scenario`` with (the section is skipped without one)
     :param args: command-line arguments (``sys.argv[1:]`` when None)
     :param reference: the program the core section compares the offline loop with
         (default: :func:`lesson_method`)
@@ -783,6 +908,16 @@ def main(args: Optional[list[str]] = None,
             rows.append({'mode': mode, 'executor': executor, 'wall_s': wall,
                          'runs': walls, 'real_time_factor': duration / wall})
         results['lockstep'] = rows
+    if 'commands' in sections:
+        if reference_command is None:
+            log('commands: skipped (no reference program; benchmarks/lesson_program.py '
+                "passes the lesson's)")
+        else:
+            log("commands: run_scenario against the lesson's program, best of "
+                f'{options.repeat}')
+            with tempfile.TemporaryDirectory(prefix='direct_str_ros_commands_') as directory:
+                results['commands'] = bench_commands(reference_command, options.repeat,
+                                                     Path(directory))
     if 'wall' in sections:
         rows = []
         with tempfile.TemporaryDirectory(prefix='direct_str_ros_benchmark_') as directory:
@@ -798,15 +933,18 @@ def main(args: Optional[list[str]] = None,
                         log(f'wall clock, {mode}, {executor}, trigger {trigger}, {rate:g} Hz: '
                             f'run {index + 1}/{options.repeat}')
                         runs.append(function(rate, options.wall_duration, executor,
-                                             Path(directory), trigger))
+                                             Path(directory), trigger, options.realtime))
                     row = median_of(runs)
                     row.update({'mode': mode, 'executor': executor, 'trigger': trigger,
-                                'rate_hz': rate, 'runs': len(runs)})
+                                'rate_hz': rate, 'runs': len(runs),
+                                'realtime_priority': options.realtime})
                     rows.append(row)
         results['wall'] = rows
     if 'profile' in sections:
         log('profile: 4 s lockstep run')
         results['profile'] = bench_profile(4.0)
+        log('profile: one DDS hop in one process')
+        results['hop'] = bench_hop(20000)
     if 'sweep' in sections:
         log(f'sweep: {options.sweep_grid ** 2} runs of the study')
         with tempfile.TemporaryDirectory(prefix='direct_str_ros_sweep_') as directory:
