@@ -182,3 +182,23 @@ def test_the_readme_sweeps_run_as_written(tmp_path):
         rows = read_rows(out)
         assert len(rows) == expected_runs[directory]
         assert (out / 'sweep.png').is_file() and (out / 'sweep.json').is_file()
+
+
+def test_ctrl_c_stops_every_worker_and_writes_nothing(tmp_path):
+    import os
+    import signal
+    from direct_str_ros.tools.processes import read_until
+    command = [str(Path(sys.executable).parent / 'sweep'), '--vary', 'gamma_y=0.5:5:100',
+               '--vary', 'gamma_r=0.5:5:100', '--jobs', '2', '--output-dir', str(tmp_path)]
+    # its own process group, as a terminal's foreground job: Ctrl-C reaches every worker
+    process = subprocess.Popen(command, start_new_session=True, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        read_until(process.stdout, lambda line: ' runs, ' in line, timeout=120.0)
+        os.killpg(process.pid, signal.SIGINT)
+        assert process.wait(timeout=60) == 130
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert 'sweep: interrupted; no results written' in process.stdout.read()
+    assert not list(tmp_path.iterdir())

@@ -27,6 +27,7 @@ import multiprocessing
 import os
 from pathlib import Path
 import re
+import signal
 import sys
 import time
 from typing import Any, Callable, Iterator, Optional, Sequence
@@ -260,14 +261,23 @@ def run_summary(scenario: Scenario, rms_from: float) -> tuple:
             not summary['diverged'], summary['diverged_at'], summary['lost_measurements'])
 
 
-def _worker_start() -> None:
+#: A worker's runs, given once when it starts (tasks are then ranges of indices).
+_WORK: tuple[Sequence[Scenario], float] = ((), DEFAULT_RMS_FROM)
+
+
+def _worker_start(scenarios: Sequence[Scenario], rms_from: float) -> None:
+    global _WORK
+    # Ctrl-C reaches the whole process group: the parent stops the pool and says so, the
+    # workers leave without a traceback each
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _WORK = (scenarios, rms_from)
     if compiled_loop.available():
         compiled_loop.compiled_tick_loop()  # loads what the parent compiled into the cache
 
 
-def _run_chunk(chunk: tuple[list[Scenario], float]) -> list[tuple]:
-    scenarios, rms_from = chunk
-    return [run_summary(scenario, rms_from) for scenario in scenarios]
+def _run_range(bounds: tuple[int, int]) -> list[tuple]:
+    scenarios, rms_from = _WORK
+    return [run_summary(scenarios[index], rms_from) for index in range(*bounds)]
 
 
 def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
@@ -284,19 +294,24 @@ def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
     """
     if compiled_loop.available():  # compiled (or loaded from the cache) once, for all workers
         simulate(Scenario(duration=0.01), compiled_loop.compiled_tick_loop())
-    start = time.monotonic()
     size = max(1, min(200, len(scenarios) // (8 * jobs) or 1))
-    chunks = [(list(scenarios[i:i + size]), rms_from) for i in range(0, len(scenarios), size)]
+    chunks = [(start, min(start + size, len(scenarios)))
+              for start in range(0, len(scenarios), size)]
     results: list[tuple] = []
     if jobs == 1:
-        for chunk in chunks:
-            results += _run_chunk(chunk)
+        start = time.monotonic()
+        for low, high in chunks:
+            results += [run_summary(scenarios[index], rms_from) for index in range(low, high)]
             if progress:
                 progress(len(results), len(scenarios), time.monotonic() - start)
         return results
-    # spawned, not forked: a fork of a process with threads (DDS, after rclpy) can deadlock
-    with multiprocessing.get_context('spawn').Pool(jobs, initializer=_worker_start) as pool:
-        for part in pool.imap(_run_chunk, chunks):
+    # Spawned, not forked: a fork of a process with threads (DDS, after rclpy) can deadlock.
+    # The runs go to each worker once, at its start, and the tasks are index ranges, so a
+    # pool stopped by Ctrl-C has no large task stuck in its pipe.
+    with multiprocessing.get_context('spawn').Pool(
+            jobs, initializer=_worker_start, initargs=(list(scenarios), rms_from)) as pool:
+        start = time.monotonic()
+        for part in pool.imap(_run_range, chunks):
             results += part
             if progress:
                 progress(len(results), len(scenarios), time.monotonic() - start)
