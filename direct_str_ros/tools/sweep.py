@@ -275,8 +275,8 @@ def _worker_start(scenarios: Sequence[Scenario], rms_from: float) -> None:
         compiled_loop.compiled_tick_loop()  # loads what the parent compiled into the cache
 
 
-def _run_range(bounds: tuple[int, int]) -> list[tuple]:
-    scenarios, rms_from = _WORK
+def _run_range(bounds: tuple[int, int], work: Optional[tuple] = None) -> list[tuple]:
+    scenarios, rms_from = work or _WORK
     return [run_summary(scenarios[index], rms_from) for index in range(*bounds)]
 
 
@@ -300,8 +300,8 @@ def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
     results: list[tuple] = []
     if jobs == 1:
         start = time.monotonic()
-        for low, high in chunks:
-            results += [run_summary(scenarios[index], rms_from) for index in range(low, high)]
+        for bounds in chunks:
+            results += _run_range(bounds, (scenarios, rms_from))
             if progress:
                 progress(len(results), len(scenarios), time.monotonic() - start)
         return results
