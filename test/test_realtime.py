@@ -3,6 +3,8 @@
 import errno
 import os
 from pathlib import Path
+import subprocess
+import sys
 
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes import realtime
@@ -65,3 +67,20 @@ def test_a_node_process_runs_fifo_pinned_and_locked(processes):
     locked = next(line for line in status.splitlines() if line.startswith('VmLck:'))
     assert int(locked.split()[1]) > 0
     assert stop([process]) == [0]
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason='SCHED_FIFO needs root here')
+def test_normal_scheduling_undoes_the_priority_in_every_thread():
+    program = ('import os, threading, time\n'
+               'from pathlib import Path\n'
+               'from direct_str_ros.nodes import realtime\n'
+               'threading.Thread(target=time.sleep, args=(5,), daemon=True).start()\n'
+               'realtime.apply_realtime(10, -1, False)\n'
+               'tasks = [int(t.name) for t in Path("/proc/self/task").iterdir()]\n'
+               'fifo = {os.sched_getscheduler(t) for t in tasks}\n'
+               'realtime.normal_scheduling()\n'
+               'other = {os.sched_getscheduler(t) for t in tasks}\n'
+               'print(len(tasks), fifo == {os.SCHED_FIFO}, other == {os.SCHED_OTHER})\n')
+    result = subprocess.run([sys.executable, '-c', program], capture_output=True, text=True,
+                            timeout=60, check=True)
+    assert result.stdout.split() == ['2', 'True', 'True'], result.stdout + result.stderr

@@ -16,7 +16,7 @@ import io
 from pathlib import Path
 import signal
 import sys
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.validation import ParameterError
 import rclpy
@@ -126,6 +126,22 @@ def quiet_interrupts() -> None:
     signal.signal(signal.SIGINT, lambda signum, frame: None)
 
 
+def close_all(context: Context, executor: Optional[Executor] = None,
+              nodes: Sequence[Node] = ()) -> None:
+    """
+    Release what a run made, whatever happened: the executor, the nodes, then the context.
+
+    :param context: the run's context (shut down last, if it is not already)
+    :param executor: its executor, None if it was not created
+    :param nodes: the nodes created so far
+    """
+    if executor is not None:
+        executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    context.try_shutdown()
+
+
 def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
              until: Optional[Callable[[Any], bool]] = None,
              outcome: Optional[Callable[[Any], int]] = None) -> int:
@@ -172,9 +188,5 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
         # Ctrl-C while the node was being built: rclpy shut the context down under it, and
         # whatever it was creating failed. That is an interruption, not an error.
     finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        context.try_shutdown()
+        close_all(context, executor, [node] if node is not None else [])
     return code

@@ -62,21 +62,32 @@ def _pin(cpu: int) -> None:
                 from None
 
 
+def _schedule_every_thread(policy: int, priority: int) -> None:
+    """Set the scheduling of every thread of the process (later threads inherit it)."""
+    for task in [0] + [int(task.name) for task in Path('/proc/self/task').iterdir()]:
+        try:
+            os.sched_setscheduler(task, policy, os.sched_param(priority))
+        except ProcessLookupError:
+            continue  # a thread that ended meanwhile
+
+
 def _prioritize(priority: int) -> None:
     # Every thread: the executor's, and Fast DDS's and the EventsExecutor's, which deliver
     # the samples and fire the timers (a real-time executor thread alone starves them).
-    for task in [0] + [int(task.name) for task in Path('/proc/self/task').iterdir()]:
-        try:
-            os.sched_setscheduler(task, os.SCHED_FIFO, os.sched_param(priority))
-        except ProcessLookupError:
-            continue  # a thread that ended meanwhile
-        except OSError as error:
-            if error.errno == errno.EPERM:
-                raise RealtimeError('realtime_priority', priority, 'SCHED_FIFO is not '
-                                    'permitted here: it needs CAP_SYS_NICE or an rtprio limit '
-                                    f'of at least {priority} (ulimit -r)') from None
-            raise RealtimeError('realtime_priority', priority,
-                                f'sched_setscheduler failed: {error.strerror}') from None
+    try:
+        _schedule_every_thread(os.SCHED_FIFO, priority)
+    except OSError as error:
+        if error.errno == errno.EPERM:
+            raise RealtimeError('realtime_priority', priority, 'SCHED_FIFO is not permitted '
+                                'here: it needs CAP_SYS_NICE or an rtprio limit of at least '
+                                f'{priority} (ulimit -r)') from None
+        raise RealtimeError('realtime_priority', priority,
+                            f'sched_setscheduler failed: {error.strerror}') from None
+
+
+def normal_scheduling() -> None:
+    """Return every thread of the process to normal scheduling (undo ``realtime_priority``)."""
+    _schedule_every_thread(os.SCHED_OTHER, 0)
 
 
 def apply_realtime(priority: int, cpu: int, lock_memory: bool) -> list[str]:

@@ -201,6 +201,7 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
+    from direct_str_ros.nodes.executors import close_all
     from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
     from direct_str_ros.tools.scenario import NODES, spin_lockstep
 
@@ -209,6 +210,7 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
                  for name in NODES]
     context = Context()
     rclpy.init(context=context, args=[])
+    clock = None
     try:
         clock = LockstepClock(context=context, parameter_overrides=[
             Parameter('rate_hz', value=rate), Parameter('duration', value=duration),
@@ -216,9 +218,8 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
         spin_lockstep(context, [clock], clock, executor_name=executor)
         ticks = clock.last_tick
         wall = (clock.finished_at - clock.first_tick_done) * ticks / (ticks - 1)
-        clock.destroy_node()
     finally:
-        context.try_shutdown()
+        close_all(context, nodes=[clock] if clock is not None else [])
         stop(processes)
     return wall
 
@@ -336,13 +337,14 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
-    from direct_str_ros.nodes.executors import create_executor, spin
+    from direct_str_ros.nodes.executors import close_all, create_executor, spin
+    from direct_str_ros.nodes.realtime import normal_scheduling
     from direct_str_ros.tools.scenario import NODES
 
     phase = offsets(rate, trigger)
     context = Context()
     rclpy.init(context=context, args=[])
-    nodes, logs = {}, {}
+    nodes, logs, executor_ = {}, {}, None
     try:
         for name, node_class in NODES.items():
             extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
@@ -369,13 +371,10 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
         cpu0, callbacks0, window0 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
         spin_for(duration)
         cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
-        executor_.shutdown()
     finally:
-        if realtime:  # the nodes made this thread real-time: back to normal
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        for node in nodes.values():
-            node.destroy_node()
-        context.try_shutdown()
+        close_all(context, executor_, list(nodes.values()))
+        if realtime:  # the nodes made every thread of this process real-time: back to normal
+            normal_scheduling()
     from direct_str_ros.nodes.tick_log import load
     for name in nodes:
         logs[name] = load(directory / f'{name}.npz')
@@ -529,6 +528,7 @@ def bench_soak(duration: float, rate: float, sample_every: float = 10.0) -> dict
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from direct_str_ros.nodes.executors import close_all
     from direct_str_ros.tools.scenario import NODES
 
     processes = {name: start_node(name, '-p', f'rate_hz:={rate}', '-r', '__ns:=/soak')
@@ -569,11 +569,7 @@ def bench_soak(duration: float, rate: float, sample_every: float = 10.0) -> dict
                     log(f'soak: {times[-1]:.0f} / {duration:g} s')
             executor.spin_once(timeout_sec=0.1)
     finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        context.try_shutdown()
+        close_all(context, executor, [node] if node is not None else [])
         stop(list(processes.values()))
     result: dict[str, Any] = {'rate_hz': rate, 'duration_s': duration, 'times_s': times,
                               'rss_mib': memory, 'growth_after_first_minute_pct': {},
@@ -635,12 +631,12 @@ def bench_hop(hops: int) -> dict[str, Any]:
     from rclpy.context import Context
     from rclpy.node import Node
     from std_msgs.msg import Float64
-    from direct_str_ros.nodes.executors import create_executor
+    from direct_str_ros.nodes.executors import close_all, create_executor
     from direct_str_ros.nodes.qos import data_qos
 
     context = Context()
     rclpy.init(context=context, args=[])
-    nodes = []
+    nodes, executor = [], None
     try:
         ping, pong = Node('hop_ping', context=context), Node('hop_pong', context=context)
         nodes += [ping, pong]
@@ -674,11 +670,8 @@ def bench_hop(hops: int) -> dict[str, Any]:
             executor.spin_once(timeout_sec=0.1)
         hop = (time.perf_counter() - start) / max(count[0], 1)
         bare = median_time(lambda: [to_pong.publish(message) for _ in range(1000)], 3) / 1000
-        executor.shutdown()
     finally:
-        for node in nodes:
-            node.destroy_node()
-        context.try_shutdown()
+        close_all(context, executor, nodes)
     return {'hops': count[0], 'hop_us': hop * 1e6, 'publish_us': bare * 1e6}
 
 

@@ -18,7 +18,7 @@ import sys
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from direct_str_ros.nodes.executors import quiet_interrupts
+from direct_str_ros.nodes.executors import close_all, quiet_interrupts
 from direct_str_ros.nodes.qos import WALL_SUBSCRIPTION_QOS
 from direct_str_ros.tools.bag import BagError, BagRecorder, check_bag_directory
 import rclpy
@@ -99,12 +99,8 @@ def main(args: Optional[list[str]] = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
+        close_all(context, executor, [node] if node is not None else [])
         bag.close()
-        context.try_shutdown()
     print(f'record: wrote {bag.messages} messages to {options.bag}', file=sys.stderr)
     return 0
 

@@ -29,7 +29,7 @@ from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.executors import (
-    create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts, spin)
+    close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts, spin)
 from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
@@ -302,9 +302,7 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
             for node in members} for namespace, members in loop_nodes.items()}
         wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor)
     finally:
-        for node in nodes:
-            node.destroy_node()
-        context.try_shutdown()
+        close_all(context, nodes=nodes)
     runs = {}
     for namespace in loops:
         columns = None
