@@ -27,8 +27,9 @@ setup(
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/robustness', glob('config/robustness/*.yaml')),
     ],
-    # rosbags writes run_scenario --bag's rosbag2 (MCAP); pure Python.
-    install_requires=['setuptools', 'numpy', 'PyYAML', 'matplotlib', 'rosbags'],
+    # rosbags writes run_scenario --bag's rosbag2 (MCAP); pure Python. scipy is the field's
+    # matrix exponential (exact zero-order-hold steps).
+    install_requires=['setuptools', 'numpy', 'scipy', 'PyYAML', 'matplotlib', 'rosbags'],
     extras_require={
         'ros': ROS_WHEELS,
         # The compiled offline loop (direct_str_ros.offline.compiled_loop); everything else

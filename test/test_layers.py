@@ -38,6 +38,7 @@ def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
             'import direct_str_ros.core.reference_model, direct_str_ros.core.reference_signal\n'
             'import direct_str_ros.core.matching, direct_str_ros.offline.sampled_loop\n'
             'import direct_str_ros.offline.continuous_study\n'
+            'import direct_str_ros.core.direct_str, direct_str_ros.core.transfer_function\n'
             "loaded = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'numba')]\n"
             'print(loaded)\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
@@ -47,9 +48,10 @@ def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
 
 
 def test_the_core_has_each_concept_in_a_file_named_after_it():
-    assert CORE_MODULES == ['adaptive_law', 'control_limits', 'controller', 'discretization',
-                            'excitation', 'matching', 'plant', 'reference_model',
-                            'reference_signal', 'sample_period', 'step_memo', 'validation']
+    assert CORE_MODULES == ['adaptive_law', 'control_limits', 'controller', 'direct_str',
+                            'discretization', 'excitation', 'matching', 'plant',
+                            'reference_model', 'reference_signal', 'sample_period', 'step_memo',
+                            'transfer_function', 'validation']
 
 
 def test_a_runs_own_domain_is_never_the_environments(monkeypatch):
