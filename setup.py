@@ -29,7 +29,10 @@ setup(
     ],
     # rosbags writes run_scenario --bag's rosbag2 (MCAP); pure Python. scipy is the field's
     # matrix exponential (exact zero-order-hold steps).
-    install_requires=['setuptools', 'numpy', 'scipy', 'PyYAML', 'matplotlib', 'rosbags'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'PyYAML', 'matplotlib',
+                      # bag.py keeps a bag readable on a full disk through the MCAP writer's
+                      # internals of this series (test_bag_faults guards it)
+                      'rosbags>=0.11.9,<0.12'],
     extras_require={
         'ros': ROS_WHEELS,
         # The compiled offline loop (direct_str_ros.offline.compiled_loop); everything else

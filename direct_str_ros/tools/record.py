@@ -10,6 +10,11 @@ first message on each topic is announced (``record: recording /robot1/reference`
 
 Data topics are subscribed best effort and volatile, so every publisher matches; a bag of a
 wall-clock loop is a record of what arrived, not a lossless log (``run_scenario --bag`` is).
+
+A directory that cannot hold a bag (it exists, its filesystem is read-only or full) is
+refused before recording, with exit code 2. If the disk fills while recording (or any write
+fails), record stops with exit code 3 and one line saying how many messages the bag holds:
+those written out before the failure, in a bag closed with its metadata.yaml.
 """
 
 import argparse
@@ -20,7 +25,7 @@ from typing import Any, Optional
 from diagnostic_msgs.msg import DiagnosticArray
 from direct_str_ros.nodes.executors import close_all, quiet_interrupts
 from direct_str_ros.nodes.qos import WALL_SUBSCRIPTION_QOS
-from direct_str_ros.tools.bag import BagError, BagRecorder, check_bag_directory
+from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -32,6 +37,8 @@ from std_msgs.msg import Float64
 DATA_TOPICS = ('reference', 'model_output', 'plant_output', 'control',
                'controller/tracking_error', 'controller/gain_y', 'controller/gain_r',
                'controller/excitation', 'controller/saturation')
+#: What record's messages call its argument (not run_scenario's ``--bag``).
+LABEL = 'bag directory'
 
 
 class Recorder(Node):
@@ -69,22 +76,29 @@ def main(args: Optional[list[str]] = None) -> int:
     Record until Ctrl-C.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None), ``--ros-args`` included
-    :return: the exit code: 0, or 2 for a bag directory that cannot be used
+    :return: the exit code: 0, 2 for a bag directory that cannot be used, 3 if writing the
+        bag failed (a full disk: the bag holds what was written before)
     """
     argv = ['record', *(sys.argv[1:] if args is None else args)]
     parser = argparse.ArgumentParser(prog='record', description=__doc__.splitlines()[1])
     parser.add_argument('bag', type=Path, help='the new bag directory')
     options = parser.parse_args(remove_ros_args(argv)[1:])
     try:
-        check_bag_directory(options.bag)
+        check_bag_directory(options.bag, LABEL)
     except BagError as error:
         print(f'record: error: {error}', file=sys.stderr)
         return 2
     quiet_interrupts()
     rclpy.init(args=argv)
     context = rclpy.get_default_context()
-    bag = BagRecorder(options.bag)
+    try:
+        bag = BagRecorder(options.bag, LABEL)
+    except BagError as error:
+        context.try_shutdown()
+        print(f'record: error: {error}', file=sys.stderr)
+        return 2
     node = executor = None
+    failure: Optional[BagWriteError] = None
     try:
         node = Recorder(bag, context=context)
         executor = SingleThreadedExecutor(context=context)
@@ -92,6 +106,9 @@ def main(args: Optional[list[str]] = None) -> int:
         while context.ok():
             try:
                 executor.spin_once(timeout_sec=0.2)
+            except BagWriteError as error:
+                failure = error  # the bag is closed with what was written before
+                break
             except Exception:  # noqa: B902 (only to tell Ctrl-C from a failure)
                 if context.ok():
                     raise
@@ -100,7 +117,13 @@ def main(args: Optional[list[str]] = None) -> int:
         pass
     finally:
         close_all(context, executor, [node] if node is not None else [])
-        bag.close()
+        try:
+            bag.close()
+        except BagWriteError as error:
+            failure = error
+    if failure is not None:
+        print(f'record: error: {failure}', file=sys.stderr)
+        return 3
     print(f'record: wrote {bag.messages} messages to {options.bag}', file=sys.stderr)
     return 0
 
