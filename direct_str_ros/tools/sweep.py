@@ -14,10 +14,12 @@ values: ``start:stop:count`` (``count`` evenly spaced values, both ends included
 parameter). Writes ``sweep.csv`` (one row per run: the swept values, the RMS tracking error,
 the final gains, whether the run stayed bounded, when it diverged, the lost measurements),
 ``sweep.png`` (for two swept parameters a heat map of the RMS, for one a curve) and
-``sweep.json``.
+``sweep.json``: each checked before the first run, written as ``NAME.partial`` and renamed,
+the CSV first, so that a late failure (a full disk) keeps what was computed.
 """
 
 import argparse
+import contextlib
 import csv
 from dataclasses import dataclass
 import itertools
@@ -175,6 +177,9 @@ def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tu
                 from None
         if count < 1:
             raise SweepError(f'--vary {text}: the count must be >= 1')
+        if count > MAX_RUNS:  # before the values are made: they would not fit in memory
+            raise SweepError(f'--vary {text}: {count} values; a sweep has at most {MAX_RUNS} '
+                             'runs')
         # 12 significant digits: 0:0.5:6 gives 0.3, not linspace's 0.30000000000000004
         values = tuple(_convert(f'{value:.12g}', kind, label)
                        for value in np.linspace(start, stop, count))
@@ -183,6 +188,30 @@ def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tu
     else:
         raise SweepError(f'--vary {text}: values are start:stop:count or a,b,c')
     return Axis(label, node, name, index, values), None
+
+
+def value_count(text: str) -> Optional[int]:
+    """
+    Return how many values a grid's ``--vary NAME=VALUES`` gives, from the text alone.
+
+    Nothing is made: the counts of a grid are multiplied and checked against
+    :data:`MAX_RUNS` before any axis's values exist.
+
+    :param text: the option's value
+    :return: the count, None for a text :func:`parse_axis` refuses (it says why)
+    """
+    if '=' not in text:
+        return None
+    parts = text.split('=', 1)[1].split(':')
+    if len(parts) == 1:
+        return parts[0].count(',') + 1
+    if len(parts) != 3:
+        return None
+    try:
+        count = int(parts[2])
+    except ValueError:
+        return None
+    return count if count >= 1 else None
 
 
 def grid(axes: Sequence[Axis]) -> Iterator[tuple]:
@@ -377,19 +406,20 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
     except ScenarioError as error:
         raise SweepError(str(error)) from None
     duration = options.duration or clock.get('duration') or DEFAULT_DURATION
+    if not options.random:  # from the counts, as whole numbers: no axis made yet
+        count = math.prod(value_count(text) or 1 for text in options.vary)
+        if count > MAX_RUNS:
+            raise SweepError(f'the grid has {count} runs; at most {MAX_RUNS} (use --random)')
     parsed = [parse_axis(text, options.random) for text in options.vary]
     axes = [axis for axis, _ in parsed]
     labels = [(axis.node, axis.name, axis.index) for axis in axes]
     for position, key in enumerate(labels):
         if key in labels[:position]:
             raise SweepError(f'--vary {axes[position].label} is given twice')
-    if options.random:
+    if options.random:  # at most MAX_RUNS (the option's rule)
         points = random_sample(axes, [bounds for _, bounds in parsed], options.random,
                                options.seed)
     else:
-        count = math.prod(len(axis.values) for axis in axes)
-        if count > MAX_RUNS:
-            raise SweepError(f'the grid has {count} runs; at most {MAX_RUNS} (use --random)')
         points = list(grid(axes))
     scenarios = []
     unused: dict[str, list[str]] = {}
@@ -415,23 +445,95 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
+def _partial(path: Path) -> Path:
+    """Return the file an output is written to before it is renamed to ``path``."""
+    return path.with_name(path.name + '.partial')
+
+
+def prepare_outputs(directory: Path, names: Sequence[str]) -> dict[str, Path]:
+    """
+    Check, before the first run, that every output can be written.
+
+    Each output is written as ``NAME.partial`` and renamed, so neither may be a directory,
+    and a probe byte written to the partial file (then removed) must succeed: a directory in
+    the way, a read-only or a full filesystem is found before the runs, not after them.
+
+    :param directory: the output directory (created if missing)
+    :param names: the files to write there
+    :return: the path of each name
+    :raises SweepError: naming the path and the problem
+    """
+    if directory.exists() and not directory.is_dir():
+        raise SweepError(f'--output-dir {directory}: not a directory')
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SweepError(f'--output-dir {directory}: cannot create it: {_reason(error)}') \
+            from None
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise SweepError(f'--output-dir {directory}: not writable')
+    paths = {name: directory / name for name in names}
+    for path in paths.values():
+        partial = _partial(path)
+        for target in (path, partial):
+            if target.is_dir():
+                raise SweepError(f'{target} is a directory: cannot write the result there')
+        try:
+            partial.unlink(missing_ok=True)  # left by an interrupted sweep
+            with open(partial, 'xb') as probe:
+                probe.write(b'\n')
+            partial.unlink()
+        except OSError as error:
+            with contextlib.suppress(OSError):
+                partial.unlink(missing_ok=True)
+            raise SweepError(f'cannot write {path}: {_reason(error)}') from None
+    return paths
+
+
+def _reason(error: OSError) -> str:
+    """Return an OSError's number and reason without its file name (often the partial)."""
+    return f'[Errno {error.errno}] {error.strerror}' if error.strerror else str(error)
+
+
+def write_atomically(path: Path, write: Callable[[Path], Optional[bool]]) -> bool:
+    """
+    Write a file as ``NAME.partial`` and rename it: ``path`` is whole or not there.
+
+    :param path: the file
+    :param write: writes the file at the path it is given; returns False if there is
+        nothing to write
+    :return: False if there was nothing to write
+    :raises OSError: as writing or renaming raised it, the partial file removed
+    """
+    partial = _partial(path)
+    try:
+        if write(partial) is False:
+            return False
+        os.replace(partial, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            partial.unlink(missing_ok=True)
+        raise
+    return True
+
+
 def write_results(path: Path, axes: Sequence[Axis], points: Sequence[tuple],
                   results: Sequence[tuple]) -> None:
     """
     Write sweep.csv: a row per run; empty cells for values that are not finite.
 
-    :param path: the file
+    :param path: the file (written as ``sweep.csv.partial``, then renamed)
     :param axes: the swept parameters
     :param points: each run's values
     :param results: each run's :data:`RESULT_COLUMNS`
     """
-    partial = path.with_name(path.name + '.partial')
-    with open(partial, 'w', newline='', encoding='utf-8') as file:
-        writer = csv.writer(file, lineterminator='\n')
-        writer.writerow(['run', *(axis.label for axis in axes), *RESULT_COLUMNS])
-        for run, (values, result) in enumerate(zip(points, results)):
-            writer.writerow([run, *map(_cell, values), *map(_cell, result)])
-    os.replace(partial, path)
+    def write(partial: Path) -> None:
+        with open(partial, 'w', newline='', encoding='utf-8') as file:
+            writer = csv.writer(file, lineterminator='\n')
+            writer.writerow(['run', *(axis.label for axis in axes), *RESULT_COLUMNS])
+            for run, (values, result) in enumerate(zip(points, results)):
+                writer.writerow([run, *map(_cell, values), *map(_cell, result)])
+    write_atomically(path, write)
 
 
 def plot_sweep(path: Path, axes: Sequence[Axis], points: Sequence[tuple],
@@ -496,8 +598,10 @@ def plot_sweep(path: Path, axes: Sequence[Axis], points: Sequence[tuple],
         axis.set_xlabel(labels[0])
         axis.set_ylabel(labels[1])
     axis.set_title(title + ('\n' + ', '.join(fixed) if fixed else ''))
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    try:
+        figure.savefig(path, dpi=110, format='png')
+    finally:
+        plt.close(figure)
     return True
 
 
@@ -516,15 +620,16 @@ def main(args: Optional[list[str]] = None) -> int:
     Run a sweep from the command line.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None)
-    :return: the exit code: 0, 2 for a sweep that cannot run, 130 if interrupted
+    :return: the exit code: 0, 2 for a sweep that cannot run (nothing run, nothing written),
+        3 if the runs completed but an output could not be written (one line each; the others
+        are written, the CSV first), 130 if interrupted
     """
     options = build_parser().parse_args(args)
     started = time.monotonic()
     try:
         axes, points, scenarios, unused = prepare(options)
-        options.output_dir.mkdir(parents=True, exist_ok=True)
-        if not os.access(options.output_dir, os.W_OK):
-            raise SweepError(f'--output-dir {options.output_dir}: not writable')
+        paths = prepare_outputs(options.output_dir, ['sweep.csv', 'sweep.json'] +
+                                ([] if options.no_plot else ['sweep.png']))
     except (SweepError, ParametersFileError, OSError) as error:
         print(f'sweep: error: {error}', file=sys.stderr)
         return 2
@@ -549,14 +654,6 @@ def main(args: Optional[list[str]] = None) -> int:
     if bar:
         bar.close()
     wall = time.monotonic() - started
-    paths = {name: options.output_dir / f'sweep.{name}' for name in ('csv', 'png', 'json')}
-    write_results(paths['csv'], axes, points, results)
-    written = [paths['csv']]
-    if not options.no_plot:
-        title = (f'{options.title}: ' if options.title else '') + \
-            f'{len(scenarios)} runs, RMS error for t >= {options.rms_from:g} s'
-        if plot_sweep(paths['png'], axes, points, results, bool(options.random), title):
-            written.append(paths['png'])
     bounded = [result for result in results if result[3] and result[0] is not None]
     best = min(range(len(results)), key=lambda i: (results[i][0] is None or not results[i][3],
                                                    results[i][0] or 0.0))
@@ -569,13 +666,38 @@ def main(args: Optional[list[str]] = None) -> int:
         'jobs': options.jobs, 'compiled': compiled, 'wall_seconds': wall,
         'runs_per_second': len(results) / wall if wall > 0 else None,
     }
-    paths['json'].write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
-    written.append(paths['json'])
+    title = (f'{options.title}: ' if options.title else '') + \
+        f'{len(scenarios)} runs, RMS error for t >= {options.rms_from:g} s'
+    # the CSV first, the figure (the largest) last: a full disk keeps what fits
+    writers = {  # each as NAME.partial, then renamed
+        'sweep.csv': lambda path: write_results(path, axes, points, results),
+        'sweep.json': lambda path: write_atomically(path, lambda partial: partial.write_text(
+            json.dumps(summary, indent=2) + '\n', encoding='utf-8')),
+        'sweep.png': lambda path: write_atomically(path, lambda partial: plot_sweep(
+            partial, axes, points, results, bool(options.random), title)),
+    }
+    written, failed = [], False
+    for name, path in paths.items():
+        try:
+            if writers[name](path) is not False:
+                written.append(path)
+        except OSError as error:
+            failed = True
+            kept = '' if paths['sweep.csv'] not in written else \
+                f'; the results are in {paths["sweep.csv"]}'
+            if path.exists() and not path.is_dir():  # an earlier sweep's: not of these runs
+                with contextlib.suppress(OSError):
+                    path.unlink()
+                    kept += f' (the {path.name} of an earlier sweep removed)'
+            print(f'sweep: error: cannot write {path}: {_reason(error)}{kept}', file=sys.stderr)
     print(f'{summary["bounded"]} of {len(results)} runs bounded; smallest RMS '
           f'{results[best][0]!r} at run {best} ('
           + ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, points[best]))
           + f'); {wall:.1f} s wall' + ('' if bounded else '; no run stayed bounded'))
-    print('Wrote ' + ', '.join(str(path) for path in written))
+    if written:
+        print('Wrote ' + ', '.join(str(path) for path in written))
+    if failed:
+        return 3
     return 0
 
 

@@ -1,0 +1,164 @@
+"""sweep: outputs checked before any run, kept on a late failure; huge grids refused unmade."""
+
+import contextlib
+import csv
+import json
+from pathlib import Path
+import resource
+import subprocess
+import sys
+
+from direct_str_ros.tools import sweep
+import numpy as np
+import pytest
+
+SWEEP = str(Path(sys.executable).parent / 'sweep')
+#: six short runs over two parameters: a heat map, as in test_sweep.py
+SMALL = ['--vary', 'controller.gamma_y=1:2:2', '--vary', 'measurement_delay=0,10,60',
+         '--duration', '3', '--rate', '100', '--rms-from', '1', '--jobs', '1']
+#: the address space a sweep process may use: a small sweep needs about 0.9 GiB (numba and
+#: matplotlib loaded); the refused grids below would need 745 GiB and 4.4 GB
+ADDRESS_SPACE = 2 << 30
+
+
+@pytest.mark.parametrize('name', ['sweep.csv', 'sweep.png', 'sweep.json', 'sweep.csv.partial'])
+def test_a_directory_in_the_way_of_an_output_is_refused_before_any_run(
+        tmp_path, capsys, monkeypatch, name):
+    (tmp_path / name).mkdir()
+
+    def no_run(*args, **kwargs):
+        raise AssertionError('a run started although an output cannot be written')
+
+    monkeypatch.setattr(sweep, 'run_all', no_run)
+    assert sweep.main(SMALL + ['--output-dir', str(tmp_path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [
+        f'sweep: error: {tmp_path / name} is a directory: cannot write the result there']
+    assert captured.out == ''  # no progress, no summary
+    assert sorted(path.name for path in tmp_path.iterdir()) == [name]
+
+
+def test_an_output_dir_that_is_a_file_is_refused_in_one_line(tmp_path, capsys):
+    (tmp_path / 'out').write_text('')
+    assert sweep.main(SMALL + ['--output-dir', str(tmp_path / 'out')]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f'sweep: error: --output-dir {tmp_path / "out"}: not a directory']
+
+
+@contextlib.contextmanager
+def small_tmpfs(directory: Path, kib: int):
+    """Mount a tmpfs of ``kib`` KiB at ``directory`` for the block (skip if not allowed)."""
+    directory.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={kib}k', 'tmpfs',
+                              str(directory)], capture_output=True, text=True, timeout=30)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs (root needed): {mounted.stderr.strip()}')
+    try:
+        yield directory
+    finally:
+        subprocess.run(['umount', str(directory)], check=True, timeout=30)
+
+
+def test_on_a_full_disk_the_csv_is_kept_whole_and_the_failure_is_one_line(tmp_path):
+    reference = tmp_path / 'reference'
+    assert sweep.main(SMALL + ['--output-dir', str(reference), '--quiet']) == 0
+    csv_size = (reference / 'sweep.csv').stat().st_size
+    json_size = (reference / 'sweep.json').stat().st_size
+    png_size = (reference / 'sweep.png').stat().st_size
+    # 16 KiB, four pages: the figure of an earlier sweep, the CSV and the JSON take a page
+    # each, the new figure needs more than the one left
+    assert csv_size <= 4096 and json_size <= 4096 and png_size > 4096
+    with small_tmpfs(tmp_path / 'full', 16) as full:
+        (full / 'sweep.png').write_bytes(b'an earlier figure')
+        result = subprocess.run([SWEEP, *SMALL, '--output-dir', str(full), '--quiet'],
+                                capture_output=True, text=True, timeout=300)
+        assert result.returncode == 3, result.stderr
+        assert result.stderr.splitlines() == [
+            f'sweep: error: cannot write {full / "sweep.png"}: [Errno 28] No space left on '
+            f'device; the results are in {full / "sweep.csv"} (the sweep.png of an earlier '
+            'sweep removed)'], result.stderr
+        assert (full / 'sweep.csv').read_bytes() == (reference / 'sweep.csv').read_bytes()
+        with open(full / 'sweep.csv', newline='', encoding='utf-8') as file:
+            assert len(list(csv.DictReader(file))) == 6
+        assert json.loads((full / 'sweep.json').read_text())['runs'] == 6
+        assert sorted(path.name for path in full.iterdir()) == ['sweep.csv', 'sweep.json']
+        assert f'Wrote {full / "sweep.csv"}, {full / "sweep.json"}' in result.stdout
+
+
+def test_a_full_disk_found_before_the_runs_is_refused(tmp_path):
+    with small_tmpfs(tmp_path / 'full', 4) as full:
+        (full / 'filler').write_bytes(b'x' * 4096)
+        result = subprocess.run([SWEEP, *SMALL, '--output-dir', str(full)],
+                                capture_output=True, text=True, timeout=300)
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.splitlines() == [
+            f'sweep: error: cannot write {full / "sweep.csv"}: [Errno 28] No space left on '
+            'device'], result.stderr
+        assert sorted(path.name for path in full.iterdir()) == ['filler']
+
+
+def _limit_address_space():
+    resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
+
+
+def run_limited(args):
+    """Run sweep with its address space limited to :data:`ADDRESS_SPACE`."""
+    return subprocess.run([SWEEP, *args], capture_output=True, text=True, timeout=300,
+                          preexec_fn=_limit_address_space)
+
+
+def test_a_small_sweep_runs_within_the_address_space_limit(tmp_path):
+    result = run_limited(SMALL + ['--output-dir', str(tmp_path), '--quiet'])
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / 'sweep.png').is_file()
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--vary', 'controller.gamma_y=0.5:5:100000000000'],
+     'sweep: error: the grid has 100000000000 runs; at most 1000000 (use --random)'),
+    (['--vary', 'controller.gamma_y=0.5:5:200000000'],
+     'sweep: error: the grid has 200000000 runs; at most 1000000 (use --random)'),
+    (['--vary', 'controller.gamma_y=0.5:5:200000', '--vary', 'gamma_r=1:2:200000'],
+     'sweep: error: the grid has 40000000000 runs; at most 1000000 (use --random)'),
+    (['--vary', 'controller.gamma_y=0.5:5', '--random', '100000000000'],
+     "argument --random: '100000000000' must be <= 1000000"),
+])
+def test_a_huge_grid_is_refused_from_its_counts_within_a_small_address_space(
+        tmp_path, args, message):
+    result = run_limited(args + ['--output-dir', str(tmp_path)])
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines()[-1].endswith(message), result.stderr
+    assert 'Traceback' not in result.stderr and 'allocate' not in result.stderr
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize('vary', [
+    ['controller.gamma_y=0.5:5:100000000000'],
+    ['controller.gamma_y=0.5:5:200000000'],
+    ['gamma_y=0.5:5:1000', 'gamma_r=1,2', 'measurement_delay=0:100:1000'],
+])
+def test_the_run_limit_is_checked_before_any_axis_is_made(monkeypatch, vary):
+    made = []
+    linspace = np.linspace
+
+    def counted_linspace(start, stop, num=50, **kwargs):
+        made.append(num)
+        if num > sweep.MAX_RUNS:  # not made: the test would fill the memory
+            raise AssertionError(f'an axis of {num} values was being made')
+        return linspace(start, stop, num, **kwargs)
+
+    monkeypatch.setattr(np, 'linspace', counted_linspace)
+    options = sweep.build_parser().parse_args(
+        [part for text in vary for part in ('--vary', text)])
+    with pytest.raises(sweep.SweepError, match=f'at most {sweep.MAX_RUNS}'):
+        sweep.prepare(options)
+    assert made == []  # refused from the counts alone
+
+
+def test_parse_axis_refuses_a_count_beyond_the_limit_without_making_it(monkeypatch):
+    def no_linspace(*args, **kwargs):
+        raise AssertionError('an axis beyond the limit was made')
+
+    monkeypatch.setattr(np, 'linspace', no_linspace)
+    with pytest.raises(sweep.SweepError, match='2000000 values; a sweep has at most 1000000'):
+        sweep.parse_axis('gamma_y=1:2:2000000', None)
