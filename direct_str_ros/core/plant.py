@@ -7,10 +7,9 @@ every schedule breakpoint inside the step (:func:`advance_output`), so the simul
 exact for any sample rate.
 """
 
-from collections import deque
 from dataclasses import dataclass
 import math
-from typing import Optional, Sequence
+from typing import Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
 from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
@@ -39,6 +38,45 @@ def schedule_index(times: Sequence[float], t: float) -> int:
     return max(low - 1, 0)
 
 
+def actuator_exponential(damping: float, tau: float) -> tuple[float, float, float, float]:
+    """
+    Return ``expm(tau*N)``, ``N = [[0, 1], [-1, -2*zeta]]``: the actuator's free motion.
+
+    In the actuator's own time ``wn*t`` and the state ``[p, v/wn]``. In closed form, for
+    every damping ratio: with ``tau*N = m*I + K``, ``m = -zeta*tau`` and
+    ``K^2 = tau^2*(zeta^2 - 1)*I``, ``expm(tau*N) = exp(m)*(cos(w)*I + sin(w)/w*K)`` with
+    ``w = tau*sqrt(1 - zeta^2)`` below critical damping, ``cosh`` and ``sinh`` at and above
+    it, and its two real modes once they have parted (``tau*sqrt(zeta^2 - 1) > 1``), each
+    exponent formed without cancellation. A plain function of floats (numba compiles it).
+
+    :param damping: the damping ratio ``zeta``, > 0
+    :param tau: the step in the actuator's time, ``wn*h`` >= 0
+    :return: the matrix's entries ``(pp, pw, wp, ww)`` (``w`` is ``v/wn``)
+    """
+    if tau == 0.0:
+        return 1.0, 0.0, 0.0, 1.0
+    zeta = damping
+    if zeta < 1.0:
+        omega = tau * math.sqrt((1.0 - zeta) * (1.0 + zeta))
+        cosine = math.cos(omega)
+        sine = tau * (math.sin(omega) / omega if omega > 0.0 else 1.0)  # sin(w)/w*tau
+    else:
+        # sqrt(zeta^2 - 1), without cancellation near 1 or overflow far above it
+        q = math.sqrt((zeta - 1.0) * (zeta + 1.0)) if zeta < 2.0 else \
+            zeta * math.sqrt((1.0 - 1.0 / zeta) * (1.0 + 1.0 / zeta))
+        d = tau * q
+        if d > 1.0:  # two real modes, exp(-tau/g) and exp(-tau*g)
+            g = zeta + q
+            slow, fast = math.exp(-tau / g), math.exp(-tau * g)
+            return ((slow * g - fast / g) / (2.0 * q), (slow - fast) / (2.0 * q),
+                    (fast - slow) / (2.0 * q), (fast * g - slow / g) / (2.0 * q))
+        cosine = math.cosh(d)
+        sine = tau * (math.sinh(d) / d if d > 0.0 else 1.0)
+    decay = math.exp(-zeta * tau)
+    return (decay * (cosine + zeta * sine), decay * sine, -decay * sine,
+            decay * (cosine - zeta * sine))
+
+
 def zoh_matrices(a: float, b: float, natural_frequency: float, damping: float,
                  h: float) -> np.ndarray:
     """
@@ -46,9 +84,20 @@ def zoh_matrices(a: float, b: float, natural_frequency: float, damping: float,
 
     The state is ``x = [y, p, v]``: ``dy/dt = a*y + b*p`` with the actuator's position ``p``,
     ``dp/dt = v``, ``dv/dt = wn^2*(u - p) - 2*zeta*wn*v`` (unit DC gain). ``[Phi, Gamma]`` is
-    the top of ``expm([[A, B], [0, 0]] * h)``, computed by scaling and squaring with a
-    Taylor series of degree 16 (relative error below 1e-15 after scaling to norm <= 1/2).
-    A plain function of numbers and arrays (numba compiles it).
+    the top of ``expm([[A, B], [0, 0]] * h)``, exact to rounding for every accepted ``wn``,
+    damping and step (tested against a 60-digit matrix exponential from 0.1 to 1e12 rad/s and
+    damping ratios to 1e6, to 1e-12 of each row; a lightly damped actuator over very many of
+    its periods is as exact as the phase ``wn*h`` itself).
+
+    The matrix is block triangular: the plant ``a*h`` over the actuator with its input, which
+    in the actuator's time (``tau = wn*h``, velocity ``v/wn``) has entries of order ``tau``.
+    The diagonal blocks are taken exactly (``exp(a*h)`` and :func:`actuator_exponential`),
+    the coupling row ``F = int_0^1 exp(a*h*(1 - s)) [1, 0, 0] expm(B*s) ds`` by scaling and
+    squaring: its Taylor series at ``2^-k`` of the step (norm <= 1/2), then ``k`` doublings
+    ``F(2t) = exp(a*t)*F(t) + F(t)*expm(B*t)``, each with the exact diagonal blocks of its
+    length. (Scaling and squaring of the whole matrix lost ``exp(a*h)`` to rounding once
+    ``wn*h`` was large: at 1e8 rad/s the plant became an integrator.) A plain function of
+    numbers and arrays (numba compiles it).
 
     :param a: the plant coefficient
     :param b: the plant input gain
@@ -57,46 +106,55 @@ def zoh_matrices(a: float, b: float, natural_frequency: float, damping: float,
     :param h: the step, seconds, >= 0
     :return: a 3x4 array ``[Phi | Gamma]``
     """
-    m = np.zeros((4, 4))
-    m[0, 0], m[0, 1] = a * h, b * h
-    m[1, 2] = h
-    m[2, 1] = -natural_frequency * natural_frequency * h
-    m[2, 2] = -2.0 * damping * natural_frequency * h
-    m[2, 3] = natural_frequency * natural_frequency * h
-    norm = 0.0
-    for i in range(4):
-        row = 0.0
-        for j in range(4):
-            row += abs(m[i, j])
-        norm = max(norm, row)
-    squarings = 0
+    zeta, alpha, tau = damping, a * h, natural_frequency * h
+    norm = max(abs(alpha), tau * (2.0 + 2.0 * zeta))  # of the diagonal blocks
+    if not norm < math.inf:  # a*h overflowed: the plant diverges
+        return np.full((3, 4), math.nan)
+    halvings, scale = 0, 1.0
     while norm > 0.5:
         norm *= 0.5
-        squarings += 1
-    scale = 0.5 ** squarings
-    for i in range(4):
-        for j in range(4):
-            m[i, j] *= scale
-    result = np.eye(4)
-    term = np.eye(4)
-    for order in range(1, 17):
-        term = _matmul4(term, m) / order
-        result = result + term
-    for _ in range(squarings):
-        result = _matmul4(result, result)
-    return result[:3, :]
-
-
-def _matmul4(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Return ``x @ y`` for 4x4 arrays, by explicit loops (the same sums everywhere)."""
-    out = np.zeros((4, 4))
-    for i in range(4):
-        for j in range(4):
-            total = 0.0
-            for k in range(4):
-                total += x[i, k] * y[k, j]
-            out[i, j] = total
-    return out
+        scale *= 0.5
+        halvings += 1
+    # The coupling row at 2^-halvings of the step, times 2^halvings (its Taylor series with
+    # the coupling [1, 0, 0]): sum over n of S_n/n!, S_(n+1) = a*S_n + [1, 0, 0] B^n.
+    small_alpha, small_tau = alpha * scale, tau * scale
+    power_p, power_w, power_u = 1.0, 0.0, 0.0  # [1, 0, 0] B^n
+    sum_p, sum_w, sum_u = 1.0, 0.0, 0.0  # S_n
+    row_p, row_w, row_u = 1.0, 0.0, 0.0
+    factorial = 1.0
+    for n in range(2, 22):
+        power_p, power_w, power_u = (-small_tau * power_w,
+                                     small_tau * (power_p - 2.0 * zeta * power_w),
+                                     small_tau * power_w)
+        sum_p = small_alpha * sum_p + power_p
+        sum_w = small_alpha * sum_w + power_w
+        sum_u = small_alpha * sum_u + power_u
+        factorial *= n
+        row_p += sum_p / factorial
+        row_w += sum_w / factorial
+        row_u += sum_u / factorial
+    # Doublings; the row stays divided by the length (halved each time): no overflow.
+    for _ in range(halvings):
+        plant = math.exp(alpha * scale)
+        pp, pw, wp, ww = actuator_exponential(zeta, tau * scale)
+        row_p, row_w, row_u = (0.5 * (plant * row_p + row_p * pp + row_w * wp),
+                               0.5 * (plant * row_w + row_p * pw + row_w * ww),
+                               0.5 * (plant * row_u + row_p * (1.0 - pp) - row_w * wp
+                                      + row_u))
+        scale *= 2.0
+    pp, pw, wp, ww = actuator_exponential(zeta, tau)
+    coupling = b * h
+    step = np.zeros((3, 4))
+    step[0, 0] = math.exp(alpha)
+    step[0, 1] = coupling * row_p
+    step[0, 2] = coupling * row_w / natural_frequency
+    step[0, 3] = coupling * row_u
+    # the actuator's rows; its input column is (I - E)[1, 0]: unit DC gain
+    step[1, 1], step[1, 2], step[1, 3] = pp, pw / natural_frequency, 1.0 - pp
+    step[2, 1] = natural_frequency * wp
+    step[2, 2] = ww
+    step[2, 3] = -natural_frequency * wp
+    return step
 
 
 def advance_with_actuator(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
@@ -229,6 +287,11 @@ def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float
 
 #: The longest measurement delay accepted, ticks.
 MAX_MEASUREMENT_DELAY = 100000
+#: The largest actuator natural frequency (rad/s) and damping ratio accepted: the range in
+#: which the exact step is tested (:func:`zoh_matrices`); far beyond it ``wn*h*zeta``
+#: would overflow.
+MAX_ACTUATOR_FREQUENCY = 1e12
+MAX_ACTUATOR_DAMPING = 1e6
 
 
 class ScheduleLengthError(ParameterError):
@@ -289,9 +352,19 @@ class PlantConfig:
             if value < 0.0:
                 raise ParameterError(name, value, 'must be >= 0 (0: none)')
             object.__setattr__(self, name, value)
+        if self.actuator_natural_frequency > MAX_ACTUATOR_FREQUENCY:
+            raise ParameterError(
+                'actuator_natural_frequency', self.actuator_natural_frequency,
+                f'must be <= {MAX_ACTUATOR_FREQUENCY:g} rad/s, the range in which its exact '
+                'step is tested (faster is no actuator at any sample rate: 0 means none)')
         damping = require_finite('actuator_damping_ratio', self.actuator_damping_ratio)
         if damping <= 0.0:
             raise ParameterError('actuator_damping_ratio', damping, 'must be > 0')
+        if damping > MAX_ACTUATOR_DAMPING:
+            raise ParameterError(
+                'actuator_damping_ratio', damping,
+                f'must be <= {MAX_ACTUATOR_DAMPING:g}, the range in which the exact step is '
+                'tested')
         object.__setattr__(self, 'actuator_damping_ratio', damping)
         for name in ('output_disturbance_amplitude', 'input_disturbance'):
             object.__setattr__(self, name, require_finite(name, getattr(self, name)))
@@ -339,7 +412,9 @@ class FirstOrderPlant:
         self._config = config
         self._state = np.array([config.initial_output, 0.0, 0.0])
         self._memo = plant_memo()
-        self._delayed: Optional[deque] = None
+        # the channel's history: the measurement of tick k in slot k % its length
+        self._measurements = np.empty(MAX_MEASUREMENT_DELAY + 1)
+        self._measured_ticks = 0
 
     @property
     def config(self) -> PlantConfig:
@@ -396,19 +471,24 @@ class FirstOrderPlant:
         The value published at tick ``k`` is the measurement of tick ``k - measurement_delay``
         (the initial output before that), or NaN when the channel lost it (probability
         ``measurement_dropout``): NaN keeps the lockstep protocol's one sample per tick, and
-        a receiver holds its last good value and counts the loss.
+        a receiver holds its last good value and counts the loss. The channel keeps the last
+        ``MAX_MEASUREMENT_DELAY`` measurements whatever the delay, so a delay changed at
+        runtime goes on with the true past ones: a longer delay publishes again measurements
+        already published, a shorter one skips those in between; none is ever invented.
 
         :param measurement: this tick's measurement
         :param tick: the tick index (from 1)
         :return: what the plant publishes
         """
         c = self._config
+        history = self._measurements
+        self._measured_ticks += 1
+        history[self._measured_ticks % history.shape[0]] = measurement
         delay = c.measurement_delay
         if delay:
-            if self._delayed is None or self._delayed.maxlen != delay + 1:
-                self._delayed = deque([c.initial_output] * (delay + 1), maxlen=delay + 1)
-            self._delayed.append(measurement)
-            measurement = self._delayed[0]
+            older = self._measured_ticks - delay
+            measurement = float(history[older % history.shape[0]]) if older >= 1 \
+                else c.initial_output
         if c.measurement_dropout > 0.0 and \
                 dropout_draw(c.noise_seed, tick) < c.measurement_dropout:
             return math.nan

@@ -47,9 +47,9 @@ class PlantNode(SampledNode):
             constraints='finite and nonzero, same length as schedule_times'))
         self.declare_parameter('actuator_natural_frequency', 0.0, describe(
             'Unmodelled second-order actuator between u and the plant (unit DC gain), '
-            'natural frequency in rad/s; 0: none.', constraints='finite, >= 0'))
+            'natural frequency in rad/s; 0: none.', constraints='finite, 0 <= it <= 1e12'))
         self.declare_parameter('actuator_damping_ratio', 1.0, describe(
-            "The actuator's damping ratio.", constraints='finite, > 0'))
+            "The actuator's damping ratio.", constraints='finite, 0 < it <= 1e6'))
         self.declare_parameter('output_disturbance_amplitude', 0.0, describe(
             'Amplitude of a sinusoidal disturbance added to the published output.',
             constraints='finite'))
@@ -64,7 +64,9 @@ class PlantNode(SampledNode):
             'A constant added to the control u before the plant.', constraints='finite'))
         self.declare_parameter('measurement_delay', 0, describe(
             'Simulated channel: the output published at tick k is the measurement of tick '
-            'k - measurement_delay (the initial output before that).',
+            'k - measurement_delay (the initial output before that); a change at runtime '
+            'keeps the history (a longer delay repeats past measurements, a shorter one '
+            'skips some).',
             constraints='whole number, 0 <= it <= 100000'))
         self.declare_parameter('measurement_dropout', 0.0, describe(
             "Simulated channel: the probability that a tick's measurement is lost, published "

@@ -44,7 +44,7 @@ _INLINED = (
 _CALLED = (
     sample_period.seconds, step_memo.step_memo, step_memo.memo_row, step_memo.memo_keep,
     discretization.zoh_coefficients, discretization.zoh_step, plant.plant_memo,
-    plant.schedule_index, plant.zoh_matrices, plant._matmul4, plant.apply_zoh,
+    plant.schedule_index, plant.actuator_exponential, plant.zoh_matrices, plant.apply_zoh,
     plant.advance_with_actuator, plant.measure, reference_signal.reference_value,
     adaptive_law.control, adaptive_law.dead_zone_error, adaptive_law.gain_rate,
     adaptive_law._constrained_rate, adaptive_law.clamp_integration_step,
