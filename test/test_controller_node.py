@@ -10,9 +10,11 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.controller_node import ControllerNode
 from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
 import pytest
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 PERIOD_NS = 10_000_000  # 100 Hz
@@ -279,3 +281,33 @@ def test_trigger_input_is_refused_in_lockstep(ros):
             lockstep=True, trigger='input'))
     with pytest.raises(Exception, match="'trigger' = 'sample' is invalid: must be one of"):
         ControllerNode(context=ros.context, parameter_overrides=sim_params(trigger='sample'))
+
+
+# -- leakage and the explicit Euler step ------------------------------------------------------
+
+def test_sigma_leakage_the_euler_step_makes_unstable_is_refused(ros):
+    # each tick multiplies the gains by 1 - leakage_gain/rate_hz: |.| >= 1 from 2*rate_hz on
+    with pytest.raises(ParameterError, match=r"'leakage_gain' = 200.0 is invalid: must be < "
+                                             r'2\*rate_hz = 200 with sigma leakage'):
+        ControllerNode(context=ros.context, parameter_overrides=sim_params(
+            rate_hz=100.0, leakage='sigma', leakage_gain=200.0))
+    loop = Loop(ros, leakage='sigma', leakage_gain=150.0)
+    (result,) = loop.controller.set_parameters([Parameter('leakage_gain', value=250.0)])
+    assert not result.successful and '2*rate_hz = 200' in result.reason
+    (result,) = loop.controller.set_parameters([Parameter('rate_hz', value=50.0)])
+    assert not result.successful and '2*rate_hz = 100' in result.reason
+    (result,) = loop.controller.set_parameters([Parameter('leakage', value='e_modification')])
+    assert result.successful  # e-modification's step depends on |e|: a WARN at runtime
+
+
+def test_e_modification_warns_while_its_euler_step_is_unstable(ros):
+    loop = Loop(ros, leakage='e_modification', leakage_gain=1000.0, gain_y_min=-5.0,
+                gain_y_max=5.0, gain_r_min=-5.0, gain_r_max=5.0)  # bounded: no divergence
+    # |e| = 0.5 at 100 Hz: leakage_gain*|e|/rate_hz = 5 > 2
+    status = loop.wait_status(
+        lambda s: s.level == DiagnosticStatus.WARN and 'e_modification' in s.message,
+        'the e-modification WARN', feed=lambda: loop.feed(
+            reference=1.0, plant_output=0.9, model_output=0.4))
+    assert 'leakage_gain*|e|/rate_hz = 5 > 2' in status.message
+    loop.wait_status(lambda s: s.level == DiagnosticStatus.OK, 'OK once |e| is small',
+                     feed=lambda: loop.feed(reference=1.0, plant_output=0.4, model_output=0.4))

@@ -1,10 +1,20 @@
-"""The controller as a managed node: every transition through the lifecycle services."""
+"""
+The controller as a managed node: every transition through the lifecycle services.
 
+Every service and parameter change is tried in every lifecycle state through real clients:
+what a state cannot do is refused with the state named, and nothing kills the node.
+"""
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.nodes.gain_store import GainSettings, load_gains, save_gains
 from direct_str_ros.tools.processes import start_node, stop
 from helpers import advance_clock, Driver, sim_params, spin_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from std_srvs.srv import SetBool, Trigger
 
 INPUTS = ('reference', 'plant_output', 'model_output')
 
@@ -112,4 +122,190 @@ def test_a_managed_controller_process_waits_unconfigured_and_follows_the_service
         assert future.result().success
     spin_until(executor, lambda: len(driver.received['/managed/control']) > 10,
                timeout=60.0, what='the active controller to publish')
+    assert stop([process]) == [0], process.stdout.read()
+
+
+# -- the services and parameters in every lifecycle state --------------------------------------
+
+def call(loop, service_type, name, request):
+    """Call one of the controller's services through a real client; return the response."""
+    client = loop.driver.create_client(service_type, f'/controller/{name}')
+    spin_until(loop.executor, client.service_is_ready, what=f'the {name} service')
+    future = client.call_async(request)
+    spin_until(loop.executor, future.done, what=f'the {name} response')
+    loop.driver.destroy_client(client)
+    return future.result()
+
+
+def set_parameter(loop, name, value):
+    """Set a parameter through ``/controller/set_parameters``; return the result."""
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    (result,) = call(loop, SetParameters, 'set_parameters', request).results
+    return result
+
+
+def services(loop):
+    """Call reset, set_adaptation (false, then true) and save_gains; return the responses."""
+    return (call(loop, Trigger, 'reset', Trigger.Request()),
+            call(loop, SetBool, 'set_adaptation', SetBool.Request(data=False)),
+            call(loop, SetBool, 'set_adaptation', SetBool.Request(data=True)),
+            call(loop, Trigger, 'save_gains', Trigger.Request()))
+
+
+def assert_refused(responses, state):
+    for response in responses:
+        assert not response.success
+        assert f'the controller is {state}' in response.message, response.message
+
+
+def test_every_service_and_parameter_in_every_lifecycle_state(ros, tmp_path):
+    store = tmp_path / 'gains.json'
+    loop = Managed(ros, autostart=False, gain_store=str(store))
+    # unconfigured, never configured: refused with the reason, the node alive
+    assert_refused(services(loop), 'unconfigured')
+    assert set_parameter(loop, 'gamma_y', 2.0).successful  # checked at configure
+    assert loop.state() == State.PRIMARY_STATE_UNCONFIGURED
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.node.law_config.gamma_y == 2.0
+    # inactive: each service works (the gains are held, no ticks)
+    for response in services(loop):
+        assert response.success, response.message
+    assert load_gains(store, GainSettings(1, 2.0, 1.5, '')) == (0.0, 0.0)
+    refused = set_parameter(loop, 'gamma_y', -1.0)
+    assert not refused.successful and "'gamma_y' = -1.0 is invalid" in refused.reason
+    assert set_parameter(loop, 'gamma_y', 1.5).successful
+    # active
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
+    for _ in range(3):
+        loop.advance()
+    assert loop.node.gains != (0.0, 0.0)
+    responses = services(loop)
+    assert all(response.success for response in responses), responses
+    assert loop.node.gains == (0.0, 0.0)  # reset (the clock stood still since)
+    assert load_gains(store, GainSettings(1, 1.5, 1.5, '')) == (0.0, 0.0)
+    assert not set_parameter(loop, 'gamma_r', 0.0).successful
+    assert set_parameter(loop, 'gamma_r', 1.5).successful
+    # inactive again, then unconfigured after a cleanup
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert all(response.success for response in services(loop))
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    assert_refused(services(loop), 'unconfigured')
+    assert set_parameter(loop, 'gamma_y', 1.5).successful
+    # finalized: everything refused with the reason, the gains untouched
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    for _ in range(3):
+        loop.advance()
+    assert loop.transition(Transition.TRANSITION_ACTIVE_SHUTDOWN)
+    assert loop.state() == State.PRIMARY_STATE_FINALIZED
+    gains = loop.node.gains
+    saved = store.read_bytes()
+    assert_refused(services(loop), 'finalized')
+    assert loop.node.gains == gains and store.read_bytes() == saved
+    refused = set_parameter(loop, 'gamma_y', 2.0)
+    assert not refused.successful and 'finalized' in refused.reason
+    assert loop.state() == State.PRIMARY_STATE_FINALIZED
+
+
+def test_a_controller_shut_down_unconfigured_refuses_its_services(ros):
+    loop = Managed(ros, autostart=False)
+    assert loop.transition(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    assert loop.state() == State.PRIMARY_STATE_FINALIZED
+    assert_refused(services(loop), 'finalized')
+    assert not set_parameter(loop, 'gamma_y', 2.0).successful
+    assert loop.state() == State.PRIMARY_STATE_FINALIZED
+
+
+def test_the_operators_freeze_survives_deactivate_and_activate(ros):
+    loop = Managed(ros, autostart=False)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
+    for _ in range(3):
+        loop.advance()
+    assert call(loop, SetBool, 'set_adaptation', SetBool.Request(data=False)).success
+    frozen = loop.node.gains
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks again')
+    for _ in range(3):
+        loop.advance()
+    assert loop.node.state == 'frozen' and loop.node.gains == frozen
+    assert call(loop, SetBool, 'set_adaptation', SetBool.Request(data=True)).success
+    for _ in range(3):
+        loop.advance()
+    assert loop.node.gains != frozen
+
+
+def test_deactivate_and_activate_keep_the_held_gains(ros, tmp_path):
+    store = tmp_path / 'gains.json'
+    save_gains(store, 0.5, 0.5, GainSettings(1, 1.5, 1.5, ''))
+    loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=100.0)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    assert loop.node.gains == (0.5, 0.5)  # resumed at the first activation
+    assert call(loop, Trigger, 'reset', Trigger.Request()).success
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    assert loop.node.gains == (0.0, 0.0)  # the operator's reset holds, nothing resumed
+
+
+def lifecycle_status(loop, reports, state, since=0):
+    """Wait for the controller's task status naming lifecycle ``state``; return it."""
+    def found():
+        return next((s for s in reports[since:] if {
+            p.key: p.value for p in s.values}.get('lifecycle_state') == state), None)
+    spin_until(loop.executor, lambda: found() is not None,
+               what=f'a status with lifecycle_state {state}')
+    return found()
+
+
+def test_the_status_names_the_lifecycle_state_and_is_not_ok_unless_active(ros):
+    loop = Managed(ros, autostart=False, diagnostics_period=0.05)
+    reports = []
+    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
+        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    status = lifecycle_status(loop, reports, 'inactive')
+    assert status.level == DiagnosticStatus.WARN and 'inactive' in status.message
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    status = lifecycle_status(loop, reports, 'active', since=len(reports))
+    assert 'inactive' not in status.message
+    assert call(loop, SetBool, 'set_adaptation', SetBool.Request(data=False)).success
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    status = lifecycle_status(loop, reports, 'inactive', since=len(reports))
+    assert status.level == DiagnosticStatus.WARN and 'inactive' in status.message
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    status = lifecycle_status(loop, reports, 'unconfigured', since=len(reports))
+    assert status.level == DiagnosticStatus.WARN and 'unconfigured' in status.message
+    assert loop.transition(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    status = lifecycle_status(loop, reports, 'finalized', since=len(reports))
+    assert status.level == DiagnosticStatus.WARN and 'finalized' in status.message
+
+
+def test_an_unconfigured_controller_process_survives_every_service_call(ros, processes):
+    process = start_node('controller', '-p', 'autostart:=false', '-r', '__ns:=/idle')
+    processes.append(process)
+    driver = ros.node(Driver(ros.context))
+    executor = ros.executor(driver)
+    clients = [(driver.create_client(kind, f'/idle/controller/{name}'), request) for
+               kind, name, request in ((Trigger, 'reset', Trigger.Request()),
+                                       (SetBool, 'set_adaptation', SetBool.Request(data=False)),
+                                       (Trigger, 'save_gains', Trigger.Request()))]
+    get = driver.create_client(GetState, '/idle/controller/get_state')
+    spin_until(executor, lambda: get.service_is_ready() and all(
+        client.service_is_ready() for client, _ in clients), timeout=60.0,
+        what='the services of the process')
+    for client, request in clients:
+        future = client.call_async(request)
+        spin_until(executor, future.done, what=f'the response of {client.srv_name}')
+        assert not future.result().success
+        assert future.result().message.startswith(
+            'refused: the controller is unconfigured (configure it first: ros2 lifecycle set '
+            '/idle/controller configure)'), future.result().message
+    future = get.call_async(GetState.Request())
+    spin_until(executor, future.done, what='get_state after the calls')
+    assert future.result().current_state.id == State.PRIMARY_STATE_UNCONFIGURED
+    assert process.poll() is None
     assert stop([process]) == [0], process.stdout.read()

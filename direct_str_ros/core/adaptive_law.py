@@ -14,7 +14,9 @@ default (then the arithmetic is exactly the plain law's):
   the zone's edge, unlike the original switched dead zone of Peterson & Narendra 1982);
 - ``normalization`` nu >= 0: the gradient term divided by ``m^2 = 1 + nu*(y^2 + r^2)``;
 - ``leakage``: ``sigma`` (Ioannou & Kokotovic 1983): ``dk/dt = ... - leakage_gain*k``, or
-  ``e_modification`` (Narendra & Annaswamy 1987): ``dk/dt = ... - leakage_gain*|e|*k``;
+  ``e_modification`` (Narendra & Annaswamy 1987): ``dk/dt = ... - leakage_gain*|e|*k``
+  (explicit Euler is unstable once the leakage times the step reaches 2: sigma's
+  ``leakage_gain`` must be < ``2*rate_hz``, :func:`require_stable_leakage`);
 - projection onto the box ``[gain_y_min, gain_y_max] x [gain_r_min, gain_r_max]``: a rate
   component that points out of the box at its boundary is set to zero (the projection
   operator for a box and a diagonal Gamma, Ioannou & Sun 1996 sec. 4.4), and the Euler step
@@ -48,6 +50,9 @@ NO_LEAKAGE, SIGMA_LEAKAGE, E_MODIFICATION = range(len(LEAKAGES))
 #: ``anti_windup`` options.
 ANTI_WINDUPS = ('none', 'conditional')
 NO_ANTI_WINDUP, CONDITIONAL_ANTI_WINDUP = range(len(ANTI_WINDUPS))
+#: The explicit Euler step multiplies a leaking gain by ``1 - c`` each tick, ``c`` the
+#: leakage times the step; from ``c >= 2`` on, ``|1 - c| >= 1``: the gains do not decay.
+EULER_LEAKAGE_LIMIT = 2.0
 
 
 @dataclass(frozen=True)
@@ -117,6 +122,29 @@ class AdaptiveLawConfig:
             self.leakage_gain, self.dead_zone, self.normalization, self.gain_y_min,
             self.gain_y_max, self.gain_r_min, self.gain_r_max,
             ANTI_WINDUPS.index(self.anti_windup))
+
+
+def require_stable_leakage(config: AdaptiveLawConfig, rate_hz: float) -> None:
+    """
+    Refuse a sigma leakage that the explicit Euler step at ``rate_hz`` makes unstable.
+
+    With sigma leakage each tick multiplies the gains by ``1 - leakage_gain/rate_hz`` (besides
+    the gradient term): from ``leakage_gain >= 2*rate_hz`` on its magnitude is at least one,
+    and the leakage meant to bound the gains makes them oscillate with a growing amplitude.
+    e-modification's factor, ``1 - leakage_gain*|e|/rate_hz``, depends on the error, so no
+    rule on the parameters alone decides it (the controller warns while it is beyond).
+
+    :param config: the law's configuration
+    :param rate_hz: the sample rate the gains are integrated at
+    :raises ParameterError: naming ``leakage_gain`` and the bound
+    """
+    if config.leakage == LEAKAGES[SIGMA_LEAKAGE] and \
+            config.leakage_gain >= EULER_LEAKAGE_LIMIT * rate_hz:
+        raise ParameterError(
+            'leakage_gain', config.leakage_gain,
+            f'must be < 2*rate_hz = {EULER_LEAKAGE_LIMIT * rate_hz:g} with sigma leakage (each '
+            'tick multiplies the gains by 1 - leakage_gain/rate_hz, at least 1 in magnitude '
+            'beyond: the explicit Euler step diverges)')
 
 
 class LawSettings(NamedTuple):

@@ -14,15 +14,23 @@ Safe behaviour: while an input has never arrived (waiting, WARN) or has been sil
 ``safe_control``; it resumes adapting by itself at the first tick with fresh inputs. On
 wall-clock time the gains integrate only on a fresh plant sample, never on a held one.
 ``~/set_adaptation`` freezes and resumes adaptation by hand (the control keeps running with
-the held gains); ``~/reset`` restores the initial gains; with ``gain_store`` set, the gains
-are saved periodically, on ``~/save_gains`` and at shutdown, and resumed at start.
+the held gains; only ``~/set_adaptation`` undoes it); ``~/reset`` restores the initial gains;
+with ``gain_store`` set, the gains are saved periodically, on ``~/save_gains``, at deactivate
+and at shutdown, and resumed at the first activation after a configure. The store must be a
+regular file of bounded size, or not exist yet (anything else is refused at configure); the
+periodic saves never overwrite a store this controller did not write (other settings, not a
+gain store, or changed by another writer since its last save): they stop with a WARN naming
+the file, and ``~/save_gains`` overwrites it on the operator's word.
 
 The controller is a managed (lifecycle) node, as ros2_control users expect: configure builds
 the law from the parameters, activate starts ticking (and resumes stored gains), deactivate
 publishes ``safe_control`` once and stops ticking with the gains held, cleanup returns to
 unconfigured (gains back to their initial values; the topics stay advertised, silent), and
 shutdown saves the gains and stops. With ``autostart`` (the default) it configures and
-activates itself at start, so ``ros2 run direct_str_ros controller`` runs at once.
+activates itself at start, so ``ros2 run direct_str_ros controller`` runs at once. The
+services act while inactive or active and refuse, naming the state, while unconfigured or
+finalized; a finalized controller refuses parameter changes too. The task status names the
+lifecycle state (``lifecycle_state``) and is WARN while the controller is not active.
 """
 
 import math
@@ -32,16 +40,20 @@ import sys
 from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, LEAKAGES, MAX_STEP_PERIODS)
+    AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, EULER_LEAKAGE_LIMIT, LEAKAGES,
+    MAX_STEP_PERIODS, require_stable_leakage)
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.controller import (
     AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig)
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import run_node
-from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
+from direct_str_ros.nodes.gain_store import (
+    file_identity, FileIdentity, GainSettings, GainStoreError, MAX_STORE_BYTES, parse_gains,
+    read_store, remove_stale_temporaries, save_gains, StoreFileError)
 from direct_str_ros.nodes.parameters import describe, parameter_values
 from direct_str_ros.nodes.sampled_node import SampledNode
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import SetBool, Trigger
@@ -57,6 +69,16 @@ OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation'
 SATURATION_WARN_FRACTION = 0.25
 #: The largest ``magnitude_limit`` accepted.
 MAX_MAGNITUDE_LIMIT = 1.0e12
+#: The lifecycle states in which the services act (and the gains are worth saving).
+SERVING_STATES = ('inactive', 'active')
+#: The task status's message while the controller is not active, by lifecycle state.
+NOT_ACTIVE = {
+    'unconfigured': 'unconfigured: not ticking, the initial gains (configure and activate to '
+                    'run)',
+    'inactive': 'inactive: not ticking, the gains held (safe_control was published at '
+                'deactivation; activate to run)',
+    'finalized': 'finalized: shut down, not ticking (restart the node to run)',
+}
 
 
 class ControllerNode(SampledNode, LifecycleNode):
@@ -83,8 +105,15 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._last_error = math.nan
         self._last_plant_sample: Optional[float] = None
         self._store_problem: Optional[str] = None
+        self._store_path: Optional[Path] = None
+        # The store file this controller may replace (None: there was none), and why it may
+        # not (set when the file is not one it wrote: only ~/save_gains then overwrites it).
+        self._store_expected: Optional[FileIdentity] = None
+        self._store_foreign: Optional[str] = None
+        self._resume_pending = False  # resume stored gains at the next activation
         self._configured = False
         self._store_timer = None
+        self.add_on_set_parameters_callback(self._refuse_when_finalized)
         self.create_service(Trigger, '~/reset', self._reset)
         self.create_service(SetBool, '~/set_adaptation', self._set_adaptation)
         self.create_service(Trigger, '~/save_gains', self._save_gains)
@@ -97,7 +126,13 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     # -- lifecycle ---------------------------------------------------------------------------
 
+    @property
+    def lifecycle_state(self) -> str:
+        """Return the lifecycle state: unconfigured, inactive, active, finalized (or between)."""
+        return self._state_machine.current_state[1]
+
     def _configure(self) -> None:
+        self._check_store()
         if not self._configured:
             if self.get_parameter('trigger').value == 'input':
                 self.trigger_input = 'plant_output'
@@ -105,6 +140,21 @@ class ControllerNode(SampledNode, LifecycleNode):
             self._configured = True
         else:  # again, after a cleanup: the parameters as they are now
             self.apply_config(self.build_config(parameter_values(self)))
+        self._resume_pending = True
+
+    def _check_store(self) -> None:
+        """Refuse a store that is not a regular file of bounded size; remove stale temporaries."""
+        store = self.get_parameter('gain_store').value
+        if not store:
+            return
+        for removed in remove_stale_temporaries(Path(store)):
+            self.get_logger().info(f'removed {removed}, left by an interrupted save')
+        try:
+            read_store(Path(store))
+        except StoreFileError as error:
+            raise ParameterError('gain_store', store, 'must be a regular file of at most '
+                                 f'{MAX_STORE_BYTES} bytes, or not exist yet: '
+                                 f'{error.reason}') from None
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
@@ -125,29 +175,34 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
-        Resume stored gains, start the gain store and the ticks.
+        Resume stored gains (first activation after a configure), start the store and ticks.
+
+        The gains held since a deactivation and the operator's ``~/set_adaptation`` stay.
 
         :param state: the state transitioned from
         :return: SUCCESS
         """
-        self._resume_gains()
+        if self._resume_pending:
+            self._resume_pending = False
+            self._resume_gains()
         if self._store_path is not None and self._store_timer is None:
             self._store_timer = self.create_timer(
                 self.get_parameter('gain_store_period').value, self._store,
                 clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._adapt = True
         self.resume_ticks()
         self.get_logger().info('active: ticking')
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
-        Stop ticking with the gains held, and hand the plant ``safe_control``.
+        Stop ticking with the gains held, hand the plant ``safe_control``, save the gains.
 
         :param state: the state transitioned from
         :return: SUCCESS
         """
         self._halt()
+        if self._store_path is not None:
+            self._store()
         self.get_logger().info('inactive: safe_control published, gains held')
         return TransitionCallbackReturn.SUCCESS
 
@@ -167,10 +222,13 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         Save the gains (with a gain store), publish ``safe_control`` and stop ticking.
 
+        Unconfigured there is nothing to stop or save (after a cleanup the gains are the
+        initial ones: saving them would overwrite what was learned).
+
         :param state: the state transitioned from
         :return: SUCCESS
         """
-        if self._configured:
+        if state.label in SERVING_STATES:
             self._halt()
             if self._store_path is not None:
                 self._store()
@@ -216,7 +274,9 @@ class ControllerNode(SampledNode, LifecycleNode):
             'e_modification (dk/dt = ... - leakage_gain*|e|*k).',
             constraints=f'one of {list(LEAKAGES)}'))
         declare('leakage_gain', law.leakage_gain, describe(
-            'sigma or mu of the leakage.', constraints='finite, >= 0'))
+            'sigma or mu of the leakage (e_modification WARNs while leakage_gain*|e|/rate_hz '
+            '> 2: its explicit Euler step is then unstable).',
+            constraints='finite, >= 0; < 2*rate_hz with sigma'))
         declare('dead_zone', law.dead_zone, describe(
             'No adaptation while |e| <= dead_zone; outside, adaptation on the excess '
             '|e| - dead_zone (continuous dead zone).', constraints='finite, >= 0'))
@@ -252,8 +312,10 @@ class ControllerNode(SampledNode, LifecycleNode):
             'A gain or control beyond this magnitude (or not finite) reports ERROR: the loop '
             'is diverging.', constraints='0 < magnitude_limit <= 1e12'))
         declare('gain_store', '', describe(
-            'File the gains are saved to and resumed from at start; empty: none.',
-            read_only=True, constraints='its directory must exist and be writable'))
+            'File the gains are saved to and resumed from at start; empty: none. A store '
+            'this controller did not write is not overwritten but by ~/save_gains.',
+            read_only=True, constraints='its directory must exist and be writable; a regular '
+            f'file of at most {MAX_STORE_BYTES} bytes, or none yet'))
         declare('gain_store_period', 1.0, describe(
             'Wall-clock seconds between saves of the gain store.', read_only=True,
             constraints='> 0'))
@@ -284,6 +346,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         excitation = ExcitationConfig(values['excitation_window'],
                                       values['excitation_threshold'],
                                       values['freeze_on_low_excitation'])
+        require_stable_leakage(law, values['rate_hz'])
         magnitude = require_positive('magnitude_limit', values['magnitude_limit'])
         if magnitude > MAX_MAGNITUDE_LIMIT:
             raise ParameterError('magnitude_limit', magnitude,
@@ -391,8 +454,34 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     # -- services and the gain store ---------------------------------------------------------
 
+    def _refusal(self) -> Optional[str]:
+        """Return why a service cannot act in the current lifecycle state, None if it can."""
+        state = self.lifecycle_state
+        if state in SERVING_STATES:
+            return None
+        if state == 'unconfigured':
+            hint = f'configure it first: ros2 lifecycle set {self.get_fully_qualified_name()} ' \
+                'configure'
+        elif state == 'finalized':
+            hint = 'it has shut down; restart the node'
+        else:
+            hint = 'try again once the transition is done'
+        return f'refused: the controller is {state} ({hint})'
+
+    def _refuse_when_finalized(self, parameters: list) -> SetParametersResult:
+        if self.lifecycle_state == 'finalized':
+            return SetParametersResult(successful=False, reason=(
+                'the controller is finalized (shut down): its parameters no longer change; '
+                'restart the node'))
+        return SetParametersResult(successful=True)
+
     def _reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        refusal = self._refusal()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
         self._controller.reset()
+        self._resume_pending = False  # the operator's reset wins over the stored gains
         gain_y, gain_r = self._controller.gains
         response.success = True
         response.message = f'gains reset to k_y = {gain_y:g}, k_r = {gain_r:g}'
@@ -401,6 +490,10 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def _set_adaptation(self, request: SetBool.Request,
                         response: SetBool.Response) -> SetBool.Response:
+        refusal = self._refusal()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
         self._adapt = bool(request.data)
         gain_y, gain_r = self._controller.gains
         response.success = True
@@ -411,10 +504,14 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def _save_gains(self, request: Trigger.Request,
                     response: Trigger.Response) -> Trigger.Response:
+        refusal = self._refusal()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
         if self._store_path is None:
             response.success, response.message = False, 'no gain_store is set'
             return response
-        response.success = self._store()
+        response.success = self._store(force=True)
         response.message = (f'gains saved to {self._store_path}' if response.success
                             else self._store_problem)
         return response
@@ -425,34 +522,75 @@ class ControllerNode(SampledNode, LifecycleNode):
                             self.get_parameter('gain_store_key').value)
 
     def _resume_gains(self) -> None:
-        if self._store_path is None:
+        """Resume the stored gains if they are for these settings; learn whose the file is."""
+        path = self._store_path
+        if path is None:
             return
         try:
-            gain_y, gain_r = load_gains(self._store_path, self._gain_settings())
+            found = read_store(path)
+            if found is None:
+                self._store_expected = self._store_foreign = None
+                raise GainStoreError(f'{path}: no stored gains yet')
+            content, identity = found
+            ours = identity == self._store_expected  # the file this controller last wrote
+            self._store_expected, self._store_foreign = identity, None
+            try:
+                gains = parse_gains(path, content, self._gain_settings())
+            except GainStoreError as error:
+                if not ours:  # someone else's: the periodic saves leave it alone
+                    self._store_foreign = str(error)
+                raise
         except GainStoreError as error:
+            if isinstance(error, StoreFileError):  # it became one since the configure
+                self._store_foreign = str(error)
             self.get_logger().warning(f'gain store not used: {error}; starting from the '
                                       'initial gains')
             return
-        self._controller.set_gains(gain_y, gain_r)
-        self.get_logger().info(f'resumed k_y = {gain_y:.9g}, k_r = {gain_r:.9g} from '
-                               f'{self._store_path}')
+        self._controller.set_gains(*gains)
+        self.get_logger().info(f'resumed k_y = {gains[0]:.9g}, k_r = {gains[1]:.9g} from '
+                               f'{path}')
 
-    def _store(self) -> bool:
+    def _store(self, force: bool = False) -> bool:
+        """
+        Save the gains; without ``force``, only over a file this controller wrote (or none).
+
+        :param force: overwrite whatever the store holds (``~/save_gains``)
+        :return: True if saved
+        """
+        path = self._store_path
         gain_y, gain_r = self._controller.gains
         try:
-            save_gains(self._store_path, gain_y, gain_r, self._gain_settings())
+            if not force:
+                current = file_identity(path)
+                if self._store_foreign is None and current is not None and \
+                        current != self._store_expected:
+                    self._store_foreign = (f'{path} was changed by another writer since this '
+                                           'controller last wrote it (another controller '
+                                           'sharing it?)')
+                if self._store_foreign is not None and current is not None:
+                    problem = (f'gain store not overwritten: {self._store_foreign}; '
+                               '~/save_gains overwrites it')
+                    if problem != self._store_problem:
+                        self.get_logger().warning(problem)
+                    self._store_problem = problem
+                    return False
+            self._store_expected = save_gains(path, gain_y, gain_r, self._gain_settings())
         except (OSError, ValueError) as error:
-            problem = f'cannot save the gain store {self._store_path}: {error}'
+            problem = f'cannot save the gain store {path}: {error}'
             if problem != self._store_problem:
                 self.get_logger().error(problem)
             self._store_problem = problem
             return False
-        self._store_problem = None
+        if force and self._store_foreign is not None:
+            self.get_logger().warning(f'gain store {path} overwritten on request; it held: '
+                                      f'{self._store_foreign}')
+        self._store_foreign = self._store_problem = None
         return True
 
     def destroy_node(self) -> None:
-        """Save the gains (with a gain store), then destroy the node."""
-        if self._controller is not None and getattr(self, '_store_path', None) is not None:
+        """Save the gains (with a gain store, while inactive or active), then destroy the node."""
+        if self._store_path is not None and self._controller is not None and \
+                self.lifecycle_state in SERVING_STATES:
             self._store()
         super().destroy_node()
 
@@ -460,15 +598,19 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        Report the adaptation state, divergence, saturation, excitation and the counters.
+        Report the lifecycle and adaptation states, divergence, saturation, excitation, counters.
 
         :return: faults and key-values
         """
         controller = self._controller
         gain_y, gain_r = controller.gains
         control = controller.last_control
+        lifecycle = self.lifecycle_state
+        active = lifecycle == 'active'
         causes = {}
-        if self._state == 'waiting':
+        if not active:
+            causes['lifecycle'] = (WARN, NOT_ACTIVE.get(lifecycle, f'{lifecycle}: not ticking'))
+        elif self._state == 'waiting':
             missing = [sampled.name for sampled in self.inputs if sampled.value is None]
             causes['waiting'] = (WARN, f"waiting for inputs: {', '.join(missing)}")
         elif self._state == 'stale':
@@ -479,9 +621,13 @@ class ControllerNode(SampledNode, LifecycleNode):
         beyond = [f'{name} = {value:.6g}' for name, value in (
             ('k_y', gain_y), ('k_r', gain_r), ('u', control))
             if not (abs(value) <= limit)]
+        leakage = self._unstable_leakage() if active else None
+        if leakage is not None:
+            causes['leakage'] = (WARN, leakage)
         if beyond:
             causes['diverging'] = (ERROR, f"diverging: {', '.join(beyond)} beyond "
-                                   f'magnitude_limit {limit:g}')
+                                   f'magnitude_limit {limit:g}' +
+                                   ('' if leakage is None else f' ({leakage})'))
         discarded = self._discarded_updates - self._discarded_reported
         self._discarded_reported = self._discarded_updates
         if discarded:
@@ -494,13 +640,14 @@ class ControllerNode(SampledNode, LifecycleNode):
                                    'ticks of the last report period')
         excitation = controller.excitation
         threshold = controller.config.excitation.excitation_threshold
-        if self._state in ('adapting', 'frozen') and excitation < threshold:
+        if active and self._state in ('adapting', 'frozen') and excitation < threshold:
             causes['excitation'] = (WARN, f'low excitation {excitation:.3g} < '
                                     f'excitation_threshold {threshold:g}: the gains need not '
                                     'converge to the ideal ones')
         if self._store_problem is not None:
             causes['store'] = (WARN, self._store_problem)
         values = [
+            ('lifecycle_state', lifecycle),
             ('state', self._state),
             ('trigger', 'each plant_output sample' if self.trigger_input else 'timer'),
             ('adaptation', 'on' if self._adapt else 'frozen by ~/set_adaptation'),
@@ -515,6 +662,19 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('max_integration_step_s', f'{MAX_STEP_PERIODS * self.period:g}'),
         ]
         return causes, values
+
+    def _unstable_leakage(self) -> Optional[str]:
+        """Say why e-modification's Euler step is unstable at the last error; None if it is not."""
+        law = self._controller.config.law
+        error = self._last_error
+        if law.leakage != 'e_modification' or not math.isfinite(error):
+            return None
+        step = law.leakage_gain * max(abs(error) - law.dead_zone, 0.0) * self.period
+        if step <= EULER_LEAKAGE_LIMIT:
+            return None
+        return (f'e_modification unstable at |e| = {abs(error):.3g}: leakage_gain*|e|/rate_hz = '
+                f'{step:.3g} > {EULER_LEAKAGE_LIMIT:g}, each tick multiplies the gains by '
+                f'{1.0 - step:.3g} (explicit Euler); lower leakage_gain or raise rate_hz')
 
 
 def main(args: Optional[list[str]] = None) -> int:
