@@ -67,3 +67,13 @@ def test_tick_count_and_timing(study):
 
 def test_rms_of_an_empty_window_is_nan():
     assert math.isnan(rms_after(np.array([1.0, 2.0]), np.array([1.0, 1.0]), 3.0))
+
+
+def test_the_offline_scenario_refuses_the_sigma_leakage_the_node_refuses():
+    from direct_str_ros.core.validation import ParameterError
+    from direct_str_ros.offline.sampled_loop import scenario_from_parameters
+    table = {'controller': {'leakage': 'sigma', 'leakage_gain': 1000.0}}
+    with pytest.raises(ParameterError, match="'leakage_gain' = 1000.0 .* 2\\*rate_hz"):
+        scenario_from_parameters(table, 1.0, 500.0)
+    scenario_from_parameters({'controller': {'leakage': 'sigma', 'leakage_gain': 999.0}},
+                             1.0, 500.0)

@@ -17,7 +17,8 @@ from dataclasses import dataclass, fields, replace
 import math
 from typing import Any, Callable, Mapping, Sequence
 
-from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, clamp_integration_step, LawSettings
+from direct_str_ros.core.adaptive_law import (
+    AdaptiveLawConfig, clamp_integration_step, LawSettings, require_stable_leakage)
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig
 from direct_str_ros.core.controller import (
     controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y,
@@ -106,6 +107,7 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
     scenario = replace(Scenario(), duration=duration, rate_hz=rate_hz, **parts)
     # the controller's rules across its parts (safe_control finite, within the limits)
     ControllerConfig(scenario.law, scenario.limits, scenario.excitation, scenario.safe_control)
+    require_stable_leakage(scenario.law, rate_hz)  # the node's rule, for sweep's runs too
     return scenario, unused
 
 
