@@ -116,6 +116,27 @@ def test_run_scenario_refuses_a_bag_on_a_read_only_filesystem(tmp_path):
             or path.name.startswith('summary')] == []
 
 
+@pytest.mark.slow
+def test_run_scenario_on_a_disk_that_fills_under_its_bag_stops_in_one_line(tmp_path):
+    with tmpfs(tmp_path / 'small', 'size=1m') as small:
+        out = tmp_path / 'out'
+        done = subprocess.run(
+            [str(BIN / 'run_scenario'), '--duration', '60', '--output-dir', str(out),
+             '--quiet', '--no-plot', '--bag', str(small / 'bag')],
+            capture_output=True, text=True, timeout=240)
+        assert done.returncode == 3, done.stderr
+        # the nodes log their lifecycle at INFO; nothing else may come but the one line
+        errors = [line for line in done.stderr.splitlines() if not line.startswith('[INFO]')]
+        assert 'Traceback' not in done.stderr and 'FATAL' not in done.stderr, done.stderr
+        line = one_error_line('\n'.join(errors), f'run_scenario: error: --bag {small / "bag"}: ')
+        assert 'No space left on device' in line and 'no results written' in line
+        held = int(line.split('holds the ')[1].split(' messages')[0])
+        assert held > 0
+        check_readable_bag(small / 'bag', held)
+    assert [path.name for path in out.glob('*') if path.name.startswith('results')
+            or path.name.startswith('summary')] == []
+
+
 def test_record_refuses_a_read_only_directory_naming_its_own_argument(tmp_path):
     with tmpfs(tmp_path / 'ro', 'ro,size=64k') as read_only:
         done = subprocess.run([str(BIN / 'record'), str(read_only / 'bag')],

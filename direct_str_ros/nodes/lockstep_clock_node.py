@@ -11,15 +11,21 @@ gets it; re-publishing the same time fires no timer twice).
 
 Nothing wrong goes unseen: samples carry no stamp, so a second publisher on a sync topic
 would desynchronize the run; the clock stops with an error naming the topic and the
-publishers. While it waits it logs, every ``report_period`` wall seconds, which topics it
-waits for and who publishes them, and reports on ``/diagnostics`` (wall-clock timed); after
-``stall_timeout`` wall seconds without a tick it gives up (the executable exits with 1).
-With ``results_file`` it writes the run as ``run_scenario``'s results.csv, byte for byte.
+publishers. It also listens on ``/clock``: a time it did not publish there (another node
+publishing ``/clock``, which every node would follow) stops the run at once, naming the other
+publishers of ``/clock`` (one that publishes nothing is only logged). While it waits it logs,
+every ``report_period`` wall seconds, which topics it waits for and who publishes them, and
+reports on ``/diagnostics`` (wall-clock timed); after ``stall_timeout`` wall seconds without a
+tick it gives up (the executable exits with 1). With ``results_file`` it writes the run as
+``run_scenario``'s results.csv, byte for byte; a run that failed keeps the rows computed so
+far as ``results_file`` + ``.partial`` (and says so), and a results file that cannot be
+written (a full disk) stops the run, is removed, and makes the executable exit with 3.
 """
 
+from collections import deque
 import sys
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
@@ -31,9 +37,11 @@ from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
+import yaml
 
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick.
 DEFAULT_SYNC_TOPICS = ('reference', 'model_output', 'plant_output', 'control')
@@ -43,6 +51,14 @@ SampleCallback = Callable[[str, int, float], None]
 
 #: Exit code of the executable when the run failed (stalled, or a second publisher).
 FAILED = 1
+#: Exit code of the executable when ``results_file`` could not be written (a full disk).
+WRITE_FAILED = 3
+#: Wall seconds a foreign time on /clock may wait for its publisher to appear in the ROS
+#: graph (discovery is asynchronous) before the run stops without the name.
+NAMING_GRACE = 2.0
+#: How the clock listens on /clock: best effort matches every publisher.
+WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.VOLATILE)
 #: The longest ``stall_timeout`` accepted, wall seconds.
 MAX_STALL_TIMEOUT = 3600.0
 
@@ -77,7 +93,8 @@ class LockstepClock(Node):
             read_only=True, constraints='> 0'))
         self.declare_parameter('results_file', '', describe(
             "Write the run to this CSV, as run_scenario's results.csv (the controller's "
-            'gains are then sync topics too); empty: none.', read_only=True,
+            'gains are then sync topics too); a run that fails keeps its rows as FILE.partial; '
+            'empty: none.', read_only=True,
             constraints='its directory must exist'))
         self._settings()
         self._on_sample = on_sample
@@ -88,12 +105,19 @@ class LockstepClock(Node):
         self.finished = False
         #: why the run failed (stalled, a second publisher), None while it has not
         self.failure: Optional[str] = None
+        #: why ``results_file`` could not be written, None while it could
+        self.write_error: Optional[OSError] = None
+        #: (monotonic seconds, nanoseconds) of a time on /clock the clock did not publish
+        self._intrusion: Optional[tuple[float, int]] = None
+        self._sent: deque[int] = deque(maxlen=10000)  # published, not yet heard back
+        self._clock_others: list[str] = []
         self._checkpoint: Optional[tuple[int, Future]] = None
         #: monotonic seconds when every node had published tick 1, and when the run ended
         self.first_tick_done: Optional[float] = None
         self.finished_at: Optional[float] = None
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
+        self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
         for topic in self._counts:
             self.create_subscription(Float64, topic, self._receiver(topic), LOCKSTEP_QOS,
                                      qos_overriding_options=OVERRIDES)
@@ -219,16 +243,78 @@ class LockstepClock(Node):
                          else f"'{topic}' (no publisher: is its node running?)")
         return ', '.join(parts) or 'nothing'
 
+    def clock_publishers(self) -> list[str]:
+        """
+        Return the nodes other than this clock that publish on /clock (graph API).
+
+        :return: fully qualified node names
+        """
+        publishers = self.publishers_of('/clock')
+        own = f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
+        if own in publishers:
+            publishers.remove(own)
+        return publishers
+
+    def abort(self, reason: str) -> None:
+        """
+        Stop the run at once, as failed (for a tool that runs the clock in its process).
+
+        Nothing is logged: the caller reports ``reason``.
+
+        :param reason: why, for :attr:`failure`
+        """
+        if not self.done:
+            self._fail(f'lockstep run stopped at t = {self.time:g} s: {reason}', log=False)
+
     def finish_results(self) -> None:
-        """Close the results file: renamed into place if the run finished, else removed."""
-        if self._results is None:
+        """
+        Close the results file: renamed into place if the run finished; kept as partial.
+
+        A run that failed keeps its rows as ``results_file`` + ``.partial`` (logged); one
+        that did neither (shut down) removes the file.
+        """
+        results, self._results = self._results, None
+        if results is None:
             return
-        if self.finished:
-            self._results.finish()
-            self.get_logger().info(f'wrote {self._results.path}')
-        else:
-            self._results.discard()
-        self._results = None
+        try:
+            if self.finished:
+                results.finish()
+                self.get_logger().info(f'wrote {results.path}')
+            elif self.failure is not None:
+                partial = results.keep_partial()
+                self.get_logger().warning(
+                    f'kept the rows computed so far in {partial} ({results.rows} rows): a '
+                    'partial run, not a result')
+            else:
+                results.discard()
+        except OSError as error:
+            self._write_failed(error)
+
+    def warn_overridden(self, given: dict[str, str]) -> None:
+        """
+        Warn about each ``-p name:=value`` of the command line that is not in force.
+
+        rcl applies its arguments in order: a ``--params-file`` after ``-p`` overrides it
+        (with a section for this node or ``/**``), silently.
+
+        :param given: the ``-p`` values, as text, by parameter name (see
+            :func:`command_line_parameters`)
+        """
+        for name, text in given.items():
+            if not text or not self.has_parameter(name):
+                continue
+            try:
+                wanted = yaml.safe_load(text)
+            except yaml.YAMLError:
+                continue
+            value = self.get_parameter(name).value
+            if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+                value = list(value)
+            if value != wanted:
+                self.get_logger().warning(
+                    f'-p {name}:={text} is not in force: {name} = {value!r} is in force, '
+                    'from a later argument (rcl applies them in order: a --params-file '
+                    'after -p overrides it; give -p after --params-file)')
 
     def destroy_node(self) -> None:
         """Close the results file, then destroy the node."""
@@ -242,12 +328,49 @@ class LockstepClock(Node):
             if self._on_sample is not None:
                 self._on_sample(topic, index, message.data)
             if self._results is not None:
-                self._rows.offer(topic, index, message.data)
+                try:
+                    self._rows.offer(topic, index, message.data)
+                except OSError as error:  # a full disk: the file is already removed
+                    self._results = None
+                    self._write_failed(error)
+                    return
             self._advance()
         return receive
 
+    def _write_failed(self, error: OSError) -> None:
+        self.write_error = error
+        reason = f'cannot write the results: {error}; removed it'
+        if self.failure is None:
+            self._fail(f'lockstep run stopped at t = {self.time:g} s: {reason}')
+        else:
+            self.get_logger().error(reason)
+
+    def _watch_clock(self, message: Clock) -> None:
+        stamp = message.clock
+        now_ns = stamp.sec * 10**9 + stamp.nanosec
+        sent = self._sent
+        if now_ns in sent:  # one of ours (those before it were lost: best effort)
+            while sent.popleft() != now_ns:
+                pass
+        elif self._intrusion is None and not self.done:
+            self._intrusion = (time.monotonic(), now_ns)
+            self._stop_intrusion()
+
+    def _stop_intrusion(self) -> None:
+        """Stop the intruded run once the graph names the other publisher (or after grace)."""
+        detected, now_ns = self._intrusion
+        others = self.clock_publishers()
+        if not others and time.monotonic() - detected < NAMING_GRACE:
+            return
+        names = ', '.join(others) if others else 'no other publisher in the ROS graph'
+        self._fail(f'lockstep run stopped at t = {self.time:g} s: /clock carried t = '
+                   f'{seconds(now_ns):g} s, a time the lockstep clock did not publish; other '
+                   f'publishers on /clock: {names}. Only the lockstep clock may publish /clock '
+                   'in a lockstep run: every node follows it')
+
     def _advance(self) -> None:
-        while not self.done and all(c >= self._tick for c in self._counts.values()):
+        while not self.done and self._intrusion is None and \
+                all(c >= self._tick for c in self._counts.values()):
             if self._tick == 1:
                 self.first_tick_done = time.monotonic()
             if self._tick == self._last_tick:
@@ -270,19 +393,31 @@ class LockstepClock(Node):
 
     def _publish_time(self) -> None:
         stamp = self._message.clock
-        stamp.sec, stamp.nanosec = divmod(self._tick * self._period_ns, 10**9)
+        now_ns = self._tick * self._period_ns
+        stamp.sec, stamp.nanosec = divmod(now_ns, 10**9)
+        self._sent.append(now_ns)
         publish(self._clock_pub, self._message, self.context)
 
-    def _fail(self, message: str) -> None:
+    def _fail(self, message: str, log: bool = True) -> None:
         self.failure = message
-        self.get_logger().error(message)
+        if log:
+            self.get_logger().error(message)
         self.finish_results()
         self._reach_checkpoint()
 
     def _retry(self) -> None:
         if self.done:
             return
+        if self._intrusion is not None:
+            self._stop_intrusion()
+            return
         now = time.monotonic()
+        others = self.clock_publishers()
+        if others and others != self._clock_others:
+            self.get_logger().warning(
+                f"other publishers on /clock: {', '.join(others)}; the run stops if one "
+                'publishes a time the lockstep clock did not')
+        self._clock_others = others
         for topic in self._counts:
             publishers = self.publishers_of(topic)
             if len(publishers) > 1:
@@ -332,15 +467,52 @@ class LockstepClock(Node):
             successful=False, reason=f'{names}: the lockstep clock is configured at start only')
 
 
+def command_line_parameters(words: Sequence[str],
+                            node: str = 'lockstep_clock') -> dict[str, str]:
+    """
+    Return the ``-p name:=value`` (``--param``) values of a command line's ROS arguments.
+
+    :param words: the command line's words
+    :param node: the node's name: ``-p other_node:name:=value`` is for another node
+    :return: the values as given (text), by parameter name; a later one replaces an earlier
+    """
+    values: dict[str, str] = {}
+    ros = False
+    words = iter(words)
+    for word in words:
+        if word == '--ros-args':
+            ros = True
+        elif word == '--':
+            ros = False
+        elif ros and word in ('-p', '--param'):
+            target, _, value = next(words, '').partition(':=')
+            prefix, _, name = target.rpartition(':')
+            if name and (not prefix or prefix.split('/')[-1] == node):
+                values[name] = value
+    return values
+
+
 def main(args: Optional[list[str]] = None) -> int:
     """
     Run the lockstep clock until its duration is over (or forever with duration 0).
 
     :param args: command-line arguments
-    :return: the exit code: 0, 1 if the run failed, 2 for an invalid parameter
+    :return: the exit code: 0, 1 if the run failed, 2 for an invalid parameter, 3 if
+        ``results_file`` could not be written
     """
-    return run_node(LockstepClock, args, until=lambda clock: clock.done,
-                    outcome=lambda clock: FAILED if clock.failure is not None else 0)
+    given = command_line_parameters(sys.argv[1:] if args is None else args)
+
+    def build(**kwargs: Any) -> LockstepClock:
+        clock = LockstepClock(**kwargs)
+        clock.warn_overridden(given)
+        return clock
+
+    def outcome(clock: LockstepClock) -> int:
+        if clock.write_error is not None:
+            return WRITE_FAILED
+        return FAILED if clock.failure is not None else 0
+
+    return run_node(build, args, until=lambda clock: clock.done, outcome=outcome)
 
 
 if __name__ == '__main__':

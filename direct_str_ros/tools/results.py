@@ -7,7 +7,11 @@ decimated copy (at most :data:`PLOT_POINTS` rows) is kept for the figure, so mem
 flat for any duration. A run diverges when a published value stops being finite or exceeds
 :data:`DIVERGENCE_LIMIT` in magnitude; that is a result, reported with its time, not an error.
 A measurement the plant's channel lost (``measurement_dropout``: NaN on ``plant_output``) is
-missing, not divergent: it is counted and left out of the RMS.
+missing, not divergent: it is counted and left out of the RMS; from the divergence on, a NaN
+output is the divergence's, not a lost measurement, and is not counted.
+
+Writing is checked: a CSV that cannot be written (a full disk) raises :class:`OSError` naming
+the ``.partial`` file, which is then already removed, so it does not keep the disk full.
 """
 
 from collections import deque
@@ -107,7 +111,7 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
     :return: what :meth:`ResultsStream.summary` returns
     """
     time, output = columns['time'], columns['plant_output']
-    lost = np.isnan(output)
+    lost = np.isnan(output)  # lost by the channel, or (after the divergence) not finite
     counted = ~lost & (time >= rms_from)
     rms = None
     if counted.any():
@@ -116,6 +120,7 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
             value = math.sqrt(float(np.cumsum(errors * errors)[-1]) / errors.size)
         rms = value if math.isfinite(value) else None
     diverged_at = divergence = None
+    row = time.size
     with np.errstate(invalid='ignore'):
         beyond = {name: ~(np.abs(columns[name]) <= DIVERGENCE_LIMIT)
                   for name in ('plant_output', 'control', 'gain_y', 'gain_r')}
@@ -141,7 +146,7 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
         'divergence': divergence,
         'divergence_limit': DIVERGENCE_LIMIT,
         'samples': int(time.size),
-        'lost_measurements': int(lost.sum()),
+        'lost_measurements': int(lost[:row].sum()),  # before the divergence
         'duration': finite(time),
     }
 
@@ -151,18 +156,24 @@ class ResultsStream:
     Writes a run's rows as they come and keeps what the summary and the figure need.
 
     The CSV is written to ``path`` + ``.partial`` and renamed at :meth:`finish`, so an
-    interrupted run leaves no file that looks like a result; :meth:`discard` removes it.
+    interrupted run leaves no file that looks like a result; :meth:`discard` removes it, and
+    :meth:`keep_partial` keeps it under that name (the rows of a run that was stopped).
+    If the file cannot be written (a full disk), :meth:`add` and :meth:`finish` remove it and
+    raise :class:`OSError` with its name; the summary then still covers the rows added.
 
     :param path: the CSV file
     :param rms_from: the RMS covers rows with ``time >= rms_from``
+    :raises OSError: if the file cannot be created
     """
 
     def __init__(self, path: Path, rms_from: float) -> None:
         self.path = Path(path)
-        self._partial = self.path.with_name(self.path.name + '.partial')
-        self._file = open(self._partial, 'w', newline='', encoding='utf-8')
+        self.partial = self.path.with_name(self.path.name + '.partial')
+        self._file = open(self.partial, 'w', newline='', encoding='utf-8')
         self._writer = csv.writer(self._file, lineterminator='\n')
-        self._writer.writerow(COLUMNS)
+        #: why the file could not be written (then removed), None while it could
+        self.error: Optional[OSError] = None
+        self._guarded(self._writer.writerow, COLUMNS)
         self._rms_from = rms_from
         self._squares = 0.0
         self._count = 0
@@ -180,14 +191,15 @@ class ResultsStream:
         Write one row (in :data:`COLUMNS` order) and account for it.
 
         :param row: the row
+        :raises OSError: if the CSV cannot be written (it is then removed; see :attr:`error`)
         """
-        self._writer.writerow([_cell(value) for value in row])
+        if self.error is None:
+            self._guarded(self._writer.writerow, [_cell(value) for value in row])
         self.rows += 1
         self.last = tuple(row)
         time, error = row[0], row[4]
-        if math.isnan(row[2]):
-            self.missing += 1  # a measurement the plant's channel lost (published as NaN)
-        elif time >= self._rms_from:
+        lost = math.isnan(row[2])  # a measurement the plant's channel lost (published as NaN)
+        if not lost and time >= self._rms_from:
             self._squares += error * error
             self._count += 1
         if self.diverged_at is None:
@@ -199,6 +211,8 @@ class ResultsStream:
                     self.diverged_at = time
                     self.diverged_because = f'{name} = {value!r} at t = {time:g} s'
                     break
+        if lost and self.diverged_at is None:
+            self.missing += 1  # (from the divergence on, a NaN output is the divergence's)
         if (self.rows - 1) % self._stride == 0:
             self._plot.append(tuple(row))
             if len(self._plot) >= 2 * PLOT_POINTS:
@@ -232,15 +246,45 @@ class ResultsStream:
             data[:, 1:][~(np.abs(data[:, 1:]) <= DIVERGENCE_LIMIT)] = np.nan
         return {name: data[:, index] for index, name in enumerate(COLUMNS)}
 
+    def _guarded(self, write: Callable[..., Any], *args: Any) -> None:
+        """Write; if that fails, remove the partial file and raise the error with its name."""
+        try:
+            write(*args)
+        except OSError as error:
+            self.discard()
+            self.error = OSError(error.errno, error.strerror, str(self.partial))
+            raise self.error from None
+
     def finish(self) -> None:
-        """Close the CSV and give it its name."""
-        self._file.close()
-        os.replace(self._partial, self.path)
+        """
+        Close the CSV and give it its name.
+
+        :raises OSError: if it cannot be written (it is then removed)
+        """
+        if self.error is not None:
+            raise self.error
+        self._guarded(self._file.close)
+        os.replace(self.partial, self.path)
+
+    def keep_partial(self) -> Path:
+        """
+        Close the CSV and keep it as ``path`` + ``.partial``: the rows of a run that stopped.
+
+        :return: the partial file
+        :raises OSError: if it cannot be written (it is then removed)
+        """
+        if self.error is not None:
+            raise self.error
+        self._guarded(self._file.close)
+        return self.partial
 
     def discard(self) -> None:
         """Close and remove the partial CSV (the run did not complete)."""
-        self._file.close()
-        self._partial.unlink(missing_ok=True)
+        try:
+            self._file.close()
+        except OSError:
+            pass  # (a full disk: what the buffer held goes with the file)
+        self.partial.unlink(missing_ok=True)
 
     def summary(self) -> dict[str, Any]:
         """
@@ -306,5 +350,5 @@ def plot(path: Path, columns: dict[str, np.ndarray], title: str,
         title += (f'\nDIVERGED at t = {diverged_at:g} s (values beyond {DIVERGENCE_LIMIT:g} '
                   'not drawn)')
     figure.suptitle(title)
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=110, format='png')
     plt.close(figure)

@@ -7,9 +7,16 @@ can be lost. The run is deterministic and as fast as the machine allows. Results
 the lesson's columns, the lesson's four-panel figure, a JSON summary, and on stdout the RMS
 tracking error and the final gains beside the ideal gains of each plant interval (computed
 here from the plant's configuration, for interpretation only).
+
+Exit codes: 0 (a diverged run included), 1 if the run failed (it stalled, or another node
+published on its topics or on ``/clock``: the rows computed so far are kept as
+``results.csv.partial`` and the error line says so), 2 for a bad configuration (refused
+before the run), 3 if a result could not be written (a full disk: the error line names the
+file, a partial CSV is removed), 130 if interrupted.
 """
 
 import argparse
+import contextlib
 from dataclasses import dataclass
 import functools
 import json
@@ -35,7 +42,7 @@ from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
 from direct_str_ros.offline.sampled_loop import COLUMNS
-from direct_str_ros.tools.bag import BagError, BagRecorder, check_bag_directory
+from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.domain import NoFreeDomain, take_free_domain
 from direct_str_ros.tools.params_file import (
@@ -77,7 +84,13 @@ class ScenarioError(RuntimeError):
 
 
 class ScenarioStalled(ScenarioError):
-    """The run started, then no tick completed for the stall timeout."""
+    """The run started, then failed: it stalled, or another node published on its topics."""
+
+
+#: The exit code when the run failed (stalled, an intruder); its rows are kept as partial.
+FAILED = 1
+#: The exit code when a result could not be written (a full disk).
+WRITE_FAILED = 3
 
 
 @dataclass
@@ -201,7 +214,8 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     :param recorder: also write every data topic, ``/clock`` and ``/diagnostics`` to a bag
     :return: the recorded run (``columns`` is None with a ``sink``)
     :raises ScenarioError: on a bad configuration
-    :raises ScenarioStalled: if the run stalls, or another publisher appears on its topics
+    :raises ScenarioStalled: if the run stalls, another node publishes on its topics or on
+        /clock, or a ``sink`` raises OSError (it cannot write)
     :raises KeyboardInterrupt: if interrupted (with ``handle_signals``)
     """
     clock_table = {CLOCK: table[CLOCK]} if CLOCK in table else {}
@@ -247,17 +261,28 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
     assemblers = {namespace: RowAssembler(step_ns, rows[namespace].append if sinks is None
                                           else sinks[namespace]) for namespace in loops}
 
+    bag_failures: list[BagWriteError] = []
+
     def on_sample(topic: str, index: int, value: float) -> None:
         for namespace, prefix in prefixes.items():
             if topic.startswith(prefix) and topic[len(prefix):] in RECORDABLE:
-                assemblers[namespace].offer(topic[len(prefix):], index, value)
-        if recorder is not None:
+                try:
+                    assemblers[namespace].offer(topic[len(prefix):], index, value)
+                except OSError as error:  # the sink cannot write its rows (a full disk)
+                    clock.abort(f'cannot write the results: {error}')
+                    return
+        if recorder is not None and not bag_failures:
             stamp_ns = (index + 1) * step_ns  # sample i is published at tick i + 1
-            recorder.write(f'/{topic}', Float64(data=value), stamp_ns)
-            if topic == sync[0]:  # one per tick: the time the clock published
-                clock_message = Clock()
-                clock_message.clock.sec, clock_message.clock.nanosec = divmod(stamp_ns, 10**9)
-                recorder.write('/clock', clock_message, stamp_ns)
+            try:
+                recorder.write(f'/{topic}', Float64(data=value), stamp_ns)
+                if topic == sync[0]:  # one per tick: the time the clock published
+                    clock_message = Clock()
+                    clock_message.clock.sec, clock_message.clock.nanosec = divmod(
+                        stamp_ns, 10**9)
+                    recorder.write('/clock', clock_message, stamp_ns)
+            except BagWriteError as error:  # the bag is closed with what it holds
+                bag_failures.append(error)
+                clock.abort(str(error))
 
     recorded = set(RECORDED_TOPICS if recorder is not None else ())
     sync = [prefixes[namespace] + topic for namespace in sorted(loops)
@@ -300,7 +325,12 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
         parameters = {namespace: {node.get_name(): {
             n: p.value for n, p in node.get_parameters_by_prefix('').items()}
             for node in members} for namespace, members in loop_nodes.items()}
-        wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor)
+        try:
+            wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor)
+        except ScenarioStalled:
+            if bag_failures:  # the run was stopped because its bag could not be written
+                raise bag_failures[0] from None
+            raise
     finally:
         close_all(context, nodes=nodes)
     runs = {}
@@ -343,7 +373,7 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
         the run or 10 wall seconds, whichever comes first
     :param executor_name: one of :data:`~direct_str_ros.nodes.executors.EXECUTORS`
     :return: the wall seconds the run took
-    :raises ScenarioStalled: if the clock gave up (stalled, or a second publisher)
+    :raises ScenarioStalled: if the clock gave up (stalled, an intruder, or aborted)
     :raises KeyboardInterrupt: if the context was shut down (Ctrl-C)
     """
     if clock.last_tick is None:
@@ -359,7 +389,7 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
     stride = max(1, min(clock.last_tick // 50, 1000))
 
     def report_progress() -> None:
-        # The loop runs inside the executor and comes back every 2% of the run (or after
+        # The loop runs inside the executor and comes back every 5% of the run (or after
         # 0.5 s idle); a long run reports at least every 10 s.
         now = time.monotonic()
         if progress is not None and clock.time > reported['time'] and (
@@ -545,16 +575,80 @@ def prepare_outputs(directory: Path, plot_wanted: bool) -> dict[str, Path]:
     return paths
 
 
+def ros_arguments(words: Sequence[str]) -> list[str]:
+    """
+    Return the ROS arguments of a command line (after ``--ros-args``, up to ``--``).
+
+    :param words: the command line's words
+    :return: the ROS arguments, without the ``--ros-args`` and ``--`` markers
+    """
+    found, ros = [], False
+    for word in words:
+        if word in ('--ros-args', '--'):
+            ros = word == '--ros-args'
+        elif ros:
+            found.append(word)
+    return found
+
+
+def _write_file(path: Path, write: Callable[[Path], None]) -> None:
+    """
+    Write a file as ``NAME.partial``, then rename it: ``path`` is whole or not there.
+
+    :param path: the file
+    :param write: writes the content to the path it is given
+    :raises OSError: naming ``path``, if it cannot be written (nothing is left of it)
+    """
+    partial = path.with_name(path.name + '.partial')
+    try:
+        write(partial)
+        os.replace(partial, path)
+    except OSError as error:
+        partial.unlink(missing_ok=True)
+        raise OSError(error.errno, error.strerror, str(path)) from None
+
+
+def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRun],
+                   paths: dict[str, dict[str, Path]], options: argparse.Namespace,
+                   rate: float, written: list[Path]) -> None:
+    """Write each loop's CSV, summary and figure (in that order), print its report."""
+    for namespace in sorted(streams):
+        stream, files = streams[namespace], paths[namespace]
+        stream.finish()
+        written.append(files['results.csv'])
+        run = runs[namespace]
+        summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
+        _write_file(files['summary.json'], lambda path: path.write_text(
+            json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8'))
+        written.append(files['summary.json'])
+        if namespace != '/':
+            print(f'== loop {namespace}')
+        print(report(summary), flush=True)
+        if not options.no_plot:
+            where = '' if namespace == '/' else f', loop {namespace}'
+            _write_file(files['results.png'], functools.partial(
+                plot, columns=stream.plot_columns(),
+                title=f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz{where}): '
+                      'no estimates of a or b', diverged_at=summary['diverged_at']))
+            written.append(files['results.png'])
+
+
 def main(args: Optional[list[str]] = None) -> int:
     """
     Run a scenario from the command line.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None)
-    :return: the exit code: 0 (a diverged run included), 1 if the run stalled, 2 for a bad
-        configuration, 130 if interrupted
+    :return: the exit code: 0 (a diverged run included), 1 if the run failed (stalled, an
+        intruder; the rows so far are kept as partial), 2 for a bad configuration, 3 if a
+        result could not be written, 130 if interrupted
     """
-    options = build_parser().parse_args(rclpy.utilities.remove_ros_args(
-        sys.argv if args is None else ['run_scenario', *args])[1:])
+    argv = sys.argv if args is None else ['run_scenario', *args]
+    options = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    ignored = ros_arguments(argv[1:])
+    if ignored:
+        print(f'run_scenario: warning: ignored ROS arguments {ignored}: they set no node '
+              "parameter of the run; use --duration, --rate and --params-file (a node's "
+              'section or /**)', file=sys.stderr)
     # One process talks only to itself: keep its DDS traffic on the loopback by default.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
@@ -599,49 +693,89 @@ def main(args: Optional[list[str]] = None) -> int:
         print(f'[run_scenario] {duration:g} s at {rate:g} Hz in lockstep on simulated time, '
               f'ROS_DOMAIN_ID {domain}{names}', file=sys.stderr, flush=True)
     quiet_interrupts()
-    recorder = BagRecorder(options.bag) if options.bag is not None else None
+    try:
+        recorder = BagRecorder(options.bag) if options.bag is not None else None
+    except BagError as error:
+        for stream in streams.values():
+            stream.discard()
+        print(f'run_scenario: error: {error}', file=sys.stderr)
+        return 2
     try:
         runs = run_loops(loops, duration, rate, None if options.quiet else _print_progress,
                          stall_timeout=options.stall_timeout, executor=options.executor,
                          handle_signals=True, shared=shared,
                          sinks={namespace: stream.add for namespace, stream in streams.items()},
                          domain_id=domain, recorder=recorder, clock_parameters=clock_table)
-    except (KeyboardInterrupt, ScenarioError) as error:
+    except BagWriteError as error:  # the bag is closed with what was written before
         for stream in streams.values():
             stream.discard()
-        if recorder is not None:
-            recorder.close()
-            shutil.rmtree(options.bag, ignore_errors=True)
-        if isinstance(error, KeyboardInterrupt):
-            print('run_scenario: interrupted; no results written', file=sys.stderr)
-            return 130
         print(f'run_scenario: error: {error}; no results written', file=sys.stderr)
-        return 1 if isinstance(error, ScenarioStalled) else 2
+        return WRITE_FAILED
+    except (KeyboardInterrupt, ScenarioError) as error:
+        if recorder is not None:
+            with contextlib.suppress(BagWriteError):
+                recorder.close()
+            shutil.rmtree(options.bag, ignore_errors=True)
+        return _failed(error, streams)
     if recorder is not None:
-        recorder.close()
-    written = []
-    for namespace in sorted(loops):
-        stream, files = streams[namespace], paths[namespace]
-        stream.finish()
-        run = runs[namespace]
-        summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
-        written.append(files['results.csv'])
-        if not options.no_plot:
-            where = '' if namespace == '/' else f', loop {namespace}'
-            plot(files['results.png'], stream.plot_columns(),
-                 f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz{where}): no '
-                 'estimates of a or b', diverged_at=summary['diverged_at'])
-            written.append(files['results.png'])
-        files['summary.json'].write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
-                                         encoding='utf-8')
-        written.append(files['summary.json'])
-        if namespace != '/':
-            print(f'== loop {namespace}')
-        print(report(summary))
+        try:
+            recorder.close()
+        except BagWriteError as error:
+            for stream in streams.values():
+                stream.discard()
+            print(f'run_scenario: error: {error}; no results written', file=sys.stderr)
+            return WRITE_FAILED
+    written: list[Path] = []
+    try:
+        _write_results(streams, runs, paths, options, rate, written)
+    except OSError as error:
+        for stream in streams.values():
+            stream.discard()  # (a no-op for a CSV already in place)
+        done = f"; wrote {', '.join(str(path) for path in written)}" if written else ''
+        print(f'run_scenario: error: cannot write {error.filename}: [Errno {error.errno}] '
+              f'{error.strerror}{done}', file=sys.stderr)
+        return WRITE_FAILED
     if recorder is not None:
         written.append(options.bag)
     print('Wrote ' + ', '.join(str(path) for path in written))
     return 0
+
+
+def _failed(error: BaseException, streams: dict[str, ResultsStream]) -> int:
+    """
+    Report a run that did not complete, keep or remove its rows, return the exit code.
+
+    :param error: KeyboardInterrupt, or the ScenarioError that ended the run
+    :param streams: the loops' results streams
+    :return: 130 (interrupted), 1 (failed: the rows kept as partial), 2 (a configuration
+        error), 3 (the results could not be written)
+    """
+    unwritable = [stream.error for stream in streams.values() if stream.error is not None]
+    if unwritable or not isinstance(error, ScenarioStalled):
+        for stream in streams.values():
+            stream.discard()
+    if isinstance(error, KeyboardInterrupt):
+        print('run_scenario: interrupted; no results written', file=sys.stderr)
+        return 130
+    if unwritable:
+        print(f'run_scenario: error: cannot write the results: {unwritable[0]}; removed it, '
+              'no results written', file=sys.stderr)
+        return WRITE_FAILED
+    if not isinstance(error, ScenarioStalled):
+        print(f'run_scenario: error: {error}; no results written', file=sys.stderr)
+        return 2
+    try:
+        kept = [stream.keep_partial() for stream in streams.values()]
+    except OSError as write_error:
+        for stream in streams.values():
+            stream.discard()
+        print(f'run_scenario: error: {error}; and cannot write the rows computed so far: '
+              f'{write_error}; removed them', file=sys.stderr)
+        return WRITE_FAILED
+    print(f'run_scenario: error: {error}; kept the rows computed so far in '
+          f"{', '.join(str(path) for path in kept)} (a partial run, not a result)",
+          file=sys.stderr)
+    return FAILED
 
 
 if __name__ == '__main__':

@@ -1,0 +1,304 @@
+"""
+Results that an outsider, a full disk or a strange command line could lose or falsify.
+
+Issue 13, faults 4 and 7 and two smaller ones: an outsider's ``/clock`` stops a lockstep run
+at once with the intruder named and keeps the rows computed so far, marked as partial; a
+full disk (a real 16 KiB tmpfs) ends a run with one line and an exit code of its own; the
+NaNs of a diverged run are not lost measurements; a ``-p`` value that is not in force is
+said so. Real nodes and real DDS on the loopback, every wait bounded by an explicit condition.
+"""
+
+import csv
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.nodes.qos import WALL_SUBSCRIPTION_QOS
+from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, simulate
+from direct_str_ros.tools.processes import read_until, start_node, stop
+from direct_str_ros.tools.results import ResultsStream, summarize_columns, write_csv
+from direct_str_ros.tools.scenario import main, NODES
+from direct_str_ros.tools.sweep import main as sweep_main
+from helpers import spin_until
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+
+#: run_scenario's and lockstep_clock's exit code when a result cannot be written.
+WRITE_FAILED = 3
+LOCKSTEP = ('-p', 'use_sim_time:=true', '-p', 'lockstep:=true', '-p', 'rate_hz:=100.0')
+#: The times the outsider publishes, seconds (the review's reproduction).
+INTRUDER_TIMES = (1000.0, 0.5, 3.0)
+
+
+class Outsider:
+    """A node of the test in the run's domain: counts samples of 'reference', owns /clock."""
+
+    def __init__(self, ros):
+        self.node = ros.node(Node('clock_intruder', context=ros.context))
+        self.references = []
+        self.node.create_subscription(Float64, 'reference',
+                                      lambda message: self.references.append(message.data),
+                                      WALL_SUBSCRIPTION_QOS)
+        self.clock = self.node.create_publisher(Clock, '/clock', 10)
+        self.executor = ros.executor(self.node)
+
+    def intrude(self, subscribers: int) -> None:
+        """
+        Wait until the run is under way and ``subscribers`` listen on /clock, then publish.
+
+        :param subscribers: the /clock subscriptions of the run (its nodes and its clock)
+        """
+        spin_until(self.executor, lambda: len(self.references) >= 30, timeout=90.0,
+                   what='the run to be under way')
+        spin_until(self.executor, lambda: self.clock.get_subscription_count() >= subscribers,
+                   timeout=30.0, what=f'{subscribers} subscriptions on /clock (the nodes and '
+                   'the lockstep clock)')
+        for seconds in INTRUDER_TIMES:
+            message = Clock()
+            message.clock.sec, message.clock.nanosec = divmod(int(seconds * 1e9), 10**9)
+            self.clock.publish(message)
+
+
+def wait_for(process: subprocess.Popen, timeout: float) -> tuple[int, str]:
+    """Return a process's exit code and its whole output, killing it after ``timeout`` s."""
+    try:
+        output, _ = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+        raise AssertionError(f'the process did not exit within {timeout:g} s: {output}')
+    return process.returncode, output
+
+
+def assert_undisturbed_prefix(partial: Path, tmp_path: Path, rows_at_least: int) -> None:
+    """Check that a partial CSV is the first rows of the undisturbed run, byte for byte."""
+    lines = partial.read_text().splitlines()
+    assert lines[0] == ','.join(COLUMNS)
+    assert len(lines) - 1 >= rows_at_least, len(lines)
+    expected = tmp_path / 'expected.csv'
+    write_csv(expected, simulate(Scenario(rate_hz=100.0, duration=(len(lines) - 1) / 100.0)))
+    assert lines == expected.read_text().splitlines()
+
+
+# -- 4. An outsider's /clock ---------------------------------------------------------------
+
+def test_an_outsiders_clock_stops_a_lockstep_run_of_processes_at_once_and_keeps_its_rows(
+        ros, processes, tmp_path):
+    processes += [start_node(name, *LOCKSTEP) for name in NODES]
+    results = tmp_path / 'lockstep_results.csv'
+    clock = start_node('lockstep_clock', '-p', 'rate_hz:=100.0', '-p', 'duration:=1000.0',
+                       '-p', f'results_file:={results}', '-p', 'stall_timeout:=20.0')
+    processes.append(clock)
+    Outsider(ros).intrude(subscribers=5)
+    code, output = wait_for(clock, timeout=60.0)
+    assert code == 1, output
+    assert 'lockstep run stopped' in output and '/clock' in output, output
+    assert '/clock_intruder' in output, output
+    assert 'stalled' not in output, output  # stopped at once, not after stall_timeout
+    partial = results.with_name(results.name + '.partial')
+    assert f'kept the rows computed so far in {partial}' in output, output
+    assert not results.exists()
+    assert_undisturbed_prefix(partial, tmp_path, rows_at_least=20)
+    assert stop(processes[:4]) == [0, 0, 0, 0]
+
+
+def test_an_outsiders_clock_in_its_domain_stops_run_scenario_at_once_and_keeps_its_rows(
+        ros, processes, tmp_path):
+    out = tmp_path / 'out'
+    run = subprocess.Popen(
+        [sys.executable, '-m', 'direct_str_ros.tools.scenario', '--duration', '1000',
+         '--rate', '100', '--output-dir', str(out), '--quiet', '--no-plot', '--stall-timeout',
+         '20', '--domain-id', os.environ['ROS_DOMAIN_ID']],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes.append(run)
+    Outsider(ros).intrude(subscribers=5)
+    code, output = wait_for(run, timeout=60.0)
+    assert code == 1, output
+    error = [line for line in output.splitlines() if line.startswith('run_scenario: error:')]
+    assert len(error) == 1, output
+    assert '/clock' in error[0] and '/clock_intruder' in error[0], output
+    partial = out / 'results.csv.partial'
+    assert f'kept the rows computed so far in {partial}' in error[0], output
+    assert 'Traceback' not in output and 'stalled' not in output, output
+    assert not (out / 'results.csv').exists() and not (out / 'summary.json').exists()
+    assert_undisturbed_prefix(partial, tmp_path, rows_at_least=20)
+
+
+def test_a_clock_publisher_that_publishes_nothing_does_not_stop_the_run(ros, tmp_path):
+    # Only what arrives on /clock can disturb the nodes: a publisher that exists but never
+    # publishes (a test driver, a tool that may publish later) is logged, not fatal.
+    silent = ros.node(Node('silent_clock', context=ros.context))
+    silent.create_publisher(Clock, '/clock', 10)
+    out = tmp_path / 'out'
+    assert main(['--duration', '1', '--rate', '100', '--output-dir', str(out), '--quiet',
+                 '--no-plot', '--domain-id', os.environ['ROS_DOMAIN_ID']]) == 0
+    assert (out / 'results.csv').exists()
+
+
+# -- 7. A full disk --------------------------------------------------------------------------
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """Yield a directory on a real 16 KiB tmpfs, unmounted afterwards."""
+    path = tmp_path / 'disk'
+    path.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip('mounting a 16 KiB tmpfs needs root (CI here runs as root)')
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=16k', 'tmpfs', str(path)],
+                             capture_output=True, text=True, timeout=30)
+    if mounted.returncode != 0:
+        pytest.skip(f'mount is not permitted here: {mounted.stderr.strip()}')
+    try:
+        yield path
+    finally:
+        if subprocess.run(['umount', str(path)], timeout=30).returncode != 0:
+            subprocess.run(['umount', '-l', str(path)], check=True, timeout=30)  # (busy)
+
+
+def run_scenario(*args: str) -> subprocess.CompletedProcess:
+    """Run ``run_scenario`` in a process of its own, as a user starts it."""
+    return subprocess.run([sys.executable, '-m', 'direct_str_ros.tools.scenario', *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_run_scenario_on_a_full_disk_says_so_in_one_line_and_leaves_nothing(tiny_disk):
+    result = run_scenario('--duration', '10', '--rate', '100', '--output-dir', str(tiny_disk),
+                          '--quiet')
+    assert result.returncode == WRITE_FAILED, result.stderr
+    assert 'Traceback' not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if 'run_scenario: error:' in line]
+    assert len(errors) == 1, result.stderr
+    assert f"{tiny_disk / 'results.csv.partial'}" in errors[0], errors
+    assert 'No space left on device' in errors[0] and 'removed it' in errors[0], errors
+    assert list(tiny_disk.iterdir()) == []  # the partial file does not keep the disk full
+
+
+def test_run_scenario_keeps_a_complete_csv_when_only_the_figure_does_not_fit(tiny_disk):
+    result = run_scenario('--duration', '0.5', '--rate', '100', '--output-dir',
+                          str(tiny_disk), '--quiet')
+    assert result.returncode == WRITE_FAILED, result.stderr
+    assert 'Traceback' not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if 'run_scenario: error:' in line]
+    assert len(errors) == 1 and f"{tiny_disk / 'results.png'}" in errors[0], result.stderr
+    assert 'No space left on device' in errors[0], errors
+    assert sorted(path.name for path in tiny_disk.iterdir()) == ['results.csv',
+                                                                 'summary.json']
+    assert json.loads((tiny_disk / 'summary.json').read_text())['samples'] == 50
+    assert len((tiny_disk / 'results.csv').read_text().splitlines()) == 51
+
+
+def test_the_lockstep_clocks_results_file_on_a_full_disk_ends_the_run_in_one_line(
+        processes, tiny_disk):
+    processes += [start_node(name, *LOCKSTEP) for name in NODES]
+    results = tiny_disk / 'lockstep_results.csv'
+    clock = start_node('lockstep_clock', '-p', 'rate_hz:=100.0', '-p', 'duration:=100.0',
+                       '-p', f'results_file:={results}')
+    processes.append(clock)
+    code, output = wait_for(clock, timeout=120.0)
+    assert code == WRITE_FAILED, output
+    assert 'Traceback' not in output, output
+    errors = [line for line in output.splitlines() if 'No space left on device' in line]
+    assert len(errors) == 1 and f'{results}.partial' in errors[0], output
+    assert 'removed it' in errors[0], output
+    assert list(tiny_disk.iterdir()) == []
+    assert stop(processes[:4]) == [0, 0, 0, 0]
+
+
+# -- lost measurements are only those the channel lost -------------------------------------
+
+def test_the_nans_of_a_diverged_run_are_not_lost_measurements(tmp_path):
+    with np.errstate(all='ignore'):  # it overflows, as it should
+        columns = simulate(Scenario(rate_hz=100.0, duration=3.0, law=AdaptiveLawConfig(
+            gamma_y=1.0e12, gamma_r=1.0e12)))
+    assert np.isnan(columns['plant_output']).sum() > 100  # after the divergence
+    stream = ResultsStream(tmp_path / 'results.csv', 1.0)
+    for row in zip(*(columns[name].tolist() for name in COLUMNS)):
+        stream.add(row)
+    stream.finish()
+    summary = stream.summary()
+    assert summary['diverged'] and summary['lost_measurements'] == 0
+    assert summarize_columns(columns, 1.0) == summary
+
+
+def test_a_lost_measurement_before_the_divergence_is_still_counted(tmp_path):
+    nan = float('nan')
+    rows = [(0.01, 1.0, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0),
+            (0.02, 1.0, nan, 0.2, nan, 0.0, 0.0, 0.0),  # lost by the channel
+            (0.03, 1.0, 0.3, 0.3, 0.0, 2.0e6, 0.0, 0.0),  # the control diverges
+            (0.04, 1.0, nan, 0.4, nan, nan, nan, nan),  # the divergence, not a loss
+            (0.05, 1.0, nan, 0.5, nan, nan, nan, nan)]
+    stream = ResultsStream(tmp_path / 'results.csv', 0.0)
+    for row in rows:
+        stream.add(row)
+    stream.discard()
+    summary = stream.summary()
+    assert summary['diverged_at'] == 0.03 and summary['lost_measurements'] == 1
+    columns = {name: np.array([row[index] for row in rows])
+               for index, name in enumerate(COLUMNS)}
+    assert summarize_columns(columns, 0.0) == summary
+
+
+def test_sweep_counts_no_lost_measurements_in_a_diverged_run(tmp_path):
+    out = tmp_path / 'out'
+    with np.errstate(all='ignore'):
+        assert sweep_main(['--vary', 'gamma_y=1.0e12,1.5', '--vary', 'gamma_r=1.0e12,1.5',
+                           '--duration', '3', '--rate', '100', '--rms-from', '0', '--jobs',
+                           '1', '--quiet', '--no-plot', '--output-dir', str(out)]) == 0
+    with open(out / 'sweep.csv', newline='') as file:
+        rows = list(csv.DictReader(file))
+    assert [row['bounded'] for row in rows] == ['0', '0', '0', '1']
+    assert [row['lost_measurements'] for row in rows] == ['0', '0', '0', '0']
+
+
+def test_run_scenario_counts_no_lost_measurements_in_a_diverged_run(tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text('controller:\n  ros__parameters:\n    gamma_y: 1.0e12\n'
+                      '    gamma_r: 1.0e12\n')
+    out = tmp_path / 'out'
+    assert main(['--params-file', str(params), '--duration', '2', '--rate', '100',
+                 '--output-dir', str(out), '--quiet', '--no-plot']) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['diverged'] is True and summary['lost_measurements'] == 0
+
+
+# -- a -p value that is not in force -------------------------------------------------------
+
+def test_the_lockstep_clock_warns_when_a_params_file_overrides_a_command_line_value(
+        processes, tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text('lockstep_clock:\n  ros__parameters:\n    duration: 40.0\n')
+    # rcl applies its arguments in order: the file after -p overrides it
+    clock = start_node('lockstep_clock', '-p', 'duration:=8.0', '--params-file', str(params))
+    processes.append(clock)
+    lines = read_until(clock.stdout, lambda line: 'duration:=8.0' in line, timeout=60.0)
+    assert 'WARN' in lines[-1] and 'duration = 40.0 is in force' in lines[-1], lines
+    assert stop([clock]) == [0]
+
+
+def test_the_lockstep_clock_says_nothing_when_the_command_line_value_is_in_force(
+        processes, tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text('lockstep_clock:\n  ros__parameters:\n    duration: 40.0\n')
+    clock = start_node('lockstep_clock', '--params-file', str(params), '-p', 'duration:=0.3',
+                       '-p', 'stall_timeout:=2.0')
+    processes.append(clock)
+    code, output = wait_for(clock, timeout=60.0)  # no nodes: it gives up after 2 s
+    assert code == 1 and 'stalled' in output, output
+    assert 'duration:=0.3' not in output, output
+
+
+def test_run_scenario_warns_that_it_ignores_ros_arguments(tmp_path, capsys):
+    params = tmp_path / 'p.yaml'
+    params.write_text('lockstep_clock:\n  ros__parameters:\n    duration: 0.2\n')
+    out = tmp_path / 'out'
+    assert main(['--params-file', str(params), '--rate', '100', '--output-dir', str(out),
+                 '--quiet', '--no-plot', '--ros-args', '-p', 'duration:=8.0']) == 0
+    err = capsys.readouterr().err
+    assert "run_scenario: warning: ignored ROS arguments ['-p', 'duration:=8.0']" in err
+    assert json.loads((out / 'summary.json').read_text())['samples'] == 20
