@@ -6,10 +6,14 @@ reverse order when the test ends, whether it passed or failed; every wait is bou
 explicit condition and fails the test with what it waited for.
 """
 
+import contextlib
+from pathlib import Path
+import subprocess
 import time
 from typing import Callable
 
 from direct_str_ros.nodes.qos import DATA_QOS
+import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -196,3 +200,29 @@ def advance_all(executor, driver: Driver, nodes, nanoseconds: int) -> None:
             raise AssertionError(f'not every node ticked at {nanoseconds} ns')
         driver.publish_time(nanoseconds)
         executor.spin_once(timeout_sec=0.01)
+
+
+@contextlib.contextmanager
+def tmpfs(directory: Path, options: str):
+    """
+    Mount a tmpfs with ``options`` at ``directory`` for the block (skip if not allowed).
+
+    A test that makes a full or read-only disk real uses it (CI here runs as root).
+
+    :param directory: the mount point to create
+    :param options: tmpfs mount options, e.g. ``size=16k`` or ``ro,size=64k``
+    :return: the mounted directory, for the block
+    """
+    directory.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', options, 'tmpfs', str(directory)],
+                             capture_output=True, text=True, timeout=30)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs (root needed): {mounted.stderr.strip()}')
+    try:
+        yield directory
+    finally:
+        unmounted = subprocess.run(['umount', str(directory)], capture_output=True, text=True,
+                                   timeout=30)
+        if unmounted.returncode != 0:  # a file still open on it: detach it all the same
+            subprocess.run(['umount', '-l', str(directory)], timeout=30)
+            raise AssertionError(f'{directory} was still in use: {unmounted.stderr.strip()}')

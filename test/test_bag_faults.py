@@ -18,7 +18,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
-from helpers import spin_until
+from helpers import spin_until, tmpfs
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
@@ -28,24 +28,6 @@ from std_msgs.msg import Float64
 import yaml
 
 BIN = Path(sys.executable).parent
-
-
-@contextlib.contextmanager
-def tmpfs(directory: Path, options: str):
-    """Mount a tmpfs with ``options`` at ``directory`` for the block (skip if not allowed)."""
-    directory.mkdir()
-    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', options, 'tmpfs', str(directory)],
-                             capture_output=True, text=True, timeout=30)
-    if mounted.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs (root needed): {mounted.stderr.strip()}')
-    try:
-        yield directory
-    finally:
-        unmounted = subprocess.run(['umount', str(directory)], capture_output=True, text=True,
-                                   timeout=30)
-        if unmounted.returncode != 0:  # a file still open on it: detach it all the same
-            subprocess.run(['umount', '-l', str(directory)], timeout=30)
-            raise AssertionError(f'{directory} was still in use: {unmounted.stderr.strip()}')
 
 
 def fill(directory: Path) -> None:

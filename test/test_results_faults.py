@@ -22,7 +22,7 @@ from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.results import ResultsStream, summarize_columns, write_csv
 from direct_str_ros.tools.scenario import main, NODES
 from direct_str_ros.tools.sweep import main as sweep_main
-from helpers import spin_until
+from helpers import spin_until, tmpfs
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -146,19 +146,8 @@ def test_a_clock_publisher_that_publishes_nothing_does_not_stop_the_run(ros, tmp
 @pytest.fixture
 def tiny_disk(tmp_path):
     """Yield a directory on a real 16 KiB tmpfs, unmounted afterwards."""
-    path = tmp_path / 'disk'
-    path.mkdir()
-    if os.geteuid() != 0:
-        pytest.skip('mounting a 16 KiB tmpfs needs root (CI here runs as root)')
-    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=16k', 'tmpfs', str(path)],
-                             capture_output=True, text=True, timeout=30)
-    if mounted.returncode != 0:
-        pytest.skip(f'mount is not permitted here: {mounted.stderr.strip()}')
-    try:
+    with tmpfs(tmp_path / 'disk', 'size=16k') as path:
         yield path
-    finally:
-        if subprocess.run(['umount', str(path)], timeout=30).returncode != 0:
-            subprocess.run(['umount', '-l', str(path)], check=True, timeout=30)  # (busy)
 
 
 def run_scenario(*args: str) -> subprocess.CompletedProcess:

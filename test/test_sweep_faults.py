@@ -1,6 +1,5 @@
 """sweep: outputs checked before any run, kept on a late failure; huge grids refused unmade."""
 
-import contextlib
 import csv
 import json
 from pathlib import Path
@@ -9,6 +8,7 @@ import subprocess
 import sys
 
 from direct_str_ros.tools import sweep
+from helpers import tmpfs
 import numpy as np
 import pytest
 
@@ -45,20 +45,6 @@ def test_an_output_dir_that_is_a_file_is_refused_in_one_line(tmp_path, capsys):
         f'sweep: error: --output-dir {tmp_path / "out"}: not a directory']
 
 
-@contextlib.contextmanager
-def small_tmpfs(directory: Path, kib: int):
-    """Mount a tmpfs of ``kib`` KiB at ``directory`` for the block (skip if not allowed)."""
-    directory.mkdir()
-    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={kib}k', 'tmpfs',
-                              str(directory)], capture_output=True, text=True, timeout=30)
-    if mounted.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs (root needed): {mounted.stderr.strip()}')
-    try:
-        yield directory
-    finally:
-        subprocess.run(['umount', str(directory)], check=True, timeout=30)
-
-
 def test_on_a_full_disk_the_csv_is_kept_whole_and_the_failure_is_one_line(tmp_path):
     reference = tmp_path / 'reference'
     assert sweep.main(SMALL + ['--output-dir', str(reference), '--quiet']) == 0
@@ -68,7 +54,7 @@ def test_on_a_full_disk_the_csv_is_kept_whole_and_the_failure_is_one_line(tmp_pa
     # 16 KiB, four pages: the figure of an earlier sweep, the CSV and the JSON take a page
     # each, the new figure needs more than the one left
     assert csv_size <= 4096 and json_size <= 4096 and png_size > 4096
-    with small_tmpfs(tmp_path / 'full', 16) as full:
+    with tmpfs(tmp_path / 'full', 'size=16k') as full:
         (full / 'sweep.png').write_bytes(b'an earlier figure')
         result = subprocess.run([SWEEP, *SMALL, '--output-dir', str(full), '--quiet'],
                                 capture_output=True, text=True, timeout=300)
@@ -86,7 +72,7 @@ def test_on_a_full_disk_the_csv_is_kept_whole_and_the_failure_is_one_line(tmp_pa
 
 
 def test_a_full_disk_found_before_the_runs_is_refused(tmp_path):
-    with small_tmpfs(tmp_path / 'full', 4) as full:
+    with tmpfs(tmp_path / 'full', 'size=4k') as full:
         (full / 'filler').write_bytes(b'x' * 4096)
         result = subprocess.run([SWEEP, *SMALL, '--output-dir', str(full)],
                                 capture_output=True, text=True, timeout=300)
