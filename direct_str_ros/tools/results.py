@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.offline.sampled_loop import COLUMNS
+from direct_str_ros.tools.output_files import partial_path
 import numpy as np
 
 #: A plant output, control or gain beyond this magnitude (or not finite) means divergence.
@@ -168,7 +169,7 @@ class ResultsStream:
 
     def __init__(self, path: Path, rms_from: float) -> None:
         self.path = Path(path)
-        self.partial = self.path.with_name(self.path.name + '.partial')
+        self.partial = partial_path(self.path)
         self._file = open(self.partial, 'w', newline='', encoding='utf-8')
         self._writer = csv.writer(self._file, lineterminator='\n')
         #: why the file could not be written (then removed), None while it could

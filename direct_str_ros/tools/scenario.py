@@ -45,6 +45,7 @@ from direct_str_ros.offline.sampled_loop import COLUMNS
 from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.domain import NoFreeDomain, take_free_domain
+from direct_str_ros.tools.output_files import directory_problem, write_atomically
 from direct_str_ros.tools.params_file import (
     check_parameter_file, node_parameters, ParametersFileError, WILDCARD)
 from direct_str_ros.tools.results import plot, ResultsStream, ROW_TOPICS, RowAssembler
@@ -553,15 +554,9 @@ def prepare_outputs(directory: Path, plot_wanted: bool) -> dict[str, Path]:
     :return: the paths of results.csv, results.png and summary.json
     :raises ScenarioError: naming the path and the problem
     """
-    if directory.exists() and not directory.is_dir():
-        raise ScenarioError(f'--output-dir {directory}: not a directory')
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ScenarioError(f'--output-dir {directory}: cannot create it: '
-                            f'{error.strerror}') from None
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise ScenarioError(f'--output-dir {directory}: not writable')
+    problem = directory_problem(directory)
+    if problem is not None:
+        raise ScenarioError(problem)
     paths = {name: directory / name for name in ('results.csv', 'results.png', 'summary.json')}
     for path in paths.values():
         if path.is_dir():
@@ -591,23 +586,6 @@ def ros_arguments(words: Sequence[str]) -> list[str]:
     return found
 
 
-def _write_file(path: Path, write: Callable[[Path], None]) -> None:
-    """
-    Write a file as ``NAME.partial``, then rename it: ``path`` is whole or not there.
-
-    :param path: the file
-    :param write: writes the content to the path it is given
-    :raises OSError: naming ``path``, if it cannot be written (nothing is left of it)
-    """
-    partial = path.with_name(path.name + '.partial')
-    try:
-        write(partial)
-        os.replace(partial, path)
-    except OSError as error:
-        partial.unlink(missing_ok=True)
-        raise OSError(error.errno, error.strerror, str(path)) from None
-
-
 def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRun],
                    paths: dict[str, dict[str, Path]], options: argparse.Namespace,
                    rate: float, written: list[Path]) -> None:
@@ -618,7 +596,7 @@ def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRu
         written.append(files['results.csv'])
         run = runs[namespace]
         summary = summarize(stream.summary(), run.parameters, run.wall_seconds)
-        _write_file(files['summary.json'], lambda path: path.write_text(
+        write_atomically(files['summary.json'], lambda path: path.write_text(
             json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8'))
         written.append(files['summary.json'])
         if namespace != '/':
@@ -626,7 +604,7 @@ def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRu
         print(report(summary), flush=True)
         if not options.no_plot:
             where = '' if namespace == '/' else f', loop {namespace}'
-            _write_file(files['results.png'], functools.partial(
+            write_atomically(files['results.png'], functools.partial(
                 plot, columns=stream.plot_columns(),
                 title=f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz{where}): '
                       'no estimates of a or b', diverged_at=summary['diverged_at']))

@@ -40,6 +40,7 @@ from direct_str_ros.offline import compiled_loop
 from direct_str_ros.offline.sampled_loop import (
     NODE_CONFIGS, offline_parameters, Scenario, scenario_from_parameters, simulate)
 from direct_str_ros.tools.command_line import real, whole
+from direct_str_ros.tools.output_files import directory_problem, partial_path, write_atomically
 from direct_str_ros.tools.params_file import ParametersFileError
 from direct_str_ros.tools.results import summarize_columns
 import numpy as np
@@ -445,11 +446,6 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def _partial(path: Path) -> Path:
-    """Return the file an output is written to before it is renamed to ``path``."""
-    return path.with_name(path.name + '.partial')
-
-
 def prepare_outputs(directory: Path, names: Sequence[str]) -> dict[str, Path]:
     """
     Check, before the first run, that every output can be written.
@@ -463,18 +459,12 @@ def prepare_outputs(directory: Path, names: Sequence[str]) -> dict[str, Path]:
     :return: the path of each name
     :raises SweepError: naming the path and the problem
     """
-    if directory.exists() and not directory.is_dir():
-        raise SweepError(f'--output-dir {directory}: not a directory')
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise SweepError(f'--output-dir {directory}: cannot create it: {_reason(error)}') \
-            from None
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise SweepError(f'--output-dir {directory}: not writable')
+    problem = directory_problem(directory)
+    if problem is not None:
+        raise SweepError(problem)
     paths = {name: directory / name for name in names}
     for path in paths.values():
-        partial = _partial(path)
+        partial = partial_path(path)
         for target in (path, partial):
             if target.is_dir():
                 raise SweepError(f'{target} is a directory: cannot write the result there')
@@ -493,28 +483,6 @@ def prepare_outputs(directory: Path, names: Sequence[str]) -> dict[str, Path]:
 def _reason(error: OSError) -> str:
     """Return an OSError's number and reason without its file name (often the partial)."""
     return f'[Errno {error.errno}] {error.strerror}' if error.strerror else str(error)
-
-
-def write_atomically(path: Path, write: Callable[[Path], Optional[bool]]) -> bool:
-    """
-    Write a file as ``NAME.partial`` and rename it: ``path`` is whole or not there.
-
-    :param path: the file
-    :param write: writes the file at the path it is given; returns False if there is
-        nothing to write
-    :return: False if there was nothing to write
-    :raises OSError: as writing or renaming raised it, the partial file removed
-    """
-    partial = _partial(path)
-    try:
-        if write(partial) is False:
-            return False
-        os.replace(partial, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            partial.unlink(missing_ok=True)
-        raise
-    return True
 
 
 def write_results(path: Path, axes: Sequence[Axis], points: Sequence[tuple],

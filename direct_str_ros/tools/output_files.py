@@ -1,0 +1,69 @@
+"""
+Result files written whole or not at all, and output directories checked before a run.
+
+Every result a tool writes (``run_scenario``'s CSV, summary and figure, ``sweep``'s CSV,
+JSON and heat map) goes to ``NAME.partial`` first and is renamed when complete, so a full disk
+or a crash leaves the file whole or not there, never half of it. The output directory is
+checked before any run, so that a run is not computed only to be lost.
+"""
+
+import contextlib
+import os
+from pathlib import Path
+from typing import Callable, Optional
+
+
+def partial_path(path: Path) -> Path:
+    """
+    Return the file a result is written to before it is renamed to ``path``.
+
+    :param path: the result
+    :return: ``path`` + ``.partial``
+    """
+    return path.with_name(path.name + '.partial')
+
+
+def directory_problem(directory: Path) -> Optional[str]:
+    """
+    Create the output directory if needed; say why results cannot go there, if they cannot.
+
+    :param directory: the output directory
+    :return: a one-line reason naming ``--output-dir``, or None if it is usable
+    """
+    if directory.exists() and not directory.is_dir():
+        return f'--output-dir {directory}: not a directory'
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return f'--output-dir {directory}: cannot create it: {error.strerror}'
+    if not os.access(directory, os.W_OK | os.X_OK):
+        return f'--output-dir {directory}: not writable'
+    return None
+
+
+def write_atomically(path: Path, write: Callable[[Path], Optional[bool]]) -> bool:
+    """
+    Write a file as ``NAME.partial`` and rename it: ``path`` is whole or not there.
+
+    :param path: the file
+    :param write: writes the file at the path it is given; may return False when there is
+        nothing to write (then nothing is renamed)
+    :return: False if there was nothing to write
+    :raises OSError: naming ``path``, if it cannot be written (the partial file removed)
+    """
+    partial = partial_path(path)
+    try:
+        if write(partial) is False:
+            return False
+        os.replace(partial, path)
+    except OSError as error:
+        with contextlib.suppress(OSError):
+            partial.unlink(missing_ok=True)
+        if error.errno is None:
+            raise
+        raise OSError(error.errno, error.strerror, str(path)) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            partial.unlink(missing_ok=True)
+        raise
+    return True
