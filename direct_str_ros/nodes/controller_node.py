@@ -468,6 +468,13 @@ class ControllerNode(SampledNode, LifecycleNode):
             hint = 'try again once the transition is done'
         return f'refused: the controller is {state} ({hint})'
 
+    def _refused(self, response: Any) -> bool:
+        """Answer ``success: false`` with the reason if no service may act now; say if so."""
+        refusal = self._refusal()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+        return refusal is not None
+
     def _refuse_when_finalized(self, parameters: list) -> SetParametersResult:
         if self.lifecycle_state == 'finalized':
             return SetParametersResult(successful=False, reason=(
@@ -476,9 +483,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         return SetParametersResult(successful=True)
 
     def _reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        refusal = self._refusal()
-        if refusal is not None:
-            response.success, response.message = False, refusal
+        if self._refused(response):
             return response
         self._controller.reset()
         self._resume_pending = False  # the operator's reset wins over the stored gains
@@ -490,9 +495,7 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def _set_adaptation(self, request: SetBool.Request,
                         response: SetBool.Response) -> SetBool.Response:
-        refusal = self._refusal()
-        if refusal is not None:
-            response.success, response.message = False, refusal
+        if self._refused(response):
             return response
         self._adapt = bool(request.data)
         gain_y, gain_r = self._controller.gains
@@ -504,9 +507,7 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def _save_gains(self, request: Trigger.Request,
                     response: Trigger.Response) -> Trigger.Response:
-        refusal = self._refusal()
-        if refusal is not None:
-            response.success, response.message = False, refusal
+        if self._refused(response):
             return response
         if self._store_path is None:
             response.success, response.message = False, 'no gain_store is set'
