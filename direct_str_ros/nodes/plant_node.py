@@ -14,7 +14,9 @@ agree the new schedule applies (at start they must agree).
 import sys
 from typing import Any, Optional, Sequence, Union
 
-from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig, ScheduleLengthError
+from direct_str_ros.core.plant import (
+    FirstOrderPlant, MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, PlantConfig,
+    ScheduleLengthError)
 from direct_str_ros.nodes.diagnostics import ERROR, WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameters import describe
@@ -47,9 +49,11 @@ class PlantNode(SampledNode):
             constraints='finite and nonzero, same length as schedule_times'))
         self.declare_parameter('actuator_natural_frequency', 0.0, describe(
             'Unmodelled second-order actuator between u and the plant (unit DC gain), '
-            'natural frequency in rad/s; 0: none.', constraints='finite, 0 <= it <= 1e12'))
+            'natural frequency in rad/s; 0: none.',
+            constraints=f'finite, 0 <= it <= {MAX_ACTUATOR_FREQUENCY:g}'))
         self.declare_parameter('actuator_damping_ratio', 1.0, describe(
-            "The actuator's damping ratio.", constraints='finite, 0 < it <= 1e6'))
+            "The actuator's damping ratio.",
+            constraints=f'finite, 0 < it <= {MAX_ACTUATOR_DAMPING:g}'))
         self.declare_parameter('output_disturbance_amplitude', 0.0, describe(
             'Amplitude of a sinusoidal disturbance added to the published output.',
             constraints='finite'))
