@@ -270,6 +270,18 @@ def test_the_lockstep_clock_warns_when_a_params_file_overrides_a_command_line_va
     assert stop([clock]) == [0]
 
 
+def test_every_node_warns_when_a_params_file_overrides_a_command_line_value(
+        processes, tmp_path):
+    # the same rcl precedence trap in a node of the loop: the check is in the shared runner
+    params = tmp_path / 'p.yaml'
+    params.write_text('plant:\n  ros__parameters:\n    rate_hz: 500.0\n')
+    plant = start_node('plant', '-p', 'rate_hz:=250.0', '--params-file', str(params))
+    processes.append(plant)
+    lines = read_until(plant.stdout, lambda line: 'rate_hz:=250.0' in line, timeout=60.0)
+    assert 'WARN' in lines[-1] and 'rate_hz = 500.0 is in force' in lines[-1], lines
+    assert stop([plant]) == [0]
+
+
 def test_the_lockstep_clock_says_nothing_when_the_command_line_value_is_in_force(
         processes, tmp_path):
     params = tmp_path / 'p.yaml'

@@ -19,6 +19,7 @@ import sys
 from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.nodes.parameters import command_line_parameters, warn_overridden
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
@@ -172,6 +173,7 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
     code = 0
     try:
         node = node_class(context=context)
+        warn_overridden(node, command_line_parameters(argv[1:], node.get_name()))
         executor = create_executor(options.executor, context)
         executor.add_node(node)
         spin(executor, context, node.progress_future,

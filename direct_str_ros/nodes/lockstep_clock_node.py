@@ -25,7 +25,7 @@ written (a full disk) stops the run, is removed, and makes the executable exit w
 from collections import deque
 import sys
 import time
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
@@ -41,7 +41,6 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
-import yaml
 
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick.
 DEFAULT_SYNC_TOPICS = ('reference', 'model_output', 'plant_output', 'control')
@@ -290,32 +289,6 @@ class LockstepClock(Node):
         except OSError as error:
             self._write_failed(error)
 
-    def warn_overridden(self, given: dict[str, str]) -> None:
-        """
-        Warn about each ``-p name:=value`` of the command line that is not in force.
-
-        rcl applies its arguments in order: a ``--params-file`` after ``-p`` overrides it
-        (with a section for this node or ``/**``), silently.
-
-        :param given: the ``-p`` values, as text, by parameter name (see
-            :func:`command_line_parameters`)
-        """
-        for name, text in given.items():
-            if not text or not self.has_parameter(name):
-                continue
-            try:
-                wanted = yaml.safe_load(text)
-            except yaml.YAMLError:
-                continue
-            value = self.get_parameter(name).value
-            if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
-                value = list(value)
-            if value != wanted:
-                self.get_logger().warning(
-                    f'-p {name}:={text} is not in force: {name} = {value!r} is in force, '
-                    'from a later argument (rcl applies them in order: a --params-file '
-                    'after -p overrides it; give -p after --params-file)')
-
     def destroy_node(self) -> None:
         """Close the results file, then destroy the node."""
         self.finish_results()
@@ -467,31 +440,6 @@ class LockstepClock(Node):
             successful=False, reason=f'{names}: the lockstep clock is configured at start only')
 
 
-def command_line_parameters(words: Sequence[str],
-                            node: str = 'lockstep_clock') -> dict[str, str]:
-    """
-    Return the ``-p name:=value`` (``--param``) values of a command line's ROS arguments.
-
-    :param words: the command line's words
-    :param node: the node's name: ``-p other_node:name:=value`` is for another node
-    :return: the values as given (text), by parameter name; a later one replaces an earlier
-    """
-    values: dict[str, str] = {}
-    ros = False
-    words = iter(words)
-    for word in words:
-        if word == '--ros-args':
-            ros = True
-        elif word == '--':
-            ros = False
-        elif ros and word in ('-p', '--param'):
-            target, _, value = next(words, '').partition(':=')
-            prefix, _, name = target.rpartition(':')
-            if name and (not prefix or prefix.split('/')[-1] == node):
-                values[name] = value
-    return values
-
-
 def main(args: Optional[list[str]] = None) -> int:
     """
     Run the lockstep clock until its duration is over (or forever with duration 0).
@@ -500,19 +448,12 @@ def main(args: Optional[list[str]] = None) -> int:
     :return: the exit code: 0, 1 if the run failed, 2 for an invalid parameter, 3 if
         ``results_file`` could not be written
     """
-    given = command_line_parameters(sys.argv[1:] if args is None else args)
-
-    def build(**kwargs: Any) -> LockstepClock:
-        clock = LockstepClock(**kwargs)
-        clock.warn_overridden(given)
-        return clock
-
     def outcome(clock: LockstepClock) -> int:
         if clock.write_error is not None:
             return WRITE_FAILED
         return FAILED if clock.failure is not None else 0
 
-    return run_node(build, args, until=lambda clock: clock.done, outcome=outcome)
+    return run_node(LockstepClock, args, until=lambda clock: clock.done, outcome=outcome)
 
 
 if __name__ == '__main__':

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
@@ -22,6 +22,7 @@ from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+import yaml
 
 
 def describe(description: str, *, read_only: bool = False, constraints: str = '',
@@ -223,3 +224,66 @@ def watch_parameters(node: Node, check: Callable[[dict[str, Any], dict[str, Any]
 
     node.add_on_set_parameters_callback(validate)
     node.add_post_set_parameters_callback(apply)
+
+
+def ros_arguments(words: Sequence[str]) -> list[str]:
+    """
+    Return the ROS arguments of a command line (after ``--ros-args``, up to ``--``).
+
+    :param words: the command line's words
+    :return: the ROS arguments, without the ``--ros-args`` and ``--`` markers
+    """
+    found, ros = [], False
+    for word in words:
+        if word in ('--ros-args', '--'):
+            ros = word == '--ros-args'
+        elif ros:
+            found.append(word)
+    return found
+
+
+def command_line_parameters(words: Sequence[str], node: str) -> dict[str, str]:
+    """
+    Return the ``-p name:=value`` (``--param``) values of a command line's ROS arguments.
+
+    :param words: the command line's words
+    :param node: the node's name: ``-p other_node:name:=value`` is for another node
+    :return: the values as given (text), by parameter name; a later one replaces an earlier
+    """
+    values: dict[str, str] = {}
+    arguments = iter(ros_arguments(words))
+    for word in arguments:
+        if word in ('-p', '--param'):
+            target, _, value = next(arguments, '').partition(':=')
+            prefix, _, name = target.rpartition(':')
+            if name and (not prefix or prefix.split('/')[-1] == node):
+                values[name] = value
+    return values
+
+
+def warn_overridden(node: Node, given: dict[str, str]) -> None:
+    """
+    Warn about each ``-p name:=value`` of the command line that is not in force.
+
+    rcl applies its arguments in order: a ``--params-file`` after ``-p`` overrides it (with a
+    section for this node or ``/**``), silently.
+
+    :param node: the node, its parameters declared
+    :param given: the ``-p`` values, as text, by parameter name (see
+        :func:`command_line_parameters`)
+    """
+    for name, text in given.items():
+        if not text or not node.has_parameter(name):
+            continue
+        try:
+            wanted = yaml.safe_load(text)
+        except yaml.YAMLError:
+            continue
+        value = node.get_parameter(name).value
+        if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+            value = list(value)
+        if value != wanted:
+            node.get_logger().warning(
+                f'-p {name}:={text} is not in force: {name} = {value!r} is in force, from a '
+                'later argument (rcl applies them in order: a --params-file after -p '
+                'overrides it; give -p after --params-file)')

@@ -38,6 +38,7 @@ from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.executors import (
     close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts, spin)
 from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
+from direct_str_ros.nodes.parameters import ros_arguments
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
@@ -568,22 +569,6 @@ def prepare_outputs(directory: Path, plot_wanted: bool) -> dict[str, Path]:
         print(f'[run_scenario] removed {paths["results.png"]} of an earlier run (--no-plot)',
               file=sys.stderr)
     return paths
-
-
-def ros_arguments(words: Sequence[str]) -> list[str]:
-    """
-    Return the ROS arguments of a command line (after ``--ros-args``, up to ``--``).
-
-    :param words: the command line's words
-    :return: the ROS arguments, without the ``--ros-args`` and ``--`` markers
-    """
-    found, ros = [], False
-    for word in words:
-        if word in ('--ros-args', '--'):
-            ros = word == '--ros-args'
-        elif ros:
-            found.append(word)
-    return found
 
 
 def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRun],
