@@ -16,6 +16,7 @@ import subprocess
 import sys
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.nodes.qos import WALL_SUBSCRIPTION_QOS
 from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, simulate
 from direct_str_ros.tools.processes import read_until, start_node, stop
@@ -26,6 +27,7 @@ from helpers import spin_until, tmpfs
 import numpy as np
 import pytest
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
@@ -128,6 +130,23 @@ def test_an_outsiders_clock_in_its_domain_stops_run_scenario_at_once_and_keeps_i
     assert 'Traceback' not in output and 'stalled' not in output, output
     assert not (out / 'results.csv').exists() and not (out / 'summary.json').exists()
     assert_undisturbed_prefix(partial, tmp_path, rows_at_least=20)
+
+
+def test_an_intruder_the_graph_cannot_name_yet_is_waited_for_then_named(ros):
+    # DDS may announce the intruder's publisher before its node's name: rmw then calls it
+    # _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_, which must not be taken for a name
+    clock = ros.node(LockstepClock(context=ros.context, parameter_overrides=[
+        Parameter('rate_hz', value=100.0), Parameter('duration', value=100.0)]))
+    graph = ['_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_']
+    clock.clock_publishers = lambda: list(graph)
+    foreign = Clock()
+    foreign.clock.sec = 1000
+    clock._watch_clock(foreign)
+    assert clock.failure is None  # still waiting for the name (within NAMING_GRACE)
+    graph[:] = ['/clock_intruder']
+    clock._stop_intrusion()  # what the retry timer calls next
+    assert clock.failure is not None and '/clock_intruder' in clock.failure
+    assert '_NODE_NAME_UNKNOWN_' not in clock.failure
 
 
 def test_a_clock_publisher_that_publishes_nothing_does_not_stop_the_run(ros, tmp_path):

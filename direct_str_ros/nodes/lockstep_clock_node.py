@@ -55,6 +55,8 @@ WRITE_FAILED = 3
 #: Wall seconds a foreign time on /clock may wait for its publisher to appear in the ROS
 #: graph (discovery is asynchronous) before the run stops without the name.
 NAMING_GRACE = 2.0
+#: What rmw calls a node whose name discovery has not delivered yet.
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: How the clock listens on /clock: best effort matches every publisher.
 WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
@@ -333,9 +335,14 @@ class LockstepClock(Node):
         """Stop the intruded run once the graph names the other publisher (or after grace)."""
         detected, now_ns = self._intrusion
         others = self.clock_publishers()
-        if not others and time.monotonic() - detected < NAMING_GRACE:
+        # DDS can announce a publisher before the participant's node names arrive: rmw then
+        # names it _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_, which names nobody
+        named = [name for name in others if UNKNOWN_NODE not in name]
+        if not named and time.monotonic() - detected < NAMING_GRACE:
             return
-        names = ', '.join(others) if others else 'no other publisher in the ROS graph'
+        names = ', '.join(named) if named else \
+            'a publisher whose node name discovery has not delivered' if others else \
+            'no other publisher in the ROS graph'
         self._fail(f'lockstep run stopped at t = {self.time:g} s: /clock carried t = '
                    f'{seconds(now_ns):g} s, a time the lockstep clock did not publish; other '
                    f'publishers on /clock: {names}. Only the lockstep clock may publish /clock '
