@@ -82,13 +82,18 @@ def check_readable_bag(directory: Path, messages: int) -> list:
     return decoded
 
 
+def run_scenario_with_bag(duration: float, out: Path, bag: Path) -> subprocess.CompletedProcess:
+    """Run the real run_scenario with ``--bag`` as a user would; return what it did."""
+    return subprocess.run(
+        [str(BIN / 'run_scenario'), '--duration', f'{duration:g}', '--output-dir', str(out),
+         '--quiet', '--no-plot', '--bag', str(bag)],
+        capture_output=True, text=True, timeout=240)
+
+
 def test_run_scenario_refuses_a_bag_on_a_read_only_filesystem(tmp_path):
     with tmpfs(tmp_path / 'ro', 'ro,size=64k') as read_only:
         out = tmp_path / 'out'
-        done = subprocess.run(
-            [str(BIN / 'run_scenario'), '--duration', '0.5', '--output-dir', str(out),
-             '--quiet', '--no-plot', '--bag', str(read_only / 'bag')],
-            capture_output=True, text=True, timeout=120)
+        done = run_scenario_with_bag(0.5, out, read_only / 'bag')
         assert done.returncode == 2, done.stderr
         line = one_error_line(done.stderr, f'run_scenario: error: --bag {read_only / "bag"}: ')
         assert 'Read-only file system' in line
@@ -102,10 +107,7 @@ def test_run_scenario_refuses_a_bag_on_a_read_only_filesystem(tmp_path):
 def test_run_scenario_on_a_disk_that_fills_under_its_bag_stops_in_one_line(tmp_path):
     with tmpfs(tmp_path / 'small', 'size=1m') as small:
         out = tmp_path / 'out'
-        done = subprocess.run(
-            [str(BIN / 'run_scenario'), '--duration', '60', '--output-dir', str(out),
-             '--quiet', '--no-plot', '--bag', str(small / 'bag')],
-            capture_output=True, text=True, timeout=240)
+        done = run_scenario_with_bag(60.0, out, small / 'bag')
         assert done.returncode == 3, done.stderr
         # the nodes log their lifecycle at INFO; nothing else may come but the one line
         errors = [line for line in done.stderr.splitlines() if not line.startswith('[INFO]')]
