@@ -277,28 +277,20 @@ def test_run_scenario_counts_no_lost_measurements_in_a_diverged_run(tmp_path):
 
 # -- a -p value that is not in force -------------------------------------------------------
 
-def test_the_lockstep_clock_warns_when_a_params_file_overrides_a_command_line_value(
-        processes, tmp_path):
+@pytest.mark.parametrize('node, name, in_file, given', [
+    ('lockstep_clock', 'duration', '40.0', '8.0'),
+    ('plant', 'rate_hz', '500.0', '250.0'),  # every node: the check is in the shared runner
+])
+def test_a_node_warns_when_a_params_file_overrides_a_command_line_value(
+        processes, tmp_path, node, name, in_file, given):
     params = tmp_path / 'p.yaml'
-    params.write_text('lockstep_clock:\n  ros__parameters:\n    duration: 40.0\n')
+    params.write_text(f'{node}:\n  ros__parameters:\n    {name}: {in_file}\n')
     # rcl applies its arguments in order: the file after -p overrides it
-    clock = start_node('lockstep_clock', '-p', 'duration:=8.0', '--params-file', str(params))
-    processes.append(clock)
-    lines = read_until(clock.stdout, lambda line: 'duration:=8.0' in line, timeout=60.0)
-    assert 'WARN' in lines[-1] and 'duration = 40.0 is in force' in lines[-1], lines
-    assert stop([clock]) == [0]
-
-
-def test_every_node_warns_when_a_params_file_overrides_a_command_line_value(
-        processes, tmp_path):
-    # the same rcl precedence trap in a node of the loop: the check is in the shared runner
-    params = tmp_path / 'p.yaml'
-    params.write_text('plant:\n  ros__parameters:\n    rate_hz: 500.0\n')
-    plant = start_node('plant', '-p', 'rate_hz:=250.0', '--params-file', str(params))
-    processes.append(plant)
-    lines = read_until(plant.stdout, lambda line: 'rate_hz:=250.0' in line, timeout=60.0)
-    assert 'WARN' in lines[-1] and 'rate_hz = 500.0 is in force' in lines[-1], lines
-    assert stop([plant]) == [0]
+    started = start_node(node, '-p', f'{name}:={given}', '--params-file', str(params))
+    processes.append(started)
+    lines = read_until(started.stdout, lambda line: f'{name}:={given}' in line, timeout=60.0)
+    assert 'WARN' in lines[-1] and f'{name} = {in_file} is in force' in lines[-1], lines
+    assert stop([started]) == [0]
 
 
 def test_the_lockstep_clock_says_nothing_when_the_command_line_value_is_in_force(
