@@ -3,7 +3,7 @@
 import math
 
 from direct_str_ros.core.plant import (
-    advance_with_actuator, FirstOrderPlant, measurement_noise, plant_memo, PlantConfig,
+    advance_with_actuator, Plant, measurement_noise, plant_memo, PlantConfig,
     zoh_matrices)
 from direct_str_ros.core.validation import ParameterError
 import numpy as np
@@ -24,7 +24,7 @@ def test_defaults_are_the_lessons_plant():
 
 
 def test_sampled_plant_with_held_input_is_exact():
-    plant = FirstOrderPlant(PlantConfig(initial_output=0.3, schedule_times=[0.0],
+    plant = Plant(PlantConfig(initial_output=0.3, schedule_times=[0.0],
                                         schedule_a=[-0.6], schedule_b=[1.2]))
     h = 0.002
     for k in range(1, 2501):
@@ -35,14 +35,14 @@ def test_sampled_plant_with_held_input_is_exact():
 def test_change_inside_a_step_is_split_exactly():
     config = PlantConfig(initial_output=1.0, schedule_times=[0.0, 0.25],
                          schedule_a=[-0.6, -1.0], schedule_b=[1.2, 0.8])
-    plant = FirstOrderPlant(config)
+    plant = Plant(config)
     y = plant.advance(0.5, 0.0, 1.0)
     expected = analytic(-1.0, 0.8, analytic(-0.6, 1.2, 1.0, 0.5, 0.25), 0.5, 0.75)
     assert y == pytest.approx(expected, rel=1e-13)
 
 
 def test_output_is_the_only_state_and_reset_restores_it():
-    plant = FirstOrderPlant(PlantConfig(initial_output=0.25))
+    plant = Plant(PlantConfig(initial_output=0.25))
     plant.advance(1.0, 0.0, 0.5)
     assert plant.output != 0.25
     plant.reset()
@@ -51,7 +51,7 @@ def test_output_is_the_only_state_and_reset_restores_it():
 
 def test_interval_ending_before_it_starts_is_refused():
     with pytest.raises(ValueError, match='before its start'):
-        FirstOrderPlant(PlantConfig()).advance(0.0, 1.0, 0.5)
+        Plant(PlantConfig()).advance(0.0, 1.0, 0.5)
 
 
 @pytest.mark.parametrize('kwargs, name, rule', [
@@ -103,7 +103,7 @@ def test_actuator_dynamics_are_discretized_exactly(wn, zeta):
 
 
 def test_actuator_has_unit_dc_gain_so_the_plant_settles_where_it_would_without():
-    plant = FirstOrderPlant(PlantConfig(schedule_times=[0.0], schedule_a=[-1.0],
+    plant = Plant(PlantConfig(schedule_times=[0.0], schedule_a=[-1.0],
                                         schedule_b=[2.0], actuator_natural_frequency=10.0))
     plant.advance(1.0, 0.0, 30.0)
     assert plant.output == pytest.approx(2.0, rel=1e-9)  # -b/a * u
@@ -112,7 +112,7 @@ def test_actuator_has_unit_dc_gain_so_the_plant_settles_where_it_would_without()
 def test_measurement_disturbance_and_noise_are_added_to_the_published_output_only():
     config = PlantConfig(output_disturbance_amplitude=0.5, output_disturbance_frequency=2.0,
                          output_noise_stddev=0.1, noise_seed=7)
-    plant = FirstOrderPlant(config)
+    plant = Plant(config)
     plant.advance(1.0, 0.0, 0.1)
     true = plant.output
     assert plant.measured(0.1, 3) == true + 0.5 * math.sin(0.2) + 0.1 * measurement_noise(7, 3)
@@ -127,8 +127,8 @@ def test_noise_is_a_reproducible_standard_normal_sequence():
 
 
 def test_input_disturbance_is_added_to_the_control():
-    with_offset = FirstOrderPlant(PlantConfig(input_disturbance=0.25))
-    plain = FirstOrderPlant(PlantConfig())
+    with_offset = Plant(PlantConfig(input_disturbance=0.25))
+    plain = Plant(PlantConfig())
     assert with_offset.advance(1.0, 0.0, 0.5) == plain.advance(1.25, 0.0, 0.5)
 
 
@@ -136,7 +136,7 @@ def test_the_plants_memo_of_actuator_steps_changes_no_bit():
     config = PlantConfig(schedule_times=[0.0, 0.0105], schedule_a=[-1.0, -2.0],
                          schedule_b=[2.0, 1.0], actuator_natural_frequency=15.0,
                          input_disturbance=0.1)
-    plant, state = FirstOrderPlant(config), np.zeros(3)
+    plant, state = Plant(config), np.zeros(3)
     for k in range(20):  # the schedule changes inside the sixth step
         t0, t1 = k * 0.002, (k + 1) * 0.002
         u = math.sin(k)
@@ -148,14 +148,14 @@ def test_the_plants_memo_of_actuator_steps_changes_no_bit():
 
 
 def test_the_channel_delays_by_whole_ticks_and_loses_samples_reproducibly():
-    delayed = FirstOrderPlant(PlantConfig(measurement_delay=3))
+    delayed = Plant(PlantConfig(measurement_delay=3))
     published = [delayed.channel(float(k), k) for k in range(1, 9)]
     assert published == [0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
-    lossy = FirstOrderPlant(PlantConfig(measurement_dropout=0.3, noise_seed=5))
+    lossy = Plant(PlantConfig(measurement_dropout=0.3, noise_seed=5))
     published = [lossy.channel(1.0, k) for k in range(1, 10001)]
     lost = sum(math.isnan(value) for value in published)
     assert 2800 < lost < 3200
-    again = FirstOrderPlant(PlantConfig(measurement_dropout=0.3, noise_seed=5))
+    again = Plant(PlantConfig(measurement_dropout=0.3, noise_seed=5))
     assert [math.isnan(again.channel(1.0, k)) for k in range(1, 10001)] == \
         [math.isnan(value) for value in published]
 

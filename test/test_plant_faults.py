@@ -11,7 +11,7 @@ from decimal import Decimal, localcontext
 import itertools
 import math
 
-from direct_str_ros.core.plant import FirstOrderPlant, PlantConfig, zoh_matrices
+from direct_str_ros.core.plant import Plant, PlantConfig, zoh_matrices
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.offline import compiled_loop
@@ -179,7 +179,7 @@ def test_2_the_compiled_loop_takes_the_same_steps_with_a_fast_actuator():
 
 def test_3_a_new_delay_publishes_the_true_past_measurements():
     config = PlantConfig(initial_output=-1.0)
-    plant = FirstOrderPlant(config)
+    plant = Plant(config)
     published = [plant.channel(float(k), k) for k in range(1, 11)]  # no delay: 1 to 10
     plant.reconfigure(PlantConfig(initial_output=-1.0, measurement_delay=4))
     published += [plant.channel(float(k), k) for k in range(11, 15)]

@@ -290,7 +290,8 @@ def test_a_node_warns_when_a_params_file_overrides_a_command_line_value(
     processes.append(started)
     lines = read_until(started.stdout, lambda line: f'{name}:={given}' in line, timeout=60.0)
     assert 'WARN' in lines[-1] and f'{name} = {in_file} is in force' in lines[-1], lines
-    assert stop([started]) == [0]
+    codes = stop([started])
+    assert codes == [0], (codes, lines, started.stdout.read())  # what it said on the way out
 
 
 def test_the_lockstep_clock_says_nothing_when_the_command_line_value_is_in_force(

@@ -1,41 +1,31 @@
 """
-The simulated uncertain plant ``dy/dt = a*y + b*u`` with piecewise-constant ``a`` and ``b``.
+The simulated uncertain plant: a strictly proper linear plant of any order, scheduled.
 
-The plant is the only place where ``a`` and ``b`` exist. Its input ``u`` is held over each
-sample (zero-order hold) and its output is advanced with the exact discretization, split at
-every schedule breakpoint inside the step (:func:`advance_output`), so the simulation is
-exact for any sample rate.
+The plant is the only place where its coefficients exist. Per schedule interval it is the
+first-order ``dy/dt = a*y + b*u`` (the lesson's, with ``schedule_a``/``schedule_b``) or a
+transfer function of order ``n`` (``schedule_numerators``/``schedule_denominators``, see
+:mod:`~direct_str_ros.core.transfer_function`), realized in the observer canonical form so
+that ``y = x_1`` stays continuous across a schedule change. Its input ``u`` is held over
+each sample (zero-order hold) and its state is advanced with the exact discretization, split
+at every schedule breakpoint inside the step, so the simulation is exact for any sample
+rate: the first-order plant by its scalar exponential (:func:`advance_output`), with an
+actuator by its exact block-triangular step (:func:`zoh_matrices`), any other order (with
+the actuator in series, if any) by the table of exact steps of
+:mod:`~direct_str_ros.core.exact_steps`.
 """
 
 from dataclasses import dataclass
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
+from direct_str_ros.core.exact_steps import advance_state, empty_table, ExactSteps, schedule_index
 from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
+from direct_str_ros.core.transfer_function import (
+    first_order, realization, series, TransferFunction)
 from direct_str_ros.core.validation import (
     ParameterError, require_finite, require_finite_sequence)
 import numpy as np
-
-
-def schedule_index(times: Sequence[float], t: float) -> int:
-    """
-    Return the index of the schedule interval in force at ``t`` (0 before the first entry).
-
-    A plain binary search (the offline loop compiles it with numba).
-
-    :param times: the strictly increasing start times of the intervals
-    :param t: the time, seconds since the plant started
-    :return: the largest ``i`` with ``times[i] <= t``, or 0
-    """
-    low, high = 0, len(times)
-    while low < high:
-        middle = (low + high) // 2
-        if times[middle] <= t:
-            low = middle + 1
-        else:
-            high = middle
-    return max(low - 1, 0)
 
 
 def actuator_exponential(damping: float, tau: float) -> tuple[float, float, float, float]:
@@ -298,23 +288,43 @@ class ScheduleLengthError(ParameterError):
     """The schedule's arrays are each valid but have different lengths."""
 
 
+#: The highest plant order accepted (the observer form's conditioning grows with the order).
+MAX_ORDER = 8
+#: The first-order shorthand's defaults: the lesson's plant (``b / (s - a)`` per interval).
+DEFAULT_A = (-0.6, -1.0)
+DEFAULT_B = (1.2, 0.8)
+#: The same plant as transfer functions: numerator ``[b]``, denominator ``[-a]``.
+DEFAULT_NUMERATORS = DEFAULT_B
+DEFAULT_DENOMINATORS = (0.6, 1.0)
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """
     Configuration of the plant; field names are the plant node's parameter names.
 
-    ``schedule_times[i]`` is the time (seconds since the plant started) from which
-    ``a = schedule_a[i]`` and ``b = schedule_b[i]`` hold, until the next entry. The rest
-    makes the plant show why robustness matters; the defaults leave it the lesson's plant:
-    unmodelled second-order actuator dynamics with unit DC gain between ``u`` and the plant
-    (``actuator_natural_frequency`` > 0), a sinusoidal disturbance and seeded Gaussian
-    noise on the measured output, and a constant disturbance added to ``u``.
+    ``schedule_times[i]`` is the time (seconds since the plant started) from which the
+    ``i``-th plant holds, until the next entry. A plant of order ``n`` (``order``) is given
+    per interval by ``n`` numerator coefficients in ``schedule_numerators`` (highest power of
+    ``s`` first) and ``n`` denominator coefficients ``[d_1, ..., d_n]`` of the monic
+    ``s^n + d_1 s^(n-1) + ... + d_n`` in ``schedule_denominators``, one interval after the
+    other. ``schedule_a``/``schedule_b`` are the first-order shorthand ``b / (s - a)``: the
+    transfer-function form is in force when it differs from its default (the lesson's plant
+    written as transfer functions), and then the shorthand must keep its default (giving both
+    forms is refused). The rest makes the plant show why robustness matters; the defaults
+    leave it the lesson's plant: unmodelled second-order actuator dynamics with unit DC gain
+    between ``u`` and the plant (``actuator_natural_frequency`` > 0), a sinusoidal
+    disturbance and seeded Gaussian noise on the measured output, and a constant disturbance
+    added to ``u``.
     """
 
     initial_output: float = 0.0
     schedule_times: Sequence[float] = (0.0, 20.0)
-    schedule_a: Sequence[float] = (-0.6, -1.0)
-    schedule_b: Sequence[float] = (1.2, 0.8)
+    schedule_a: Sequence[float] = DEFAULT_A
+    schedule_b: Sequence[float] = DEFAULT_B
+    order: int = 1
+    schedule_numerators: Sequence[float] = DEFAULT_NUMERATORS
+    schedule_denominators: Sequence[float] = DEFAULT_DENOMINATORS
     actuator_natural_frequency: float = 0.0
     actuator_damping_ratio: float = 1.0
     output_disturbance_amplitude: float = 0.0
@@ -329,9 +339,15 @@ class PlantConfig:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
         object.__setattr__(
             self, 'initial_output', require_finite('initial_output', self.initial_output))
+        order = self.order
+        if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= MAX_ORDER:
+            raise ParameterError('order', order, f'must be a whole number from 1 to {MAX_ORDER}')
         times = require_finite_sequence('schedule_times', self.schedule_times)
         a = require_finite_sequence('schedule_a', self.schedule_a)
         b = require_finite_sequence('schedule_b', self.schedule_b)
+        numerators = require_finite_sequence('schedule_numerators', self.schedule_numerators)
+        denominators = require_finite_sequence('schedule_denominators',
+                                               self.schedule_denominators)
         if not times:
             raise ParameterError('schedule_times', list(times), 'must have at least one entry')
         if times[0] != 0.0:
@@ -340,12 +356,29 @@ class PlantConfig:
         for earlier, later in zip(times, times[1:]):
             if later <= earlier:
                 raise ParameterError('schedule_times', list(times), 'must be strictly increasing')
-        for index, value in enumerate(b):
-            if value == 0.0:
-                raise ParameterError(
-                    'schedule_b', list(b),
-                    f'entry {index} is 0: b must be nonzero in every interval '
-                    '(the plant must be controllable)')
+        transfer_form = (numerators != DEFAULT_NUMERATORS
+                         or denominators != DEFAULT_DENOMINATORS)
+        if transfer_form:
+            for name, values, default in (('schedule_a', a, DEFAULT_A),
+                                          ('schedule_b', b, DEFAULT_B)):
+                if values != default:
+                    raise ParameterError(
+                        name, list(values),
+                        'was given together with schedule_numerators/schedule_denominators: '
+                        'schedule_a and schedule_b are the first-order shorthand of the same '
+                        'plant; give one form (leave the other at its default)')
+        elif order > 1:
+            raise ParameterError(
+                'schedule_numerators', list(numerators),
+                f'order {order} needs schedule_numerators and schedule_denominators '
+                f'({order} coefficients per schedule interval)')
+        else:
+            for index, value in enumerate(b):
+                if value == 0.0:
+                    raise ParameterError(
+                        'schedule_b', list(b),
+                        f'entry {index} is 0: b must be nonzero in every interval '
+                        '(the plant must be controllable)')
         for name in ('actuator_natural_frequency', 'output_disturbance_frequency',
                      'output_noise_stddev'):
             value = require_finite(name, getattr(self, name))
@@ -381,37 +414,123 @@ class PlantConfig:
         object.__setattr__(self, 'measurement_dropout', dropout)
         # Last, so that this error means every array is right on its own (see
         # ScheduleLengthError).
-        for name, values in (('schedule_a', a), ('schedule_b', b)):
-            if len(values) != len(times):
-                raise ScheduleLengthError(
-                    name, list(values),
-                    f'must have as many entries as schedule_times ({len(times)})')
+        if transfer_form:
+            for name, values in (('schedule_numerators', numerators),
+                                 ('schedule_denominators', denominators)):
+                if len(values) != order * len(times):
+                    raise ScheduleLengthError(
+                        name, list(values),
+                        f'must have order x len(schedule_times) = {order} x {len(times)} = '
+                        f'{order * len(times)} entries ({order} per schedule interval)')
+            for index in range(len(times)):
+                if not any(numerators[index * order:(index + 1) * order]):
+                    raise ParameterError(
+                        'schedule_numerators', list(numerators),
+                        f'interval {index} has a zero numerator: the plant must be '
+                        'controllable in every interval')
+        else:
+            for name, values in (('schedule_a', a), ('schedule_b', b)):
+                if len(values) != len(times):
+                    raise ScheduleLengthError(
+                        name, list(values),
+                        f'must have as many entries as schedule_times ({len(times)})')
         object.__setattr__(self, 'schedule_times', times)
         object.__setattr__(self, 'schedule_a', a)
         object.__setattr__(self, 'schedule_b', b)
+        object.__setattr__(self, 'schedule_numerators', numerators)
+        object.__setattr__(self, 'schedule_denominators', denominators)
+
+    @property
+    def transfer_form(self) -> bool:
+        """Return whether the plant is given as transfer functions (not the shorthand)."""
+        return (self.schedule_numerators != DEFAULT_NUMERATORS
+                or self.schedule_denominators != DEFAULT_DENOMINATORS)
+
+    def transfer_functions(self) -> list[TransferFunction]:
+        """
+        Return the plant of each schedule interval as a transfer function.
+
+        :return: one per entry of ``schedule_times``
+        """
+        if not self.transfer_form:
+            return [first_order(a, b) for a, b in zip(self.schedule_a, self.schedule_b)]
+        n = self.order
+        return [TransferFunction(self.schedule_numerators[i * n:(i + 1) * n],
+                                 self.schedule_denominators[i * n:(i + 1) * n])
+                for i in range(len(self.schedule_times))]
+
+    def first_order_schedule(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """
+        Return ``(a, b)`` of each interval of a first-order plant, in whichever form given.
+
+        :return: the ``a`` and the ``b`` of every interval
+        :raises ValueError: for a plant of a higher order
+        """
+        if self.order != 1:
+            raise ValueError(f'a plant of order {self.order} has no first-order (a, b)')
+        if not self.transfer_form:
+            return tuple(self.schedule_a), tuple(self.schedule_b)
+        return (tuple(-d for d in self.schedule_denominators),
+                tuple(self.schedule_numerators))
 
     def coefficients_at(self, t: float) -> tuple[float, float]:
         """
         Return ``(a, b)`` in force at time ``t`` (the first interval before time 0).
 
         :param t: seconds since the plant started
-        :return: the plant coefficients ``(a, b)``
+        :return: the first-order plant's coefficients ``(a, b)``
+        :raises ValueError: for a plant of a higher order
         """
+        a, b = self.first_order_schedule()
         index = schedule_index(self.schedule_times, t)
-        return self.schedule_a[index], self.schedule_b[index]
+        return a[index], b[index]
 
 
-class FirstOrderPlant:
+def plant_steps(config: PlantConfig) -> Optional[ExactSteps]:
+    """
+    Return the table of exact steps of a plant above first order (None for first order).
+
+    Each interval's observer form, behind the actuator when there is one: the state is
+    ``[x_1 .. x_n, p, v]`` with ``y = x_1`` (the actuator's position and velocity last).
+
+    :param config: the plant
+    :return: the steps, None for a first-order plant (its exact step is in closed form)
+    """
+    if config.order == 1:
+        return None
+    systems = [realization(system) for system in config.transfer_functions()]
+    wn, zeta = config.actuator_natural_frequency, config.actuator_damping_ratio
+    if wn > 0.0:
+        actuator = (np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]]),
+                    np.array([0.0, wn * wn]), np.array([1.0, 0.0]))
+        systems = [series(actuator, system) for system in systems]
+    return ExactSteps([(a, b) for a, b, _ in systems])
+
+
+def initial_state(config: PlantConfig) -> np.ndarray:
+    """
+    Return the plant's state at rest with the configured output: ``[y0, 0, ..., 0]``.
+
+    :param config: the plant
+    :return: ``order + 2`` values: the plant's states (``y = x_1``), the actuator's two
+    """
+    state = np.zeros(config.order + 2)
+    state[0] = config.initial_output
+    return state
+
+
+class Plant:
     """
     State of the simulated plant, advanced exactly over each held-input interval.
 
-    :param config: the plant's coefficients schedule, initial output and disturbances
+    :param config: the plant's schedule, initial output and disturbances
     """
 
     def __init__(self, config: PlantConfig) -> None:
         self._config = config
-        self._state = np.array([config.initial_output, 0.0, 0.0])
+        self._state = initial_state(config)
         self._memo = plant_memo()
+        self._steps = plant_steps(config)
         # the channel's history: the measurement of tick k in slot k % its length
         self._measurements = np.empty(MAX_MEASUREMENT_DELAY + 1)
         self._measured_ticks = 0
@@ -426,18 +545,28 @@ class FirstOrderPlant:
         """Return the current plant output ``y`` (without the measurement disturbances)."""
         return float(self._state[0])
 
+    @property
+    def state(self) -> np.ndarray:
+        """Return a copy of the state ``[x_1 .. x_n, p, v]`` (``y = x_1``)."""
+        return self._state.copy()
+
     def reconfigure(self, config: PlantConfig) -> None:
         """
         Use a new configuration from now on; the current state is kept.
 
-        :param config: the new configuration (its ``initial_output`` applies at the next reset)
+        :param config: the new configuration (its ``initial_output`` applies at the next
+            reset; its order must be the same)
+        :raises ValueError: for another order
         """
+        if config.order != self._config.order:
+            raise ValueError(f'the plant is of order {self._config.order}, not {config.order}')
         self._config = config
         self._memo = plant_memo()
+        self._steps = plant_steps(config)
 
     def reset(self) -> None:
-        """Return the output to the configured initial output, the actuator to rest."""
-        self._state[:] = (self._config.initial_output, 0.0, 0.0)
+        """Return the output to the configured initial output, the rest to rest."""
+        self._state[:] = initial_state(self._config)
 
     def advance(self, u: float, t_start: float, t_end: float) -> float:
         """
@@ -446,7 +575,7 @@ class FirstOrderPlant:
         :param u: the control input, held over the interval (``input_disturbance`` is added)
         :param t_start: start of the interval, seconds since the plant started
         :param t_end: end of the interval, >= ``t_start``
-        :return: the plant output at ``t_end`` (see :func:`advance_output`)
+        :return: the plant output at ``t_end``
         :raises ValueError: if ``t_end < t_start``
         """
         if t_end < t_start:
@@ -458,10 +587,12 @@ class FirstOrderPlant:
 
     def _advance(self, u: float, t_start: float, t_end: float) -> float:
         c = self._config
+        times, a, b = plant_schedule(c)
+        table = _NO_STEPS if self._steps is None else \
+            self._steps.ensure(times, t_start, t_end)
         self._state[0] = plant_step(
-            self._memo, c.schedule_times, c.schedule_a, c.schedule_b,
-            c.actuator_natural_frequency, c.actuator_damping_ratio, c.input_disturbance,
-            self._state, u, t_start, t_end)
+            self._memo, table, times, a, b, c.actuator_natural_frequency,
+            c.actuator_damping_ratio, c.input_disturbance, self._state, u, t_start, t_end)
         return float(self._state[0])
 
     def channel(self, measurement: float, tick: int) -> float:
@@ -509,6 +640,25 @@ class FirstOrderPlant:
                        c.output_disturbance_frequency, noise, t)
 
 
+#: The steps table of a first-order plant: empty, never read.
+_NO_STEPS = empty_table()
+
+
+def plant_schedule(config: PlantConfig) -> tuple[tuple[float, ...], tuple[float, ...],
+                                                 tuple[float, ...]]:
+    """
+    Return the arguments :func:`plant_step` takes for the schedule: times, ``a``, ``b``.
+
+    :param config: the plant
+    :return: ``(times, a, b)``; ``a`` and ``b`` are zeros above first order (unused there)
+    """
+    times = tuple(config.schedule_times)
+    if config.order == 1:
+        return (times, *config.first_order_schedule())
+    zeros = (0.0,) * len(times)
+    return times, zeros, zeros
+
+
 def plant_memo() -> np.ndarray:
     """
     Return an empty memo of the plant's exact steps with the actuator, for :func:`plant_step`.
@@ -523,22 +673,24 @@ def plant_memo() -> np.ndarray:
     return step_memo(12)
 
 
-def plant_step(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
-               b: Sequence[float], natural_frequency: float, damping: float,
-               input_disturbance: float, state: np.ndarray, u: float, t_start: float,
-               t_end: float) -> float:
+def plant_step(memo: np.ndarray, steps: np.ndarray, times: Sequence[float],
+               a: Sequence[float], b: Sequence[float], natural_frequency: float,
+               damping: float, input_disturbance: float, state: np.ndarray, u: float,
+               t_start: float, t_end: float) -> float:
     """
-    Advance the plant's state over one interval: with or without the actuator.
+    Advance the plant's state over one interval, whatever its order, with or without actuator.
 
-    :param memo: the plant's memo of the actuator's steps (:func:`plant_memo`)
+    :param memo: the first-order plant's memo of the actuator's steps (:func:`plant_memo`)
+    :param steps: the exact steps of a plant above first order (:func:`plant_steps`, every
+        step of the interval in it); an empty table for a first-order plant
     :param times: the schedule's interval start times
     :param a: the plant coefficient of each interval
     :param b: the plant input gain of each interval
     :param natural_frequency: the actuator's ``wn`` (0: no actuator dynamics)
     :param damping: the actuator's damping ratio
     :param input_disturbance: added to ``u``
-    :param state: ``[y, p, v]`` (only ``y`` without an actuator); updated in place by the
-        actuator path, the caller stores ``y``
+    :param state: ``[x_1 .. x_n, p, v]`` (``y = x_1``; only ``y`` of a first-order plant
+        without an actuator); updated in place except that ``y``, which the caller stores
     :param u: the control, held over the interval
     :param t_start: start of the interval
     :param t_end: end of the interval
@@ -546,6 +698,8 @@ def plant_step(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
     """
     if input_disturbance != 0.0:
         u = u + input_disturbance
+    if steps[0, 1] > 0.0:  # any order: the table (the actuator in series, if any)
+        return advance_state(steps, times, state, u, t_start, t_end)
     if natural_frequency > 0.0:
         return advance_with_actuator(memo, times, a, b, natural_frequency, damping, state, u,
                                      t_start, t_end)

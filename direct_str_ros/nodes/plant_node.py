@@ -1,21 +1,26 @@
 """
-The ``plant`` node: simulates ``dy/dt = a*y + b*u`` and publishes only its output.
+The ``plant`` node: simulates a linear plant of any order and publishes only its output.
 
-Subscribes ``control`` (u), publishes ``plant_output`` (y). ``a`` and ``b`` stay inside this
-node: nothing it publishes carries them.
+Subscribes ``control`` (u), publishes ``plant_output`` (y). The plant is the lesson's
+``dy/dt = a*y + b*u`` (``schedule_a``, ``schedule_b``) or, with ``order`` n, a transfer
+function per schedule interval (``schedule_numerators``, ``schedule_denominators``); its
+coefficients stay inside this node: nothing it publishes carries them.
 
 Like a drive with a command watchdog, the plant applies ``u = 0`` while its control is stale
 (no sample for ``input_timeout``) and reports ERROR. The schedule's three arrays can be
+arrays (``schedule_times`` with ``schedule_a``/``schedule_b``, or with the numerators and
+denominators) can be
 changed one at a time (``ros2 param set``, ``ros2 param load``): while their lengths differ
 the change is staged, the old schedule stays in force and the node reports WARN; once they
 agree the new schedule applies (at start they must agree).
 """
 
+from dataclasses import fields
 import sys
 from typing import Any, Optional, Sequence, Union
 
 from direct_str_ros.core.plant import (
-    FirstOrderPlant, MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, PlantConfig,
+    MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, MAX_ORDER, Plant, PlantConfig,
     ScheduleLengthError)
 from direct_str_ros.nodes.diagnostics import ERROR, WARN
 from direct_str_ros.nodes.executors import run_node
@@ -25,7 +30,7 @@ from direct_str_ros.nodes.sampled_node import SampledNode
 
 class PlantNode(SampledNode):
     """
-    The simulated uncertain plant with piecewise-constant coefficients.
+    The simulated uncertain plant of any order with piecewise-constant coefficients.
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
@@ -39,14 +44,34 @@ class PlantNode(SampledNode):
         self.declare_parameter('initial_output', default.initial_output, describe(
             'Plant output y at start.', read_only=True, constraints='finite'))
         self.declare_parameter('schedule_times', list(default.schedule_times), describe(
-            'Times (s since start) from which each (a, b) pair holds.',
-            constraints='first entry 0.0, strictly increasing, same length as schedule_a/b'))
+            'Times (s since start) from which each interval\'s plant holds.',
+            constraints='first entry 0.0, strictly increasing; one entry per interval of '
+            'schedule_a/b or of the numerators and denominators'))
+        self.declare_parameter('order', default.order, describe(
+            'Plant order n; above 1 the plant is given by schedule_numerators and '
+            'schedule_denominators.', read_only=True,
+            constraints=f'whole number, 1 <= it <= {MAX_ORDER}', int_range=(1, MAX_ORDER, 1)))
         self.declare_parameter('schedule_a', list(default.schedule_a), describe(
-            'Plant coefficient a in each interval, 1/s (hidden from the controller).',
-            constraints='finite, same length as schedule_times'))
+            'First-order shorthand b/(s - a): the coefficient a in each interval, 1/s '
+            '(hidden from the controller).',
+            constraints='finite, same length as schedule_times; keep the default when the '
+            'numerators/denominators are given'))
         self.declare_parameter('schedule_b', list(default.schedule_b), describe(
-            'Plant input gain b in each interval (hidden from the controller).',
-            constraints='finite and nonzero, same length as schedule_times'))
+            'First-order shorthand: the input gain b in each interval (hidden from the '
+            'controller).',
+            constraints='finite and nonzero, same length as schedule_times; keep the default '
+            'when the numerators/denominators are given'))
+        self.declare_parameter('schedule_numerators', list(default.schedule_numerators), describe(
+            'Numerator coefficients c_1..c_n of each interval (highest power of s first), '
+            'one interval after the other; in force when they or the denominators differ '
+            'from the default (the lesson\'s plant as transfer functions).',
+            constraints='finite, order x len(schedule_times) entries, not all zero in an '
+            'interval'))
+        denominators = list(default.schedule_denominators)
+        self.declare_parameter('schedule_denominators', denominators, describe(
+            'Denominator coefficients d_1..d_n of s^n + d_1 s^(n-1) + ... + d_n in each '
+            'interval, one interval after the other.',
+            constraints='finite, order x len(schedule_times) entries'))
         self.declare_parameter('actuator_natural_frequency', 0.0, describe(
             'Unmodelled second-order actuator between u and the plant (unit DC gain), '
             'natural frequency in rad/s; 0: none.',
@@ -75,7 +100,7 @@ class PlantNode(SampledNode):
         self.declare_parameter('measurement_dropout', 0.0, describe(
             "Simulated channel: the probability that a tick's measurement is lost, published "
             'as NaN (seeded by noise_seed, reproducible).', constraints='0 <= it < 1'))
-        self._plant: Optional[FirstOrderPlant] = None
+        self._plant: Optional[Plant] = None
         self._time = 0.0
         self._staged: Optional[str] = None
         self._watchdog = False
@@ -91,12 +116,7 @@ class PlantNode(SampledNode):
         :raises ParameterError: if a value breaks a rule (at start also for the lengths)
         """
         try:
-            return PlantConfig(**{name: values[name] for name in (
-                'initial_output', 'schedule_times', 'schedule_a', 'schedule_b',
-                'actuator_natural_frequency', 'actuator_damping_ratio',
-                'output_disturbance_amplitude', 'output_disturbance_frequency',
-                'output_noise_stddev', 'noise_seed', 'input_disturbance', 'measurement_delay',
-                'measurement_dropout')})
+            return PlantConfig(**{field.name: values[field.name] for field in fields(PlantConfig)})
         except ScheduleLengthError as error:
             if self._plant is None:
                 raise
@@ -115,7 +135,7 @@ class PlantNode(SampledNode):
             self.get_logger().info('staged schedule complete: in force from now on')
         self._staged = None
         if self._plant is None:
-            self._plant = FirstOrderPlant(config)
+            self._plant = Plant(config)
         else:
             self._plant.reconfigure(config)
 

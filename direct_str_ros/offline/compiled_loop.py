@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Optional
 
 from direct_str_ros.core import adaptive_law, control_limits, controller, discretization
-from direct_str_ros.core import excitation, plant, reference_signal, sample_period, step_memo
+from direct_str_ros.core import exact_steps, excitation, plant, reference_signal, sample_period
+from direct_str_ros.core import step_memo
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
 import numpy as np
 
@@ -37,14 +38,16 @@ except ImportError:  # pragma: no cover - depends on the installation
 
 #: The core's plain functions the tick loop calls that take arrays: inlined into the loop.
 _INLINED = (
-    plant.plant_step, plant.advance_output, controller.controller_update,
+    plant.plant_step, plant.advance_output, exact_steps.advance_state, exact_steps.step_state,
+    controller.controller_update,
     excitation.excitation_update, adaptive_law.integrate_gains, control_limits.limit_control,
 )
 #: The other core functions it calls, directly or indirectly: compiled as functions.
 _CALLED = (
     sample_period.seconds, step_memo.step_memo, step_memo.memo_row, step_memo.memo_keep,
     discretization.zoh_coefficients, discretization.zoh_step, plant.plant_memo,
-    plant.schedule_index, plant.actuator_exponential, plant.zoh_matrices, plant.apply_zoh,
+    exact_steps.schedule_index, exact_steps.find_step, exact_steps.segment_end,
+    plant.actuator_exponential, plant.zoh_matrices, plant.apply_zoh,
     plant.advance_with_actuator, plant.measure, reference_signal.reference_value,
     adaptive_law.control, adaptive_law.dead_zone_error, adaptive_law.gain_rate,
     adaptive_law._constrained_rate, adaptive_law.clamp_integration_step,
@@ -115,12 +118,12 @@ def _inline(function) -> None:
 
 def _views_of(out, step_ns, reference, plant_times, plant_a, plant_b, plant_state,
               plant_extra, noise, delayed, dropped, model_a, model_b, model_initial, law,
-              limits, excitation, state, ring, window, memo):
+              limits, excitation, state, ring, window, memo, steps):
     """Call the compiled ``run_ticks`` on views of its arrays without reference counts."""
     _loop(_view(out), step_ns, reference, _view(plant_times), _view(plant_a), _view(plant_b),
           _view(plant_state), plant_extra, _view(noise), _view(delayed), _view(dropped),
           model_a, model_b, model_initial, law, limits, excitation, _view(state), _view(ring),
-          _view(window), _view(memo))
+          _view(window), _view(memo), _view(steps))
 
 
 def compiled_tick_loop() -> TickLoop:

@@ -24,9 +24,11 @@ from direct_str_ros.core.controller import (
     controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y,
     LAST_CONTROL)
 from direct_str_ros.core.discretization import zoh_step
+from direct_str_ros.core.exact_steps import empty_table
 from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.plant import (
-    dropout_draw, measure, measurement_noise, plant_memo, plant_step, PlantConfig)
+    dropout_draw, initial_state, measure, measurement_noise, plant_memo, plant_schedule,
+    plant_step, plant_steps, PlantConfig)
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
@@ -118,7 +120,7 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
               model_a: float, model_b: float, model_initial: float,
               law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
               state: np.ndarray, ring: np.ndarray, window: np.ndarray,
-              memo: np.ndarray) -> None:
+              memo: np.ndarray, steps: np.ndarray) -> None:
     """
     Run ``out.shape[0]`` ticks of the four nodes' loop; row ``k - 1`` gets tick ``k``.
 
@@ -129,9 +131,10 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param step_ns: the sample period, nanoseconds
     :param reference: the leading arguments of ``reference_value`` (waveform and shape)
     :param plant_times: the plant schedule's interval start times
-    :param plant_a: the plant coefficient of each interval
-    :param plant_b: the plant input gain of each interval
-    :param plant_state: the plant's state ``[y, p, v]`` at t = 0 (updated in place)
+    :param plant_a: the first-order plant's coefficient of each interval (zeros above)
+    :param plant_b: the first-order plant's input gain of each interval (zeros above)
+    :param plant_state: the plant's state ``[x_1 .. x_n, p, v]`` at t = 0 (``y = x_1``;
+        updated in place)
     :param plant_extra: ``(actuator wn, damping, input disturbance, output disturbance
         amplitude, its frequency)``
     :param noise: the measurement noise of each tick, scaled (zeros for none)
@@ -148,7 +151,9 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         ``safe_control``, published at tick 1 before any input arrived); updated in place
     :param ring: the excitation window's ring buffer
     :param window: the excitation window's running state
-    :param memo: the plant's memo of the actuator's steps (``plant_memo()``)
+    :param memo: the first-order plant's memo of the actuator's steps (``plant_memo()``)
+    :param steps: the exact steps of a plant above first order, every step of the run in it
+        (``ExactSteps.prefill``); an empty table for a first-order plant
     """
     waveform, offset, amplitude, frequency, step_time = reference
     natural_frequency, damping, input_disturbance, disturbance, disturbance_frequency = \
@@ -163,8 +168,9 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
         y_m = zoh_step(model_a, model_b, y_m, r_prev, period)
-        plant_state[0] = plant_step(memo, plant_times, plant_a, plant_b, natural_frequency,
-                                    damping, input_disturbance, plant_state, u, previous, now)
+        plant_state[0] = plant_step(memo, steps, plant_times, plant_a, plant_b,
+                                    natural_frequency, damping, input_disturbance, plant_state,
+                                    u, previous, now)
         y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
         if delay > 0:  # the channel: the measurement of tick k - delay
             delayed[k % (delay + 1)] = y
@@ -204,7 +210,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     step_ns = period_ns(scenario.rate_hz)
     out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(COLUMNS)))
     plant, model, law = scenario.plant, scenario.model, scenario.law
-    schedule = (plant.schedule_times, plant.schedule_a, plant.schedule_b)
+    schedule = plant_schedule(plant)
     if loop is not run_ticks:  # compiled: numba takes arrays, not tuples of any length
         schedule = tuple(np.array(values, dtype=float) for values in schedule)
     state = np.array([law.initial_gain_y, law.initial_gain_r, float(scenario.safe_control)])
@@ -223,11 +229,14 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     extra = (plant.actuator_natural_frequency, plant.actuator_damping_ratio,
              plant.input_disturbance, plant.output_disturbance_amplitude,
              plant.output_disturbance_frequency)
+    exact = plant_steps(plant)
+    steps = empty_table() if exact is None else \
+        exact.prefill(plant.schedule_times, step_ns, ticks)
     loop(out, step_ns, scenario.reference.arguments(), *schedule,
-         np.array([plant.initial_output, 0.0, 0.0]), extra, noise, delayed, dropped,
+         initial_state(plant), extra, noise, delayed, dropped,
          model.a_m, model.b_m,
          model.initial_output, law.settings(), scenario.limits.limits(),
-         scenario.excitation.settings(), state, ring, window, plant_memo())
+         scenario.excitation.settings(), state, ring, window, plant_memo(), steps)
     return {name: out[:, index] for index, name in enumerate(COLUMNS)}
 
 
