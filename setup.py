@@ -42,6 +42,8 @@ setup(
             'numba',
             'pytest',
             'pytest-timeout',
+            # independent oracles: python-control's c2d for the plants of any order
+            'control',
             # an independent reader of the bags run_scenario writes
             'mcap',
             'mcap-ros2-support',

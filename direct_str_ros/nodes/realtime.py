@@ -7,7 +7,7 @@ Three read-only parameters every sampled-data node has, all off by default:
   node's timers and callbacks, and Fast DDS's, which deliver its samples) is scheduled
   ``SCHED_FIFO`` at that priority, and threads started later inherit it, so the rest of the
   machine cannot hold its ticks up (the executor's thread alone would starve the threads it
-  waits for: measured, it made the 1 kHz loop miss twenty times more ticks);
+  waits for; docs/performance.md has the measurement);
 - ``cpu`` (>= 0): every thread of the process is pinned to that CPU;
 - ``lock_memory``: ``mlockall`` keeps the process's memory resident (no page faults in a tick).
 

@@ -8,13 +8,13 @@ pure-Python loop and the nodes compute (tested). numba is optional
 (``pip install direct_str_ros[fast]``); :func:`available` tells, and nothing else in the
 package needs it.
 
-Where the compiled loop's time went, measured on the project's 2-core machine (the lesson's
-study, 20,000 ticks): a third of it in the atomic reference counts numba takes on every
-array passed to a function that is not inlined. So the core functions that take arrays are
-inlined into the loop (``inline='always'``), and the loop runs on views of its arrays
-without numba's reference counts (:func:`_view`; the caller keeps the arrays alive for the
-call). The compiled code is cached on disk under a key made of the source of every function
-it contains, so a change in any of them compiles anew and nothing stale is ever loaded.
+Atomic reference counts, which numba takes on every array passed to a function that is
+not inlined, cost a large share of the loop's time (docs/performance.md has the figures).
+So the core functions that take arrays are inlined into the loop (``inline='always'``), and
+the loop runs on views of its arrays without numba's reference counts (:func:`_view`; the
+caller keeps the arrays alive for the call). The compiled code is cached on disk under a
+key made of the source of every function it contains, so a change in any of them compiles
+anew and nothing stale is ever loaded.
 """
 
 import hashlib
