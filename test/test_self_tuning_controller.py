@@ -1,0 +1,91 @@
+"""The self-tuner's tick: limits with anti-windup, discarded updates, frozen estimation."""
+
+import math
+
+from direct_str_ros.core.control_limits import ControlLimitsConfig
+from direct_str_ros.core.direct_str import DirectStrConfig, str_applied, str_state, str_step
+from direct_str_ros.core.self_tuning_controller import (
+    ADAPTED, DISCARDED, FROZEN, SelfTuningController)
+import numpy as np
+import pytest
+
+EXAMPLE = {'str_order': 2, 'str_delay': 1, 'model_denominator_q': (-1.3205, 0.4966)}
+
+
+def controller(safe=0.0, **limits):
+    return SelfTuningController(DirectStrConfig(**EXAMPLE),
+                                ControlLimitsConfig(**limits).limits(), safe)
+
+
+def test_without_limits_the_tick_is_the_self_tuners_step_and_feeds_back_its_control():
+    tick = controller()
+    settings, state = DirectStrConfig(**EXAMPLE).settings(), str_state(DirectStrConfig(**EXAMPLE))
+    for k, (y, u_c) in enumerate([(0.0, 1.0), (0.1, 1.0), (0.3, 1.0), (0.2, -1.0)]):
+        v, error = str_step(settings, state, y, u_c, True)
+        str_applied(settings, state, v)
+        result = tick.update(y, u_c, 0.5, True)
+        assert result.control == v and result.prediction_error == error, k
+        assert result.adaptation == ADAPTED
+    assert np.array_equal(tick.parameters, state.theta)
+    assert np.array_equal(tick.covariance, state.covariance)
+
+
+def test_a_limited_control_is_what_the_self_tuner_remembers():
+    limited = controller(control_min=-0.1, control_max=0.1)
+    result = limited.update(0.0, 1.0, 0.5, True)  # v = t0 u_c / r0 = 0.1761
+    assert result.control == 0.1 and result.saturation != 0
+    # its next step computes v with the applied u(t-1) = 0.2, the RST anti-windup form
+    config = DirectStrConfig(**EXAMPLE)
+    settings, state = config.settings(), str_state(config)
+    str_step(settings, state, 0.0, 1.0, True)
+    str_applied(settings, state, 0.1)
+    v, _ = str_step(settings, state, 0.05, 1.0, True)
+    assert limited.update(0.05, 1.0, 0.5, True).control == min(max(v, -0.1), 0.1)
+
+
+def test_an_update_that_would_overflow_is_discarded_and_the_estimate_kept():
+    tick = controller()
+    tick.update(0.1, 1.0, 0.5, True)
+    discarded = 0
+    for y in (1e300, 1e300, -1e300, 1e300):
+        before, covariance = tick.parameters, tick.covariance
+        result = tick.update(y, 1.0, 0.5, True)
+        if result.adaptation == DISCARDED:
+            discarded += 1
+            assert np.array_equal(tick.parameters, before)
+            assert np.array_equal(tick.covariance, covariance)
+        assert np.all(np.isfinite(tick.parameters)) and np.all(np.isfinite(tick.covariance))
+    assert discarded > 0
+
+
+def test_frozen_estimation_keeps_the_estimate_and_the_covariance():
+    tick = controller()
+    start = tick.parameters, tick.covariance
+    for y in (0.1, 0.2, 0.4):
+        assert tick.update(y, 1.0, 0.5, False).adaptation == FROZEN
+    assert np.array_equal(tick.parameters, start[0])
+    assert np.array_equal(tick.covariance, start[1])
+
+
+def test_the_rate_limit_starts_from_the_safe_control():
+    tick = controller(safe=0.5, control_rate_limit=0.2)
+    # v = t0 u_c / r0 = 1.761 with u_c = 10: the first step may rise by 0.2 * 0.5 only
+    assert tick.update(0.0, 10.0, 0.5, True).control == pytest.approx(0.6)
+
+
+def test_reset_and_restore():
+    tick = controller()
+    tick.update(0.2, 1.0, 0.5, True)
+    tick.reset()
+    config = DirectStrConfig(**EXAMPLE)
+    assert np.array_equal(tick.parameters, config.initial_parameters)
+    tick.restore([2.0, 0.1, 0.3, -0.2], np.eye(4))
+    assert np.array_equal(tick.parameters, [2.0, 0.1, 0.3, -0.2])
+    with pytest.raises(ValueError, match='does not fit'):
+        tick.restore([1.0, 0.0], np.eye(2))
+    with pytest.raises(ValueError, match='not finite'):
+        tick.restore([math.nan, 0.0, 0.0, 0.0], np.eye(4))
+    with pytest.raises(ValueError, match='cannot change'):
+        tick.reconfigure(DirectStrConfig(str_order=1, model_denominator_q=(-0.5,),
+                                         initial_parameters=(1.0, 0.0)),
+                         ControlLimitsConfig().limits())
