@@ -158,7 +158,7 @@ class LockstepClock(Node):
         self._results = None
         path = get('results_file').value
         if path:
-            from direct_str_ros.tools.results import ResultsStream, ROW_TOPICS, RowAssembler
+            from direct_str_ros.offline.results_file import ResultsStream, ROW_TOPICS, RowAssembler
             try:
                 self._results = ResultsStream(path, rms_from=0.0)
             except OSError as error:

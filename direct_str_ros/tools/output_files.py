@@ -12,15 +12,10 @@ import os
 from pathlib import Path
 from typing import Callable, Optional
 
+# One home for the partial file's name: the results file the nodes also write uses it.
+from direct_str_ros.offline.results_file import partial_path
 
-def partial_path(path: Path) -> Path:
-    """
-    Return the file a result is written to before it is renamed to ``path``.
-
-    :param path: the result
-    :return: ``path`` + ``.partial``
-    """
-    return path.with_name(path.name + '.partial')
+__all__ = ['directory_problem', 'partial_path', 'write_atomically']
 
 
 def directory_problem(directory: Path) -> Optional[str]:

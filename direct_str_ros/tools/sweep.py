@@ -37,12 +37,12 @@ from typing import Any, Callable, Iterator, Optional, Sequence
 from direct_str_ros.core.sample_period import tick_count
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.offline import compiled_loop
+from direct_str_ros.offline.results_file import summarize_columns
 from direct_str_ros.offline.sampled_loop import (
     NODE_CONFIGS, offline_parameters, Scenario, scenario_from_parameters, simulate)
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.output_files import directory_problem, partial_path, write_atomically
 from direct_str_ros.tools.params_file import ParametersFileError
-from direct_str_ros.tools.results import summarize_columns
 import numpy as np
 
 #: The columns of sweep.csv after the swept parameters.
