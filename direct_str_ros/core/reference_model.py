@@ -1,29 +1,214 @@
-"""The stable reference model ``dy_m/dt = a_m*y_m + b_m*r`` that the plant should follow."""
+"""
+The stable reference model that the plant should follow, of any order.
+
+A model of order ``n`` is its transfer function from the command ``r`` to ``y_m``, written as
+in :mod:`~direct_str_ros.core.transfer_function`: ``numerator = [c_1, ..., c_n]`` (highest
+power of ``s`` first, leading zeros for a relative degree above one) over the monic
+``s^n + d_1 s^(n-1) + ... + d_n``, ``denominator = [d_1, ..., d_n]``. The lesson's
+``dy_m/dt = a_m*y_m + b_m*r`` is the first-order shorthand: ``numerator = [b_m]``,
+``denominator = [-a_m]``. The transfer-function form is in force when ``numerator`` or
+``denominator`` differs from its default; ``a_m`` and ``b_m`` must then keep theirs (one
+model is given once). Every pole must lie in the open left half plane.
+
+A first-order model is advanced by the closed-form exact step
+(:func:`~direct_str_ros.core.discretization.zoh_step`), a higher order by the exact
+zero-order-hold steps of its observer canonical form (:mod:`~direct_str_ros.core.exact_steps`),
+whose first state is the output: ``y_m = x_1``. :func:`model_step` does both; it is a plain
+function, so the node and the offline loop (compiled with numba or not) share it. No rclpy.
+"""
 
 from dataclasses import dataclass
+import numbers
+from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_step
-from direct_str_ros.core.validation import ParameterError, require_finite
+from direct_str_ros.core.exact_steps import empty_table, ExactSteps, find_step, step_state
+from direct_str_ros.core.transfer_function import check_stable, realization, TransferFunction
+from direct_str_ros.core.validation import (
+    ParameterError, require_finite, require_finite_sequence)
+import numpy as np
+
+#: The shorthand's defaults: the model ``1.5 / (s + 1.5)``, unit DC gain.
+DEFAULT_A_M = -1.5
+DEFAULT_B_M = 1.5
+#: The transfer-function form's defaults: the same model (while both are left at these,
+#: ``a_m`` and ``b_m`` are in force).
+DEFAULT_NUMERATOR = (1.5,)
+DEFAULT_DENOMINATOR = (1.5,)
+#: The highest order accepted: the stability check takes the roots of the denominator,
+#: which grow ill-conditioned with the degree, and no reference model needs more.
+MAX_ORDER = 20
+#: The step lengths a :class:`ReferenceModel` keeps the exact steps of; a new length beyond
+#: them starts the table anew (a node off lockstep sees a new length at nearly every tick).
+KEPT_STEPS = 32
 
 
 @dataclass(frozen=True)
 class ReferenceModelConfig:
-    """Configuration of the reference model; field names are its node's parameter names."""
+    """
+    Configuration of the reference model; field names are its node's parameter names.
 
-    a_m: float = -1.5
-    b_m: float = 1.5
+    Either ``a_m`` and ``b_m`` (first order) or ``order``, ``numerator`` and ``denominator``
+    (any order) give the model; :meth:`transfer_function` returns it whichever form was used.
+    """
+
+    a_m: float = DEFAULT_A_M
+    b_m: float = DEFAULT_B_M
     initial_output: float = 0.0
+    order: int = 1
+    numerator: Sequence[float] = DEFAULT_NUMERATOR
+    denominator: Sequence[float] = DEFAULT_DENOMINATOR
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
+        order = self.order
+        if isinstance(order, bool) or not isinstance(order, numbers.Integral) or \
+                not 1 <= order <= MAX_ORDER:
+            raise ParameterError('order', order,
+                                 f'must be a whole number, 1 <= order <= {MAX_ORDER}')
+        order = int(order)
+        object.__setattr__(self, 'order', order)
+        numerator = require_finite_sequence('numerator', _sequence('numerator', self.numerator))
+        denominator = require_finite_sequence(
+            'denominator', _sequence('denominator', self.denominator))
+        object.__setattr__(self, 'numerator', numerator)
+        object.__setattr__(self, 'denominator', denominator)
         a_m = require_finite('a_m', self.a_m)
+        b_m = require_finite('b_m', self.b_m)
+        object.__setattr__(self, 'a_m', a_m)
+        object.__setattr__(self, 'b_m', b_m)
+        object.__setattr__(
+            self, 'initial_output', require_finite('initial_output', self.initial_output))
+        if self.transfer_function_given:
+            self._check_transfer_function()
+            return
+        if order > 1:
+            raise ParameterError(
+                'order', order, f'needs the transfer-function form: numerator and '
+                f'denominator of {order} coefficients each (a_m and b_m are only the '
+                'first-order shorthand)')
         if a_m >= 0.0:
             raise ParameterError(
                 'a_m', self.a_m, 'must be < 0 (the reference model must be stable)')
-        object.__setattr__(self, 'a_m', a_m)
-        object.__setattr__(self, 'b_m', require_finite('b_m', self.b_m))
-        object.__setattr__(
-            self, 'initial_output', require_finite('initial_output', self.initial_output))
+        if b_m == 0.0:
+            raise ParameterError('b_m', self.b_m, 'must be nonzero: the command would have '
+                                 'no effect on the model')
+
+    def _check_transfer_function(self) -> None:
+        for name, value, default in (('a_m', self.a_m, DEFAULT_A_M),
+                                     ('b_m', self.b_m, DEFAULT_B_M)):
+            if value != default:
+                raise ParameterError(
+                    name, value, f'must keep its default {default:g} when numerator or '
+                    'denominator is given: both forms were given (a_m and b_m are the '
+                    'first-order shorthand for numerator = [b_m], denominator = [-a_m]); '
+                    'give the model one way')
+        order = self.order
+        if len(self.numerator) != order:
+            raise ParameterError(
+                'numerator', list(self.numerator), f'must have order = {order} '
+                'coefficients, highest power of s first (leading zeros for a relative '
+                'degree above one)')
+        if len(self.denominator) != order:
+            raise ParameterError(
+                'denominator', list(self.denominator), f'must have order = {order} '
+                f'coefficients: d_1 ... d_{order} of the monic s^{order} + d_1 s^{order - 1} '
+                f'+ ... + d_{order}, without its leading 1')
+        if all(value == 0.0 for value in self.numerator):
+            raise ParameterError('numerator', list(self.numerator), 'must not be all zero: '
+                                 'the command would have no effect on the model')
+        check_stable('denominator', self.transfer_function())
+
+    @property
+    def transfer_function_given(self) -> bool:
+        """Return whether ``numerator`` and ``denominator`` (not ``a_m``, ``b_m``) give it."""
+        return tuple(self.numerator) != DEFAULT_NUMERATOR or \
+            tuple(self.denominator) != DEFAULT_DENOMINATOR
+
+    def transfer_function(self) -> TransferFunction:
+        """
+        Return the model in force as a transfer function, whichever form gave it.
+
+        :return: ``numerator / denominator``, or ``b_m / (s - a_m)``
+        """
+        if self.transfer_function_given:
+            return TransferFunction(self.numerator, self.denominator)
+        return TransferFunction((self.b_m,), (-self.a_m,))
+
+    def first_order(self) -> tuple[float, float]:
+        """
+        Return ``(a_m, b_m)`` in force of a first-order model, whichever form gave it.
+
+        :return: ``(a_m, b_m)``, or ``(-denominator[0], numerator[0])``
+        :raises ValueError: if the order is above 1
+        """
+        if self.order != 1:
+            raise ValueError(f'a reference model of order {self.order} has no first-order '
+                             'coefficients (a_m, b_m)')
+        if self.transfer_function_given:
+            return -self.denominator[0], self.numerator[0]
+        return self.a_m, self.b_m
+
+
+def _sequence(name: str, values: Sequence[float]) -> Sequence[float]:
+    if isinstance(values, (str, bytes)) or not hasattr(values, '__iter__'):
+        raise ParameterError(name, values, 'must be an array of numbers')
+    return values
+
+
+def model_step(a_m: float, b_m: float, table: np.ndarray, state: np.ndarray, r: float,
+               h: float) -> float:
+    """
+    Advance the model's state in place by ``h`` seconds with the command ``r`` held.
+
+    An empty table (:func:`~direct_str_ros.core.exact_steps.empty_table` with ``m = 0``) means
+    a first-order model: ``state[0]`` is advanced by ``zoh_step(a_m, b_m, ...)``. Otherwise
+    the table's step of ``h`` (interval 0) advances the observer-form state and ``a_m``,
+    ``b_m`` are not read. A plain function (the offline loop compiles it with numba).
+
+    :param a_m: the first-order model's pole
+    :param b_m: the first-order model's input gain
+    :param table: the model's exact steps (:func:`model_steps`), or an empty table
+    :param state: the model's state (:func:`initial_state`), updated in place
+    :param r: the command, held over the step
+    :param h: the step length, seconds, >= 0
+    :return: the model output ``y_m = state[0]`` at the end of the step (NaN if the table
+        lacks the step of ``h``)
+    """
+    if int(table[0, 1]) == 0:
+        state[0] = zoh_step(a_m, b_m, state[0], r, h)
+        return state[0]
+    return step_state(table, 0, state, r, h)
+
+
+def model_steps(config: ReferenceModelConfig) -> Optional[ExactSteps]:
+    """
+    Return the table of exact steps of a model above first order.
+
+    :param config: the model
+    :return: the steps of its observer canonical form (one schedule interval), None for
+        order 1 (:func:`model_step` then takes an empty table)
+    """
+    if config.order == 1:
+        return None
+    a, b, _ = realization(config.transfer_function())
+    return ExactSteps([(a, b)])
+
+
+def initial_state(config: ReferenceModelConfig) -> np.ndarray:
+    """
+    Return the model's state at start: ``initial_output`` in ``x_1 = y_m``, zeros after it.
+
+    :param config: the model
+    :return: an array of ``order`` values
+    """
+    state = np.zeros(config.order)
+    state[0] = config.initial_output
+    return state
+
+
+#: The table a first-order model is stepped with: empty.
+_FIRST_ORDER = empty_table(0, rows=0)
 
 
 class ReferenceModel:
@@ -34,8 +219,13 @@ class ReferenceModel:
     """
 
     def __init__(self, config: ReferenceModelConfig) -> None:
+        self._state = initial_state(config)
+        self._configure(config)
+
+    def _configure(self, config: ReferenceModelConfig) -> None:
         self._config = config
-        self._output = config.initial_output
+        self._steps = model_steps(config)
+        self._coefficients = config.first_order() if config.order == 1 else (0.0, 0.0)
 
     @property
     def config(self) -> ReferenceModelConfig:
@@ -45,19 +235,30 @@ class ReferenceModel:
     @property
     def output(self) -> float:
         """Return the current model output ``y_m``."""
-        return self._output
+        return float(self._state[0])
+
+    @property
+    def state(self) -> np.ndarray:
+        """Return a copy of the observer-form state vector, ``y_m`` first."""
+        return self._state.copy()
 
     def reconfigure(self, config: ReferenceModelConfig) -> None:
         """
-        Use new coefficients from now on; the current output is kept.
+        Use new coefficients from now on; the current state is kept.
+
+        The observer form's first state is the output, so ``y_m`` goes on continuously.
 
         :param config: the new configuration (its ``initial_output`` applies at the next reset)
+        :raises ValueError: if its order differs (the order is fixed at start)
         """
-        self._config = config
+        if config.order != self._config.order:
+            raise ValueError(f'the order cannot change at runtime ({self._config.order} '
+                             f'to {config.order})')
+        self._configure(config)
 
     def reset(self) -> None:
-        """Return the output to the configured initial output."""
-        self._output = self._config.initial_output
+        """Return the state to the configured initial output (and zeros after it)."""
+        self._state = initial_state(self._config)
 
     def advance(self, r: float, h: float) -> float:
         """
@@ -66,6 +267,18 @@ class ReferenceModel:
         :param r: the reference command, held over the step
         :param h: the step length in seconds, >= 0
         :return: the model output at the end of the step
+        :raises ValueError: if ``h < 0``
         """
-        self._output = zoh_step(self._config.a_m, self._config.b_m, self._output, r, h)
-        return self._output
+        steps = self._steps
+        if steps is None:
+            table = _FIRST_ORDER
+        else:
+            if h < 0.0:
+                raise ValueError('the step length h must be >= 0')
+            if not find_step(steps.table, 0, h):
+                if int(steps.table[0, 0]) >= KEPT_STEPS:
+                    self._steps = steps = model_steps(self._config)
+                steps.add(0, h)
+            table = steps.table
+        a_m, b_m = self._coefficients
+        return float(model_step(a_m, b_m, table, self._state, r, h))

@@ -1,13 +1,22 @@
 """
-The ``reference_model`` node: ``dy_m/dt = a_m*y_m + b_m*r``.
+The ``reference_model`` node: the stable model ``y_m = G_m(s) r`` the closed loop should follow.
 
 Subscribes ``reference`` (r), publishes ``model_output`` (y_m).
+
+The model is ``dy_m/dt = a_m*y_m + b_m*r`` (``a_m``, ``b_m``: the first-order shorthand) or a
+transfer function of any ``order`` (read-only): ``numerator = [c_1, ..., c_n]`` over
+``s^n + d_1 s^(n-1) + ... + d_n``, ``denominator = [d_1, ..., d_n]``. The transfer-function
+form is in force as soon as ``numerator`` or ``denominator`` differs from its default, and
+``a_m`` and ``b_m`` must then keep theirs. A change that makes the model unstable (a pole
+not in the open left half plane) is refused with the poles as the reason; an accepted change
+keeps the model's state, so ``y_m`` goes on continuously.
 """
 
 import sys
 from typing import Any, Optional, Sequence
 
-from direct_str_ros.core.reference_model import ReferenceModel, ReferenceModelConfig
+from direct_str_ros.core.reference_model import (
+    MAX_ORDER, ReferenceModel, ReferenceModelConfig)
 from direct_str_ros.nodes.diagnostics import WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameters import describe
@@ -16,7 +25,7 @@ from direct_str_ros.nodes.sampled_node import SampledNode
 
 class ReferenceModelNode(SampledNode):
     """
-    The stable reference model the closed loop should follow.
+    The stable reference model the closed loop should follow, of any order.
 
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
@@ -28,9 +37,26 @@ class ReferenceModelNode(SampledNode):
                          outputs=['model_output'], **kwargs)
         default = ReferenceModelConfig()
         self.declare_parameter('a_m', default.a_m, describe(
-            'Model pole a_m, 1/s.', constraints='a_m < 0 (stable)'))
+            'Model pole a_m, 1/s (first-order shorthand: numerator = [b_m], denominator = '
+            '[-a_m]).', constraints='a_m < 0 (stable); its default when numerator or '
+            'denominator is given'))
         self.declare_parameter('b_m', default.b_m, describe(
-            'Model input gain b_m.', constraints='finite'))
+            'Model input gain b_m (first-order shorthand).',
+            constraints='finite, nonzero; its default when numerator or denominator is given'))
+        self.declare_parameter('order', default.order, describe(
+            'Order n of the model. Above 1 the model is given by numerator and denominator.',
+            read_only=True, constraints=f'whole number, 1 <= order <= {MAX_ORDER}',
+            int_range=(1, MAX_ORDER, 1)))
+        self.declare_parameter('numerator', list(default.numerator), describe(
+            'Numerator [c_1, ..., c_n] of the model c_1 s^(n-1) + ... + c_n over the '
+            'denominator, highest power of s first (leading zeros for a relative degree above '
+            'one). Default and denominator default: a_m and b_m are in force.',
+            constraints='order finite coefficients, not all zero'))
+        self.declare_parameter('denominator', list(default.denominator), describe(
+            'Denominator [d_1, ..., d_n] of the model: the monic s^n + d_1 s^(n-1) + ... + '
+            'd_n without its leading 1.',
+            constraints='order finite coefficients; stable: every pole in the open left half '
+            'plane'))
         self.declare_parameter('initial_output', default.initial_output, describe(
             'Model output y_m at start.', read_only=True, constraints='finite'))
         self._model: Optional[ReferenceModel] = None
@@ -43,8 +69,8 @@ class ReferenceModelNode(SampledNode):
         :param values: every declared parameter's value
         :return: the validated configuration
         """
-        return ReferenceModelConfig(
-            a_m=values['a_m'], b_m=values['b_m'], initial_output=values['initial_output'])
+        return ReferenceModelConfig(**{name: values[name] for name in (
+            'a_m', 'b_m', 'initial_output', 'order', 'numerator', 'denominator')})
 
     def apply_config(self, config: ReferenceModelConfig) -> None:
         """
@@ -56,6 +82,11 @@ class ReferenceModelNode(SampledNode):
             self._model = ReferenceModel(config)
         else:
             self._model.reconfigure(config)
+
+    @property
+    def model(self) -> ReferenceModel:
+        """Return the model: its configuration in force and its state."""
+        return self._model
 
     def update(self, time: float, period: float,
                inputs: Sequence[Optional[float]]) -> tuple[float]:
