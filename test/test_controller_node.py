@@ -7,18 +7,37 @@ time, and checks what the controller publishes on its topics and on /diagnostics
 
 import math
 import time
+from types import SimpleNamespace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, control, integrate_gains
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.offline.sampled_loop import scenario_from_parameters, simulate
+from direct_str_ros.tools.scenario import run_nodes
 from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
+import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 PERIOD_NS = 10_000_000  # 100 Hz
 OUTPUTS = ('control', 'controller/tracking_error', 'controller/gain_y', 'controller/gain_r')
+
+
+class Law:
+    """The adaptive law alone (``u = theta^T phi``, ``phi = [y, r]``): the ticks' oracle."""
+
+    def __init__(self, config: AdaptiveLawConfig = AdaptiveLawConfig()) -> None:
+        self.settings, self.theta = config.settings(), config.initial_theta()
+
+    def step(self, y: float, r: float, y_m: float, dt: float) -> SimpleNamespace:
+        """Compute the control from the current gains, then integrate them over ``dt``."""
+        phi, e = np.array([y, r]), y - y_m
+        u = control(self.theta, phi)
+        integrate_gains(self.settings, self.theta, phi, e, dt, 0)
+        return SimpleNamespace(control=u, tracking_error=e, gain_y=float(self.theta[0]),
+                               gain_r=float(self.theta[1]))
 
 
 class Loop:
@@ -111,7 +130,7 @@ def test_waits_with_safe_control_until_every_input_arrived(loop):
 
 
 def test_adapts_with_the_direct_law_each_tick(loop):
-    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    law = Law()
     for y in (0.5, 0.6, 0.7):
         out = loop.fresh_step(r=1.0, y=y, y_m=0.4)
         expected = law.step(y, 1.0, 0.4, 0.01)
@@ -122,7 +141,7 @@ def test_adapts_with_the_direct_law_each_tick(loop):
 
 
 def test_non_finite_samples_are_discarded_counted_and_reported(loop):
-    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    law = Law()
     before = loop.fresh_step(r=1.0, y=0.5, y_m=0.4)
     law.step(0.5, 1.0, 0.4, 0.01)
     mark = len(loop.diagnostics)
@@ -187,7 +206,7 @@ def test_reset_service_restores_the_initial_gains(loop):
 
 def test_gains_integrate_over_the_measured_interval_clamped_after_a_stall(ros):
     loop = Loop(ros, input_timeout=10.0)
-    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    law = Law()
     loop.fresh_step()
     law.step(0.5, 1.0, 0.4, 0.01)
     # The next tick comes 1.5 periods after the last one: integrate over 0.015 s.
@@ -311,3 +330,83 @@ def test_e_modification_warns_while_its_euler_step_is_unstable(ros):
     assert 'leakage_gain*|e|/rate_hz = 5 > 2' in status.message
     loop.wait_status(lambda s: s.level == DiagnosticStatus.OK, 'OK once |e| is small',
                      feed=lambda: loop.feed(reference=1.0, plant_output=0.4, model_output=0.4))
+
+
+# -- adapt: fixed gains from the start, one flag with ~/set_adaptation ------------------------
+
+def set_adaptation(loop, data):
+    """Call ``~/set_adaptation``; return the response."""
+    client = loop.driver.create_client(SetBool, '/controller/set_adaptation')
+    spin_until(loop.executor, client.service_is_ready, what='the set_adaptation service')
+    future = client.call_async(SetBool.Request(data=data))
+    spin_until(loop.executor, future.done, what='the set_adaptation response')
+    return future.result()
+
+
+def adapt_parameter(loop):
+    return loop.controller.get_parameter('adapt').value
+
+
+def frozen_report(loop):
+    """Wait for the OK report of frozen adaptation while the loop ticks; return it."""
+    return loop.wait_status(
+        lambda s: s.level == DiagnosticStatus.OK and values_of(s)['state'] == 'frozen',
+        'of frozen adaptation', feed=lambda: loop.feed(reference=1.0, plant_output=0.5,
+                                                       model_output=0.4))
+
+
+def test_adapt_false_runs_with_the_initial_gains_fixed_from_the_start(ros):
+    loop = Loop(ros, adapt=False, initial_gain_y=0.3, initial_gain_r=0.8)
+    assert adapt_parameter(loop) is False
+    for y in (0.5, 0.9, -0.2, 1.4):
+        out = loop.fresh_step(r=1.0, y=y, y_m=0.4)
+        assert (out['gain_y'], out['gain_r']) == (0.3, 0.8)
+        assert out['control'] == 0.3 * y + 0.8 * 1.0  # the fixed-gain controller
+        assert out['tracking_error'] == y - 0.4
+    assert loop.controller.state == 'frozen' and not loop.controller.adapting
+    status = frozen_report(loop)
+    assert 'adaptation frozen (adapt: false' in status.message
+    assert values_of(status)['adaptation'] == 'frozen (adapt: false)'
+    assert loop.controller.gains == (0.3, 0.8)
+
+
+def test_the_adapt_parameter_and_set_adaptation_are_one_flag(ros):
+    loop = Loop(ros)
+    for _ in range(2):
+        out = loop.fresh_step()
+    adapted = (out['gain_y'], out['gain_r'])
+    # the service sets the parameter ...
+    response = set_adaptation(loop, False)
+    assert response.success and 'frozen' in response.message
+    assert adapt_parameter(loop) is False
+    frozen = [loop.fresh_step(y=0.5 + 0.1 * k) for k in range(3)]
+    assert all((o['gain_y'], o['gain_r']) == adapted for o in frozen)
+    assert loop.controller.state == 'frozen'
+    by_service = frozen_report(loop)
+    # ... the parameter resumes what the service froze ...
+    (result,) = loop.controller.set_parameters([Parameter('adapt', value=True)])
+    assert result.successful
+    out = loop.fresh_step()
+    assert loop.controller.state == 'adapting' and (out['gain_y'], out['gain_r']) != adapted
+    # ... and freezes it again, reported the same way; the service resumes it
+    (result,) = loop.controller.set_parameters([Parameter('adapt', value=False)])
+    assert result.successful
+    held = loop.fresh_step()
+    assert loop.fresh_step()['gain_y'] == held['gain_y']
+    by_parameter = frozen_report(loop)
+    assert by_parameter.message == by_service.message
+    assert values_of(by_parameter)['adaptation'] == values_of(by_service)['adaptation']
+    response = set_adaptation(loop, True)
+    assert response.success and response.message == 'adaptation resumed'
+    assert adapt_parameter(loop) is True
+    assert loop.fresh_step()['gain_y'] != held['gain_y']
+    assert loop.controller.state == 'adapting'
+
+
+def test_adapt_false_on_the_nodes_is_the_offline_loop_bit_for_bit():
+    table = {'controller': {'adapt': False, 'initial_gain_y': -0.5, 'initial_gain_r': 1.1}}
+    columns = run_nodes(table, duration=1.0, rate_hz=500.0).columns
+    assert np.all(columns['gain_y'] == -0.5) and np.all(columns['gain_r'] == 1.1)
+    offline = simulate(scenario_from_parameters(table, 1.0, 500.0)[0])
+    for name, values in columns.items():
+        assert np.array_equal(values, offline[name]), name

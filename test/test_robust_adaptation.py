@@ -3,7 +3,7 @@
 import math
 
 from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, dead_zone_error, DirectAdaptiveLaw, gain_rate, integrate_gains)
+    AdaptiveLawConfig, dead_zone_error, gain_rate, integrate_gains)
 from direct_str_ros.core.control_limits import (
     ControlLimitsConfig, limit_control, SATURATED_HIGH, SATURATED_LOW, UNSATURATED)
 from direct_str_ros.core.controller import (
@@ -11,7 +11,25 @@ from direct_str_ros.core.controller import (
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers, excitation_update
 from direct_str_ros.core.validation import ParameterError
+import numpy as np
 import pytest
+
+
+def law_tick(config):
+    """Return the controller's tick with this law and no actuator limits: the law alone."""
+    return AdaptiveController(ControllerConfig(law=config), period=0.01)
+
+
+def rate(settings, gain_y, gain_r, y, r, e):
+    """``gain_rate`` at ``theta = [k_y, k_r]``, ``phi = [y, r]``, as a tuple."""
+    return tuple(gain_rate(settings, np.array([gain_y, gain_r]), np.array([y, r]), e))
+
+
+def integrate(settings, gain_y, gain_r, y, r, e, dt, saturation):
+    """``integrate_gains`` at ``theta = [k_y, k_r]``, ``phi = [y, r]``: ``(k_y, k_r, adapted)``."""
+    theta = np.array([gain_y, gain_r])
+    adapted = integrate_gains(settings, theta, np.array([y, r]), e, dt, saturation)
+    return float(theta[0]), float(theta[1]), adapted
 
 
 def regulate_with_output_disturbance(config, seconds=400.0, h=0.01, disturbance=0.2):
@@ -22,12 +40,12 @@ def regulate_with_output_disturbance(config, seconds=400.0, h=0.01, disturbance=
 
     :return: k_y after each second
     """
-    law = DirectAdaptiveLaw(config)
+    law = law_tick(config)
     x = y_m = 0.0
     history = []
     for k in range(round(seconds / h)):
         y = x + disturbance
-        u = law.step(y, 0.0, y_m, h).control
+        u = law.update(y, 0.0, y_m, h, True)[0]
         x, y_m = zoh_step(-1.0, 1.0, x, u, h), zoh_step(-2.0, 2.0, y_m, 0.0, h)
         if k % round(1.0 / h) == 0:
             history.append(law.gains[0])
@@ -54,7 +72,7 @@ def test_leakage_keeps_the_gain_bounded_where_the_plain_law_drifts(leakage, gain
 def test_sigma_leakage_rate_by_hand():
     law = AdaptiveLawConfig(gamma_y=2.0, gamma_r=0.5, leakage='sigma', leakage_gain=0.1)
     # -1*2.0*1.2*0.2 - 0.1*0.3 ; -1*0.5*0.8*0.2 - 0.1*(-0.4)
-    assert gain_rate(law.settings(), 0.3, -0.4, 1.2, 0.8, 0.2) == pytest.approx(
+    assert rate(law.settings(), 0.3, -0.4, 1.2, 0.8, 0.2) == pytest.approx(
         (-0.48 - 0.03, -0.08 + 0.04), abs=1e-15)
 
 
@@ -62,25 +80,24 @@ def test_e_modification_rate_by_hand():
     law = AdaptiveLawConfig(gamma_y=2.0, gamma_r=0.5, leakage='e_modification',
                             leakage_gain=0.5)
     # leakage 0.5*|e| = 0.5*0.2 = 0.1 times the gain
-    assert gain_rate(law.settings(), 0.3, -0.4, 1.2, 0.8, -0.2) == pytest.approx(
+    assert rate(law.settings(), 0.3, -0.4, 1.2, 0.8, -0.2) == pytest.approx(
         (0.48 - 0.03, 0.08 + 0.04), abs=1e-15)
 
 
 def test_dead_zone_does_not_adapt_inside_and_adapts_on_the_excess_outside():
     settings = AdaptiveLawConfig(dead_zone=0.05).settings()
     for e in (0.0, 0.05, -0.05, 0.03, -0.049):
-        assert integrate_gains(settings, 0.2, 0.7, 1.5, 1.0, e, 0.01, 0) == (0.2, 0.7, True)
+        assert integrate(settings, 0.2, 0.7, 1.5, 1.0, e, 0.01, 0) == (0.2, 0.7, True)
     plain = AdaptiveLawConfig().settings()
-    assert gain_rate(settings, 0.2, 0.7, 1.5, 1.0, 0.25) == \
-        gain_rate(plain, 0.2, 0.7, 1.5, 1.0, 0.25 - 0.05)
+    assert rate(settings, 0.2, 0.7, 1.5, 1.0, 0.25) == \
+        rate(plain, 0.2, 0.7, 1.5, 1.0, 0.25 - 0.05)
     assert dead_zone_error(-0.25, 0.05) == -0.25 + 0.05
     assert dead_zone_error(0.25, 0.0) == 0.25
 
 
 def test_normalization_divides_the_gradient_by_one_plus_nu_phi_squared():
-    plain = gain_rate(AdaptiveLawConfig().settings(), 0.0, 0.0, 2.0, 1.0, 0.3)
-    normalized = gain_rate(AdaptiveLawConfig(normalization=0.5).settings(), 0.0, 0.0,
-                           2.0, 1.0, 0.3)
+    plain = rate(AdaptiveLawConfig().settings(), 0.0, 0.0, 2.0, 1.0, 0.3)
+    normalized = rate(AdaptiveLawConfig(normalization=0.5).settings(), 0.0, 0.0, 2.0, 1.0, 0.3)
     m2 = 1.0 + 0.5 * (4.0 + 1.0)
     assert normalized == (plain[0] / m2, plain[1] / m2)
 
@@ -91,15 +108,15 @@ def test_projection_never_leaves_the_box_and_equals_the_plain_law_inside():
     def inside(gains):
         return -0.5 <= gains[0] <= 0.4 and 0.1 <= gains[1] <= 1.0
 
-    projected = DirectAdaptiveLaw(AdaptiveLawConfig(initial_gain_r=0.5, **box))
-    plain = DirectAdaptiveLaw(AdaptiveLawConfig(initial_gain_r=0.5))
+    projected = law_tick(AdaptiveLawConfig(initial_gain_r=0.5, **box))
+    plain = law_tick(AdaptiveLawConfig(initial_gain_r=0.5))
     same, reached_boundary = 0, False
     for k in range(20000):
         y, r, y_m = 3.0 * math.sin(0.01 * k), 1.0 + math.cos(0.013 * k), 0.0
-        projected.step(y, r, y_m, 0.01)
+        projected.update(y, r, y_m, 0.01, True)
         assert inside(projected.gains), k
         if not reached_boundary:
-            plain.step(y, r, y_m, 0.01)
+            plain.update(y, r, y_m, 0.01, True)
             if inside(plain.gains):
                 assert projected.gains == plain.gains, k  # the plain law, to the bit
                 same += 1
@@ -112,10 +129,10 @@ def test_projection_never_leaves_the_box_and_equals_the_plain_law_inside():
 def test_projection_zeroes_the_outward_rate_at_the_boundary():
     settings = AdaptiveLawConfig(gain_y_max=0.4, initial_gain_y=0.4).settings()
     # at k_y = max the law wants to increase k_y (y*e < 0): held; k_r moves as usual
-    assert integrate_gains(settings, 0.4, 0.0, 1.0, 1.0, -0.5, 0.1, 0) == (
+    assert integrate(settings, 0.4, 0.0, 1.0, 1.0, -0.5, 0.1, 0) == (
         0.4, 0.0 + 1.5 * 1.0 * 0.5 * 0.1, True)
     # inward rate at the boundary: free
-    new_y, _, _ = integrate_gains(settings, 0.4, 0.0, 1.0, 1.0, 0.5, 0.1, 0)
+    new_y, _, _ = integrate(settings, 0.4, 0.0, 1.0, 1.0, 0.5, 0.1, 0)
     assert new_y == 0.4 - 1.5 * 0.5 * 0.1
 
 
@@ -135,11 +152,11 @@ def test_projection_zeroes_the_outward_rate_at_the_boundary():
 def test_conditional_anti_windup_holds_the_component_that_deepens_saturation(
         saturation, y, r, e, expected):
     settings = AdaptiveLawConfig(initial_gain_y=0.2, initial_gain_r=0.3).settings()
-    gain_y, gain_r, adapted = integrate_gains(settings, 0.2, 0.3, y, r, e, 0.1, saturation)
+    gain_y, gain_r, adapted = integrate(settings, 0.2, 0.3, y, r, e, 0.1, saturation)
     assert (gain_y, gain_r) == pytest.approx(expected, abs=1e-15)
     none = AdaptiveLawConfig(anti_windup='none').settings()
-    assert integrate_gains(none, 0.2, 0.3, y, r, e, 0.1, saturation)[:2] == \
-        integrate_gains(none, 0.2, 0.3, y, r, e, 0.1, UNSATURATED)[:2]
+    assert integrate(none, 0.2, 0.3, y, r, e, 0.1, saturation)[:2] == \
+        integrate(none, 0.2, 0.3, y, r, e, 0.1, UNSATURATED)[:2]
 
 
 @pytest.mark.parametrize('command, previous, dt, limits, expected', [
@@ -174,7 +191,7 @@ def test_controller_tick_limits_the_control_and_reports_what_happened_to_the_gai
 def test_excitation_of_a_constant_regressor_is_zero():
     ring, window = excitation_buffers(100)
     for _ in range(250):
-        level = excitation_update(ring, window, 0.8, 1.0, 0.01)
+        level = excitation_update(ring, window, (0.8, 1.0), 0.01)
     # (1/T) int phi phi^T = [[0.64, 0.8], [0.8, 1]], rank one: eigenvalues 0 and 1.64
     assert level == pytest.approx(0.0, abs=1e-12)
 
@@ -188,14 +205,14 @@ def test_excitation_of_a_sinusoid_against_a_constant(sinusoidal):
     for k in range(3 * ticks):
         wave = math.sin(w * k * dt)
         y, r = (1.0, wave) if sinusoidal == 'reference' else (wave, 1.0)
-        level = excitation_update(ring, window, y, r, dt)
+        level = excitation_update(ring, window, np.array([y, r]), dt)
     assert level == pytest.approx(0.5, abs=1e-9)
 
 
 def test_excitation_sums_are_recomputed_at_every_wrap():
     ring, window = excitation_buffers(3)
     for k in range(10):
-        excitation_update(ring, window, float(k), 1.0, 0.5)
+        excitation_update(ring, window, (float(k), 1.0), 0.5)
     assert list(window[:4]) == [(49 + 64 + 81) * 0.5, (7 + 8 + 9) * 0.5, 1.5, 1.5]
 
 
@@ -230,3 +247,42 @@ def test_invalid_limits_and_excitation_settings_are_refused(make, name, rule):
     with pytest.raises(ParameterError) as caught:
         make()
     assert caught.value.name == name and rule in caught.value.rule
+
+
+@pytest.mark.parametrize('p', [1, 3, 4])
+def test_excitation_of_a_longer_regressor_is_the_smallest_eigenvalue_of_the_window(p):
+    rng = np.random.default_rng(p)
+    ticks = 50
+    ring, window = excitation_buffers(ticks, p)
+    assert ring.shape == (ticks, p * (p + 1) // 2 + 1)
+    samples, steps = [], []
+    for k in range(3 * ticks + 7):  # wraps three times, then part of a window
+        phi, dt = rng.normal(size=p) + np.arange(p), float(rng.uniform(0.001, 0.002))
+        samples.append(phi)
+        steps.append(dt)
+        level = excitation_update(ring, window, phi, dt)
+        # the window's last ticks, straight from the samples
+        last = slice(max(0, k + 1 - ticks), k + 1)
+        gram = sum(np.outer(x, x) * h for x, h in zip(samples[last], steps[last]))
+        expected = np.linalg.eigvalsh(gram / sum(steps[last]))[0]
+        assert level == pytest.approx(max(expected, 0.0), rel=1e-9, abs=1e-12), k
+
+
+def test_excitation_of_a_rank_deficient_longer_regressor_is_zero():
+    ring, window = excitation_buffers(40, 3)
+    for k in range(100):  # phi_2 = phi_0 + phi_1: never excites the direction [1, 1, -1]
+        a, b = math.sin(0.3 * k), math.cos(0.17 * k)
+        level = excitation_update(ring, window, np.array([a, b, a + b]), 0.01)
+    assert level == pytest.approx(0.0, abs=1e-12)
+
+
+def test_adapt_false_keeps_the_gains_at_every_tick():
+    config = ControllerConfig(law=AdaptiveLawConfig(initial_gain_y=0.4, initial_gain_r=0.9,
+                                                    adapt=False))
+    fixed = AdaptiveController(config, period=0.01)
+    for k in range(50):
+        y = 0.1 * k
+        u, _, _, adaptation = fixed.update(y, 1.0, 0.0, 0.01, True)
+        assert adaptation == FROZEN
+        assert u == 0.4 * y + 0.9 * 1.0  # fixed-gain control, u = k_y*y + k_r*r
+    assert fixed.gains == (0.4, 0.9)

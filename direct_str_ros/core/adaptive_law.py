@@ -1,10 +1,13 @@
 """
 The direct adaptive law: controller gains adapted from the tracking error alone.
 
-The controller is ``u = k_y*y + k_r*r = theta^T phi`` with ``phi = [y, r]``, and its gains
-follow ``d(theta)/dt = -sgn(b) * Gamma * phi * e`` with ``e = y - y_m`` and
-``Gamma = diag(gamma_y, gamma_r)``. Nothing here estimates the plant's ``a`` or ``b``; only
-the sign of ``b`` (the control direction) is known.
+The controller is ``u = theta^T phi``, and its gains follow
+``d(theta)/dt = -sgn(b) * Gamma * phi * e`` with ``e = y - y_m`` and a diagonal ``Gamma``.
+The equations take ``theta``, ``phi`` and ``Gamma``'s diagonal as arrays of any length ``p``;
+the lesson's controller is ``u = k_y*y + k_r*r``: ``phi = [y, r]``, ``theta = [k_y, k_r]``,
+``Gamma = diag(gamma_y, gamma_r)`` (:class:`AdaptiveLawConfig`, whose fields are the
+controller's parameters). Nothing here estimates the plant's coefficients; only the sign of
+its gain ``b`` (the control direction) is known.
 
 The robust modifications the lesson points to are options of the same law, all off by
 default (then the arithmetic is exactly the plain law's):
@@ -12,33 +15,41 @@ default (then the arithmetic is exactly the plain law's):
 - ``dead_zone`` d >= 0: the error that drives adaptation is ``e_d = sgn(e)*max(|e| - d, 0)``,
   the continuous dead zone (no adaptation while ``|e| <= d``, and no jump in the update at
   the zone's edge, unlike the original switched dead zone of Peterson & Narendra 1982);
-- ``normalization`` nu >= 0: the gradient term divided by ``m^2 = 1 + nu*(y^2 + r^2)``;
-- ``leakage``: ``sigma`` (Ioannou & Kokotovic 1983): ``dk/dt = ... - leakage_gain*k``, or
-  ``e_modification`` (Narendra & Annaswamy 1987): ``dk/dt = ... - leakage_gain*|e|*k``
+- ``normalization`` nu >= 0: the gradient term divided by ``m^2 = 1 + nu*phi^T phi``
+  (``1 + nu*(y^2 + r^2)`` for the lesson);
+- ``leakage``: ``sigma`` (Ioannou & Kokotovic 1983): ``dtheta/dt = ... - leakage_gain*theta``,
+  or ``e_modification`` (Narendra & Annaswamy 1987): ``... - leakage_gain*|e|*theta``
   (explicit Euler is unstable once the leakage times the step reaches 2: sigma's
   ``leakage_gain`` must be < ``2*rate_hz``, :func:`require_stable_leakage`);
-- projection onto the box ``[gain_y_min, gain_y_max] x [gain_r_min, gain_r_max]``: a rate
-  component that points out of the box at its boundary is set to zero (the projection
-  operator for a box and a diagonal Gamma, Ioannou & Sun 1996 sec. 4.4), and the Euler step
-  is projected onto the box, the Gamma^-1-weighted orthogonal projection; neither increases
-  the distance of the gains to any point of the box, the ideal gains included, so the
-  Lyapunov argument holds as long as the box contains them;
+- projection onto the box ``low <= theta <= high`` (for the lesson
+  ``[gain_y_min, gain_y_max] x [gain_r_min, gain_r_max]``): a rate component that points out
+  of the box at its boundary is set to zero (the projection operator for a box and a diagonal
+  Gamma, Ioannou & Sun 1996 sec. 4.4), and the Euler step is projected onto the box, the
+  Gamma^-1-weighted orthogonal projection; neither increases the distance of the gains to
+  any point of the box, the ideal gains included, so the Lyapunov argument holds as long as
+  the box contains them;
 - ``anti_windup`` ``conditional`` (the default): while the control is limited, the rate
   component that would push the computed control further into the limit is set to zero
   ("conditional updating": adapting while the actuator is saturated winds the gains up,
   Astrom & Wittenmark, Adaptive Control, 2nd ed., on practical issues); ``none`` adapts as
   if the limit were not there.
 
-The equations are plain functions of floats over :class:`LawSettings` (:func:`control`,
-:func:`gain_rate`, :func:`integrate_gains`), so that the controller node and the offline loop
-(pure Python or compiled with numba) run the same arithmetic.
+``adapt`` false keeps the gains fixed from the start (commissioning, or fixed against
+adaptive control); the controller's tick honours it (:mod:`.controller`).
+
+The equations are plain functions of numbers and NumPy arrays over :class:`LawSettings`
+(:func:`control`, :func:`gain_rate`, :func:`integrate_gains`), so that the controller node
+and the offline loop (pure Python or compiled with numba) run the same arithmetic. Each sum
+runs from the first entry on and each component is computed on its own, so that for
+``p = 2`` every floating-point operation is the one of the scalar formulas, in their order.
 """
 
 from dataclasses import dataclass
 import math
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 from direct_str_ros.core.validation import ParameterError, require_finite, require_number
+import numpy as np
 
 #: The gains integrate over at most this many nominal periods in one tick, so a stalled
 #: loop (a late tick after a pause) cannot make one huge, destabilising gain jump.
@@ -55,9 +66,44 @@ NO_ANTI_WINDUP, CONDITIONAL_ANTI_WINDUP = range(len(ANTI_WINDUPS))
 EULER_LEAKAGE_LIMIT = 2.0
 
 
+class LawSettings(NamedTuple):
+    """
+    The numbers the adaptive law's equations take (a tuple, so numba compiles them).
+
+    ``gamma``, ``low`` and ``high`` have one entry per regressor entry, ``p`` in all: tuples
+    of floats, as :meth:`AdaptiveLawConfig.settings` builds them (numba reads a tuple's
+    entries without the reference counts it takes on an array held in a tuple: the
+    compiled loop runs about a third faster), or 1-D arrays.
+    """
+
+    #: the known sign of the plant gain, +1.0 or -1.0
+    sign_b: float
+    #: ``Gamma``'s diagonal, each entry > 0
+    gamma: Sequence[float]
+    #: the index of the leakage in :data:`LEAKAGES`
+    leakage: int
+    leakage_gain: float
+    #: the dead zone's half width, >= 0
+    dead_zone: float
+    #: nu of ``m^2 = 1 + nu*phi^T phi``, >= 0
+    normalization: float
+    #: the projection box's lower corner (-inf: no bound)
+    low: Sequence[float]
+    #: the projection box's upper corner (inf: no bound)
+    high: Sequence[float]
+    #: the index of the anti-windup in :data:`ANTI_WINDUPS`
+    anti_windup: int
+    #: False: the controller keeps its gains fixed (no adaptation at all)
+    adapt: bool
+
+
 @dataclass(frozen=True)
 class AdaptiveLawConfig:
-    """Configuration of the adaptive law; field names are the controller's parameter names."""
+    """
+    Configuration of the lesson's adaptive law, ``phi = [y, r]``, ``theta = [k_y, k_r]``.
+
+    Field names are the controller's parameter names.
+    """
 
     gamma_y: float = 1.5
     gamma_r: float = 1.5
@@ -73,6 +119,8 @@ class AdaptiveLawConfig:
     gain_r_min: float = -math.inf
     gain_r_max: float = math.inf
     anti_windup: str = 'conditional'
+    #: False: run with the initial (or resumed) gains fixed, no adaptation
+    adapt: bool = True
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
@@ -110,18 +158,29 @@ class AdaptiveLawConfig:
             object.__setattr__(self, f'{gain}_min', low)
             object.__setattr__(self, f'{gain}_max', high)
             object.__setattr__(self, f'initial_{gain}', initial)
+        if not isinstance(self.adapt, (bool, np.bool_)):
+            raise ParameterError('adapt', self.adapt, 'must be true or false')
+        object.__setattr__(self, 'adapt', bool(self.adapt))
 
-    def settings(self) -> 'LawSettings':
+    def settings(self) -> LawSettings:
         """
-        Return what the law's equations take, as plain numbers.
+        Return what the law's equations take: ``Gamma``'s diagonal and the box as tuples.
 
-        :return: the settings
+        :return: the settings, for ``phi = [y, r]``
         """
         return LawSettings(
-            float(self.sign_b), self.gamma_y, self.gamma_r, LEAKAGES.index(self.leakage),
-            self.leakage_gain, self.dead_zone, self.normalization, self.gain_y_min,
-            self.gain_y_max, self.gain_r_min, self.gain_r_max,
-            ANTI_WINDUPS.index(self.anti_windup))
+            float(self.sign_b), (self.gamma_y, self.gamma_r), LEAKAGES.index(self.leakage),
+            self.leakage_gain, self.dead_zone, self.normalization,
+            (self.gain_y_min, self.gain_r_min), (self.gain_y_max, self.gain_r_max),
+            ANTI_WINDUPS.index(self.anti_windup), self.adapt)
+
+    def initial_theta(self) -> np.ndarray:
+        """
+        Return the initial gains as the law's parameter vector.
+
+        :return: ``[initial_gain_y, initial_gain_r]``
+        """
+        return np.array([self.initial_gain_y, self.initial_gain_r])
 
 
 def require_stable_leakage(config: AdaptiveLawConfig, rate_hz: float) -> None:
@@ -147,34 +206,20 @@ def require_stable_leakage(config: AdaptiveLawConfig, rate_hz: float) -> None:
             'beyond: the explicit Euler step diverges)')
 
 
-class LawSettings(NamedTuple):
-    """The numbers the adaptive law's equations take (a tuple, so numba can compile them)."""
-
-    sign_b: float
-    gamma_y: float
-    gamma_r: float
-    leakage: int
-    leakage_gain: float
-    dead_zone: float
-    normalization: float
-    gain_y_min: float
-    gain_y_max: float
-    gain_r_min: float
-    gain_r_max: float
-    anti_windup: int
-
-
-def control(gain_y: float, gain_r: float, y: float, r: float) -> float:
+def control(theta: np.ndarray, phi: Sequence[float]) -> float:
     """
-    Return the control ``u = k_y*y + k_r*r``.
+    Return the control ``u = theta^T phi`` (``k_y*y + k_r*r`` for the lesson).
 
-    :param gain_y: the feedback gain k_y
-    :param gain_r: the feedforward gain k_r
-    :param y: the measured plant output
-    :param r: the reference command
+    The sum runs from the first product on: ``theta[0]*phi[0] + theta[1]*phi[1] + ...``.
+
+    :param theta: the gains, ``p`` entries
+    :param phi: the regressor, ``p`` entries (an array, or a tuple of floats)
     :return: the control
     """
-    return gain_y * y + gain_r * r
+    u = theta[0] * phi[0]
+    for i in range(1, len(theta)):
+        u += theta[i] * phi[i]
+    return u
 
 
 def dead_zone_error(e: float, width: float) -> float:
@@ -194,33 +239,55 @@ def dead_zone_error(e: float, width: float) -> float:
     return 0.0
 
 
-def gain_rate(law: LawSettings, gain_y: float, gain_r: float, y: float, r: float,
-              e: float) -> tuple[float, float]:
+def _squares(phi: Sequence[float]) -> float:
+    """Return ``phi^T phi``, the sum from the first square on."""
+    squares = phi[0] * phi[0]
+    for i in range(1, len(phi)):
+        squares += phi[i] * phi[i]
+    return squares
+
+
+def _error_terms(law: LawSettings, phi: Sequence[float], e: float) -> tuple[float, float, bool]:
+    """Return ``(e_d, m^2, inside)``: the dead-zone error, ``m^2``, True inside the zone."""
+    e_d = dead_zone_error(e, law.dead_zone)
+    m2 = 1.0 + law.normalization * _squares(phi) if law.normalization > 0.0 else 1.0
+    return e_d, m2, law.dead_zone > 0.0 and e_d == 0.0
+
+
+def _component_rate(law: LawSettings, i: int, gain: float, regressor: float, e_d: float,
+                    m2: float) -> float:
+    """Return component ``i`` of :func:`gain_rate` outside the dead zone."""
+    rate = -law.sign_b * law.gamma[i] * regressor * e_d
+    if law.normalization > 0.0:
+        rate = rate / m2
+    if law.leakage == SIGMA_LEAKAGE:
+        rate = rate - law.leakage_gain * gain
+    elif law.leakage == E_MODIFICATION:
+        rate = rate - law.leakage_gain * abs(e_d) * gain
+    return rate
+
+
+def gain_rate(law: LawSettings, theta: np.ndarray, phi: Sequence[float],
+              e: float) -> np.ndarray:
     """
-    Return ``(dk_y/dt, dk_r/dt)``: the direct law with its robust modifications.
+    Return ``d(theta)/dt``: the direct law with its robust modifications.
+
+    Component ``i`` is ``-sgn(b)*gamma_i*phi_i*e_d``, divided by ``m^2`` with normalization,
+    minus ``leakage_gain*theta_i`` (sigma) or ``leakage_gain*|e_d|*theta_i``
+    (e-modification); all zero inside the dead zone.
 
     :param law: the adaptation settings
-    :param gain_y: k_y now (for leakage)
-    :param gain_r: k_r now (for leakage)
-    :param y: the measured plant output (first regressor entry)
-    :param r: the reference command (second regressor entry)
+    :param theta: the gains now (for leakage), ``p`` entries
+    :param phi: the regressor, ``p`` entries (an array, or a tuple of floats)
     :param e: the tracking error ``y - y_m``
-    :return: the gain rates, before projection and anti-windup
+    :return: the gain rates, before projection and anti-windup (a new array)
     """
-    e_d = dead_zone_error(e, law.dead_zone)
-    if law.dead_zone > 0.0 and e_d == 0.0:
-        return 0.0, 0.0  # no adaptation at all inside the dead zone
-    rate_y = -law.sign_b * law.gamma_y * y * e_d
-    rate_r = -law.sign_b * law.gamma_r * r * e_d
-    if law.normalization > 0.0:
-        m2 = 1.0 + law.normalization * (y * y + r * r)
-        rate_y, rate_r = rate_y / m2, rate_r / m2
-    if law.leakage == SIGMA_LEAKAGE:
-        rate_y, rate_r = rate_y - law.leakage_gain * gain_y, rate_r - law.leakage_gain * gain_r
-    elif law.leakage == E_MODIFICATION:
-        scale = law.leakage_gain * abs(e_d)
-        rate_y, rate_r = rate_y - scale * gain_y, rate_r - scale * gain_r
-    return rate_y, rate_r
+    rate = np.zeros(len(theta))
+    e_d, m2, inside = _error_terms(law, phi, e)
+    if not inside:  # no adaptation at all inside the dead zone
+        for i in range(len(theta)):
+            rate[i] = _component_rate(law, i, theta[i], phi[i], e_d, m2)
+    return rate
 
 
 def _constrained_rate(rate: float, gain: float, low: float, high: float, regressor: float,
@@ -234,35 +301,43 @@ def _constrained_rate(rate: float, gain: float, low: float, high: float, regress
     return rate
 
 
-def integrate_gains(law: LawSettings, gain_y: float, gain_r: float, y: float, r: float,
-                    e: float, dt: float, saturation: int) -> tuple[float, float, bool]:
+def _euler_gain(law: LawSettings, i: int, gain: float, regressor: float, e_d: float,
+                m2: float, inside: bool, dt: float, saturation: int) -> float:
+    """Return gain ``i`` after the Euler step with the constrained rate, not yet projected."""
+    rate = 0.0 if inside else _component_rate(law, i, gain, regressor, e_d, m2)
+    rate = _constrained_rate(rate, gain, law.low[i], law.high[i], regressor, saturation,
+                             law.anti_windup)
+    return gain + rate * dt
+
+
+def integrate_gains(law: LawSettings, theta: np.ndarray, phi: Sequence[float], e: float,
+                    dt: float, saturation: int) -> bool:
     """
     Integrate the gains over ``dt`` (explicit Euler, projected); refuse a non-finite update.
 
     :param law: the adaptation settings
-    :param gain_y: k_y before the update
-    :param gain_r: k_r before the update
-    :param y: the measured plant output
-    :param r: the reference command
+    :param theta: the gains before the update, ``p`` entries; updated in place, and only if
+        every new gain is finite
+    :param phi: the regressor, ``p`` entries (an array, or a tuple of floats)
     :param e: the tracking error ``y - y_m``
     :param dt: the integration step, seconds
     :param saturation: how the control of this tick was limited: +1 lowered to the upper
         limit, -1 raised to the lower one, 0 not (see ``control_limits.limit_control``)
-    :return: ``(k_y, k_r, adapted)``: the new gains, or the old ones with ``adapted`` False
-        when the update would have made a gain non-finite
+    :return: True if the gains were updated; False, ``theta`` untouched, when the update
+        would have made a gain non-finite
     """
-    rate_y, rate_r = gain_rate(law, gain_y, gain_r, y, r, e)
-    rate_y = _constrained_rate(rate_y, gain_y, law.gain_y_min, law.gain_y_max, y, saturation,
-                               law.anti_windup)
-    rate_r = _constrained_rate(rate_r, gain_r, law.gain_r_min, law.gain_r_max, r, saturation,
-                               law.anti_windup)
-    new_y = gain_y + rate_y * dt
-    new_r = gain_r + rate_r * dt
-    if not (math.isfinite(new_y) and math.isfinite(new_r)):
-        return gain_y, gain_r, False
+    e_d, m2, inside = _error_terms(law, phi, e)
+    # Every new gain is checked before any is written; each is computed again to be written
+    # (the same operations, so the same bits): no array to allocate in a tick.
+    for i in range(len(theta)):
+        if not math.isfinite(_euler_gain(law, i, theta[i], phi[i], e_d, m2, inside, dt,
+                                         saturation)):
+            return False
     # The Euler step projected onto the box (a clamp, for a box and a diagonal Gamma).
-    return (min(max(new_y, law.gain_y_min), law.gain_y_max),
-            min(max(new_r, law.gain_r_min), law.gain_r_max), True)
+    for i in range(len(theta)):
+        theta[i] = min(max(_euler_gain(law, i, theta[i], phi[i], e_d, m2, inside, dt,
+                                       saturation), law.low[i]), law.high[i])
+    return True
 
 
 def clamp_integration_step(measured: float, nominal: float) -> float:
@@ -274,89 +349,3 @@ def clamp_integration_step(measured: float, nominal: float) -> float:
     :return: ``measured`` limited to ``[0, MAX_STEP_PERIODS * nominal]``
     """
     return min(max(measured, 0.0), MAX_STEP_PERIODS * nominal)
-
-
-@dataclass(frozen=True)
-class ControllerStep:
-    """What one step of :class:`DirectAdaptiveLaw` produced."""
-
-    #: the control ``u = k_y*y + k_r*r``, computed with the gains before this step's update
-    control: float
-    #: the tracking error ``e = y - y_m`` of the inputs
-    tracking_error: float
-    #: the feedback gain after the update
-    gain_y: float
-    #: the feedforward gain after the update
-    gain_r: float
-    #: False when the update would have made a gain non-finite and was discarded
-    adapted: bool
-
-
-class DirectAdaptiveLaw:
-    """
-    The adjustable controller ``u = k_y*y + k_r*r`` and its gains, without actuator limits.
-
-    The controller node runs the whole tick of :mod:`~direct_str_ros.core.controller`; this
-    is the law alone, for analysis and the unit tests of its properties.
-
-    :param config: adaptation gains, control direction, modifications and initial gains
-    """
-
-    def __init__(self, config: AdaptiveLawConfig) -> None:
-        self._config = config
-        self._settings = config.settings()
-        self._gain_y = config.initial_gain_y
-        self._gain_r = config.initial_gain_r
-
-    @property
-    def config(self) -> AdaptiveLawConfig:
-        """Return the configuration in force."""
-        return self._config
-
-    @property
-    def gains(self) -> tuple[float, float]:
-        """Return the current gains ``(k_y, k_r)``."""
-        return self._gain_y, self._gain_r
-
-    def reconfigure(self, config: AdaptiveLawConfig) -> None:
-        """
-        Use new settings; the current gains are kept.
-
-        :param config: the new configuration (its initial gains apply at the next reset)
-        """
-        self._config = config
-        self._settings = config.settings()
-
-    def reset(self) -> None:
-        """Return the gains to the configured initial gains."""
-        self._gain_y = self._config.initial_gain_y
-        self._gain_r = self._config.initial_gain_r
-
-    def gain_rate(self, y: float, r: float, e: float) -> tuple[float, float]:
-        """
-        Return ``(dk_y/dt, dk_r/dt)`` at the current gains (see :func:`gain_rate`).
-
-        :param y: the measured plant output (first regressor entry)
-        :param r: the reference command (second regressor entry)
-        :param e: the tracking error ``y - y_m``
-        :return: the gain rates
-        """
-        return gain_rate(self._settings, self._gain_y, self._gain_r, y, r, e)
-
-    def step(self, y: float, r: float, y_m: float, dt: float,
-             saturation: int = 0) -> ControllerStep:
-        """
-        Compute the control from the current gains, then integrate the gains over ``dt``.
-
-        :param y: the measured plant output
-        :param r: the reference command
-        :param y_m: the reference-model output
-        :param dt: the integration step in seconds (see :func:`clamp_integration_step`)
-        :param saturation: how the control was limited (for anti-windup), 0 for not
-        :return: the control, the tracking error and the updated gains
-        """
-        e = y - y_m
-        u = control(self._gain_y, self._gain_r, y, r)
-        self._gain_y, self._gain_r, adapted = integrate_gains(
-            self._settings, self._gain_y, self._gain_r, y, r, e, dt, saturation)
-        return ControllerStep(u, e, self._gain_y, self._gain_r, adapted)

@@ -1,16 +1,18 @@
 """
 One tick of the adaptive controller: control, actuator limits, excitation, adaptation.
 
-:func:`controller_update` is the sequence the controller node runs at every tick with fresh
-inputs and the offline loop runs at every tick after the first: compute the control from the
-current gains, limit it (:mod:`.control_limits`), update the excitation window
-(:mod:`.excitation`), and adapt the gains (:mod:`.adaptive_law`) unless adaptation is frozen.
-A plain function over numbers and NumPy arrays (numba compiles it for the offline loop);
-:class:`AdaptiveController` keeps its state for the node.
+:func:`controller_tick` is the tick for a regressor ``phi`` of any length ``p``: compute the
+control ``theta^T phi`` from the current gains, limit it (:mod:`.control_limits`), update
+the excitation window (:mod:`.excitation`), and adapt the gains (:mod:`.adaptive_law`)
+unless adaptation is frozen. :func:`controller_update` is the lesson's case,
+``phi = [y, r]``: the sequence the controller node runs at every tick with fresh inputs and
+the offline loop runs at every tick after the first. Plain functions over numbers and NumPy
+arrays (numba compiles them for the offline loop); :class:`AdaptiveController` keeps their
+state for the node.
 """
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, control, integrate_gains, LawSettings)
@@ -19,8 +21,9 @@ from direct_str_ros.core.excitation import excitation_buffers, excitation_update
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 import numpy as np
 
-#: Entries of the controller's state array.
-GAIN_Y, GAIN_R, LAST_CONTROL = range(3)
+#: The controller's state array is ``[theta_0 .. theta_(p-1), last published control]``:
+#: the gains first (``[k_y, k_r]`` for the lesson), the control last.
+LAST_CONTROL = -1
 #: What happened to the gains at a tick (the ``adaptation`` returned by the update).
 ADAPTED, FROZEN, DISCARDED = range(3)
 
@@ -71,12 +74,44 @@ class ExcitationConfig:
                                   1.0 if self.freeze_on_low_excitation else 0.0)
 
 
+def controller_tick(law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
+                    state: np.ndarray, ring: np.ndarray, window: np.ndarray,
+                    phi: Sequence[float], e: float, dt: float,
+                    adapt: bool) -> tuple[float, int, int, float]:
+    """
+    Run one controller tick with a fresh regressor of any length; update ``state`` in place.
+
+    :param law: the adaptation settings (``gamma``, ``low``, ``high`` of ``p`` entries)
+    :param limits: the actuator limits
+    :param excitation: the excitation settings
+    :param state: ``[theta_0 .. theta_(p-1), last published control]``
+    :param ring: the excitation window's ring buffer (``excitation_buffers(ticks, p)``)
+    :param window: the excitation window's running state
+    :param phi: the regressor, ``p`` entries (an array, or a tuple of floats)
+    :param e: the tracking error ``y - y_m``
+    :param dt: the integration step, seconds
+    :param adapt: False to keep the gains (adaptation frozen)
+    :return: ``(u, saturation, adaptation, excitation)``: the limited control, how it was
+        limited, :data:`ADAPTED`, :data:`FROZEN` or :data:`DISCARDED`, and the excitation of
+        the window
+    """
+    theta = state[:state.shape[0] - 1]
+    u, saturation = limit_control(limits, control(theta, phi), float(state[LAST_CONTROL]), dt)
+    level = excitation_update(ring, window, phi, dt)
+    adaptation = FROZEN
+    if adapt and not (excitation.freeze_below > 0.0 and level < excitation.threshold):
+        finite = integrate_gains(law, theta, phi, e, dt, saturation)
+        adaptation = ADAPTED if finite else DISCARDED
+    state[LAST_CONTROL] = u
+    return u, saturation, adaptation, level
+
+
 def controller_update(law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
                       state: np.ndarray, ring: np.ndarray, window: np.ndarray, y: float,
                       r: float, y_m: float, dt: float,
                       adapt: bool) -> tuple[float, float, int, int, float]:
     """
-    Run one controller tick with fresh inputs; update ``state`` in place.
+    Run one tick of the lesson's controller, ``phi = [y, r]``; update ``state`` in place.
 
     :param law: the adaptation settings
     :param limits: the actuator limits
@@ -93,16 +128,9 @@ def controller_update(law: LawSettings, limits: ControlLimits, excitation: Excit
         tracking error, how the control was limited, :data:`ADAPTED`, :data:`FROZEN` or
         :data:`DISCARDED`, and the excitation of the window
     """
-    gain_y, gain_r = float(state[GAIN_Y]), float(state[GAIN_R])
     e = y - y_m
-    u, saturation = limit_control(limits, control(gain_y, gain_r, y, r),
-                                  float(state[LAST_CONTROL]), dt)
-    level = excitation_update(ring, window, y, r, dt)
-    adaptation = FROZEN
-    if adapt and not (excitation.freeze_below > 0.0 and level < excitation.threshold):
-        gain_y, gain_r, finite = integrate_gains(law, gain_y, gain_r, y, r, e, dt, saturation)
-        adaptation = ADAPTED if finite else DISCARDED
-    state[GAIN_Y], state[GAIN_R], state[LAST_CONTROL] = gain_y, gain_r, u
+    u, saturation, adaptation, level = controller_tick(
+        law, limits, excitation, state, ring, window, (y, r), e, dt, adapt)
     return u, e, saturation, adaptation, level
 
 
@@ -131,8 +159,7 @@ class AdaptiveController:
     """
 
     def __init__(self, config: ControllerConfig, period: float) -> None:
-        self._state = np.array([config.law.initial_gain_y, config.law.initial_gain_r,
-                                config.safe_control])
+        self._state = np.append(config.law.initial_theta(), config.safe_control)
         self.excitation = 0.0
         self.reconfigure(config, period)
 
@@ -144,7 +171,7 @@ class AdaptiveController:
     @property
     def gains(self) -> tuple[float, float]:
         """Return the current gains ``(k_y, k_r)``."""
-        return float(self._state[GAIN_Y]), float(self._state[GAIN_R])
+        return float(self._state[0]), float(self._state[1])
 
     @property
     def last_control(self) -> float:
@@ -162,16 +189,14 @@ class AdaptiveController:
         self._law = config.law.settings()
         self._limits = config.limits.limits()
         self._excitation = config.excitation.settings()
-        law = config.law
-        self._state[GAIN_Y] = min(max(self._state[GAIN_Y], law.gain_y_min), law.gain_y_max)
-        self._state[GAIN_R] = min(max(self._state[GAIN_R], law.gain_r_min), law.gain_r_max)
+        self._set_theta(self._state[:LAST_CONTROL])
         ticks = config.excitation.window_ticks(period)
         if getattr(self, '_ring', None) is None or self._ring.shape[0] != ticks:
             self._ring, self._window = excitation_buffers(ticks)
 
     def reset(self) -> None:
         """Return the gains to the configured initial gains."""
-        self.set_gains(self._config.law.initial_gain_y, self._config.law.initial_gain_r)
+        self._set_theta(self._config.law.initial_theta())
 
     def set_gains(self, gain_y: float, gain_r: float) -> None:
         """
@@ -180,9 +205,13 @@ class AdaptiveController:
         :param gain_y: k_y
         :param gain_r: k_r
         """
-        law = self._config.law
-        self._state[GAIN_Y] = min(max(gain_y, law.gain_y_min), law.gain_y_max)
-        self._state[GAIN_R] = min(max(gain_r, law.gain_r_min), law.gain_r_max)
+        self._set_theta((gain_y, gain_r))
+
+    def _set_theta(self, theta: Sequence[float]) -> None:
+        """Set the gains, each clamped into its interval of the gain box."""
+        low, high = self._law.low, self._law.high
+        for i, gain in enumerate(theta):
+            self._state[i] = min(max(gain, low[i]), high[i])
 
     def hold(self, u: float) -> None:
         """
@@ -193,7 +222,7 @@ class AdaptiveController:
         self._state[LAST_CONTROL] = u
 
     def update(self, y: float, r: float, y_m: float, dt: float,
-               adapt: bool) -> tuple[float, float, int, int]:
+               adapt: bool = True) -> tuple[float, float, int, int]:
         """
         Run one tick with fresh inputs.
 
@@ -201,7 +230,8 @@ class AdaptiveController:
         :param r: the reference command
         :param y_m: the reference-model output
         :param dt: the integration step, seconds
-        :param adapt: False to keep the gains
+        :param adapt: False to keep the gains at this tick (the configuration's ``adapt``
+            false keeps them at every tick)
         :return: ``(u, e, saturation, adaptation)``, see :func:`controller_update`
         """
         # Absurd inputs overflow to inf or NaN, which the update discards and the node
@@ -209,5 +239,5 @@ class AdaptiveController:
         with np.errstate(over='ignore', invalid='ignore'):
             u, e, saturation, adaptation, self.excitation = controller_update(
                 self._law, self._limits, self._excitation, self._state, self._ring,
-                self._window, y, r, y_m, dt, adapt)
+                self._window, y, r, y_m, dt, adapt and self._law.adapt)
         return u, e, saturation, adaptation

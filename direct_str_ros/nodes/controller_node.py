@@ -13,14 +13,18 @@ Safe behaviour: while an input has never arrived (waiting, WARN) or has been sil
 ``input_timeout`` seconds (stale, ERROR) the controller freezes its gains and publishes
 ``safe_control``; it resumes adapting by itself at the first tick with fresh inputs. On
 wall-clock time the gains integrate only on a fresh plant sample, never on a held one.
-``~/set_adaptation`` freezes and resumes adaptation by hand (the control keeps running with
-the held gains; only ``~/set_adaptation`` undoes it); ``~/reset`` restores the initial gains;
-with ``gain_store`` set, the gains are saved periodically, on ``~/save_gains``, at deactivate
-and at shutdown, and resumed at the first activation after a configure. The store must be a
-regular file of bounded size, or not exist yet (anything else is refused at configure); the
-periodic saves never overwrite a store this controller did not write (other settings, not a
-gain store, or changed by another writer since its last save): they stop with a WARN naming
-the file, and ``~/save_gains`` overwrites it on the operator's word.
+The parameter ``adapt`` (default true) freezes and resumes adaptation by hand: false runs the
+controller with fixed gains (the initial or resumed ones from the start, for commissioning
+and for comparing fixed and adaptive control; the held ones at runtime) while the control
+keeps running, and only ``adapt`` true undoes it; ``~/set_adaptation`` sets ``adapt`` (so
+``ros2 param get`` always shows whether the controller adapts). ``~/reset`` restores the
+initial gains. With ``gain_store`` set, the gains are saved periodically, on
+``~/save_gains``, at deactivate and at shutdown, and resumed at the first activation after a
+configure. The store must be a regular file of bounded size, or not exist yet (anything else
+is refused at configure); the periodic saves never overwrite a store this controller did not
+write (other settings, not a gain store, or changed by another writer since its last save):
+they stop with a WARN naming the file, and ``~/save_gains`` overwrites it on the operator's
+word.
 
 The controller is a managed (lifecycle) node, as ros2_control users expect: configure builds
 the law from the parameters, activate starts ticking (and resumes stored gains), deactivate
@@ -56,6 +60,7 @@ from direct_str_ros.nodes.sampled_node import SampledNode
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.update` receives them.
@@ -96,7 +101,6 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._declare_parameters()
         self._controller: Optional[AdaptiveController] = None
         self._state = 'waiting'
-        self._adapt = True
         self._stale_events = 0
         self._discarded_updates = 0
         self._discarded_reported = 0
@@ -177,7 +181,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         Resume stored gains (first activation after a configure), start the store and ticks.
 
-        The gains held since a deactivation and the operator's ``~/set_adaptation`` stay.
+        The gains held since a deactivation and the operator's ``adapt`` stay.
 
         :param state: the state transitioned from
         :return: SUCCESS
@@ -293,6 +297,10 @@ class ControllerNode(SampledNode, LifecycleNode):
         declare('anti_windup', law.anti_windup, describe(
             'While the control is limited: conditional (do not adapt in the direction that '
             'deepens the saturation) or none.', constraints=f'one of {list(ANTI_WINDUPS)}'))
+        declare('adapt', law.adapt, describe(
+            'Adapt the gains; false: run with the gains fixed (from the start: the initial or '
+            'resumed gains, for commissioning and for comparing fixed and adaptive control; '
+            'at runtime: the held gains). ~/set_adaptation sets it.'))
         declare('control_min', limits.control_min, describe(
             'Lower limit of the published control; -inf for none.',
             constraints='not NaN, < control_max'))
@@ -340,7 +348,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         law = AdaptiveLawConfig(**{name: values[name] for name in (
             'gamma_y', 'gamma_r', 'sign_b', 'initial_gain_y', 'initial_gain_r', 'leakage',
             'leakage_gain', 'dead_zone', 'normalization', 'gain_y_min', 'gain_y_max',
-            'gain_r_min', 'gain_r_max', 'anti_windup')})
+            'gain_r_min', 'gain_r_max', 'anti_windup', 'adapt')})
         limits = ControlLimitsConfig(values['control_min'], values['control_max'],
                                      values['control_rate_limit'])
         excitation = ExcitationConfig(values['excitation_window'],
@@ -387,6 +395,11 @@ class ControllerNode(SampledNode, LifecycleNode):
         return self._controller.config.law
 
     @property
+    def adapting(self) -> bool:
+        """Return the parameter ``adapt``: False while adaptation is frozen by the operator."""
+        return self._controller.config.law.adapt
+
+    @property
     def state(self) -> str:
         """Return ``'waiting'``, ``'stale'``, ``'frozen'`` or ``'adapting'`` (last tick)."""
         return self._state
@@ -415,8 +428,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             fresh = self.lockstep or sample_time != self._last_plant_sample
             self._last_plant_sample = sample_time
             control, error, saturation, adaptation = controller.update(
-                y, r, y_m, clamp_integration_step(period, self.period), self._adapt and fresh)
-            state = 'adapting' if self._adapt else 'frozen'
+                y, r, y_m, clamp_integration_step(period, self.period), fresh)
+            state = 'adapting' if self.adapting else 'frozen'
             if adaptation == DISCARDED:
                 self._discarded_updates += 1
         self._log_transition(state)
@@ -497,10 +510,14 @@ class ControllerNode(SampledNode, LifecycleNode):
                         response: SetBool.Response) -> SetBool.Response:
         if self._refused(response):
             return response
-        self._adapt = bool(request.data)
+        # The parameter is the one flag: its checks and its callbacks apply, as for ros2 param.
+        (result,) = self.set_parameters([Parameter('adapt', value=bool(request.data))])
+        if not result.successful:
+            response.success, response.message = False, f'refused: {result.reason}'
+            return response
         gain_y, gain_r = self._controller.gains
         response.success = True
-        response.message = ('adaptation resumed' if self._adapt else
+        response.message = ('adaptation resumed' if self.adapting else
                             f'adaptation frozen at k_y = {gain_y:g}, k_r = {gain_r:g}')
         self.get_logger().info(response.message)
         return response
@@ -617,7 +634,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         elif self._state == 'stale':
             causes['stale'] = (ERROR, f'stale inputs ({self._stale_text()}): adaptation frozen')
         elif self._state == 'frozen':
-            causes['frozen'] = (OK, 'holding the gains: adaptation frozen by ~/set_adaptation')
+            causes['frozen'] = (OK, 'holding the gains: adaptation frozen (adapt: false, set '
+                                'by parameter or ~/set_adaptation)')
         limit = self._magnitude_limit
         beyond = [f'{name} = {value:.6g}' for name, value in (
             ('k_y', gain_y), ('k_r', gain_r), ('u', control))
@@ -651,7 +669,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('lifecycle_state', lifecycle),
             ('state', self._state),
             ('trigger', 'each plant_output sample' if self.trigger_input else 'timer'),
-            ('adaptation', 'on' if self._adapt else 'frozen by ~/set_adaptation'),
+            ('adaptation', 'on' if self.adapting else 'frozen (adapt: false)'),
             ('gain_y', f'{gain_y:.6g}'),
             ('gain_r', f'{gain_r:.6g}'),
             ('tracking_error', f'{self._last_error:.6g}'),

@@ -139,14 +139,16 @@ def bench_core(repeats: int, reference: ReferenceProgram) -> dict[str, Any]:
     :param reference: the program the offline loop is compared with
     :return: the measurements
     """
-    from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, DirectAdaptiveLaw
+    from direct_str_ros.core.controller import AdaptiveController, ControllerConfig
     from direct_str_ros.offline import compiled_loop
     from direct_str_ros.offline.sampled_loop import Scenario, simulate
 
-    law = DirectAdaptiveLaw(AdaptiveLawConfig())
+    # The tick the controller node runs, with the study's settings (500 Hz, the defaults):
+    # control, limits, excitation window, adaptation.
+    controller = AdaptiveController(ControllerConfig(), 1.0 / Scenario.rate_hz)
     calls = 200000
-    tick = min(timeit.repeat(lambda: law.step(0.9, 1.1, 0.85, 0.002), number=calls,
-                             repeat=max(repeats, 3))) / calls
+    tick = min(timeit.repeat(lambda: controller.update(0.9, 1.1, 0.85, 0.002, True),
+                             number=calls, repeat=max(repeats, 3))) / calls
     log('core: offline 40 s loop')
     offline = median_time(lambda: simulate(Scenario()), repeats)
     reference_name, program = reference
@@ -692,7 +694,7 @@ def markdown(results: dict[str, Any]) -> str:
     core = results.get('core')
     if core:
         lines += ['## Pure core', '', '| measurement | value |', '| --- | --- |',
-                  '| one controller tick (`DirectAdaptiveLaw.step`) | '
+                  '| one controller tick (`AdaptiveController.update`, as the node runs it) | '
                   f"{core['controller_tick_us']:.2f} us |",
                   '| offline sampled loop, 40 s at 500 Hz (20,000 ticks) | '
                   f"{core['offline_run_s'] * 1e3:.1f} ms |",
