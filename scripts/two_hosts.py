@@ -26,7 +26,8 @@ import tempfile
 import time
 from typing import Iterator, Optional
 
-from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.core.tracking_metrics import rms_after
+from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from direct_str_ros.tools.processes import stop
 from direct_str_ros.tools.results import read_csv, write_csv
 

@@ -80,7 +80,8 @@ def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
 
 
 def test_the_core_has_each_concept_in_a_file_named_after_it():
-    assert CORE_MODULES == ['adaptive_law', 'control_limits', 'controller', 'direct_str',
+    assert CORE_MODULES == ['adaptive_law', 'control_law', 'control_limits', 'controller',
+                            'direct_str',
                             'discretization', 'divergence', 'exact_steps', 'excitation',
                             'matching', 'plant', 'reference_model', 'reference_signal',
                             'sample_period', 'self_tuning_controller', 'step_memo',

@@ -7,8 +7,9 @@ import sys
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.plant import PlantConfig
+from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
-from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.results import write_csv
 from direct_str_ros.tools.scenario import NODES, run_nodes, ScenarioError

@@ -3,7 +3,7 @@
 import math
 
 from direct_str_ros.core.plant import (
-    advance_with_actuator, Plant, measurement_noise, plant_memo, PlantConfig,
+    advance_with_actuator, measurement_noise, Plant, plant_memo, PlantConfig,
     zoh_matrices)
 from direct_str_ros.core.validation import ParameterError
 import numpy as np
@@ -25,7 +25,7 @@ def test_defaults_are_the_lessons_plant():
 
 def test_sampled_plant_with_held_input_is_exact():
     plant = Plant(PlantConfig(initial_output=0.3, schedule_times=[0.0],
-                                        schedule_a=[-0.6], schedule_b=[1.2]))
+                              schedule_a=[-0.6], schedule_b=[1.2]))
     h = 0.002
     for k in range(1, 2501):
         y = plant.advance(0.8, (k - 1) * h, k * h)
@@ -104,7 +104,7 @@ def test_actuator_dynamics_are_discretized_exactly(wn, zeta):
 
 def test_actuator_has_unit_dc_gain_so_the_plant_settles_where_it_would_without():
     plant = Plant(PlantConfig(schedule_times=[0.0], schedule_a=[-1.0],
-                                        schedule_b=[2.0], actuator_natural_frequency=10.0))
+                              schedule_b=[2.0], actuator_natural_frequency=10.0))
     plant.advance(1.0, 0.0, 30.0)
     assert plant.output == pytest.approx(2.0, rel=1e-9)  # -b/a * u
 

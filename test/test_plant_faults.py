@@ -12,10 +12,11 @@ import itertools
 import math
 
 from direct_str_ros.core.plant import Plant, PlantConfig, zoh_matrices
+from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.offline import compiled_loop
-from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from helpers import advance_clock, Driver, sim_params, spin_until
 import numpy as np
 import pytest

@@ -11,6 +11,7 @@ control column of results.csv as the plant applied it (the control published at 
 import control
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.plant import Plant, PlantConfig
+from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from direct_str_ros.tools.scenario import run_nodes
@@ -33,13 +34,13 @@ TIMEOUT = {'input_timeout': 2.0}
 
 
 def table(plant):
-    """The nodes' parameters of a run at 2 Hz with this plant."""
+    """Return the nodes' parameters of a run at 2 Hz with this plant."""
     return {'plant': {**plant, **TIMEOUT}, 'controller': {**GENTLE_LAW, **TIMEOUT},
             'reference_model': TIMEOUT}
 
 
 def observer_form(numerator, denominator):
-    """The observer canonical form of c(s)/(s^n + d_1 s^(n-1) + ... + d_n): y = x_1."""
+    """Return the observer canonical form of c(s)/(s^n + d_1 s^(n-1) + ... + d_n): y = x_1."""
     n = len(denominator)
     a = np.zeros((n, n))
     for i in range(n):
@@ -53,7 +54,7 @@ def observer_form(numerator, denominator):
 
 
 def oracle_outputs(plant, control_applied, period):
-    """The output at each tick of the plant driven by the held controls, by c2d."""
+    """Return the output at each tick of the plant driven by the held controls, by c2d."""
     n, times = plant['order'], plant['schedule_times']
     steps = []
     for i in range(len(times)):
@@ -73,7 +74,7 @@ def oracle_outputs(plant, control_applied, period):
 
 
 def applied(columns):
-    """The control the plant held over tick k: what the controller published at k - 1."""
+    """Return the control the plant held over tick k: what the controller published at k - 1."""
     return np.concatenate([[0.0], columns['control'][:-1]])
 
 
@@ -94,14 +95,29 @@ def test_a_plant_of_higher_order_on_the_nodes_is_its_exact_zoh_discretization(pl
     assert columns['plant_output'][change] != 0.0
 
 
-def test_the_offline_loop_runs_a_higher_order_plant_bit_identical_to_the_nodes():
-    run = run_nodes(table(DC_MOTOR), duration=20.0,
-                    rate_hz=2.0)
+#: A second-order reference model with unit DC gain, 4/(s^2 + 2.8 s + 4).
+SECOND_ORDER_MODEL = {'order': 2, 'numerator': [0.0, 4.0], 'denominator': [2.8, 4.0]}
+
+
+@pytest.mark.parametrize('model', [{}, SECOND_ORDER_MODEL], ids=['lesson_model', 'model_2'])
+def test_the_offline_loop_runs_a_higher_order_plant_bit_identical_to_the_nodes(model):
+    nodes = table(DC_MOTOR)
+    nodes['reference_model'] = {**nodes['reference_model'], **model}
+    run = run_nodes(nodes, duration=20.0, rate_hz=2.0)
     scenario = Scenario(plant=PlantConfig(**DC_MOTOR), law=AdaptiveLawConfig(**GENTLE_LAW),
-                        rate_hz=2.0, duration=20.0)
+                        model=ReferenceModelConfig(**model), rate_hz=2.0, duration=20.0)
     offline = simulate(scenario)
     for name, values in run.columns.items():
         assert np.array_equal(values, offline[name]), name
+    if model:  # the model's output is its exact discretization, by c2d here
+        a, b, c = observer_form(model['numerator'], model['denominator'])
+        discrete = control.c2d(control.ss(a, b, c, 0.0), 0.5, method='zoh')
+        x, expected = np.zeros(2), []
+        commands = np.concatenate([[0.0], run.columns['reference'][:-1]])  # held r(k - 1)
+        for r in commands:
+            x = np.asarray(discrete.A) @ x + np.asarray(discrete.B).reshape(2) * r
+            expected.append(x[0])
+        assert np.max(np.abs(run.columns['model_output'] - expected)) <= 1e-12
 
 
 def test_a_schedule_change_inside_a_tick_splits_the_step_exactly():

@@ -2,8 +2,9 @@
 
 import math
 
+from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.offline.continuous_study import simulate_continuous
-from direct_str_ros.offline.sampled_loop import rms_after, Scenario, simulate
+from direct_str_ros.offline.sampled_loop import Scenario, simulate
 import numpy as np
 import pytest
 

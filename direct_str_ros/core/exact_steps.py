@@ -189,7 +189,7 @@ class ExactSteps:
 
     @property
     def table(self) -> np.ndarray:
-        """Return the table (a new array after rows were added: read it again then)."""
+        """Return the steps (a new array after rows were added: read it again then)."""
         return self._table
 
     @property

@@ -40,7 +40,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick.
 DEFAULT_SYNC_TOPICS = ('reference', 'model_output', 'plant_output', 'control')
@@ -120,7 +120,9 @@ class LockstepClock(Node):
         self._message = Clock()
         self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
         for topic in self._counts:
-            self.create_subscription(Float64, topic, self._receiver(topic), LOCKSTEP_QOS,
+            # a self-tuner's estimate comes as one array per tick on its parameters topic
+            kind = Float64MultiArray if topic.rsplit('/', 1)[-1] == 'parameters' else Float64
+            self.create_subscription(kind, topic, self._receiver(topic), LOCKSTEP_QOS,
                                      qos_overriding_options=OVERRIDES)
         self._diagnostics = DiagnosticsPublisher(self)
         self._diagnostics_pub = self._diagnostics.publisher
@@ -296,15 +298,16 @@ class LockstepClock(Node):
         self.finish_results()
         super().destroy_node()
 
-    def _receiver(self, topic: str) -> Callable[[Float64], None]:
-        def receive(message: Float64) -> None:
+    def _receiver(self, topic: str) -> Callable[[Any], None]:
+        def receive(message: Any) -> None:
             index = self._counts[topic]
             self._counts[topic] = index + 1
+            data = message.data if isinstance(message, Float64) else tuple(message.data)
             if self._on_sample is not None:
-                self._on_sample(topic, index, message.data)
+                self._on_sample(topic, index, data)
             if self._results is not None:
                 try:
-                    self._rows.offer(topic, index, message.data)
+                    self._rows.offer(topic, index, data)
                 except OSError as error:  # a full disk: the file is already removed
                     self._results = None
                     self._write_failed(error)

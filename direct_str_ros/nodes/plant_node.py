@@ -44,7 +44,7 @@ class PlantNode(SampledNode):
         self.declare_parameter('initial_output', default.initial_output, describe(
             'Plant output y at start.', read_only=True, constraints='finite'))
         self.declare_parameter('schedule_times', list(default.schedule_times), describe(
-            'Times (s since start) from which each interval\'s plant holds.',
+            "Times (s since start) from which each interval's plant holds.",
             constraints='first entry 0.0, strictly increasing; one entry per interval of '
             'schedule_a/b or of the numerators and denominators'))
         self.declare_parameter('order', default.order, describe(
@@ -64,7 +64,7 @@ class PlantNode(SampledNode):
         self.declare_parameter('schedule_numerators', list(default.schedule_numerators), describe(
             'Numerator coefficients c_1..c_n of each interval (highest power of s first), '
             'one interval after the other; in force when they or the denominators differ '
-            'from the default (the lesson\'s plant as transfer functions).',
+            "from the default (the lesson's plant as transfer functions).",
             constraints='finite, order x len(schedule_times) entries, not all zero in an '
             'interval'))
         denominators = list(default.schedule_denominators)

@@ -106,6 +106,10 @@ class SampledNode(Node):
     #: The timer then runs a tick only when that input's sample is overdue (1.5 periods), so
     #: that the node still acts on time, e.g. on stale inputs; a subclass sets it before start.
     trigger_input: Optional[str] = None
+    #: in lockstep, True to run tick ``k`` on the samples of tick ``k`` (not ``k - 1``): the
+    #: node acts on what its producers published at the same instant, its first tick
+    #: included (a subclass sets it before start; its producers must not wait for it then)
+    same_tick: bool = False
 
     def __init__(self, node_name: str, task: str, inputs: Sequence[str],
                  outputs: Sequence[str], **kwargs: Any) -> None:
@@ -388,7 +392,7 @@ class SampledNode(Node):
             trigger.age(seconds(now_ns)) > TRIGGER_OVERDUE_PERIODS * self._settings.period
 
     def _run_released(self) -> None:
-        first = self._tick == 0
+        first = self._tick == 0 and not (self.lockstep and self.same_tick)
         now_ns = self._gate.release(first)
         if now_ns is not None:
             # Tick 1 has no inputs of tick 0: nothing is consumed, held values stay None.

@@ -23,8 +23,10 @@ import os
 from pathlib import Path
 from typing import Optional
 
-from direct_str_ros.core import adaptive_law, control_limits, controller, discretization
-from direct_str_ros.core import exact_steps, excitation, plant, reference_signal, sample_period
+from direct_str_ros.core import adaptive_law, control_limits, controller, direct_str
+from direct_str_ros.core import discretization, self_tuning_controller
+from direct_str_ros.core import exact_steps, excitation, plant, reference_model
+from direct_str_ros.core import reference_signal, sample_period
 from direct_str_ros.core import step_memo
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
 import numpy as np
@@ -39,8 +41,13 @@ except ImportError:  # pragma: no cover - depends on the installation
 #: The core's plain functions the tick loop calls that take arrays: inlined into the loop.
 _INLINED = (
     plant.plant_step, plant.advance_output, exact_steps.advance_state, exact_steps.step_state,
-    controller.controller_update,
-    excitation.excitation_update, adaptive_law.integrate_gains, control_limits.limit_control,
+    reference_model.model_step, self_tuning_controller.str_update, direct_str.str_step,
+    direct_str.str_applied, direct_str.rls_update, direct_str.rst_control,
+    direct_str.regressor, direct_str._shift_in, direct_str._filtered,
+    self_tuning_controller._all_finite,
+    controller.controller_update, controller.controller_tick,
+    excitation.excitation_update, excitation.window_excitation, adaptive_law.integrate_gains,
+    adaptive_law.gain_rate, adaptive_law.control, control_limits.limit_control,
 )
 #: The other core functions it calls, directly or indirectly: compiled as functions.
 _CALLED = (
@@ -49,9 +56,10 @@ _CALLED = (
     exact_steps.schedule_index, exact_steps.find_step, exact_steps.segment_end,
     plant.actuator_exponential, plant.zoh_matrices, plant.apply_zoh,
     plant.advance_with_actuator, plant.measure, reference_signal.reference_value,
-    adaptive_law.control, adaptive_law.dead_zone_error, adaptive_law.gain_rate,
-    adaptive_law._constrained_rate, adaptive_law.clamp_integration_step,
-    excitation.smallest_eigenvalue,
+    adaptive_law.dead_zone_error, adaptive_law._squares, adaptive_law._error_terms,
+    adaptive_law._component_rate, adaptive_law._constrained_rate, adaptive_law._euler_gain,
+    adaptive_law.clamp_integration_step, excitation.smallest_eigenvalue,
+    excitation.product_count,
 )
 _compiled: Optional[TickLoop] = None
 # the compiled parts of _views_of, set by compiled_tick_loop
@@ -117,13 +125,16 @@ def _inline(function) -> None:
 
 
 def _views_of(out, step_ns, reference, plant_times, plant_a, plant_b, plant_state,
-              plant_extra, noise, delayed, dropped, model_a, model_b, model_initial, law,
-              limits, excitation, state, ring, window, memo, steps):
+              plant_extra, noise, delayed, dropped, model_a, model_b, model_state, model_steps,
+              law, limits, excitation, state, ring, window, memo, steps, choice, tuner,
+              tuner_state, tuner_last):
     """Call the compiled ``run_ticks`` on views of its arrays without reference counts."""
     _loop(_view(out), step_ns, reference, _view(plant_times), _view(plant_a), _view(plant_b),
           _view(plant_state), plant_extra, _view(noise), _view(delayed), _view(dropped),
-          model_a, model_b, model_initial, law, limits, excitation, _view(state), _view(ring),
-          _view(window), _view(memo), _view(steps))
+          model_a, model_b, _view(model_state), _view(model_steps), law, limits, excitation,
+          _view(state), _view(ring),
+          _view(window), _view(memo), _view(steps), choice, tuner, tuner_state,
+          _view(tuner_last))
 
 
 def compiled_tick_loop() -> TickLoop:

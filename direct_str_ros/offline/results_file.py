@@ -26,7 +26,7 @@ from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.tracking_metrics import rms_after, rms_of_squares
-from direct_str_ros.offline.sampled_loop import COLUMNS
+from direct_str_ros.offline.sampled_loop import BASE_COLUMNS, COLUMNS
 import numpy as np
 
 #: The figure is drawn from at most this many rows, evenly spaced.
@@ -35,6 +35,32 @@ PLOT_POINTS = 20000
 ROW_TOPICS = {'reference': 'reference', 'plant_output': 'plant_output',
               'model_output': 'model_output', 'control': 'control',
               'controller/gain_y': 'gain_y', 'controller/gain_r': 'gain_r'}
+#: The self-tuner's row: its estimate and ``t0`` come as one array on this topic.
+PARAMETERS_TOPIC = 'controller/parameters'
+STR_ROW_TOPICS = {topic: column for topic, column in ROW_TOPICS.items()
+                  if not topic.startswith('controller/')}
+
+
+def row_topics(columns: Sequence[str]) -> list[str]:
+    """
+    Return the topics whose samples make a row of ``columns``.
+
+    :param columns: the run's columns (the lesson's law's, or a self-tuner's)
+    :return: the topics; :data:`PARAMETERS_TOPIC` carries an array
+    """
+    if 'gain_y' in columns:
+        return list(ROW_TOPICS)
+    return [*STR_ROW_TOPICS, PARAMETERS_TOPIC]
+
+
+def law_columns(columns: Sequence[str]) -> tuple[str, ...]:
+    """
+    Return the columns of the law's parameters: those after the common ones.
+
+    :param columns: the run's columns
+    :return: ``('gain_y', 'gain_r')`` or a self-tuner's ``('r0', ..., 's0', ..., 't0')``
+    """
+    return tuple(columns[len(BASE_COLUMNS):])
 
 
 def partial_path(path: Path) -> Path:
@@ -61,12 +87,14 @@ def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     Write a run's columns as CSV, every value with full double precision.
 
     :param path: the file to write
-    :param columns: one array per name in :data:`~direct_str_ros.offline.sampled_loop.COLUMNS`
+    :param columns: one array per column, in the run's order (the lesson's
+        :data:`~direct_str_ros.offline.sampled_loop.COLUMNS`, or a self-tuner's)
     """
+    names = tuple(columns)
     with open(path, 'w', newline='', encoding='utf-8') as file:
         writer = csv.writer(file, lineterminator='\n')
-        writer.writerow(COLUMNS)
-        for row in zip(*(columns[name] for name in COLUMNS)):
+        writer.writerow(names)
+        for row in zip(*(columns[name] for name in names)):
             writer.writerow([_cell(value) for value in row])
 
 
@@ -85,35 +113,45 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 
 class RowAssembler:
     """
-    Joins the samples of :data:`ROW_TOPICS`, arriving topic by topic, into rows.
+    Joins the samples of the row's topics (:func:`row_topics`), arriving topic by topic.
 
     :param period_ns: the sample period in nanoseconds (row k has time ``k * period_ns / 1e9``)
-    :param on_row: called with each complete row, in :data:`COLUMNS` order
+    :param on_row: called with each complete row, in the order of ``columns``
+    :param columns: the run's columns (default: the lesson's law's)
     """
 
-    def __init__(self, period_ns: int, on_row: Callable[[tuple], None]) -> None:
+    def __init__(self, period_ns: int, on_row: Callable[[tuple], None],
+                 columns: Sequence[str] = COLUMNS) -> None:
         self._period_ns = period_ns
         self._on_row = on_row
-        self._pending: dict[str, deque[float]] = {topic: deque() for topic in ROW_TOPICS}
+        self._columns = tuple(columns)
+        self._law = law_columns(columns)
+        self._pending: dict[str, deque[Any]] = {topic: deque() for topic in row_topics(columns)}
         self._next = 0
 
-    def offer(self, topic: str, index: int, value: float) -> None:
+    def offer(self, topic: str, index: int, value: Any) -> None:
         """
         Take sample ``index`` (from 0) of ``topic``; emit every row that is now complete.
 
         :param topic: the topic (others are ignored)
         :param index: the sample's index on its topic
-        :param value: the sample
+        :param value: the sample (a sequence on :data:`PARAMETERS_TOPIC`)
         """
         if topic not in self._pending:
             return
         self._pending[topic].append(value)
         while all(self._pending.values()):
-            values = {ROW_TOPICS[t]: queue.popleft() for t, queue in self._pending.items()}
+            values = {}
+            for name, queue in self._pending.items():
+                sample = queue.popleft()
+                if name == PARAMETERS_TOPIC:
+                    values.update(zip(self._law, sample))
+                else:
+                    values[ROW_TOPICS[name]] = sample
             self._next += 1
             values['time'] = self._next * self._period_ns / 1e9
             values['tracking_error'] = values['plant_output'] - values['model_output']
-            self._on_row(tuple(values[name] for name in COLUMNS))
+            self._on_row(tuple(values.get(name, math.nan) for name in self._columns))
 
 
 def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[str, Any]:
@@ -124,7 +162,7 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
     a :class:`ResultsStream` fed the same rows returns (tested): the squares are summed in
     row order.
 
-    :param columns: one array per name in :data:`COLUMNS`
+    :param columns: one array per column of the run
     :param rms_from: the RMS covers rows with ``time >= rms_from``
     :return: what :meth:`ResultsStream.summary` returns
     """
@@ -132,14 +170,13 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
     lost = np.isnan(output)  # lost by the channel, or (after the divergence) not finite
     diverged_at = divergence = None
     row = time.size
-    beyond = {name: diverged(columns[name])
-              for name in ('plant_output', 'control', 'gain_y', 'gain_r')}
+    watched = ('plant_output', 'control', *law_columns(tuple(columns)))
+    beyond = {name: diverged(columns[name]) for name in watched}
     beyond['plant_output'] &= ~lost
     first = {name: int(np.argmax(rows)) for name, rows in beyond.items() if rows.any()}
     if first:
         row = min(first.values())
-        name = next(name for name in ('plant_output', 'control', 'gain_y', 'gain_r')
-                    if first.get(name) == row)
+        name = next(name for name in watched if first.get(name) == row)
         diverged_at = float(time[row])
         divergence = f'{name} = {float(columns[name][row])!r} at t = {diverged_at:g} s'
 
@@ -150,8 +187,7 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
         'rms_from': rms_from,
         'rms_tracking_error': _reported(rms_after(time, columns['tracking_error'], rms_from,
                                                   lost)),
-        'final_gain_y': finite(columns['gain_y']),
-        'final_gain_r': finite(columns['gain_r']),
+        **_finals({name: finite(columns[name]) for name in law_columns(tuple(columns))}),
         'diverged': diverged_at is not None,
         'diverged_at': diverged_at,
         'divergence': divergence,
@@ -160,6 +196,13 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
         'lost_measurements': int(lost[:row].sum()),  # before the divergence
         'duration': finite(time),
     }
+
+
+def _finals(values: dict[str, Optional[float]]) -> dict[str, Any]:
+    """Return the summary's final parameters: ``final_gain_y``/``_r``, or a self-tuner's."""
+    if set(values) == {'gain_y', 'gain_r'}:
+        return {'final_gain_y': values['gain_y'], 'final_gain_r': values['gain_r']}
+    return {'final_parameters': values}
 
 
 class ResultsStream:
@@ -174,17 +217,21 @@ class ResultsStream:
 
     :param path: the CSV file
     :param rms_from: the RMS covers rows with ``time >= rms_from``
+    :param columns: the run's columns (default: the lesson's law's)
     :raises OSError: if the file cannot be created
     """
 
-    def __init__(self, path: Path, rms_from: float) -> None:
+    def __init__(self, path: Path, rms_from: float, columns: Sequence[str] = COLUMNS) -> None:
+        self.columns = tuple(columns)
+        self._watched = tuple((name, self.columns.index(name)) for name in (
+            'plant_output', 'control', *law_columns(self.columns)))
         self.path = Path(path)
         self.partial = partial_path(self.path)
         self._file = open(self.partial, 'w', newline='', encoding='utf-8')
         self._writer = csv.writer(self._file, lineterminator='\n')
         #: why the file could not be written (then removed), None while it could
         self.error: Optional[OSError] = None
-        self._guarded(self._writer.writerow, COLUMNS)
+        self._guarded(self._writer.writerow, self.columns)
         self._rms_from = rms_from
         self._squares = 0.0
         self._count = 0
@@ -199,7 +246,7 @@ class ResultsStream:
 
     def add(self, row: Sequence[float]) -> None:
         """
-        Write one row (in :data:`COLUMNS` order) and account for it.
+        Write one row (in the order of :attr:`columns`) and account for it.
 
         :param row: the row
         :raises OSError: if the CSV cannot be written (it is then removed; see :attr:`error`)
@@ -214,8 +261,8 @@ class ResultsStream:
             self._squares += error * error
             self._count += 1
         if self.diverged_at is None:
-            for name in ('plant_output', 'control', 'gain_y', 'gain_r'):
-                value = row[COLUMNS.index(name)]
+            for name, column in self._watched:
+                value = row[column]
                 if name == 'plant_output' and math.isnan(value):
                     continue  # lost, not diverged
                 if diverged(value):
@@ -249,9 +296,9 @@ class ResultsStream:
 
         :return: one array per column
         """
-        data = np.array(self._plot, dtype=float).reshape(-1, len(COLUMNS))
+        data = np.array(self._plot, dtype=float).reshape(-1, len(self.columns))
         data[:, 1:][diverged(data[:, 1:])] = np.nan
-        return {name: data[:, index] for index, name in enumerate(COLUMNS)}
+        return {name: data[:, index] for index, name in enumerate(self.columns)}
 
     def _guarded(self, write: Callable[..., Any], *args: Any) -> None:
         """Write; if that fails, remove the partial file and raise the error with its name."""
@@ -299,7 +346,7 @@ class ResultsStream:
 
         :return: RMS, final gains, divergence, rows
         """
-        last = self.last or (math.nan,) * len(COLUMNS)
+        last = self.last or (math.nan,) * len(self.columns)
 
         def finite(value: float) -> Optional[float]:
             return float(value) if math.isfinite(value) else None
@@ -307,8 +354,8 @@ class ResultsStream:
         return {
             'rms_from': self._rms_from,
             'rms_tracking_error': self.rms(),
-            'final_gain_y': finite(last[COLUMNS.index('gain_y')]),
-            'final_gain_r': finite(last[COLUMNS.index('gain_r')]),
+            **_finals({name: finite(last[self.columns.index(name)])
+                       for name in law_columns(self.columns)}),
             'diverged': self.diverged_at is not None,
             'diverged_at': self.diverged_at,
             'divergence': self.diverged_because,

@@ -19,24 +19,29 @@ from typing import Any, Callable, Mapping, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, LawSettings, require_stable_leakage)
+from direct_str_ros.core.control_law import ControlLawConfig, MRAC
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig
 from direct_str_ros.core.controller import (
-    controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, GAIN_R, GAIN_Y,
-    LAST_CONTROL)
-from direct_str_ros.core.discretization import zoh_step
+    controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, LAST_CONTROL)
+from direct_str_ros.core.direct_str import DirectStrConfig, str_state, StrSettings, StrState
 from direct_str_ros.core.exact_steps import empty_table
 from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.plant import (
     dropout_draw, initial_state, measure, measurement_noise, plant_memo, plant_schedule,
     plant_step, plant_steps, PlantConfig)
-from direct_str_ros.core.reference_model import ReferenceModelConfig
+from direct_str_ros.core.reference_model import (
+    initial_state as model_initial_state, model_step, model_steps, ReferenceModelConfig)
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
+from direct_str_ros.core.self_tuning_controller import str_update
 import numpy as np
 
-#: The columns of a run, in the order of the results CSV.
-COLUMNS = ('time', 'reference', 'plant_output', 'model_output', 'tracking_error', 'control',
-           'gain_y', 'gain_r')
+#: The columns every run has, first in the results CSV.
+BASE_COLUMNS = ('time', 'reference', 'plant_output', 'model_output', 'tracking_error',
+                'control')
+#: The columns of a run of the lesson's law, in the order of the results CSV (a self-tuner's
+#: run has its parameters instead of the two gains: :func:`scenario_columns`).
+COLUMNS = BASE_COLUMNS + ('gain_y', 'gain_r')
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,8 @@ class Scenario:
     plant: PlantConfig = PlantConfig()
     reference: ReferenceSignalConfig = ReferenceSignalConfig()
     model: ReferenceModelConfig = ReferenceModelConfig()
+    control_law: ControlLawConfig = ControlLawConfig()
+    tuner: DirectStrConfig = DirectStrConfig()
     law: AdaptiveLawConfig = AdaptiveLawConfig()
     safe_control: float = 0.0
     rate_hz: float = 500.0
@@ -61,7 +68,8 @@ NODE_CONFIGS = {
     'reference_model': {'model': ReferenceModelConfig},
     'plant': {'plant': PlantConfig},
     'controller': {'law': AdaptiveLawConfig, 'limits': ControlLimitsConfig,
-                   'excitation': ExcitationConfig},
+                   'excitation': ExcitationConfig, 'control_law': ControlLawConfig,
+                   'tuner': DirectStrConfig},
 }
 
 
@@ -97,6 +105,8 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
     for node, values in table.items():
         configs = NODE_CONFIGS[node]
         for part, config in configs.items():
+            if part == 'tuner' and values.get('law', ControlLawConfig.law) != 'direct_str':
+                continue  # the self-tuner's parameters mean nothing to the lesson's law
             names = {field.name for field in fields(config)}
             parts[part] = config(**{name: value for name, value in values.items()
                                     if name in names})
@@ -117,17 +127,20 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
               plant_times: Sequence[float], plant_a: Sequence[float], plant_b: Sequence[float],
               plant_state: np.ndarray, plant_extra: tuple[float, float, float, float, float],
               noise: np.ndarray, delayed: np.ndarray, dropped: np.ndarray,
-              model_a: float, model_b: float, model_initial: float,
+              model_a: float, model_b: float, model_state: np.ndarray,
+              model_steps: np.ndarray,
               law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
               state: np.ndarray, ring: np.ndarray, window: np.ndarray,
-              memo: np.ndarray, steps: np.ndarray) -> None:
+              memo: np.ndarray, steps: np.ndarray, choice: tuple[int, int],
+              tuner: StrSettings, tuner_state: StrState, tuner_last: np.ndarray) -> None:
     """
     Run ``out.shape[0]`` ticks of the four nodes' loop; row ``k - 1`` gets tick ``k``.
 
-    Each row holds :data:`COLUMNS`: what the nodes published at tick ``k``. A plain function
-    (numba compiles it unchanged): the arguments are numbers, tuples and arrays.
+    Each row holds the run's columns (:func:`scenario_columns`): what the nodes published at
+    tick ``k``. A plain function (numba compiles it unchanged): the arguments are numbers,
+    tuples and arrays.
 
-    :param out: the ``(ticks, len(COLUMNS))`` array to fill
+    :param out: the ``(ticks, columns)`` array to fill
     :param step_ns: the sample period, nanoseconds
     :param reference: the leading arguments of ``reference_value`` (waveform and shape)
     :param plant_times: the plant schedule's interval start times
@@ -141,9 +154,11 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param delayed: the channel's delay line, ``measurement_delay + 1`` slots holding the
         initial output (updated in place)
     :param dropped: 1.0 for each tick whose measurement the channel loses, else 0.0
-    :param model_a: the reference model's ``a_m``
-    :param model_b: the reference model's ``b_m``
-    :param model_initial: the model output at t = 0
+    :param model_a: a first-order reference model's ``a_m`` (unused above first order)
+    :param model_b: its ``b_m``
+    :param model_state: the model's state at t = 0, ``y_m = x_1`` (updated in place)
+    :param model_steps: the exact steps of a model above first order (its step of one period
+        in it); an empty table for a first-order model
     :param law: the adaptation settings
     :param limits: the actuator limits
     :param excitation: the excitation settings
@@ -154,20 +169,28 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param memo: the first-order plant's memo of the actuator's steps (``plant_memo()``)
     :param steps: the exact steps of a plant above first order, every step of the run in it
         (``ExactSteps.prefill``); an empty table for a first-order plant
+    :param choice: ``(law, same_tick)``: :data:`~direct_str_ros.core.control_law.MRAC` or
+        ``DIRECT_STR``, and 1 if the controller's tick ``k`` uses the samples of tick ``k``
+        (``trigger: input``), 0 if those of tick ``k - 1``
+    :param tuner: the self-tuner's settings (unused with the MRAC)
+    :param tuner_state: its state (updated in place)
+    :param tuner_last: ``[its last control]``, ``safe_control`` at t = 0 (updated in place)
     """
     waveform, offset, amplitude, frequency, step_time = reference
     natural_frequency, damping, input_disturbance, disturbance, disturbance_frequency = \
         plant_extra
     period = seconds(step_ns)
-    y_m, u = model_initial, 0.0
+    y_m, u = model_state[0], 0.0
     r_prev = m_prev = 0.0
     delay = delayed.shape[0] - 1
     y_good = math.nan  # the last good measurement the controller holds
+    law_index, same_tick = choice[0], choice[1] != 0
+    estimates = tuner_state.theta.shape[0]
     for k in range(1, out.shape[0] + 1):
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
-        y_m = zoh_step(model_a, model_b, y_m, r_prev, period)
+        y_m = model_step(model_a, model_b, model_steps, model_state, r_prev, period)
         plant_state[0] = plant_step(memo, steps, plant_times, plant_a, plant_b,
                                     natural_frequency, damping, input_disturbance, plant_state,
                                     u, previous, now)
@@ -177,17 +200,30 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
             y = delayed[(k - delay) % (delay + 1)]
         if dropped[k - 1] > 0.0:
             y = math.nan
-        if k == 1 or math.isnan(y_good):
-            u = state[LAST_CONTROL]  # safe_control: no good measurement yet
-        else:
+        if same_tick and not math.isnan(y):
+            y_good = y  # the controller acts on this tick's samples
+        r_in, m_in = (r, y_m) if same_tick else (r_prev, m_prev)
+        if (k == 1 and not same_tick) or math.isnan(y_good):
+            # safe_control: no good measurement yet
+            u = state[LAST_CONTROL] if law_index == MRAC else tuner_last[0]
+        elif law_index == MRAC:
             u, _, _, _, _ = controller_update(
-                law, limits, excitation, state, ring, window, y_good, r_prev, m_prev,
-                clamp_integration_step(period, period), True)
+                law, limits, excitation, state, ring, window, y_good, r_in, m_in,
+                clamp_integration_step(period, period), law.adapt)
+        else:
+            u = str_update(tuner, limits, tuner_state, tuner_last, y_good, r_in, period,
+                           law.adapt).control
         row = out[k - 1]
         row[0], row[1], row[2], row[3] = now, r, y, y_m
-        row[4], row[5], row[6], row[7] = y - y_m, u, state[GAIN_Y], state[GAIN_R]
+        row[4], row[5] = y - y_m, u
+        if law_index == MRAC:
+            row[6], row[7] = state[0], state[1]
+        else:
+            for i in range(estimates):
+                row[6 + i] = tuner_state.theta[i]
+            row[6 + estimates] = tuner.t0
         r_prev, m_prev = r, y_m
-        if not math.isnan(y):
+        if not same_tick and not math.isnan(y):
             y_good = y
 
 
@@ -205,15 +241,16 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
 
     :param scenario: the configurations and timing
     :param loop: the tick loop to run (the compiled loop passes its compiled copy)
-    :return: one array per name in :data:`COLUMNS`
+    :return: one array per column of the run (:func:`scenario_columns`)
     """
     step_ns = period_ns(scenario.rate_hz)
-    out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(COLUMNS)))
+    columns = scenario_columns(scenario)
+    out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(columns)))
     plant, model, law = scenario.plant, scenario.model, scenario.law
     schedule = plant_schedule(plant)
     if loop is not run_ticks:  # compiled: numba takes arrays, not tuples of any length
         schedule = tuple(np.array(values, dtype=float) for values in schedule)
-    state = np.array([law.initial_gain_y, law.initial_gain_r, float(scenario.safe_control)])
+    state = np.append(law.initial_theta(), float(scenario.safe_control))
     scenario.limits.bounds(scenario.safe_control)
     ring, window = excitation_buffers(scenario.excitation.window_ticks(seconds(step_ns)))
     ticks = out.shape[0]
@@ -232,24 +269,34 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     exact = plant_steps(plant)
     steps = empty_table() if exact is None else \
         exact.prefill(plant.schedule_times, step_ns, ticks)
-    loop(out, step_ns, scenario.reference.arguments(), *schedule,
-         initial_state(plant), extra, noise, delayed, dropped,
-         model.a_m, model.b_m,
-         model.initial_output, law.settings(), scenario.limits.limits(),
-         scenario.excitation.settings(), state, ring, window, plant_memo(), steps)
-    return {name: out[:, index] for index, name in enumerate(COLUMNS)}
+    model_a, model_b = model.first_order() if model.order == 1 else (0.0, 0.0)
+    model_exact = model_steps(model)
+    model_table = empty_table()
+    if model_exact is not None:
+        model_exact.add(0, seconds(step_ns))
+        model_table = model_exact.table
+    # A diverging run overflows to inf and NaN, which its columns show; NumPy's warnings
+    # about every such operation would only repeat it.
+    with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+        loop(out, step_ns, scenario.reference.arguments(), *schedule,
+             initial_state(plant), extra, noise, delayed, dropped,
+             model_a, model_b, model_initial_state(model), model_table, law.settings(),
+             scenario.limits.limits(), scenario.excitation.settings(), state, ring, window,
+             plant_memo(), steps,
+             (scenario.control_law.index, int(scenario.control_law.same_tick)),
+             scenario.tuner.settings(), str_state(scenario.tuner),
+             np.array([float(scenario.safe_control)]))
+    return {name: out[:, index] for index, name in enumerate(columns)}
 
 
-def rms_after(time: np.ndarray, error: np.ndarray, start: float) -> float:
+def scenario_columns(scenario: Scenario) -> tuple[str, ...]:
     """
-    Return the RMS of ``error`` over the samples with ``time >= start``.
+    Return the columns of a run: the common ones, then the law's parameters.
 
-    :param time: sample times, seconds
-    :param error: the tracking error at those times
-    :param start: the first time included, seconds
-    :return: the RMS, NaN if no sample qualifies
+    :param scenario: the run
+    :return: :data:`COLUMNS` for the lesson's law; for the self-tuner its estimate
+        ``r0, ..., s0, ...`` and ``t0`` instead of the two gains
     """
-    mask = time >= start
-    if not mask.any():
-        return math.nan
-    return float(np.sqrt(np.mean(error[mask] ** 2)))
+    if scenario.control_law.index == MRAC:
+        return COLUMNS
+    return BASE_COLUMNS + scenario.tuner.parameter_names + ('t0',)

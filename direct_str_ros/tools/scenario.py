@@ -17,7 +17,7 @@ file, a partial CSV is removed), 130 if interrupted.
 
 import argparse
 import contextlib
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import functools
 import json
 import math
@@ -42,14 +42,16 @@ from direct_str_ros.nodes.parameters import ros_arguments
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
-from direct_str_ros.offline.sampled_loop import COLUMNS
+from direct_str_ros.offline.results_file import ResultsStream, row_topics, RowAssembler
+from direct_str_ros.offline.sampled_loop import (
+    NODE_CONFIGS, offline_parameters, scenario_columns, scenario_from_parameters)
 from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.domain import NoFreeDomain, take_free_domain
 from direct_str_ros.tools.output_files import directory_problem, write_atomically
 from direct_str_ros.tools.params_file import (
     check_parameter_file, node_parameters, ParametersFileError, WILDCARD)
-from direct_str_ros.tools.results import plot, ResultsStream, ROW_TOPICS, RowAssembler
+from direct_str_ros.tools.results import plot
 import numpy as np
 import rclpy
 from rclpy.context import Context
@@ -73,8 +75,6 @@ CLOCK = 'lockstep_clock'
 PROGRESS_SECONDS = 10.0
 #: Besides the rows' topics, what a bag of the run holds (made sync topics, so none is lost).
 RECORDED_TOPICS = ('controller/tracking_error', 'controller/excitation', 'controller/saturation')
-#: The topics a loop's rows are made of.
-RECORDABLE = frozenset(ROW_TOPICS)
 
 DEFAULT_RATE_HZ = 500.0
 DEFAULT_DURATION = 40.0
@@ -210,7 +210,7 @@ def run_nodes(table: dict[str, dict[str, Any]], duration: float, rate_hz: float,
     :param handle_signals: install rclpy's SIGINT/SIGTERM handlers (for a process's main)
     :param shared: parameters given to every node (under ``/**``): a node that does not have
         one ignores it, but one that no node has is an error
-    :param sink: called with each row (in :data:`COLUMNS` order) as the run makes it; None
+    :param sink: called with each row (in the run's column order) as the run makes it; None
         keeps the rows and returns them as columns
     :param domain_id: the ROS domain to run in (None: ``ROS_DOMAIN_ID``)
     :param recorder: also write every data topic, ``/clock`` and ``/diagnostics`` to a bag
@@ -260,20 +260,26 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
     prefixes = {namespace: namespace.strip('/') + '/' if namespace != '/' else ''
                 for namespace in loops}
     rows: dict[str, list[tuple]] = {namespace: [] for namespace in loops}
+    columns_of = {namespace: table_columns(table, duration, rate_hz)
+                  for namespace, table in loops.items()}
     assemblers = {namespace: RowAssembler(step_ns, rows[namespace].append if sinks is None
-                                          else sinks[namespace]) for namespace in loops}
+                                          else sinks[namespace], columns_of[namespace])
+                  for namespace in loops}
+    row_topics_of = {namespace: frozenset(row_topics(columns))
+                     for namespace, columns in columns_of.items()}
 
     bag_failures: list[BagWriteError] = []
 
     def on_sample(topic: str, index: int, value: float) -> None:
         for namespace, prefix in prefixes.items():
-            if topic.startswith(prefix) and topic[len(prefix):] in RECORDABLE:
+            if topic.startswith(prefix) and topic[len(prefix):] in row_topics_of[namespace]:
                 try:
                     assemblers[namespace].offer(topic[len(prefix):], index, value)
                 except OSError as error:  # the sink cannot write its rows (a full disk)
                     clock.abort(f'cannot write the results: {error}')
                     return
-        if recorder is not None and not bag_failures:
+        if recorder is not None and not bag_failures and isinstance(value, float):
+            # (a self-tuner's parameters array is not in the bag: docs/limits.md)
             stamp_ns = (index + 1) * step_ns  # sample i is published at tick i + 1
             try:
                 recorder.write(f'/{topic}', Float64(data=value), stamp_ns)
@@ -288,7 +294,7 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
 
     recorded = set(RECORDED_TOPICS if recorder is not None else ())
     sync = [prefixes[namespace] + topic for namespace in sorted(loops)
-            for topic in sorted({*DEFAULT_SYNC_TOPICS, *ROW_TOPICS, *recorded})]
+            for topic in sorted({*DEFAULT_SYNC_TOPICS, *row_topics_of[namespace], *recorded})]
     context = Context()
     rclpy.init(context=context, args=[], domain_id=domain_id, signal_handler_options=(
         SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO))
@@ -339,11 +345,34 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
     for namespace in loops:
         columns = None
         if sinks is None:
+            names = columns_of[namespace]
             data = np.array(rows[namespace], dtype=float).reshape(
-                -1, len(COLUMNS))[:clock.last_tick]
-            columns = {name: data[:, index] for index, name in enumerate(COLUMNS)}
+                -1, len(names))[:clock.last_tick]
+            columns = {name: data[:, index] for index, name in enumerate(names)}
         runs[namespace] = ScenarioRun(columns, parameters[namespace], wall)
     return runs
+
+
+def table_columns(table: dict[str, dict[str, Any]], duration: float,
+                  rate_hz: float) -> tuple[str, ...]:
+    """
+    Return the columns of a loop's rows: the common ones, then its law's parameters.
+
+    :param table: the loop's parameters by node name
+    :param duration: the run's length, seconds
+    :param rate_hz: the sample rate
+    :return: the columns (see :func:`~direct_str_ros.offline.sampled_loop.scenario_columns`)
+    :raises ScenarioError: if the controller's law is configured wrong
+    """
+    known = {node: {name: value for name, value in values.items()
+                    if name in offline_parameters(node)}
+             for node, values in table.items() if node in NODE_CONFIGS}
+    try:
+        scenario, _ = scenario_from_parameters({'controller': known.get('controller', {})},
+                                               duration, rate_hz)
+    except ParameterError as error:
+        raise ScenarioError(f"node 'controller': {error}") from None
+    return scenario_columns(scenario)
 
 
 def _create(name: str, node_class: Callable[..., Any], context: Context,
@@ -417,14 +446,20 @@ def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[di
     """
     Return the ideal gains of each plant interval (for interpretation only).
 
+    The lesson's matching gains exist for a first-order plant and model only.
+
     :param plant: the plant's schedule
     :param model: the reference model
-    :return: one ``{'from', 'to', 'gain_y', 'gain_r'}`` per interval (``to`` is None last)
+    :return: one ``{'from', 'to', 'gain_y', 'gain_r'}`` per interval (``to`` is None last);
+        none above first order
     """
+    if plant.order != 1 or model.order != 1:
+        return []
     times = list(plant.schedule_times) + [None]
     table = []
-    for index, (a, b) in enumerate(zip(plant.schedule_a, plant.schedule_b)):
-        gain_y, gain_r = ideal_gains(a, b, model.a_m, model.b_m)
+    a_m, b_m = model.first_order()
+    for index, (a, b) in enumerate(zip(*plant.first_order_schedule())):
+        gain_y, gain_r = ideal_gains(a, b, a_m, b_m)
         table.append({'from': times[index], 'to': times[index + 1],
                       'gain_y': gain_y, 'gain_r': gain_r})
     return table
@@ -442,10 +477,12 @@ def summarize(results: dict[str, Any], parameters: dict[str, dict[str, Any]],
     """
     plant = parameters['plant']
     model = parameters['reference_model']
-    ideal = ideal_gain_table(
-        PlantConfig(schedule_times=plant['schedule_times'], schedule_a=plant['schedule_a'],
-                    schedule_b=plant['schedule_b']),
-        ReferenceModelConfig(a_m=model['a_m'], b_m=model['b_m']))
+    ideal = [] if parameters['controller'].get('law', 'mrac') != 'mrac' else ideal_gain_table(
+        PlantConfig(**{field.name: plant[field.name] for field in fields(PlantConfig)
+                       if field.name in plant}),
+        ReferenceModelConfig(**{field.name: model[field.name]
+                                for field in fields(ReferenceModelConfig)
+                                if field.name in model}))
     simulated = results['duration']
     summary = dict(results)
     summary.update({
@@ -474,13 +511,17 @@ def report(summary: dict[str, Any]) -> str:
     if summary['diverged']:
         lines.append(f"DIVERGED at t = {summary['diverged_at']:g} s: "
                      f"{summary['divergence']} (beyond {summary['divergence_limit']:g})")
-    lines += [
-        f"RMS tracking error for t >= {summary['rms_from']:g} s: {rms_text}",
-        f"Final direct gains: gain_y={number(summary['final_gain_y'], '.6f')}, "
-        f"gain_r={number(summary['final_gain_r'], '.6f')}",
-        'Ideal gains of each plant interval (interpretation only; the controller never '
-        'computes them):',
-    ]
+    lines.append(f"RMS tracking error for t >= {summary['rms_from']:g} s: {rms_text}")
+    if 'final_parameters' in summary:  # the self-tuner
+        lines.append('Final estimates: ' + ', '.join(
+            f'{name}={number(value, ".6f")}'
+            for name, value in summary['final_parameters'].items()))
+    else:
+        lines.append(f"Final direct gains: gain_y={number(summary['final_gain_y'], '.6f')}, "
+                     f"gain_r={number(summary['final_gain_r'], '.6f')}")
+    if summary['ideal_gains']:
+        lines.append('Ideal gains of each plant interval (interpretation only; the controller '
+                     'never computes them):')
     for row in summary['ideal_gains']:
         span = (f"t >= {row['from']:g} s" if row['to'] is None
                 else f"{row['from']:g} <= t < {row['to']:g} s")
@@ -646,8 +687,10 @@ def main(args: Optional[list[str]] = None) -> int:
             except BagError as error:
                 raise ScenarioError(str(error)) from None
         domain = options.domain_id if options.domain_id is not None else take_free_domain()
-        streams = {namespace: ResultsStream(paths[namespace]['results.csv'], options.rms_from)
-                   for namespace in loops}
+        streams = {namespace: ResultsStream(
+            paths[namespace]['results.csv'], options.rms_from,
+            table_columns(loops[namespace], duration, rate))
+            for namespace in loops}
     except (ParametersFileError, ScenarioError, NoFreeDomain, OSError) as error:
         print(f'run_scenario: error: {error}', file=sys.stderr)
         return 2
