@@ -62,6 +62,8 @@ def tables() -> dict[str, dict[str, dict[str, str]]]:
 
 def documented_default(text: str):
     """Return the table's default as a value (as YAML reads it; inf and 1e-4 as numbers)."""
+    if text == 'not set':  # declared without a default (an empty double array)
+        return None
     try:
         return float(text)  # inf, 1e-4 (YAML 1.1 reads neither as a number)
     except ValueError:
@@ -77,13 +79,14 @@ def test_each_declared_parameter_has_its_row_with_type_default_and_runtime(ros, 
         rows.update({parameter: row for parameter, row in tables()['every node'].items()
                      if name != 'reference_generator'
                      or not row['meaning'].startswith('nodes with inputs')})
-    declared = {parameter for parameter in node.get_parameters_by_prefix('')
+    parameters = node.get_parameters_by_prefix('')  # (get_parameter refuses one not set)
+    declared = {parameter for parameter in parameters
                 if parameter not in RCLPY_OWN and not parameter.startswith('qos_overrides.')}
     assert sorted(declared - set(rows)) == [], f'{name}: declared but not in docs/interface.md'
     assert sorted(set(rows) - declared) == [], f'{name}: in docs/interface.md, not declared'
     for parameter in sorted(declared):
         row, descriptor = rows[parameter], node.describe_parameter(parameter)
-        value = node.get_parameter(parameter).value
+        value = parameters[parameter].value
         assert row['type'] == TYPES[descriptor.type], (name, parameter)
         default = documented_default(row['default'])
         if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):

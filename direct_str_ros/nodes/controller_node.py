@@ -1,13 +1,20 @@
 """
-The ``controller`` node: the direct adaptive controller ``u = k_y*y + k_r*r``.
+The ``controller`` node: the direct adaptive controller, of either law.
 
 Subscribes ``reference`` (r), ``plant_output`` (y) and ``model_output`` (y_m); publishes
 ``control`` (u) and, every tick, ``~/tracking_error``, ``~/gain_y``, ``~/gain_r``,
-``~/excitation`` and ``~/saturation``; reports on ``/diagnostics``. Each tick runs the core's
-controller update (:mod:`~direct_str_ros.core.controller`): the control from the current
-gains, limited to ``[control_min, control_max]`` and ``control_rate_limit``, then the gains
-integrated over the measured tick interval (clamped to two nominal periods) with the law's
-robust options. It never sees the plant's ``a`` or ``b``.
+``~/excitation`` and ``~/saturation``; reports on ``/diagnostics``. With ``law: mrac`` (the
+default) each tick runs the core's controller update (:mod:`~direct_str_ros.core.controller`):
+``u = k_y*y + k_r*r`` from the current gains, limited to ``[control_min, control_max]`` and
+``control_rate_limit``, then the gains integrated over the measured tick interval (clamped to
+two nominal periods) with the law's robust options. With ``law: direct_str`` each tick runs
+the direct self-tuner of Astrom and Wittenmark
+(:mod:`~direct_str_ros.core.self_tuning_controller`): the estimate of ``R`` and ``S`` by
+recursive least squares, then ``R u = T u_c - S y`` within the same limits (the applied
+control fed back: RST anti-windup); it publishes its estimate and ``t0`` on
+``~/parameters`` (``std_msgs/Float64MultiArray``, labelled ``r0 .. s0 .. t0``) and
+``~/prediction_error``, and ``~/gain_y``/``~/gain_r`` carry NaN. Neither law sees the plant's
+coefficients.
 
 Safe behaviour: while an input has never arrived (waiting, WARN) or has been silent for
 ``input_timeout`` seconds (stale, ERROR) the controller freezes its gains and publishes
@@ -46,27 +53,31 @@ from typing import Any, Optional, Sequence
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, EULER_LEAKAGE_LIMIT, LEAKAGES,
     MAX_STEP_PERIODS, require_stable_leakage)
+from direct_str_ros.core.control_law import ControlLawConfig, LAWS, TRIGGERS
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.controller import (
-    AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig)
+    AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig, FROZEN)
+from direct_str_ros.core.direct_str import DirectStrConfig
+from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
+from direct_str_ros.core.self_tuning_controller import SelfTuningController
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
-from direct_str_ros.nodes.executors import run_node
+from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.gain_store import (
     file_identity, FileIdentity, GainSettings, GainStoreError, MAX_STORE_BYTES, parse_gains,
     read_store, remove_stale_temporaries, save_gains, StoreFileError)
 from direct_str_ros.nodes.parameters import describe, parameter_values
+from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.sampled_node import SampledNode
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.update` receives them.
 INPUTS = ('reference', 'plant_output', 'model_output')
-#: What can run the controller's ticks (parameter ``trigger``).
-TRIGGERS = ('timer', 'input')
 #: Output topics, in the order :meth:`ControllerNode.update` returns them.
 OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation',
            '~/saturation')
@@ -100,6 +111,10 @@ class ControllerNode(SampledNode, LifecycleNode):
                          **kwargs)
         self._declare_parameters()
         self._controller: Optional[AdaptiveController] = None
+        #: the self-tuner (law direct_str), None with the lesson's law
+        self._tuner: Optional[SelfTuningController] = None
+        self._parameters_output = self._prediction_output = None
+        self._last_prediction_error = math.nan
         self._state = 'waiting'
         self._stale_events = 0
         self._discarded_updates = 0
@@ -139,7 +154,15 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._check_store()
         if not self._configured:
             if self.get_parameter('trigger').value == 'input':
-                self.trigger_input = 'plant_output'
+                self.trigger_input = 'plant_output'  # wall-clock time
+                self.same_tick = True  # lockstep
+            if self.get_parameter('law').value == 'direct_str':
+                # before start(), whose parameter callbacks would log each QoS override
+                qos = data_qos(self.get_parameter('lockstep').value, publisher=True)
+                self._parameters_output = self.create_publisher(
+                    Float64MultiArray, '~/parameters', qos, qos_overriding_options=OVERRIDES)
+                self._prediction_output = self.create_publisher(
+                    Float64, '~/prediction_error', qos, qos_overriding_options=OVERRIDES)
             self.start(ticking=False)
             self._configured = True
         else:  # again, after a cleanup: the parameters as they are now
@@ -219,6 +242,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         self.pause_ticks()
         self._controller.reset()
+        if self._tuner is not None:
+            self._tuner.reset()
         self._state = 'waiting'
         return TransitionCallbackReturn.SUCCESS
 
@@ -243,7 +268,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         if self._store_timer is not None:
             self.destroy_timer(self._store_timer)
             self._store_timer = None
-        self._controller.hold(self._controller.config.safe_control)
+        self._hold(self._controller.config.safe_control)
         self._outputs[0].publish(self._controller.config.safe_control)
 
     def _declare_parameters(self) -> None:
@@ -252,12 +277,17 @@ class ControllerNode(SampledNode, LifecycleNode):
         declare('autostart', True, describe(
             'Configure and activate at start (the lifecycle services change the state '
             'then on); false: stay unconfigured until told.', read_only=True))
+        declare('law', 'mrac', describe(
+            "The control law: mrac (the lesson's direct adaptive law, u = k_y*y + k_r*r) or "
+            'direct_str (the direct self-tuning regulator of Astrom and Wittenmark, Alg. 3.3).',
+            read_only=True, constraints=f'one of {list(LAWS)}'))
         declare('trigger', 'timer', describe(
-            'What runs a tick on wall-clock time: timer (every 1/rate_hz) or input (each new '
-            'plant_output sample, at once: the latency is the delivery alone; the timer then '
-            'acts only when the sample is overdue, so stale inputs still reach safe_control '
-            'on time).', read_only=True, constraints=f'one of {list(TRIGGERS)}; timer in '
-            'lockstep'))
+            'What runs a tick: timer (tick k uses the samples of tick k - 1) or input (each '
+            'new plant_output sample, at once: the control of tick k from the plant output of '
+            'tick k, as the self-tuner of the book; in lockstep the tick waits for the samples '
+            'of its own tick; on wall-clock time the timer then acts only when the sample is '
+            'overdue, so stale inputs still reach safe_control on time).', read_only=True,
+            constraints=f'one of {list(TRIGGERS)}'))
         declare('gamma_y', law.gamma_y, describe(
             'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
         declare('gamma_r', law.gamma_r, describe(
@@ -316,9 +346,43 @@ class ControllerNode(SampledNode, LifecycleNode):
             'freeze_on_low_excitation).', constraints='finite, >= 0'))
         declare('freeze_on_low_excitation', excitation.freeze_on_low_excitation, describe(
             'Freeze adaptation while ~/excitation is below excitation_threshold.'))
-        declare('magnitude_limit', 1.0e6, describe(
+        declare('magnitude_limit', DIVERGENCE_LIMIT, describe(
             'A gain or control beyond this magnitude (or not finite) reports ERROR: the loop '
             'is diverging.', constraints='0 < magnitude_limit <= 1e12'))
+        tuner = DirectStrConfig()
+        declare('str_order', tuner.str_order, describe(
+            'direct_str: the order n of the plant (R and S of degree n - 1).', read_only=True,
+            constraints='whole number, 1..10', int_range=(1, 10, 1)))
+        declare('str_delay', tuner.str_delay, describe(
+            'direct_str: the pole excess d0 of the sampled plant (1 with trigger input for a '
+            'plant of relative degree 1 or 2 sampled with a zero-order hold).',
+            read_only=True, constraints='whole number, 1..10', int_range=(1, 10, 1)))
+        declare('model_denominator_q', list(tuner.model_denominator_q), describe(
+            'direct_str: the desired closed loop A_m = q^n + a_m1 q^(n-1) + ... + a_mn as '
+            '[a_m1, ..., a_mn].', constraints='str_order finite coefficients; every root '
+            'inside the unit circle; A_m(1) != 0'))
+        # not set by default: ROS 2 has no empty double array, and d0 = 1 needs no observer
+        declare('observer_q', Parameter.Type.DOUBLE_ARRAY, describe(
+            'direct_str: the observer A_o as [a_o1, ...], degree d0 - 1; not set for d0 = 1.',
+            read_only=True, constraints='str_delay - 1 coefficients; roots inside the unit '
+            'circle'))
+        declare('forgetting', tuner.forgetting, describe(
+            'direct_str: the forgetting factor lambda of the recursive least squares.',
+            constraints='0 < forgetting <= 1', float_range=(0.0, 1.0)))
+        declare('covariance_initial', tuner.covariance_initial, describe(
+            'direct_str: P(0) = covariance_initial * I, at start and after ~/reset.',
+            constraints='> 0, <= covariance_max'))
+        declare('covariance_max', tuner.covariance_max, describe(
+            'direct_str: the covariance is scaled down whenever its trace exceeds '
+            'covariance_max * 2*str_order (no blow-up under forgetting without excitation).',
+            constraints='>= covariance_initial'))
+        declare('initial_parameters', list(tuner.initial_parameters), describe(
+            'direct_str: the estimate [r0, ..., r(n-1), s0, ..., s(n-1)] at start and after '
+            '~/reset.', constraints='2*str_order finite entries; sign_b*r0 >= '
+            'leading_coefficient_min'))
+        declare('leading_coefficient_min', tuner.leading_coefficient_min, describe(
+            'direct_str: |r0| is kept at least this far from zero on the side of sign_b (an '
+            'estimate r0 = 0 makes the law non-causal).', constraints='> 0'))
         declare('gain_store', '', describe(
             'File the gains are saved to and resumed from at start; empty: none. A store '
             'this controller did not write is not overwritten but by ~/save_gains.',
@@ -339,12 +403,17 @@ class ControllerNode(SampledNode, LifecycleNode):
         :param values: every declared parameter's value
         :return: ``(configuration, magnitude_limit)``
         """
-        trigger = values['trigger']
-        if trigger not in TRIGGERS:
-            raise ParameterError('trigger', trigger, f'must be one of {list(TRIGGERS)}')
-        if trigger == 'input' and values['lockstep']:
-            raise ParameterError('trigger', trigger, 'must be timer in lockstep mode (a lockstep '
-                                 'tick already runs when its inputs have arrived)')
+        choice = ControlLawConfig(values['law'], values['trigger'])
+        tuner = None
+        if choice.law == 'direct_str':
+            tuner = DirectStrConfig(**{name: values[name] for name in (
+                'str_order', 'str_delay', 'model_denominator_q', 'forgetting',
+                'covariance_initial', 'covariance_max', 'initial_parameters',
+                'leading_coefficient_min', 'sign_b')}, observer_q=values['observer_q'] or ())
+            if values['gain_store']:
+                raise ParameterError('gain_store', values['gain_store'],
+                                     'is not supported with law direct_str yet (only the '
+                                     "lesson's gains are stored): leave it empty")
         law = AdaptiveLawConfig(**{name: values[name] for name in (
             'gamma_y', 'gamma_r', 'sign_b', 'initial_gain_y', 'initial_gain_r', 'leakage',
             'leakage_gain', 'dead_zone', 'normalization', 'gain_y_min', 'gain_y_max',
@@ -367,27 +436,41 @@ class ControllerNode(SampledNode, LifecycleNode):
                 raise ParameterError('gain_store', store,
                                      'its directory must exist and be writable')
             require_positive('gain_store_period', values['gain_store_period'])
-        return ControllerConfig(law, limits, excitation, values['safe_control']), magnitude
+        return (ControllerConfig(law, limits, excitation, values['safe_control']), magnitude,
+                choice, tuner)
 
-    def apply_config(self, config: tuple[ControllerConfig, float]) -> None:
+    def apply_config(self, config: tuple) -> None:
         """
-        Use new settings; the current gains are kept.
+        Use new settings; the current gains (or the self-tuner's estimate) are kept.
 
-        :param config: the validated configuration
+        :param config: the validated configuration (of :meth:`build_config`)
         """
-        controller, self._magnitude_limit = config
+        controller, self._magnitude_limit, self._choice, tuner = config
         period = 1.0 / self.get_parameter('rate_hz').value
         if self._controller is None:
             self._controller = AdaptiveController(controller, period)
         else:
             self._controller.reconfigure(controller, period)
+        if tuner is not None:
+            limits = controller.limits.limits()
+            if self._tuner is None:
+                self._tuner = SelfTuningController(tuner, limits, controller.safe_control)
+            else:
+                self._tuner.reconfigure(tuner, limits)
         store = self.get_parameter('gain_store').value
         self._store_path = Path(store) if store else None
 
     @property
     def gains(self) -> tuple[float, float]:
-        """Return the current gains ``(k_y, k_r)``."""
+        """Return the current gains ``(k_y, k_r)``; NaN with the self-tuner (it has none)."""
+        if self._tuner is not None:
+            return math.nan, math.nan
         return self._controller.gains
+
+    @property
+    def tuner(self) -> Optional[SelfTuningController]:
+        """Return the self-tuner of law direct_str (None with the lesson's law)."""
+        return self._tuner
 
     @property
     def law_config(self) -> AdaptiveLawConfig:
@@ -414,21 +497,28 @@ class ControllerNode(SampledNode, LifecycleNode):
         :return: ``(u, e, k_y, k_r, excitation, saturation)`` for the output topics
         """
         r, y, y_m = inputs
-        controller = self._controller
+        controller, tuner = self._controller, self._tuner
         saturation = 0
         if r is None or y is None or y_m is None:
             state, control, error = 'waiting', controller.config.safe_control, math.nan
-            controller.hold(control)
+            self._hold(control)
         elif self.stale_inputs():
             state, control, error = 'stale', controller.config.safe_control, y - y_m
-            controller.hold(control)
+            self._hold(control)
         else:
             # A held plant sample (no new one since the last tick) must not drive updates.
             sample_time = self.inputs[1].last_good_time
             fresh = self.lockstep or sample_time != self._last_plant_sample
             self._last_plant_sample = sample_time
-            control, error, saturation, adaptation = controller.update(
-                y, r, y_m, clamp_integration_step(period, self.period), fresh)
+            dt = clamp_integration_step(period, self.period)
+            if tuner is None:
+                control, error, saturation, adaptation = controller.update(y, r, y_m, dt, fresh)
+            elif fresh:  # the self-tuner steps once per plant sample, never on a held one
+                tick = tuner.update(y, r, dt, self.adapting)
+                control, saturation, adaptation = tick.control, tick.saturation, tick.adaptation
+                error, self._last_prediction_error = y - y_m, tick.prediction_error
+            else:
+                control, error, adaptation = tuner.last_control, y - y_m, FROZEN
             state = 'adapting' if self.adapting else 'frozen'
             if adaptation == DISCARDED:
                 self._discarded_updates += 1
@@ -437,8 +527,29 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._last_error = error
         self._report_ticks += 1
         self._saturated_ticks += saturation != 0
-        gain_y, gain_r = controller.gains
+        gain_y, gain_r = self.gains
+        self._publish_estimate()
         return control, error, gain_y, gain_r, controller.excitation, float(saturation)
+
+    def _hold(self, control: float) -> None:
+        """Record a control published without the law (safe control)."""
+        self._controller.hold(control)
+        if self._tuner is not None:
+            self._tuner.hold(control)
+
+    def _publish_estimate(self) -> None:
+        """Publish the self-tuner's estimate with t0, and its prediction error (direct_str)."""
+        if self._parameters_output is None:
+            return
+        tuner = self._tuner
+        message = Float64MultiArray()
+        message.data = [*map(float, tuner.parameters), tuner.config.t0]
+        message.layout.dim = [MultiArrayDimension(
+            label=','.join((*tuner.config.parameter_names, 't0')), size=len(message.data),
+            stride=len(message.data))]
+        publish(self._parameters_output, message, self.context)
+        publish(self._prediction_output, Float64(data=self._last_prediction_error),
+                self.context)
 
     def safe_outputs(self) -> tuple:
         """
@@ -446,7 +557,8 @@ class ControllerNode(SampledNode, LifecycleNode):
 
         :return: the outputs
         """
-        gain_y, gain_r = self._controller.gains
+        gain_y, gain_r = self.gains
+        self._publish_estimate()
         return (self._controller.config.safe_control, math.nan, gain_y, gain_r,
                 self._controller.excitation, 0.0)
 
@@ -500,9 +612,15 @@ class ControllerNode(SampledNode, LifecycleNode):
             return response
         self._controller.reset()
         self._resume_pending = False  # the operator's reset wins over the stored gains
-        gain_y, gain_r = self._controller.gains
         response.success = True
-        response.message = f'gains reset to k_y = {gain_y:g}, k_r = {gain_r:g}'
+        if self._tuner is not None:
+            self._tuner.reset()
+            response.message = ('estimate reset to initial_parameters '
+                                f'{list(self._tuner.config.initial_parameters)}, '
+                                f'P = {self._tuner.config.covariance_initial:g} I')
+        else:
+            gain_y, gain_r = self._controller.gains
+            response.message = f'gains reset to k_y = {gain_y:g}, k_r = {gain_r:g}'
         self.get_logger().info(response.message)
         return response
 
@@ -516,9 +634,11 @@ class ControllerNode(SampledNode, LifecycleNode):
             response.success, response.message = False, f'refused: {result.reason}'
             return response
         gain_y, gain_r = self._controller.gains
+        held = f'k_y = {gain_y:g}, k_r = {gain_r:g}' if self._tuner is None else \
+            f'the estimate {[round(float(v), 6) for v in self._tuner.parameters]}'
         response.success = True
-        response.message = ('adaptation resumed' if self.adapting else
-                            f'adaptation frozen at k_y = {gain_y:g}, k_r = {gain_r:g}')
+        response.message = 'adaptation resumed' if self.adapting else \
+            f'adaptation frozen at {held}'
         self.get_logger().info(response.message)
         return response
 
@@ -620,9 +740,9 @@ class ControllerNode(SampledNode, LifecycleNode):
 
         :return: faults and key-values
         """
-        controller = self._controller
-        gain_y, gain_r = controller.gains
-        control = controller.last_control
+        controller, tuner = self._controller, self._tuner
+        gain_y, gain_r = self.gains
+        control = controller.last_control if tuner is None else tuner.last_control
         lifecycle = self.lifecycle_state
         active = lifecycle == 'active'
         causes = {}
@@ -637,9 +757,10 @@ class ControllerNode(SampledNode, LifecycleNode):
             causes['frozen'] = (OK, 'holding the gains: adaptation frozen (adapt: false, set '
                                 'by parameter or ~/set_adaptation)')
         limit = self._magnitude_limit
-        beyond = [f'{name} = {value:.6g}' for name, value in (
-            ('k_y', gain_y), ('k_r', gain_r), ('u', control))
-            if not (abs(value) <= limit)]
+        watched = [('k_y', gain_y), ('k_r', gain_r)] if tuner is None else \
+            list(zip(tuner.config.parameter_names, map(float, tuner.parameters)))
+        beyond = [f'{name} = {value:.6g}' for name, value in (*watched, ('u', control))
+                  if diverged(value, limit)]
         leakage = self._unstable_leakage() if active else None
         if leakage is not None:
             causes['leakage'] = (WARN, leakage)
@@ -659,7 +780,8 @@ class ControllerNode(SampledNode, LifecycleNode):
                                    'ticks of the last report period')
         excitation = controller.excitation
         threshold = controller.config.excitation.excitation_threshold
-        if active and self._state in ('adapting', 'frozen') and excitation < threshold:
+        if tuner is None and active and self._state in ('adapting', 'frozen') and \
+                excitation < threshold:
             causes['excitation'] = (WARN, f'low excitation {excitation:.3g} < '
                                     f'excitation_threshold {threshold:g}: the gains need not '
                                     'converge to the ideal ones')
@@ -670,8 +792,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('state', self._state),
             ('trigger', 'each plant_output sample' if self.trigger_input else 'timer'),
             ('adaptation', 'on' if self.adapting else 'frozen (adapt: false)'),
-            ('gain_y', f'{gain_y:.6g}'),
-            ('gain_r', f'{gain_r:.6g}'),
+            ('law', self._choice.law),
+            *self._estimate_values(),
             ('tracking_error', f'{self._last_error:.6g}'),
             ('control', f'{control:.6g}'),
             ('excitation', f'{excitation:.6g}'),
@@ -681,6 +803,20 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('max_integration_step_s', f'{MAX_STEP_PERIODS * self.period:g}'),
         ]
         return causes, values
+
+    def _estimate_values(self) -> list[tuple[str, str]]:
+        """Return the law's parameters as key-values: the gains, or the estimate and P."""
+        tuner = self._tuner
+        if tuner is None:
+            gain_y, gain_r = self._controller.gains
+            return [('gain_y', f'{gain_y:.6g}'), ('gain_r', f'{gain_r:.6g}')]
+        trace, smallest = tuner.covariance_summary()
+        estimates = [(name, f'{value:.6g}') for name, value in zip(
+            tuner.config.parameter_names, tuner.parameters)]
+        return [*estimates, ('t0', f'{tuner.config.t0:.6g}'),
+                ('prediction_error', f'{self._last_prediction_error:.6g}'),
+                ('covariance_trace', f'{trace:.6g}'),
+                ('covariance_min_eigenvalue', f'{smallest:.6g}')]
 
     def _unstable_leakage(self) -> Optional[str]:
         """Say why e-modification's Euler step is unstable at the last error; None if it is not."""

@@ -13,7 +13,8 @@ from typing import Optional
 
 from direct_str_ros.core.divergence import DIVERGENCE_LIMIT
 from direct_str_ros.offline.results_file import (
-    PLOT_POINTS, read_csv, ResultsStream, ROW_TOPICS, RowAssembler, summarize_columns, write_csv)
+    law_columns, PLOT_POINTS, read_csv, ResultsStream, ROW_TOPICS, RowAssembler,
+    summarize_columns, write_csv)
 import numpy as np
 
 #: What this module offers: :func:`plot`, and the names of the results file's home.
@@ -24,7 +25,7 @@ __all__ = ['DIVERGENCE_LIMIT', 'plot', 'PLOT_POINTS', 'read_csv', 'ResultsStream
 def plot(path: Path, columns: dict[str, np.ndarray], title: str,
          diverged_at: Optional[float] = None) -> None:
     """
-    Draw the lesson's four panels (outputs, error, gains, control) into a PNG.
+    Draw the four panels (outputs, error, the law's parameters, control) into a PNG.
 
     :param path: the PNG file to write
     :param columns: the run's columns (non-finite values leave gaps)
@@ -43,9 +44,14 @@ def plot(path: Path, columns: dict[str, np.ndarray], title: str,
     axes[0, 0].set_ylabel('output')
     axes[0, 1].plot(t, columns['tracking_error'])
     axes[0, 1].set_ylabel('tracking error e = y - y_m')
-    axes[1, 0].plot(t, columns['gain_y'], label='gain_y (k_y)')
-    axes[1, 0].plot(t, columns['gain_r'], label='gain_r (k_r)')
-    axes[1, 0].set_ylabel('controller gains')
+    if 'gain_y' in columns:
+        axes[1, 0].plot(t, columns['gain_y'], label='gain_y (k_y)')
+        axes[1, 0].plot(t, columns['gain_r'], label='gain_r (k_r)')
+        axes[1, 0].set_ylabel('controller gains')
+    else:  # the self-tuner: its estimate, and t0
+        for name in law_columns(tuple(columns)):
+            axes[1, 0].plot(t, columns[name], ':' if name == 't0' else '-', label=name)
+        axes[1, 0].set_ylabel('estimated controller parameters')
     axes[1, 1].plot(t, columns['control'])
     axes[1, 1].set_ylabel('control input u')
     for axis in axes.flat:

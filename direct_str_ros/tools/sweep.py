@@ -287,7 +287,9 @@ def run_summary(scenario: Scenario, rms_from: float) -> tuple:
     loop = compiled_loop.compiled_tick_loop() if compiled_loop.available() else None
     columns = simulate(scenario, loop) if loop is not None else simulate(scenario)
     summary = summarize_columns(columns, rms_from)
-    return (summary['rms_tracking_error'], summary['final_gain_y'], summary['final_gain_r'],
+    # (the self-tuner has no gains: its runs leave these two columns empty)
+    return (summary['rms_tracking_error'], summary.get('final_gain_y'),
+            summary.get('final_gain_r'),
             not summary['diverged'], summary['diverged_at'], summary['lost_measurements'])
 
 

@@ -1,0 +1,225 @@
+"""
+The controller node with ``law: direct_str``: Example 3.7 on the nodes, and the safety shell.
+
+Example 3.7 runs on the four real nodes and the lockstep clock, with ``trigger: input``;
+its oracle is the indirect design for the true plant (the Diophantine equation solved in
+test_direct_str from scipy's sampled motor) and the offline loop (bit for bit). The safety
+tests step simulated time by hand and play the other nodes, as test_controller_node does.
+"""
+
+import math
+
+from direct_str_ros.core.direct_str import DirectStrConfig, str_applied, str_state, str_step
+from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.offline.sampled_loop import simulate
+from direct_str_ros.tools.scenario import run_nodes, ScenarioError
+from helpers import sim_params, spin_until
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+import scipy.signal
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+from test_controller_node import Loop
+from test_direct_str import indirect_design, model_poles, motor
+from test_str_loops import example_3_7
+
+#: At 2 Hz an input is stale only after more than two periods.
+TIMEOUT = {'input_timeout': 2.0}
+
+
+def example_table():
+    """Return Example 3.7 as the nodes' parameters (the scenario of test_str_loops)."""
+    tuner = example_3_7().tuner
+    return {
+        'plant': {'order': 2, 'schedule_times': [0.0], 'schedule_numerators': [0.0, 1.0],
+                  'schedule_denominators': [1.0, 0.0], **TIMEOUT},
+        'reference_generator': {'waveform': 'square', 'offset': 0.0, 'amplitude': 1.0,
+                                'angular_frequency': 2.0 * math.pi / 50.0},
+        'reference_model': TIMEOUT,
+        'controller': {'law': 'direct_str', 'trigger': 'input',
+                       'model_denominator_q': list(tuner.model_denominator_q), **TIMEOUT},
+    }
+
+
+@pytest.mark.slow
+def test_example_3_7_on_the_nodes_reaches_the_design_bit_identical_to_the_offline_loop():
+    run = run_nodes(example_table(), duration=500.0, rate_hz=2.0)
+    columns = run.columns
+    assert tuple(columns)[6:] == ('r0', 'r1', 's0', 's1', 't0')
+    r0, r1, s0, s1, t0 = (columns[name][-1] for name in ('r0', 'r1', 's0', 's1', 't0'))
+    b, a = motor()
+    a_m = model_poles()
+    assert (r1 / r0, s0 / r0, s1 / r0, t0 / r0) == pytest.approx(
+        indirect_design(b, a, a_m), abs=0.01)
+    desired = scipy.signal.lfilter([0.0, np.sum(a_m)], a_m, columns['reference'])
+    assert np.max(np.abs(columns['plant_output'][-100:] - desired[-100:])) < 1e-2
+    offline = simulate(example_3_7())
+    for name, values in columns.items():
+        assert np.array_equal(values, offline[name]), name
+
+
+class TunerLoop(Loop):
+    """The controller with the self-tuner, fed by hand; also records its estimate topics."""
+
+    def __init__(self, ros, **parameters):
+        values = {'law': 'direct_str', 'str_order': 1, 'model_denominator_q': [-0.5],
+                  'initial_parameters': [1.0, 0.0]}
+        values.update(parameters)
+        super().__init__(ros, **values)
+        self.estimates, self.predictions = [], []
+        self.driver.create_subscription(
+            Float64MultiArray, 'controller/parameters', self.estimates.append, 100)
+        self.driver.create_subscription(
+            Float64, 'controller/prediction_error',
+            lambda message: self.predictions.append(message.data), 100)
+
+    def step_estimate(self, **samples):
+        """Feed samples (if any), tick, and return the outputs and the estimate published."""
+        count, predicted = len(self.estimates), len(self.predictions)
+        if samples:
+            self.feed(**samples)
+        out = self.step()
+        spin_until(self.executor, lambda: len(self.estimates) > count and
+                   len(self.predictions) > predicted, what='the estimate')
+        return out, self.estimates[-1]
+
+
+def plain_tuner(samples):
+    """Return the first-order tuner's (control, estimate) after each (y, u_c): the oracle."""
+    config = DirectStrConfig(str_order=1, model_denominator_q=(-0.5,),
+                             initial_parameters=(1.0, 0.0))
+    settings, state = config.settings(), str_state(config)
+    results = []
+    for y, u_c in samples:
+        v, _ = str_step(settings, state, y, u_c, True)
+        str_applied(settings, state, v)
+        results.append((v, state.theta.copy()))
+    return results
+
+
+def test_the_estimate_is_published_labelled_with_t0_and_the_gains_are_nan(ros):
+    loop = TunerLoop(ros)
+    samples = [(0.5, 1.0), (0.7, 1.0), (0.6, -1.0)]
+    expected = plain_tuner(samples)
+    for (y, r), (v, theta) in zip(samples, expected):
+        out, estimate = loop.step_estimate(reference=r, plant_output=y, model_output=0.4)
+        assert out['control'] == v
+        assert list(estimate.data) == [*theta, 0.5]  # t0 = A_m(1) = 1 - 0.5
+        assert math.isnan(out['gain_y']) and math.isnan(out['gain_r'])
+    assert estimate.layout.dim[0].label == 'r0,s0,t0'
+    assert len(loop.predictions) >= 3 and math.isfinite(loop.predictions[-1])
+
+
+def test_stale_or_non_finite_inputs_hold_safe_control_and_freeze_the_estimate(ros):
+    loop = TunerLoop(ros)
+    for _ in range(3):
+        _, estimate = loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
+    learned = list(estimate.data)
+    # a NaN sample is discarded: the held one does not drive another step
+    out, estimate = loop.step_estimate(reference=1.0, plant_output=math.nan, model_output=0.4)
+    assert list(estimate.data) == learned
+    # the plant output goes silent: stale after input_timeout, safe_control, estimate held
+    outs = []
+    for _ in range(8):
+        out, estimate = loop.step_estimate(reference=1.0, model_output=0.4)
+        outs.append(out['control'])
+    assert loop.controller.state == 'stale'
+    assert outs[-1] == 0.25
+    assert list(estimate.data) == learned
+    out, estimate = loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
+    assert loop.controller.state == 'adapting'
+    assert list(estimate.data) != learned
+
+
+def test_adapt_false_and_reset(ros):
+    loop = TunerLoop(ros, adapt=False)
+    for _ in range(3):
+        _, estimate = loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
+    assert list(estimate.data) == [1.0, 0.0, 0.5]
+    assert loop.controller.set_parameters([Parameter('adapt', value=True)])[0].successful
+    _, estimate = loop.step_estimate(reference=1.0, plant_output=0.6, model_output=0.4)
+    assert list(estimate.data)[:2] != [1.0, 0.0]
+    client = loop.driver.create_client(Trigger, '/controller/reset')
+    spin_until(loop.executor, client.service_is_ready, what='the reset service')
+    future = client.call_async(Trigger.Request())
+    spin_until(loop.executor, future.done, what='the reset response')
+    assert future.result().success and 'initial_parameters' in future.result().message
+    assert list(loop.controller.tuner.parameters) == [1.0, 0.0]
+
+
+@pytest.mark.parametrize('name, value, words', [
+    ('forgetting', 1.5, 'out of range'),  # the descriptor's range, from rcl
+    ('forgetting', 0.0, 'must be in (0, 1]'),
+    ('model_denominator_q', [-1.5], 'must be stable'),
+    ('leading_coefficient_min', 0.0, 'must be > 0'),
+])
+def test_a_bad_value_at_runtime_is_refused_with_the_rule(ros, name, value, words):
+    node = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        law='direct_str', str_order=1, model_denominator_q=[-0.5],
+        initial_parameters=[1.0, 0.0])))
+    result = node.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful and words in result.reason, result.reason
+    assert node.get_parameter(name).value != value
+
+
+@pytest.mark.parametrize('name, value', [('law', 'mrac'), ('str_order', 3), ('str_delay', 2)])
+def test_the_structure_is_read_only(ros, name, value):
+    node = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        law='direct_str')))
+    result = node.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful
+
+
+@pytest.mark.parametrize('values, name', [
+    ({'initial_parameters': [1.0, 0.0]}, 'initial_parameters'),
+    ({'law': 'indirect'}, 'law'),
+    ({'gain_store': '/tmp/direct_str_gains.yaml'}, 'gain_store'),
+])
+def test_a_bad_self_tuner_is_refused_at_start_with_the_rule(ros, values, name):
+    with pytest.raises(ParameterError) as caught:
+        ControllerNode(context=ros.context, parameter_overrides=sim_params(
+            **{'law': 'direct_str', **values}))
+    assert caught.value.name == name
+
+
+def test_run_scenario_refuses_a_bad_self_tuner_before_it_starts():
+    table = example_table()
+    table['controller']['forgetting'] = 0.0
+    with pytest.raises(ScenarioError, match='forgetting'):
+        run_nodes(table, duration=1.0, rate_hz=2.0)
+
+
+@pytest.mark.slow
+def test_the_readme_recipes_of_the_self_tuner_run_as_written(tmp_path):
+    import json
+    from pathlib import Path
+    import re
+    import shlex
+    import subprocess
+    import sys
+    repo = Path(__file__).resolve().parents[1]
+    text = (repo / 'README.md').read_text()
+    section = text[text.index('## A second law'):text.index('## Build and run the ROS way')]
+    blocks = re.findall(r'```(bash)?\n(.*?)```', section, re.S)
+    scenario, printed, sweep = (block for _, block in blocks)
+    results = {}
+    for block in (scenario, sweep):
+        words = shlex.split(block.replace('\\\n', ' '))
+        directory = words[words.index('--output-dir') + 1]
+        out = tmp_path / Path(directory).name  # the one change: a directory of the test's
+        words = [str(Path(sys.executable).parent / Path(words[0]).name),
+                 *[str(out) if word == directory else word for word in words[1:]]]
+        result = subprocess.run(words, cwd=repo, capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        results[Path(words[0]).name] = (result, out)
+    result, out = results['run_scenario']
+    assert printed.strip() in result.stdout  # the final estimates, as the README shows them
+    final = json.loads((out / 'summary.json').read_text())['final_parameters']
+    ratios = [final[name] / final['r0'] for name in ('r1', 's0', 's1', 't0')]
+    shown = re.search(r'= ([-\d., ]+) are those', section).group(1)
+    assert [round(value, 4) for value in ratios] == [float(v) for v in shown.split(', ')]
+    _, out = results['sweep']
+    assert (out / 'sweep.png').is_file()
+    assert len((out / 'sweep.csv').read_text().splitlines()) == 1 + 11 * 7
