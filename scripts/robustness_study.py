@@ -14,7 +14,8 @@ import json
 from pathlib import Path
 import sys
 
-from direct_str_ros.tools.results import DIVERGENCE_LIMIT, read_csv
+from direct_str_ros.core.divergence import diverged
+from direct_str_ros.tools.results import read_csv
 from direct_str_ros.tools.scenario import main as run_scenario
 import numpy as np
 
@@ -54,7 +55,7 @@ def table(output: Path, summaries: dict[str, dict]) -> str:
              '| --- | --- | --- | --- | --- | --- |']
     for name, summary in summaries.items():
         columns = read_csv(output / name / 'results.csv')
-        finite = {key: values[np.abs(values) <= DIVERGENCE_LIMIT]
+        finite = {key: values[~diverged(values)]
                   for key, values in columns.items()}
         rms = summary['rms_tracking_error']
         label = 'unmodified law' if VARIANTS[name] is None else VARIANTS[name]

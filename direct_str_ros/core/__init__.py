@@ -1,8 +1,8 @@
 """
-The mathematics of the direct self-tuning regulator, without rclpy (a test enforces it).
+The mathematics of the direct self-tuning regulators, without rclpy (a test enforces it).
 
-Each equation is one plain function over floats (``zoh_coefficients``,
-``interval_coefficients``, ``reference_value``, ``control``, ``integrate_gains``): the nodes
-call them through the small stateful classes beside them, and the offline loop calls the same
-functions, in pure Python or compiled by numba.
+Each equation is one plain function over numbers and arrays (``zoh_coefficients``,
+``advance_state``, ``reference_value``, ``control``, ``integrate_gains``, ``str_step``): the
+nodes call them through the small stateful classes beside them, and the offline loop calls
+the same functions, in pure Python or compiled by numba.
 """
