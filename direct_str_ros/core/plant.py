@@ -20,6 +20,7 @@ from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
 from direct_str_ros.core.exact_steps import advance_state, empty_table, ExactSteps, schedule_index
+from direct_str_ros.core.measurement_channel import channel_step
 from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
 from direct_str_ros.core.transfer_function import (
     first_order, realization, series, TransferFunction)
@@ -612,18 +613,11 @@ class Plant:
         :return: what the plant publishes
         """
         c = self._config
-        history = self._measurements
         self._measured_ticks += 1
-        history[self._measured_ticks % history.shape[0]] = measurement
-        delay = c.measurement_delay
-        if delay:
-            older = self._measured_ticks - delay
-            measurement = float(history[older % history.shape[0]]) if older >= 1 \
-                else c.initial_output
-        if c.measurement_dropout > 0.0 and \
-                dropout_draw(c.noise_seed, tick) < c.measurement_dropout:
-            return math.nan
-        return measurement
+        lost = c.measurement_dropout > 0.0 and \
+            dropout_draw(c.noise_seed, tick) < c.measurement_dropout
+        return float(channel_step(self._measurements, self._measured_ticks, measurement,
+                                  c.measurement_delay, c.initial_output, lost))
 
     def measured(self, t: float, tick: int) -> float:
         """

@@ -25,7 +25,8 @@ from typing import Optional
 
 from direct_str_ros.core import adaptive_law, control_limits, controller, direct_str
 from direct_str_ros.core import discretization, self_tuning_controller
-from direct_str_ros.core import exact_steps, excitation, plant, reference_model
+from direct_str_ros.core import exact_steps, excitation, measurement_channel, plant
+from direct_str_ros.core import reference_model
 from direct_str_ros.core import reference_signal, sample_period
 from direct_str_ros.core import step_memo
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
@@ -41,7 +42,8 @@ except ImportError:  # pragma: no cover - depends on the installation
 #: The core's plain functions the tick loop calls that take arrays: inlined into the loop.
 _INLINED = (
     plant.plant_step, plant.advance_output, exact_steps.advance_state, exact_steps.step_state,
-    reference_model.model_step, self_tuning_controller.str_update, direct_str.str_step,
+    reference_model.model_step, measurement_channel.channel_step,
+    self_tuning_controller.str_update, direct_str.str_step,
     direct_str.str_applied, direct_str.rls_update, direct_str.rst_control,
     direct_str.regressor, direct_str._shift_in, direct_str._filtered,
     self_tuning_controller._all_finite,

@@ -26,6 +26,7 @@ from direct_str_ros.core.controller import (
 from direct_str_ros.core.direct_str import DirectStrConfig, str_state, StrSettings, StrState
 from direct_str_ros.core.exact_steps import empty_table
 from direct_str_ros.core.excitation import excitation_buffers
+from direct_str_ros.core.measurement_channel import channel_step
 from direct_str_ros.core.plant import (
     dropout_draw, initial_state, measure, measurement_noise, plant_memo, plant_schedule,
     plant_step, plant_steps, PlantConfig)
@@ -151,8 +152,8 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param plant_extra: ``(actuator wn, damping, input disturbance, output disturbance
         amplitude, its frequency)``
     :param noise: the measurement noise of each tick, scaled (zeros for none)
-    :param delayed: the channel's delay line, ``measurement_delay + 1`` slots holding the
-        initial output (updated in place)
+    :param delayed: the channel's history, ``measurement_delay + 1`` slots (updated in place;
+        see :func:`~direct_str_ros.core.measurement_channel.channel_step`)
     :param dropped: 1.0 for each tick whose measurement the channel loses, else 0.0
     :param model_a: a first-order reference model's ``a_m`` (unused above first order)
     :param model_b: its ``b_m``
@@ -183,6 +184,7 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     y_m, u = model_state[0], 0.0
     r_prev = m_prev = 0.0
     delay = delayed.shape[0] - 1
+    plant_initial = plant_state[0]
     y_good = math.nan  # the last good measurement the controller holds
     law_index, same_tick = choice[0], choice[1] != 0
     estimates = tuner_state.theta.shape[0]
@@ -195,11 +197,7 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
                                     natural_frequency, damping, input_disturbance, plant_state,
                                     u, previous, now)
         y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
-        if delay > 0:  # the channel: the measurement of tick k - delay
-            delayed[k % (delay + 1)] = y
-            y = delayed[(k - delay) % (delay + 1)]
-        if dropped[k - 1] > 0.0:
-            y = math.nan
+        y = channel_step(delayed, k, y, delay, plant_initial, dropped[k - 1] > 0.0)
         if same_tick and not math.isnan(y):
             y_good = y  # the controller acts on this tick's samples
         r_in, m_in = (r, y_m) if same_tick else (r_prev, m_prev)
@@ -262,7 +260,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     if plant.measurement_dropout > 0.0:
         dropped[:] = [dropout_draw(plant.noise_seed, k) < plant.measurement_dropout
                       for k in range(1, ticks + 1)]
-    delayed = np.full(plant.measurement_delay + 1, plant.initial_output)
+    delayed = np.zeros(plant.measurement_delay + 1)
     extra = (plant.actuator_natural_frequency, plant.actuator_damping_ratio,
              plant.input_disturbance, plant.output_disturbance_amplitude,
              plant.output_disturbance_frequency)
