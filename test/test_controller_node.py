@@ -293,11 +293,11 @@ def test_with_trigger_input_the_watchdog_still_runs_on_time(ros):
     assert loop.controller.ticks > ticks  # the timer's ticks, with no new sample
 
 
-def test_trigger_input_is_refused_in_lockstep(ros):
-    with pytest.raises(Exception, match="'trigger' = 'input' is invalid: must be timer in "
-                                        'lockstep mode'):
-        ControllerNode(context=ros.context, parameter_overrides=sim_params(
-            lockstep=True, trigger='input'))
+def test_trigger_input_runs_on_its_own_ticks_samples_in_lockstep_and_a_bad_one_is_refused(ros):
+    # trigger input in lockstep: tick k waits for the samples of tick k (its first tick too)
+    node = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        lockstep=True, trigger='input')))
+    assert node.same_tick and node.lockstep
     with pytest.raises(Exception, match="'trigger' = 'sample' is invalid: must be one of"):
         ControllerNode(context=ros.context, parameter_overrides=sim_params(trigger='sample'))
 

@@ -322,9 +322,18 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
         if recorder is not None:
             # /diagnostics (wall-clock timed) stamped with the simulated time of its arrival
             listener = Node('bag_recorder', context=context)
-            listener.create_subscription(
-                DiagnosticArray, '/diagnostics', lambda message: recorder.write(
-                    '/diagnostics', message, clock.tick * step_ns), 100)
+
+            def record_diagnostics(message: DiagnosticArray) -> None:
+                if bag_failures:
+                    return
+                try:
+                    recorder.write('/diagnostics', message, clock.tick * step_ns)
+                except BagWriteError as error:  # the disk filled on this one: as for a sample
+                    bag_failures.append(error)
+                    clock.abort(str(error))
+
+            listener.create_subscription(DiagnosticArray, '/diagnostics', record_diagnostics,
+                                         100)
             nodes.append(listener)
         shared_used.update(k for k in shared if clock.has_parameter(k))
         unused = sorted(set(shared) - shared_used - {'use_sim_time'})
