@@ -168,3 +168,30 @@ def test_a_first_order_plant_given_as_transfer_functions_is_the_shorthand_bit_fo
         plant=PlantConfig(schedule_a=[-0.5, -1.0]), duration=30.0))
     assert np.array_equal(transfer['plant_output'], lesson['plant_output'])
     assert not np.array_equal(shorthand['plant_output'], transfer['plant_output'])
+
+
+def test_sweep_takes_a_plant_of_higher_order_and_equals_the_offline_loop(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    from direct_str_ros.offline.results_file import summarize_columns
+    params = tmp_path / 'motor.yaml'
+    params.write_text(
+        '/**:\n  ros__parameters:\n    rate_hz: 2.0\n    input_timeout: 2.0\n'
+        'plant:\n  ros__parameters:\n    order: 2\n    schedule_times: [0.0, 10.0]\n'
+        '    schedule_numerators: [0.0, 1.0, 0.0, 2.0]\n'
+        '    schedule_denominators: [1.0, 0.0, 3.0, 2.0]\n'
+        'lockstep_clock:\n  ros__parameters:\n    duration: 20.0\n')
+    out = tmp_path / 'sweep'
+    result = subprocess.run(
+        [str(Path(sys.executable).parent / 'sweep'), '--params-file', str(params),
+         '--vary', 'controller.gamma_y=0.05:0.1:2', '--vary', 'controller.gamma_r=0.05',
+         '--rms-from', '0', '--output-dir', str(out)],
+        capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    rows = (out / 'sweep.csv').read_text().splitlines()
+    header, first = rows[0].split(','), rows[1].split(',')
+    scenario = Scenario(plant=PlantConfig(**DC_MOTOR), rate_hz=2.0, duration=20.0,
+                        law=AdaptiveLawConfig(gamma_y=0.05, gamma_r=0.05))
+    expected = summarize_columns(simulate(scenario), 0.0)['rms_tracking_error']
+    assert float(first[header.index('rms_tracking_error')]) == expected
