@@ -315,3 +315,20 @@ def test_run_scenario_warns_that_it_ignores_ros_arguments(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "run_scenario: warning: ignored ROS arguments ['-p', 'duration:=8.0']" in err
     assert json.loads((out / 'summary.json').read_text())['samples'] == 20
+
+
+def test_ctrl_c_right_after_the_start_ends_every_start_cleanly(tmp_path):
+    # rclpy's signal handlers shut the context down from a thread of their own; while the
+    # EventsExecutor was taking the node's entities that made it abort (SIGABRT) about once in
+    # 25 such starts under load. The handlers now go in once the executor holds them.
+    params = tmp_path / 'p.yaml'
+    params.write_text('lockstep_clock:\n  ros__parameters:\n    duration: 40.0\n')
+    codes = []
+    for _ in range(20):
+        started = start_node('lockstep_clock', '-p', 'duration:=8.0', '--params-file',
+                             str(params))
+        try:
+            read_until(started.stdout, lambda line: 'duration:=8.0' in line, timeout=60.0)
+        finally:
+            codes.append(stop([started])[0])
+    assert codes == [0] * 20
