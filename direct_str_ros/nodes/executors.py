@@ -125,6 +125,7 @@ def quiet_interrupts() -> None:
     callback is running, which EventsExecutor reports as a traceback. Call this before
     ``rclpy.init``; the spin loops then end because the context is no longer ok.
     """
+    del _interrupts[:]
     signal.signal(signal.SIGINT, _note_interrupt)
 
 
@@ -136,6 +137,29 @@ _interrupts: list[int] = []
 def _note_interrupt(signum: int, frame: Any) -> None:
     """Note a SIGINT: :func:`run_node` acts on one that came during its start."""
     _interrupts.append(signum)
+
+
+def handle_interrupts(executor: Executor, context: Context) -> None:
+    """
+    Install rclpy's SIGINT/SIGTERM handlers once ``executor`` holds its nodes' entities.
+
+    rclpy's handlers shut the context down from a thread of their own, at any moment.
+    EventsExecutor (rclpy 7.1) takes a node's entities (``add_node``, then its first spin)
+    in steps that need a valid context; shut down between two of them, it keeps callbacks it
+    no longer tracks and aborts the process when it is destroyed ("Destroying callback
+    manager with callbacks remaining"; CI's SIGABRT, reproduced 10 times in 240 starts under
+    load, never with this). So ``rclpy.init`` runs without them (``SignalHandlerOptions.NO``
+    after :func:`quiet_interrupts`), the nodes are added, and this takes their entities with
+    a zero-timeout spin and then installs the handlers; a Ctrl-C noted before that shuts
+    the context down now, and the spin loop ends at once.
+
+    :param executor: the executor, its nodes added
+    :param context: their context
+    """
+    executor.spin_once(timeout_sec=0.0)  # runs what add_node queued: takes the entities
+    install_signal_handlers(SignalHandlerOptions.ALL)
+    if _interrupts:
+        context.try_shutdown()
 
 
 def close_all(context: Context, executor: Optional[Executor] = None,
@@ -175,15 +199,8 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
     parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
                         help=f'rclpy executor (default: {DEFAULT_EXECUTOR})')
     options = parser.parse_args(remove_ros_args(argv)[1:])
-    # rclpy's SIGINT/SIGTERM handlers shut the context down from a thread of their own, at any
-    # moment. EventsExecutor (rclpy 7.1) takes a node's entities (add_node, then its first
-    # spin) in steps that need a valid context; shut down between two of them, it keeps
-    # callbacks it no longer tracks and aborts the process when it is destroyed ("Destroying
-    # callback manager with callbacks remaining"). So the handlers go in once the executor
-    # holds the entities; a Ctrl-C before that is noted by the Python handler and acted on
-    # then (found by reproducing CI's SIGABRT under load: 10 in 240 starts, 0 with this).
+    # rclpy's signal handlers go in once the executor holds the node (handle_interrupts)
     quiet_interrupts()
-    del _interrupts[:]
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
     node = executor = None
@@ -193,10 +210,7 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
         warn_overridden(node, command_line_parameters(argv[1:], node.get_name()))
         executor = create_executor(options.executor, context)
         executor.add_node(node)
-        executor.spin_once(timeout_sec=0.0)  # runs what add_node queued: takes the entities
-        install_signal_handlers(SignalHandlerOptions.ALL)
-        if _interrupts:
-            context.try_shutdown()  # Ctrl-C during the start: the spin loop ends at once
+        handle_interrupts(executor, context)
         spin(executor, context, node.progress_future,
              None if until is None else lambda: until(node))
         code = 0 if outcome is None else outcome(node)

@@ -36,7 +36,8 @@ from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.executors import (
-    close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, quiet_interrupts, spin)
+    close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, handle_interrupts, quiet_interrupts,
+    spin)
 from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
 from direct_str_ros.nodes.parameters import ros_arguments
 from direct_str_ros.nodes.plant_node import PlantNode
@@ -296,8 +297,9 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
     sync = [prefixes[namespace] + topic for namespace in sorted(loops)
             for topic in sorted({*DEFAULT_SYNC_TOPICS, *row_topics_of[namespace], *recorded})]
     context = Context()
-    rclpy.init(context=context, args=[], domain_id=domain_id, signal_handler_options=(
-        SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO))
+    # (with handle_signals, rclpy's handlers go in once the executor holds the nodes)
+    rclpy.init(context=context, args=[], domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
     nodes, loop_nodes = [], {namespace: [] for namespace in loops}
     try:
         shared_used = set()
@@ -343,7 +345,8 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
             n: p.value for n, p in node.get_parameters_by_prefix('').items()}
             for node in members} for namespace, members in loop_nodes.items()}
         try:
-            wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor)
+            wall = spin_lockstep(context, nodes, clock, progress, executor_name=executor,
+                                 handle_signals=handle_signals)
         except ScenarioStalled:
             if bag_failures:  # the run was stopped because its bag could not be written
                 raise bag_failures[0] from None
@@ -402,7 +405,7 @@ def _create(name: str, node_class: Callable[..., Any], context: Context,
 
 def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
                   progress: Optional[Callable[[float, float, float], None]] = None,
-                  executor_name: str = DEFAULT_EXECUTOR) -> float:
+                  executor_name: str = DEFAULT_EXECUTOR, handle_signals: bool = False) -> float:
     """
     Spin ``nodes`` (the clock among them) until the clock's run is over.
 
@@ -412,6 +415,8 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
     :param progress: called with ``(simulated time, duration, wall seconds)`` every 2% of
         the run or 10 wall seconds, whichever comes first
     :param executor_name: one of :data:`~direct_str_ros.nodes.executors.EXECUTORS`
+    :param handle_signals: install rclpy's SIGINT/SIGTERM handlers once the executor holds
+        the nodes (:func:`~direct_str_ros.nodes.executors.handle_interrupts`)
     :return: the wall seconds the run took
     :raises ScenarioStalled: if the clock gave up (stalled, an intruder, or aborted)
     :raises KeyboardInterrupt: if the context was shut down (Ctrl-C)
@@ -422,6 +427,8 @@ def spin_lockstep(context: Context, nodes: list, clock: LockstepClock,
     executor = create_executor(executor_name, context)
     for node in nodes:
         executor.add_node(node)
+    if handle_signals:
+        handle_interrupts(executor, context)
     start = time.monotonic()
     reported = {'time': 0.0, 'wall': start}
     # EventsExecutor returns only at the checkpoint: every 2% of the run, and at least every
