@@ -195,8 +195,10 @@ def test_a_killed_controller_resumes_the_gains_it_had(ros, processes, tmp_path):
     processes.append(controller)
     driver = ros.node(Driver(ros.context, listen_to=('controller/gain_r',)))
     executor = ros.executor(driver)
-    spin_until(executor, lambda: store.exists() and len(driver.received['controller/gain_r'])
-               > 300, timeout=60.0, what='adaptation and a first save')
+    # 300 ticks of adaptation (not of waiting: discovery on a loaded machine can take seconds)
+    spin_until(executor, lambda: store.exists() and sum(
+        gain != 0.0 for gain in driver.received['controller/gain_r']) > 300, timeout=60.0,
+        what='adaptation and a first save')
     controller.send_signal(signal.SIGKILL)
     controller.wait(timeout=10)
     published = list(driver.received['controller/gain_r'])

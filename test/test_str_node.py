@@ -7,6 +7,7 @@ test_direct_str from scipy's sampled motor) and the offline loop (bit for bit). 
 tests step simulated time by hand and play the other nodes, as test_controller_node does.
 """
 
+from dataclasses import replace
 import math
 
 from direct_str_ros.core.direct_str import DirectStrConfig, str_applied, str_state, str_step
@@ -58,6 +59,24 @@ def test_example_3_7_on_the_nodes_reaches_the_design_bit_identical_to_the_offlin
     offline = simulate(example_3_7())
     for name, values in columns.items():
         assert np.array_equal(values, offline[name]), name
+
+
+def test_lost_samples_drive_no_step_on_the_nodes_as_offline():
+    # measurement_dropout: a lost sample is NaN in its place; the self-tuner does not step on
+    # the held value, on the nodes as in the offline loop (bit for bit)
+    table = example_table()
+    table['plant'].update({'measurement_dropout': 0.2, 'noise_seed': 4})
+    run = run_nodes(table, duration=100.0, rate_hz=2.0)
+    scenario = example_3_7(duration=100.0)
+    scenario = replace(scenario, plant=replace(scenario.plant, measurement_dropout=0.2,
+                                               noise_seed=4))
+    offline = simulate(scenario)
+    assert np.isnan(offline['plant_output']).sum() > 10
+    for name, values in run.columns.items():
+        assert np.array_equal(values, offline[name], equal_nan=True), name
+    # a tick whose sample was lost repeats the previous control and keeps the estimate
+    lost = np.flatnonzero(np.isnan(offline['plant_output'][:-1]) & (np.arange(199) > 0))
+    assert all(offline['r0'][k] == offline['r0'][k - 1] for k in lost)
 
 
 class TunerLoop(Loop):
@@ -152,7 +171,6 @@ def test_adapt_false_and_reset(ros):
 @pytest.mark.parametrize('name, value, words', [
     ('forgetting', 1.5, 'out of range'),  # the descriptor's range, from rcl
     ('forgetting', 0.0, 'must be in (0, 1]'),
-    ('model_denominator_q', [-1.5], 'must be stable'),
     ('leading_coefficient_min', 0.0, 'must be > 0'),
 ])
 def test_a_bad_value_at_runtime_is_refused_with_the_rule(ros, name, value, words):
@@ -164,7 +182,8 @@ def test_a_bad_value_at_runtime_is_refused_with_the_rule(ros, name, value, words
     assert node.get_parameter(name).value != value
 
 
-@pytest.mark.parametrize('name, value', [('law', 'mrac'), ('str_order', 3), ('str_delay', 2)])
+@pytest.mark.parametrize('name, value', [('law', 'mrac'), ('str_order', 3), ('str_delay', 2),
+                                         ('model_denominator_q', [-0.4])])
 def test_the_structure_is_read_only(ros, name, value):
     node = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
         law='direct_str')))
@@ -176,6 +195,8 @@ def test_the_structure_is_read_only(ros, name, value):
     ({'initial_parameters': [1.0, 0.0]}, 'initial_parameters'),
     ({'law': 'indirect'}, 'law'),
     ({'gain_store': '/tmp/direct_str_gains.yaml'}, 'gain_store'),
+    ({'str_order': 1, 'model_denominator_q': [-1.5], 'initial_parameters': [1.0, 0.0]},
+     'model_denominator_q'),
 ])
 def test_a_bad_self_tuner_is_refused_at_start_with_the_rule(ros, values, name):
     with pytest.raises(ParameterError) as caught:

@@ -156,7 +156,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             if self.get_parameter('trigger').value == 'input':
                 self.trigger_input = 'plant_output'  # wall-clock time
                 self.same_tick = True  # lockstep
-            if self.get_parameter('law').value == 'direct_str':
+            if self.get_parameter('law').value == 'direct_str' and \
+                    self._parameters_output is None:
                 # before start(), whose parameter callbacks would log each QoS override
                 qos = data_qos(self.get_parameter('lockstep').value, publisher=True)
                 self._parameters_output = self.create_publisher(
@@ -359,8 +360,9 @@ class ControllerNode(SampledNode, LifecycleNode):
             read_only=True, constraints='whole number, 1..10', int_range=(1, 10, 1)))
         declare('model_denominator_q', list(tuner.model_denominator_q), describe(
             'direct_str: the desired closed loop A_m = q^n + a_m1 q^(n-1) + ... + a_mn as '
-            '[a_m1, ..., a_mn].', constraints='str_order finite coefficients; every root '
-            'inside the unit circle; A_m(1) != 0'))
+            '[a_m1, ..., a_mn]; fixed at start (the estimate belongs to one A_m).',
+            read_only=True, constraints='str_order finite coefficients; every root inside '
+            'the unit circle; A_m(1) != 0'))
         # not set by default: ROS 2 has no empty double array, and d0 = 1 needs no observer
         declare('observer_q', Parameter.Type.DOUBLE_ARRAY, describe(
             'direct_str: the observer A_o as [a_o1, ...], degree d0 - 1; not set for d0 = 1.',
@@ -510,15 +512,19 @@ class ControllerNode(SampledNode, LifecycleNode):
             sample_time = self.inputs[1].last_good_time
             fresh = self.lockstep or sample_time != self._last_plant_sample
             self._last_plant_sample = sample_time
+            # the self-tuner steps only on a good sample of this tick (a NaN keeps its place
+            # in lockstep and the held value stands in: no step then)
+            new_sample = self.inputs[1].took_good if self.lockstep else fresh
             dt = clamp_integration_step(period, self.period)
             if tuner is None:
                 control, error, saturation, adaptation = controller.update(y, r, y_m, dt, fresh)
-            elif fresh:  # the self-tuner steps once per plant sample, never on a held one
+            elif new_sample:  # the self-tuner steps once per plant sample, never on a held one
                 tick = tuner.update(y, r, dt, self.adapting)
                 control, saturation, adaptation = tick.control, tick.saturation, tick.adaptation
                 error, self._last_prediction_error = y - y_m, tick.prediction_error
             else:
                 control, error, adaptation = tuner.last_control, y - y_m, FROZEN
+                self._last_prediction_error = math.nan
             state = 'adapting' if self.adapting else 'frozen'
             if adaptation == DISCARDED:
                 self._discarded_updates += 1
@@ -529,13 +535,15 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._saturated_ticks += saturation != 0
         gain_y, gain_r = self.gains
         self._publish_estimate()
-        return control, error, gain_y, gain_r, controller.excitation, float(saturation)
+        excitation = controller.excitation if tuner is None else math.nan  # (not computed)
+        return control, error, gain_y, gain_r, excitation, float(saturation)
 
     def _hold(self, control: float) -> None:
         """Record a control published without the law (safe control)."""
         self._controller.hold(control)
         if self._tuner is not None:
             self._tuner.hold(control)
+            self._last_prediction_error = math.nan  # no estimation this tick
 
     def _publish_estimate(self) -> None:
         """Publish the self-tuner's estimate with t0, and its prediction error (direct_str)."""
@@ -761,7 +769,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             list(zip(tuner.config.parameter_names, map(float, tuner.parameters)))
         beyond = [f'{name} = {value:.6g}' for name, value in (*watched, ('u', control))
                   if diverged(value, limit)]
-        leakage = self._unstable_leakage() if active else None
+        leakage = self._unstable_leakage() if active and tuner is None else None
         if leakage is not None:
             causes['leakage'] = (WARN, leakage)
         if beyond:

@@ -34,6 +34,8 @@ class SampledInput:
         self.last_good_time: Optional[float] = None
         self._current: Optional[float] = None
         self._queue: deque[Optional[float]] = deque()
+        #: lockstep: whether the sample the last :meth:`take` consumed was good (not NaN)
+        self.took_good = False
 
     @property
     def value(self) -> Optional[float]:
@@ -75,6 +77,7 @@ class SampledInput:
         """
         if self.lockstep and self._queue:
             sample = self._queue.popleft()
+            self.took_good = sample is not None
             if sample is not None:
                 self._current = sample
         return self._current

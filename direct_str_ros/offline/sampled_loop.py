@@ -187,6 +187,7 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     plant_initial = plant_state[0]
     y_good = math.nan  # the last good measurement the controller holds
     law_index, same_tick = choice[0], choice[1] != 0
+    previous_good = False  # whether the plant's sample of the previous tick was good
     estimates = tuner_state.theta.shape[0]
     for k in range(1, out.shape[0] + 1):
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
@@ -208,9 +209,11 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
             u, _, _, _, _ = controller_update(
                 law, limits, excitation, state, ring, window, y_good, r_in, m_in,
                 clamp_integration_step(period, period), law.adapt)
-        else:
+        elif (not math.isnan(y)) if same_tick else previous_good:
             u = str_update(tuner, limits, tuner_state, tuner_last, y_good, r_in, period,
                            law.adapt).control
+        else:  # the sample was lost: the self-tuner does not step on the held one
+            u = tuner_last[0]
         row = out[k - 1]
         row[0], row[1], row[2], row[3] = now, r, y, y_m
         row[4], row[5] = y - y_m, u
@@ -221,7 +224,8 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
                 row[6 + i] = tuner_state.theta[i]
             row[6 + estimates] = tuner.t0
         r_prev, m_prev = r, y_m
-        if not same_tick and not math.isnan(y):
+        previous_good = not math.isnan(y)
+        if not same_tick and previous_good:
             y_good = y
 
 
