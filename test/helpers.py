@@ -13,6 +13,7 @@ import time
 from typing import Callable
 
 from direct_str_ros.nodes.qos import DATA_QOS
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -226,3 +227,22 @@ def tmpfs(directory: Path, options: str):
         if unmounted.returncode != 0:  # a file still open on it: detach it all the same
             subprocess.run(['umount', '-l', str(directory)], timeout=30)
             raise AssertionError(f'{directory} was still in use: {unmounted.stderr.strip()}')
+
+
+def observer_form(numerator, denominator):
+    """
+    Return ``(A, B, C, D)`` of the observer canonical form, written from the textbook formula.
+
+    For ``(c_1 s^(n-1) + ... + c_n) / (s^n + d_1 s^(n-1) + ... + d_n)``: ``-d`` in the first
+    column of ``A``, ones on its superdiagonal, ``B = c``, ``y = x_1``. The tests' oracle,
+    independent of the package's realization.
+    """
+    n = len(denominator)
+    a = np.zeros((n, n))
+    for i in range(n):
+        a[i, 0] = -denominator[i]
+        if i + 1 < n:
+            a[i, i + 1] = 1.0
+    c = np.zeros((1, n))
+    c[0, 0] = 1.0
+    return a, np.array(numerator, dtype=float).reshape(n, 1), c, np.zeros((1, 1))

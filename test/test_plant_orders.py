@@ -15,6 +15,7 @@ from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from direct_str_ros.tools.scenario import run_nodes
+from helpers import observer_form
 import numpy as np
 import pytest
 
@@ -39,27 +40,13 @@ def table(plant):
             'reference_model': TIMEOUT}
 
 
-def observer_form(numerator, denominator):
-    """Return the observer canonical form of c(s)/(s^n + d_1 s^(n-1) + ... + d_n): y = x_1."""
-    n = len(denominator)
-    a = np.zeros((n, n))
-    for i in range(n):
-        a[i, 0] = -denominator[i]
-        if i + 1 < n:
-            a[i, i + 1] = 1.0
-    b = np.array(numerator, dtype=float).reshape(n, 1)
-    c = np.zeros((1, n))
-    c[0, 0] = 1.0
-    return a, b, c
-
-
 def oracle_outputs(plant, control_applied, period):
     """Return the output at each tick of the plant driven by the held controls, by c2d."""
     n, times = plant['order'], plant['schedule_times']
     steps = []
     for i in range(len(times)):
-        a, b, c = observer_form(plant['schedule_numerators'][i * n:(i + 1) * n],
-                                plant['schedule_denominators'][i * n:(i + 1) * n])
+        a, b, c, _ = observer_form(plant['schedule_numerators'][i * n:(i + 1) * n],
+                                   plant['schedule_denominators'][i * n:(i + 1) * n])
         discrete = control.c2d(control.ss(a, b, c, np.zeros((1, 1))), period, method='zoh')
         steps.append((np.asarray(discrete.A), np.asarray(discrete.B).reshape(n)))
     x = np.zeros(n)
@@ -110,7 +97,7 @@ def test_the_offline_loop_runs_a_higher_order_plant_bit_identical_to_the_nodes(m
     for name, values in run.columns.items():
         assert np.array_equal(values, offline[name]), name
     if model:  # the model's output is its exact discretization, by c2d here
-        a, b, c = observer_form(model['numerator'], model['denominator'])
+        a, b, c, _ = observer_form(model['numerator'], model['denominator'])
         discrete = control.c2d(control.ss(a, b, c, 0.0), 0.5, method='zoh')
         x, expected = np.zeros(2), []
         commands = np.concatenate([[0.0], run.columns['reference'][:-1]])  # held r(k - 1)
@@ -134,7 +121,7 @@ def test_a_schedule_change_inside_a_tick_splits_the_step_exactly():
     for k, u in enumerate(controls):
         start, end = 0.5 * k, 0.5 * (k + 1)
         pieces = [(first, start, min(end, 1.25)), (second, max(start, 1.25), end)]
-        for (a, b, c), t0, t1 in pieces:
+        for (a, b, c, _), t0, t1 in pieces:
             if t1 > t0:
                 discrete = control.c2d(control.ss(a, b, c, 0.0), t1 - t0, method='zoh')
                 x = np.asarray(discrete.A) @ x + np.asarray(discrete.B).reshape(2) * u

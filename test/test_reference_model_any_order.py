@@ -17,7 +17,7 @@ from direct_str_ros.core.reference_model import (
     initial_state, KEPT_STEPS, model_step, model_steps, ReferenceModel, ReferenceModelConfig)
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
-from helpers import advance_clock, Driver, sim_params, spin_until
+from helpers import advance_clock, Driver, observer_form, sim_params, spin_until
 import numpy as np
 import pytest
 from rclpy.exceptions import ParameterException
@@ -58,19 +58,6 @@ def difference_equation(numerator, denominator, h, commands):
                 value += num[i] * commands[k - i]
         y[k] = value
     return y[1:]
-
-
-def observer_form(numerator, denominator):
-    """Return A, B, C, D of dx/dt = A x + B r, y = x_1: -d in the first column, ones above."""
-    n = len(denominator)
-    a = np.zeros((n, n))
-    for i in range(n):
-        a[i, 0] = -denominator[i]
-        if i + 1 < n:
-            a[i, i + 1] = 1.0
-    c = np.zeros((1, n))
-    c[0, 0] = 1.0
-    return a, np.array(numerator, dtype=float).reshape(n, 1), c, np.zeros((1, 1))
 
 
 class StateRecursion:
