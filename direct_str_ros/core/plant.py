@@ -532,6 +532,7 @@ class Plant:
         self._state = initial_state(config)
         self._memo = plant_memo()
         self._steps = plant_steps(config)
+        self._schedule = plant_schedule(config)  # (once per configuration, not per tick)
         # the channel's history: the measurement of tick k in slot k % its length
         self._measurements = np.empty(MAX_MEASUREMENT_DELAY + 1)
         self._measured_ticks = 0
@@ -564,6 +565,7 @@ class Plant:
         self._config = config
         self._memo = plant_memo()
         self._steps = plant_steps(config)
+        self._schedule = plant_schedule(config)  # (once per configuration, not per tick)
 
     def reset(self) -> None:
         """Return the output to the configured initial output, the rest to rest."""
@@ -588,7 +590,7 @@ class Plant:
 
     def _advance(self, u: float, t_start: float, t_end: float) -> float:
         c = self._config
-        times, a, b = plant_schedule(c)
+        times, a, b = self._schedule
         table = _NO_STEPS if self._steps is None else \
             self._steps.ensure(times, t_start, t_end)
         self._state[0] = plant_step(

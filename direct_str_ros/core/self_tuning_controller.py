@@ -14,13 +14,14 @@ function over numbers and arrays (numba compiles it for the offline loop);
 from typing import NamedTuple
 
 from direct_str_ros.core.control_limits import ControlLimits, limit_control
+from direct_str_ros.core.controller import ADAPTED, DISCARDED, FROZEN
 from direct_str_ros.core.direct_str import (
     covariance_summary, DirectStrConfig, str_applied, str_state, str_step, StrSettings,
     StrState)
 import numpy as np
 
-#: What happened to the estimate at a tick (the same codes as the MRAC's).
-ADAPTED, FROZEN, DISCARDED = range(3)
+#: What happened to the estimate at a tick: the MRAC's codes (core/controller.py).
+__all__ = ['ADAPTED', 'DISCARDED', 'FROZEN', 'SelfTuningController', 'str_update', 'StrTick']
 
 
 class StrTick(NamedTuple):

@@ -114,6 +114,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         #: the self-tuner (law direct_str), None with the lesson's law
         self._tuner: Optional[SelfTuningController] = None
         self._parameters_output = self._prediction_output = None
+        # reused every tick, as the shell's Float64 outputs are (publish serializes at once)
+        self._estimate_message: Optional[Float64MultiArray] = None
+        self._prediction_message = Float64()
         self._last_prediction_error = math.nan
         self._state = 'waiting'
         self._stale_events = 0
@@ -549,15 +552,16 @@ class ControllerNode(SampledNode, LifecycleNode):
         """Publish the self-tuner's estimate with t0, and its prediction error (direct_str)."""
         if self._parameters_output is None:
             return
-        tuner = self._tuner
-        message = Float64MultiArray()
+        tuner, message = self._tuner, self._estimate_message
+        if message is None:  # the layout is fixed at start (str_order is read-only)
+            names = (*tuner.config.parameter_names, 't0')
+            message = self._estimate_message = Float64MultiArray()
+            message.layout.dim = [MultiArrayDimension(label=','.join(names), size=len(names),
+                                                      stride=len(names))]
         message.data = [*map(float, tuner.parameters), tuner.config.t0]
-        message.layout.dim = [MultiArrayDimension(
-            label=','.join((*tuner.config.parameter_names, 't0')), size=len(message.data),
-            stride=len(message.data))]
         publish(self._parameters_output, message, self.context)
-        publish(self._prediction_output, Float64(data=self._last_prediction_error),
-                self.context)
+        self._prediction_message.data = self._last_prediction_error
+        publish(self._prediction_output, self._prediction_message, self.context)
 
     def safe_outputs(self) -> tuple:
         """
