@@ -10,6 +10,7 @@ control column of results.csv as the plant applied it (the control published at 
 
 import control
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.exact_steps import KEPT_STEPS
 from direct_str_ros.core.plant import Plant, PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.validation import ParameterError
@@ -182,3 +183,19 @@ def test_sweep_takes_a_plant_of_higher_order_and_equals_the_offline_loop(tmp_pat
                         law=AdaptiveLawConfig(gamma_y=0.05, gamma_r=0.05))
     expected = summarize_columns(simulate(scenario), 0.0)['rms_tracking_error']
     assert float(first[header.index('rms_tracking_error')]) == expected
+
+
+def test_a_plant_node_off_lockstep_keeps_a_bounded_table_and_stays_exact():
+    # off lockstep nearly every tick has a new length: the table keeps KEPT_STEPS of them
+    config = PlantConfig(order=2, schedule_times=[0.0], schedule_numerators=[0.0, 1.0],
+                         schedule_denominators=[1.0, 0.0])
+    plant = Plant(config)
+    a, b, c, _ = observer_form([0.0, 1.0], [1.0, 0.0])
+    x, t = np.zeros(2), 0.0
+    for k in range(3 * KEPT_STEPS):
+        h = 0.01 + 1e-5 * k
+        discrete = control.c2d(control.ss(a, b, c, 0.0), h, method='zoh')
+        x = np.asarray(discrete.A) @ x + np.asarray(discrete.B).reshape(2) * 1.0
+        assert plant.advance(1.0, t, t + h) == pytest.approx(x[0], abs=1e-12)
+        assert plant._steps.table[0, 0] <= KEPT_STEPS  # (the node's own table)
+        t += h

@@ -12,9 +12,9 @@ import re
 import warnings
 
 from direct_str_ros.core.discretization import zoh_step
-from direct_str_ros.core.exact_steps import empty_table
+from direct_str_ros.core.exact_steps import empty_table, KEPT_STEPS
 from direct_str_ros.core.reference_model import (
-    initial_state, KEPT_STEPS, model_step, model_steps, ReferenceModel, ReferenceModelConfig)
+    initial_state, model_step, model_steps, ReferenceModel, ReferenceModelConfig)
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
 from helpers import advance_clock, Driver, observer_form, sim_params, spin_until

@@ -19,13 +19,17 @@ Layout: row 0 holds ``[rows in use, m]`` (``m`` the state's length, 0 for an emp
 each row after it holds ``[interval, h, Phi (m x m, row by row), Gamma (m)]``.
 """
 
-from typing import Sequence
+from typing import Optional, Sequence
 
 from direct_str_ros.core.transfer_function import zoh
 import numpy as np
 
 #: Rows a new table has room for (it grows as needed).
 INITIAL_ROWS = 16
+#: The steps a node's table keeps (``ExactSteps(..., keep=KEPT_STEPS)``): off lockstep a
+#: node sees a new step length at nearly every tick, so a step beyond them starts the table
+#: anew (each step is computed the same way again: the results do not change).
+KEPT_STEPS = 32
 
 
 def empty_table(m: int = 0, rows: int = INITIAL_ROWS) -> np.ndarray:
@@ -177,15 +181,18 @@ class ExactSteps:
     The table of exact steps of one system per schedule interval; adds the rows it lacks.
 
     :param systems: ``(A, B)`` of each interval (all of the same order ``m``)
+    :param keep: the most steps kept (None: all, as an offline run's prefilled table)
     """
 
-    def __init__(self, systems: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+    def __init__(self, systems: Sequence[tuple[np.ndarray, np.ndarray]],
+                 keep: Optional[int] = None) -> None:
         orders = {a.shape[0] for a, _ in systems}
         if len(orders) != 1:
             raise ValueError(f'every interval needs a system of the same order, not {orders}')
         self._systems = [(np.array(a, dtype=float), np.array(b, dtype=float))
                          for a, b in systems]
         self._table = empty_table(orders.pop())
+        self._keep = keep
 
     @property
     def table(self) -> np.ndarray:
@@ -213,6 +220,9 @@ class ExactSteps:
         except ValueError:  # unstable and too long a step: the run diverges, visibly
             phi, gamma = np.full((m, m), np.nan), np.full(m, np.nan)
         used = int(self._table[0, 0])
+        if self._keep is not None and used >= self._keep:  # full: start anew
+            self._table = empty_table(m)
+            used = 0
         if used + 1 >= self._table.shape[0]:
             grown = empty_table(m, 2 * (self._table.shape[0] - 1))
             grown[:used + 1] = self._table[:used + 1]

@@ -19,7 +19,8 @@ import math
 from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_coefficients
-from direct_str_ros.core.exact_steps import advance_state, empty_table, ExactSteps, schedule_index
+from direct_str_ros.core.exact_steps import (
+    advance_state, empty_table, ExactSteps, KEPT_STEPS, schedule_index)
 from direct_str_ros.core.measurement_channel import channel_step
 from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
 from direct_str_ros.core.transfer_function import (
@@ -487,7 +488,7 @@ class PlantConfig:
         return a[index], b[index]
 
 
-def plant_steps(config: PlantConfig) -> Optional[ExactSteps]:
+def plant_steps(config: PlantConfig, keep: Optional[int] = None) -> Optional[ExactSteps]:
     """
     Return the table of exact steps of a plant above first order (None for first order).
 
@@ -495,6 +496,7 @@ def plant_steps(config: PlantConfig) -> Optional[ExactSteps]:
     ``[x_1 .. x_n, p, v]`` with ``y = x_1`` (the actuator's position and velocity last).
 
     :param config: the plant
+    :param keep: the most steps the table keeps (None: all)
     :return: the steps, None for a first-order plant (its exact step is in closed form)
     """
     if config.order == 1:
@@ -505,7 +507,7 @@ def plant_steps(config: PlantConfig) -> Optional[ExactSteps]:
         actuator = (np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]]),
                     np.array([0.0, wn * wn]), np.array([1.0, 0.0]))
         systems = [series(actuator, system) for system in systems]
-    return ExactSteps([(a, b) for a, b, _ in systems])
+    return ExactSteps([(a, b) for a, b, _ in systems], keep)
 
 
 def initial_state(config: PlantConfig) -> np.ndarray:
@@ -531,7 +533,7 @@ class Plant:
         self._config = config
         self._state = initial_state(config)
         self._memo = plant_memo()
-        self._steps = plant_steps(config)
+        self._steps = plant_steps(config, KEPT_STEPS)
         self._schedule = plant_schedule(config)  # (once per configuration, not per tick)
         # the channel's history: the measurement of tick k in slot k % its length
         self._measurements = np.empty(MAX_MEASUREMENT_DELAY + 1)
@@ -564,7 +566,7 @@ class Plant:
             raise ValueError(f'the plant is of order {self._config.order}, not {config.order}')
         self._config = config
         self._memo = plant_memo()
-        self._steps = plant_steps(config)
+        self._steps = plant_steps(config, KEPT_STEPS)
         self._schedule = plant_schedule(config)  # (once per configuration, not per tick)
 
     def reset(self) -> None:

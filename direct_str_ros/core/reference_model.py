@@ -22,7 +22,8 @@ import numbers
 from typing import Optional, Sequence
 
 from direct_str_ros.core.discretization import zoh_step
-from direct_str_ros.core.exact_steps import empty_table, ExactSteps, find_step, step_state
+from direct_str_ros.core.exact_steps import (
+    empty_table, ExactSteps, find_step, KEPT_STEPS, step_state)
 from direct_str_ros.core.transfer_function import check_stable, realization, TransferFunction
 from direct_str_ros.core.validation import (
     ParameterError, require_finite, require_finite_sequence)
@@ -38,9 +39,6 @@ DEFAULT_DENOMINATOR = (1.5,)
 #: The highest order accepted: the stability check takes the roots of the denominator,
 #: which grow ill-conditioned with the degree, and no reference model needs more.
 MAX_ORDER = 20
-#: The step lengths a :class:`ReferenceModel` keeps the exact steps of; a new length beyond
-#: them starts the table anew (a node off lockstep sees a new length at nearly every tick).
-KEPT_STEPS = 32
 
 
 @dataclass(frozen=True)
@@ -181,18 +179,20 @@ def model_step(a_m: float, b_m: float, table: np.ndarray, state: np.ndarray, r: 
     return step_state(table, 0, state, r, h)
 
 
-def model_steps(config: ReferenceModelConfig) -> Optional[ExactSteps]:
+def model_steps(config: ReferenceModelConfig,
+                keep: Optional[int] = None) -> Optional[ExactSteps]:
     """
     Return the table of exact steps of a model above first order.
 
     :param config: the model
+    :param keep: the most steps the table keeps (None: all)
     :return: the steps of its observer canonical form (one schedule interval), None for
         order 1 (:func:`model_step` then takes an empty table)
     """
     if config.order == 1:
         return None
     a, b, _ = realization(config.transfer_function())
-    return ExactSteps([(a, b)])
+    return ExactSteps([(a, b)], keep)
 
 
 def initial_state(config: ReferenceModelConfig) -> np.ndarray:
@@ -224,7 +224,7 @@ class ReferenceModel:
 
     def _configure(self, config: ReferenceModelConfig) -> None:
         self._config = config
-        self._steps = model_steps(config)
+        self._steps = model_steps(config, KEPT_STEPS)
         self._coefficients = config.first_order() if config.order == 1 else (0.0, 0.0)
 
     @property
@@ -276,8 +276,6 @@ class ReferenceModel:
             if h < 0.0:
                 raise ValueError('the step length h must be >= 0')
             if not find_step(steps.table, 0, h):
-                if int(steps.table[0, 0]) >= KEPT_STEPS:
-                    self._steps = steps = model_steps(self._config)
                 steps.add(0, h)
             table = steps.table
         a_m, b_m = self._coefficients
