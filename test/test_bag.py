@@ -80,3 +80,50 @@ def test_record_writes_a_wall_clock_loop_until_ctrl_c(ros, tmp_path, processes):
         stamps = [stamp for stamp, _ in topics[topic]]
         assert stamps and stamps == sorted(stamps), topic
     assert all(isinstance(message.data, float) for _, message in topics['/rec/reference'])
+
+
+def test_a_self_tuners_bag_holds_its_estimate_array_per_tick(tmp_path):
+    out, bag = tmp_path / 'out', tmp_path / 'bag'
+    config = Path(__file__).parents[1] / 'config' / 'astrom_wittenmark_3_7.yaml'
+    assert main(['--params-file', str(config), '--duration', '20', '--output-dir', str(out),
+                 '--quiet', '--no-plot', '--bag', str(bag)]) == 0
+    topics = read_bag(bag)
+    columns = read_csv(out / 'results.csv')
+    estimates = topics['/controller/parameters']
+    (dimension,) = {tuple((d.label, d.size, d.stride) for d in message.layout.dim)
+                    for _, message in estimates}
+    names = ('r0', 'r1', 's0', 's1', 't0')
+    assert dimension == ((','.join(names), len(names), len(names)),)
+    stamps = np.array([stamp for stamp, _ in estimates]) / 1e9
+    assert np.array_equal(stamps, columns['time'])
+    values = np.array([list(message.data) for _, message in estimates])
+    for index, name in enumerate(names):
+        assert np.array_equal(values[:, index], columns[name]), name
+    assert len(topics['/controller/prediction_error']) == len(columns['time'])
+
+
+def test_record_writes_a_self_tuners_estimate_with_its_layout(ros, tmp_path, processes):
+    # (in the root namespace: the file's sections name the nodes as /controller ...)
+    config = str(Path(__file__).parents[1] / 'config' / 'astrom_wittenmark_3_7.yaml')
+    processes += [start_node(name, '--params-file', config,
+                             '-p', 'rate_hz:=20.0', '-p', 'input_timeout:=1.0')
+                  for name in ('reference_generator', 'reference_model', 'plant', 'controller')]
+    bag = tmp_path / 'bag'
+    recorder = subprocess.Popen([str(Path(sys.executable).parent / 'record'), str(bag)],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes.append(recorder)
+    wanted = {'record: recording /controller/parameters',
+              'record: recording /controller/prediction_error'}
+    announced: set[str] = set()
+
+    def all_announced(line: str) -> bool:
+        announced.add(line)
+        return wanted <= announced
+    read_until(recorder.stdout, all_announced, timeout=60.0)
+    assert stop([recorder]) == [0]
+    topics = read_bag(bag)
+    estimates = topics['/controller/parameters']
+    for _, message in estimates:
+        (dimension,) = message.layout.dim
+        assert dimension.label == 'r0,r1,s0,s1,t0'
+        assert len(message.data) == dimension.size == 5

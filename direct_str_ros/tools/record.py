@@ -31,12 +31,15 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 #: The loop's data topics, relative to the recorder's namespace.
 DATA_TOPICS = ('reference', 'model_output', 'plant_output', 'control',
                'controller/tracking_error', 'controller/gain_y', 'controller/gain_r',
-               'controller/excitation', 'controller/saturation')
+               'controller/excitation', 'controller/saturation',
+               'controller/prediction_error')
+#: The self-tuner's estimate (one labelled array per tick), relative like the data topics.
+ARRAY_TOPICS = ('controller/parameters',)
 #: What record's messages call its argument (not run_scenario's ``--bag``).
 LABEL = 'bag directory'
 
@@ -53,9 +56,10 @@ class Recorder(Node):
         super().__init__('record', **kwargs)
         self._bag = bag
         self._heard: set[str] = set()
-        for topic in DATA_TOPICS:
-            self.create_subscription(Float64, topic, self._writer(topic),
-                                     WALL_SUBSCRIPTION_QOS)
+        for kind, topics in ((Float64, DATA_TOPICS), (Float64MultiArray, ARRAY_TOPICS)):
+            for topic in topics:
+                self.create_subscription(kind, topic, self._writer(topic),
+                                         WALL_SUBSCRIPTION_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._writer('/diagnostics'),
                                  100)
         self.create_subscription(Clock, '/clock', self._writer('/clock'), 10)

@@ -35,6 +35,7 @@ from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.controller_node import ControllerNode
+from direct_str_ros.nodes.estimate_message import estimate_message
 from direct_str_ros.nodes.executors import (
     close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, handle_interrupts, quiet_interrupts,
     spin)
@@ -43,7 +44,8 @@ from direct_str_ros.nodes.parameters import ros_arguments
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
-from direct_str_ros.offline.results_file import ResultsStream, row_topics, RowAssembler
+from direct_str_ros.offline.results_file import (
+    law_columns, PARAMETERS_TOPIC, ResultsStream, row_topics, RowAssembler)
 from direct_str_ros.offline.sampled_loop import (
     NODE_CONFIGS, offline_parameters, scenario_columns, scenario_from_parameters)
 from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
@@ -76,6 +78,8 @@ CLOCK = 'lockstep_clock'
 PROGRESS_SECONDS = 10.0
 #: Besides the rows' topics, what a bag of the run holds (made sync topics, so none is lost).
 RECORDED_TOPICS = ('controller/tracking_error', 'controller/excitation', 'controller/saturation')
+#: And with the self-tuner (its estimate is a row topic already).
+STR_RECORDED_TOPICS = ('controller/prediction_error',)
 
 DEFAULT_RATE_HZ = 500.0
 DEFAULT_DURATION = 40.0
@@ -279,11 +283,10 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
                 except OSError as error:  # the sink cannot write its rows (a full disk)
                     clock.abort(f'cannot write the results: {error}')
                     return
-        if recorder is not None and not bag_failures and isinstance(value, float):
-            # (a self-tuner's parameters array is not in the bag: docs/limits.md)
+        if recorder is not None and not bag_failures:
             stamp_ns = (index + 1) * step_ns  # sample i is published at tick i + 1
             try:
-                recorder.write(f'/{topic}', Float64(data=value), stamp_ns)
+                recorder.write(f'/{topic}', _bag_message(topic, value), stamp_ns)
                 if topic == sync[0]:  # one per tick: the time the clock published
                     clock_message = Clock()
                     clock_message.clock.sec, clock_message.clock.nanosec = divmod(
@@ -293,9 +296,26 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
                 bag_failures.append(error)
                 clock.abort(str(error))
 
-    recorded = set(RECORDED_TOPICS if recorder is not None else ())
+    estimates = {prefixes[namespace] + PARAMETERS_TOPIC: law_columns(columns)
+                 for namespace, columns in columns_of.items()
+                 if PARAMETERS_TOPIC in row_topics_of[namespace]}
+
+    def _bag_message(topic: str, value: Any) -> Any:
+        if topic in estimates:
+            message = estimate_message(estimates[topic])
+            message.data = list(value)
+            return message
+        return Float64(data=value)
+
+    def recorded(namespace: str) -> set[str]:
+        if recorder is None:
+            return set()
+        law = STR_RECORDED_TOPICS if PARAMETERS_TOPIC in row_topics_of[namespace] else ()
+        return {*RECORDED_TOPICS, *law}
+
     sync = [prefixes[namespace] + topic for namespace in sorted(loops)
-            for topic in sorted({*DEFAULT_SYNC_TOPICS, *row_topics_of[namespace], *recorded})]
+            for topic in sorted({*DEFAULT_SYNC_TOPICS, *row_topics_of[namespace],
+                                 *recorded(namespace)})]
     context = Context()
     # (with handle_signals, rclpy's handlers go in once the executor holds the nodes)
     rclpy.init(context=context, args=[], domain_id=domain_id,
