@@ -59,19 +59,76 @@ def test_every_waveform_compiles_to_the_same_command(waveform):
                           simulate(scenario)['reference'])
 
 
-def test_the_cache_is_keyed_by_the_source_of_every_compiled_function(monkeypatch):
+@pytest.mark.parametrize('edited', ['advance_output', 'measure'])
+def test_the_cache_is_keyed_by_the_source_of_every_compiled_function(monkeypatch, edited):
+    import inspect
+
     from direct_str_ros.core import plant
     from direct_str_ros.offline import compiled_loop
     key = compiled_loop.source_key()
     assert compiled_loop.cache_directory().name == key
-    # a change in a core function the loop inlines changes the key: nothing stale is loaded
-    original = plant.advance_output
+    # a change in a core function the loop inlines (advance_output) or calls (measure)
+    # changes the key: nothing stale is loaded
+    real = inspect.getsource
+    target = getattr(plant, edited)
 
-    def changed(times, a, b, y, u, t_start, t_end):
-        return original(times, a, b, y, u, t_start, t_end)
-    monkeypatch.setattr(compiled_loop, '_INLINED', (*compiled_loop._INLINED[:1], changed,
-                                                    *compiled_loop._INLINED[2:]))
+    def getsource(function):
+        return real(function) + ('    # edited\n' if function is target else '')
+    monkeypatch.setattr(inspect, 'getsource', getsource)
     assert compiled_loop.source_key() != key
+
+
+def _traced_core_calls(scenarios):
+    """Return the core functions run_ticks called, found by tracing pure-Python runs."""
+    import sys
+
+    from direct_str_ros.offline.sampled_loop import run_ticks
+    called, depth = set(), [0]
+
+    def profile(frame, event, argument):
+        if event == 'call':
+            if frame.f_code is run_ticks.__code__:
+                depth[0] += 1
+            elif depth[0] and frame.f_globals.get('__name__', '').startswith(
+                    'direct_str_ros.core.'):
+                called.add((frame.f_globals['__name__'], frame.f_code.co_name))
+        elif event == 'return' and frame.f_code is run_ticks.__code__:
+            depth[0] -= 1
+    sys.setprofile(profile)
+    try:
+        for scenario in scenarios:
+            simulate(scenario)
+    finally:
+        sys.setprofile(None)
+    return called
+
+
+def test_numba_is_given_every_core_function_the_loop_calls_found_in_its_source():
+    from direct_str_ros.core.control_law import ControlLawConfig
+    from direct_str_ros.core.direct_str import DirectStrConfig
+    from direct_str_ros.offline.compiled_loop import core_calls
+    from direct_str_ros.offline.sampled_loop import run_ticks
+    # an independent account: what the pure-Python loop is seen calling, every path taken
+    motor = PlantConfig(order=2, schedule_times=[0.0], schedule_numerators=[0.0, 1.0],
+                        schedule_denominators=[1.0, 0.0])
+    self_tuner = Scenario(
+        plant=motor, rate_hz=2.0, duration=20.0,
+        reference=ReferenceSignalConfig(waveform='square', angular_frequency=0.1256),
+        control_law=ControlLawConfig(law='direct_str', trigger='input'),
+        tuner=DirectStrConfig(covariance_max=1e3, leading_coefficient_min=0.5))
+    traced = _traced_core_calls([*SCENARIOS.values(), self_tuner])
+    derived = {(function.__module__, function.__name__) for function in core_calls(run_ticks)}
+    assert traced, 'the trace saw no core function'
+    assert traced <= derived, sorted(traced - derived)
+
+
+def test_an_inlined_function_the_loop_does_not_call_is_refused(monkeypatch):
+    from direct_str_ros.core import adaptive_law
+    from direct_str_ros.offline import compiled_loop
+    monkeypatch.setattr(compiled_loop, '_INLINED',
+                        (*compiled_loop._INLINED, adaptive_law.gain_rate))
+    with pytest.raises(RuntimeError, match='gain_rate'):
+        compiled_loop.source_key()
 
 
 def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):

@@ -17,18 +17,17 @@ key made of the source of every function it contains, so a change in any of them
 anew and nothing stale is ever loaded.
 """
 
+import ast
 import hashlib
 import inspect
 import os
 from pathlib import Path
-from typing import Optional
+import textwrap
+from typing import Any, Callable, Optional
 
 from direct_str_ros.core import adaptive_law, control_limits, controller, direct_str
-from direct_str_ros.core import discretization, self_tuning_controller
 from direct_str_ros.core import exact_steps, excitation, measurement_channel, plant
-from direct_str_ros.core import reference_model
-from direct_str_ros.core import reference_signal, sample_period
-from direct_str_ros.core import step_memo
+from direct_str_ros.core import reference_model, self_tuning_controller
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
 import numpy as np
 
@@ -39,7 +38,10 @@ try:
 except ImportError:  # pragma: no cover - depends on the installation
     numba = None
 
-#: The core's plain functions the tick loop calls that take arrays: inlined into the loop.
+#: The package whose functions the compiled loop is made of (besides the loop itself).
+CORE_PACKAGE = 'direct_str_ros.core'
+#: The core's plain functions the tick loop calls that take arrays: inlined into the loop
+#: (a choice made for speed; every other function it calls is found by :func:`core_calls`).
 _INLINED = (
     plant.plant_step, plant.advance_output, exact_steps.advance_state, exact_steps.step_state,
     reference_model.model_step, measurement_channel.channel_step,
@@ -49,20 +51,57 @@ _INLINED = (
     self_tuning_controller._all_finite,
     controller.controller_update, controller.controller_tick,
     excitation.excitation_update, excitation.window_excitation, adaptive_law.integrate_gains,
-    adaptive_law.gain_rate, adaptive_law.control, control_limits.limit_control,
+    adaptive_law.control, control_limits.limit_control,
 )
-#: The other core functions it calls, directly or indirectly: compiled as functions.
-_CALLED = (
-    sample_period.seconds, step_memo.step_memo, step_memo.memo_row, step_memo.memo_keep,
-    discretization.zoh_coefficients, discretization.zoh_step, plant.plant_memo,
-    exact_steps.schedule_index, exact_steps.find_step, exact_steps.segment_end,
-    plant.actuator_exponential, plant.zoh_matrices, plant.apply_zoh,
-    plant.advance_with_actuator, plant.measure, reference_signal.reference_value,
-    adaptive_law.dead_zone_error, adaptive_law._squares, adaptive_law._error_terms,
-    adaptive_law._component_rate, adaptive_law._constrained_rate, adaptive_law._euler_gain,
-    adaptive_law.clamp_integration_step, excitation.smallest_eigenvalue,
-    excitation.product_count,
-)
+
+
+def _callee(expression: ast.expr, namespace: dict[str, Any]) -> Optional[Callable]:
+    """Return the core function a call's ``f`` or ``module.f`` names, None for any other."""
+    if isinstance(expression, ast.Name):
+        value = namespace.get(expression.id)
+    elif isinstance(expression, ast.Attribute) and isinstance(expression.value, ast.Name):
+        value = getattr(namespace.get(expression.value.id), expression.attr, None)
+    else:
+        return None
+    if inspect.isfunction(value) and value.__module__.startswith(CORE_PACKAGE + '.'):
+        return value
+    return None
+
+
+def core_calls(root: Callable) -> tuple[Callable, ...]:
+    """
+    Return every function of the core that ``root`` calls, directly or indirectly.
+
+    Read from the source (each call of a name or a module's attribute that is a function of
+    :data:`CORE_PACKAGE`), so the list numba is given is the call graph, not a copy of it.
+
+    :param root: a plain Python function
+    :return: the functions, sorted by module and name
+    """
+    found: dict[Callable, None] = {}
+    pending = [root]
+    while pending:
+        function = pending.pop()
+        tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call):
+                callee = _callee(node.func, function.__globals__)
+                if callee is not None and callee not in found:
+                    found[callee] = None
+                    pending.append(callee)
+    return tuple(sorted(found, key=lambda f: (f.__module__, f.__qualname__)))
+
+
+def _compiled_functions() -> tuple[tuple[Callable, ...], tuple[Callable, ...]]:
+    """Return the functions to inline and those to compile as functions; check the choice."""
+    reached = core_calls(run_ticks)
+    stray = [f.__qualname__ for f in _INLINED if f not in reached]
+    if stray:
+        raise RuntimeError(f'compiled_loop._INLINED names functions run_ticks does not call: '
+                           f'{stray}')
+    return _INLINED, tuple(f for f in reached if f not in _INLINED)
+
+
 _compiled: Optional[TickLoop] = None
 # the compiled parts of _views_of, set by compiled_tick_loop
 _loop: Optional[TickLoop] = None
@@ -98,7 +137,8 @@ def source_key() -> str:
     :return: 16 hex digits; they change whenever any of those functions changes
     """
     digest = hashlib.sha256(numba.__version__.encode() if numba else b'')
-    for function in (run_ticks, _views_of, _uncounted_view, *_INLINED, *_CALLED):
+    inlined, called = _compiled_functions()
+    for function in (run_ticks, _views_of, _uncounted_view, *inlined, *called):
         digest.update(inspect.getsource(function).encode())
     return digest.hexdigest()[:16]
 
@@ -153,9 +193,10 @@ def compiled_tick_loop() -> TickLoop:
     if not available():
         raise ImportError('the compiled loop needs numba: pip install direct_str_ros[fast]')
     if _compiled is None:
-        for function in _INLINED:
+        inlined, called = _compiled_functions()
+        for function in inlined:
             _inline(function)
-        for function in _CALLED:
+        for function in called:
             register_jitable(function)
         # read when caching is enabled, i.e. by the decorations below
         numba.config.CACHE_DIR = str(cache_directory())
