@@ -7,12 +7,13 @@ ros2_control controller's ``update(time, period)``::
     def update(self, time, period, inputs):   # seconds since start, seconds since last tick,
         return (y,)                           # held input values -> one value per output
 
-plus ``build_config``/``apply_config`` for its parameters and ``faults`` for its report. The
-shell does the rest with one part per job: the sampling parameters and their rules
-(:mod:`.parameters`), the tick grid (:mod:`.tick_scheduler`), the input samples
+plus ``build_config``/``apply_config`` for its parameters and ``faults`` (with ``counters``)
+for its report. The shell does the rest with one part per job: the sampling parameters and
+their rules (:mod:`.parameters`), the tick grid (:mod:`.tick_scheduler`), the input samples
 (:mod:`.sampled_input`), lockstep gating (:mod:`.lockstep_gate`), publishing, the
-``/diagnostics`` reports (:mod:`.diagnostics`) and the optional timing log
-(:mod:`.tick_log`).
+``/diagnostics`` reports (:mod:`.status_report`, in :mod:`.diagnostics`' conventions) and
+the optional timing log (:mod:`.tick_log`). Inputs and outputs are reached by their topic's
+name (:meth:`SampledNode.input_topic`, :meth:`SampledNode.output_topic`).
 
 In lockstep mode (``lockstep:=true`` with ``use_sim_time:=true`` and the ``lockstep_clock``)
 tick ``k`` uses exactly the inputs of tick ``k - 1`` and waits for them if they are still in
@@ -31,13 +32,11 @@ arriving faster than the node ticks, non-finite samples, lockstep overruns.
 
 from pathlib import Path
 from time import monotonic_ns, thread_time_ns
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 from direct_str_ros.core.sample_period import seconds
 from direct_str_ros.core.validation import ParameterError
-from direct_str_ros.nodes.diagnostics import (
-    DiagnosticsPublisher, Episodes, ERROR, OK, RATE_TOLERANCE, Report, tick_rate_report,
-    WARN, worst)
+from direct_str_ros.nodes.diagnostics import DiagnosticsPublisher
 from direct_str_ros.nodes.executors import publish
 from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import (
@@ -46,6 +45,8 @@ from direct_str_ros.nodes.parameters import (
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.realtime import apply_realtime, RealtimeError
 from direct_str_ros.nodes.sampled_input import SampledInput
+from direct_str_ros.nodes.status_report import (
+    count_since, Faults, ShellCounts, StatusReporter)
 from direct_str_ros.nodes.tick_log import TickLog
 from direct_str_ros.nodes.tick_scheduler import TickScheduler
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
@@ -93,6 +94,22 @@ class SampledNode(Node):
 
     A subclass declares its own parameters, then calls :meth:`start`.
 
+    ``faults()`` is a query: it resets nothing, and two calls give the same answer. A node
+    that reports what happened "since the last report" counts it cumulatively, returns the
+    counts from :meth:`counters`, and asks :meth:`since_report` in ``faults()``; the report
+    takes its snapshot once it is published, so each event is reported exactly once::
+
+        def counters(self):
+            return {'discarded_updates': self._discarded_updates}
+
+        def faults(self):
+            discarded = self.since_report('discarded_updates')
+            causes = {'discarded': (ERROR, f'{discarded} gain updates discarded since the '
+                                    'last report')} if discarded else {}
+            return causes, [('discarded_gain_updates', str(self._discarded_updates))]
+
+    A node without such counts keeps the defaults (no counters) and changes nothing.
+
     :param node_name: the node's default name (the executable's name)
     :param task: what the node does, for its ``/diagnostics`` status ``<node>: <task>``
     :param inputs: the relative names of the Float64 topics the node subscribes to
@@ -110,6 +127,8 @@ class SampledNode(Node):
     #: node acts on what its producers published at the same instant, its first tick
     #: included (a subclass sets it before start; its producers must not wait for it then)
     same_tick: bool = False
+    #: the output whose value the timing log records each tick (None: the first output)
+    logged_output: Optional[str] = None
 
     def __init__(self, node_name: str, task: str, inputs: Sequence[str],
                  outputs: Sequence[str], **kwargs: Any) -> None:
@@ -120,6 +139,10 @@ class SampledNode(Node):
         self._output_names = tuple(outputs)
         self._inputs: list[SampledInput] = []
         self._outputs: list[Float64Output] = []
+        self._inputs_by_name: dict[str, SampledInput] = {}
+        self._outputs_by_name: dict[str, Float64Output] = {}
+        self._logged: Optional[int] = None
+        self._status: Optional[StatusReporter] = None
         self._tick_log: Optional[TickLog] = None
         self._checkpoint: Optional[tuple[int, Future]] = None
         self._settings: Optional[SamplingSettings] = None
@@ -129,12 +152,7 @@ class SampledNode(Node):
         self._duplicate_timer_events = 0
         self._clock_jumps = 0
         self._jumped = False
-        self._tick_failures = 0
-        self._failure: Optional[str] = None
         self._tick_clock_s = 0.0
-        self._window_ticks = 0
-        self._rejected_reported = 0
-        self._received_reported: list[int] = []
         self._realtime: list[str] = []
 
     # -- what a subclass provides ------------------------------------------------------------
@@ -168,15 +186,29 @@ class SampledNode(Node):
         """
         raise NotImplementedError
 
-    def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
+    def faults(self) -> Faults:
         """
         Return the node's own faults and key-values for its ``/diagnostics`` status.
+
+        A query: it changes nothing (counts since the last report come from
+        :meth:`since_report`).
 
         :return: ``({fault key: (level, message)}, [(key, value), ...])``; the level of the
             status is the highest of the node's and the shell's faults (OK with
             :attr:`ok_message` when there is none)
         """
         return {}, []
+
+    def counters(self) -> Mapping[str, int]:
+        """
+        Return the node's cumulative counts by name, for :meth:`since_report`.
+
+        Each count is an integer >= 0 that only grows (one that goes down is taken as reset
+        to zero then); none by default.
+
+        :return: the counts
+        """
+        return {}
 
     # -- set-up ------------------------------------------------------------------------------
 
@@ -200,10 +232,10 @@ class SampledNode(Node):
         self.lockstep = settings.lockstep
         self._clock = self.get_clock()
         self._start_ns = settings.start_ns or self._clock.now().nanoseconds
-        self._window_start_ns = self._start_ns
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
+        self._inputs_by_name = {sampled.name: sampled for sampled in self._inputs}
         self._trigger = None if self.lockstep or self.trigger_input is None else \
-            self._inputs[self._input_names.index(self.trigger_input)]
+            self.input_topic(self.trigger_input)
         self._gate = LockstepGate(self._inputs)
         for sampled_input in self._inputs:
             self.create_subscription(
@@ -212,16 +244,23 @@ class SampledNode(Node):
         self._outputs = [Float64Output(self.create_publisher(
             Float64, name, data_qos(self.lockstep, publisher=True),
             qos_overriding_options=OVERRIDES), self.context) for name in self._output_names]
+        self._outputs_by_name = dict(zip(self._output_names, self._outputs))
+        logged = self.logged_output or next(iter(self._output_names), '')
+        if logged:
+            self.output_topic(logged)  # (a name that is not an output is refused here)
+            self._logged = self._output_names.index(logged)
         self._diagnostics = DiagnosticsPublisher(self)
-        self._episodes = Episodes(self.get_logger())
-        self._received_reported = [0] * len(self._inputs)
+        self._status = StatusReporter(
+            self._task, self.ok_message, self._inputs, self.lockstep, self._realtime,
+            self.get_logger(), self._publishers_of, self.faults, self.counters,
+            self._start_ns)
         # Wall-clock timed: a stalled simulated clock (a lockstep run waiting for a node that
         # is not there) must not silence the reports.
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(settings.diagnostics_period, self._publish_diagnostics,
                           clock=self._wall)
         if settings.timing_log:
-            self._tick_log = TickLog(self._input_names)
+            self._tick_log = TickLog(self._input_names, output=logged)
         self._scheduler = TickScheduler(self, self._clock, self._on_timer)
         if ticking:
             self.resume_ticks()
@@ -248,6 +287,42 @@ class SampledNode(Node):
     def inputs(self) -> list[SampledInput]:
         """Return the node's input topics, in the order given to the constructor."""
         return self._inputs
+
+    def input_topic(self, name: str) -> SampledInput:
+        """
+        Return an input topic by its name, as given to the constructor.
+
+        :param name: the topic's name, e.g. ``'plant_output'``
+        :return: the input
+        :raises KeyError: if the node has no such input (or has not started)
+        """
+        return _named(self._inputs_by_name, name, 'input', self._input_names)
+
+    def output_topic(self, name: str) -> Float64Output:
+        """
+        Return an output topic's publisher by the topic's name, as given to the constructor.
+
+        :param name: the topic's name, e.g. ``'control'``
+        :return: the output
+        :raises KeyError: if the node has no such output (or has not started)
+        """
+        return _named(self._outputs_by_name, name, 'output', self._output_names)
+
+    def since_report(self, name: str) -> int:
+        """
+        Return how much a counter of :meth:`counters` grew since the last ``/diagnostics`` report.
+
+        In ``faults()`` while a report is built: up to that report, which then becomes the
+        baseline of the next once it is published; anywhere else: up to now. Before the node
+        has started, the whole count.
+
+        :param name: a key of :meth:`counters`
+        :return: the count since the last report
+        :raises KeyError: if :meth:`counters` has no such key
+        """
+        if self._status is not None:
+            return self._status.since_report(name)
+        return count_since(self.counters(), {}, name)
 
     @property
     def period(self) -> float:
@@ -343,8 +418,7 @@ class SampledNode(Node):
         self._start_ns = now_ns - (last_ns - self._start_ns)
         if self._last_tick_ns is not None:
             self._last_tick_ns = now_ns
-        self._window_start_ns = now_ns
-        self._window_ticks = 0
+        self._status.restart_window(now_ns, self._tick)
         for sampled_input in self._inputs:
             sampled_input.shift(delta / 1e9)
         self._jumped = True  # (rcl re-arms the tick timer itself after a jump)
@@ -359,9 +433,9 @@ class SampledNode(Node):
             self._fail_tick(error)
 
     def _fail_tick(self, error: Exception) -> None:
-        self._tick_failures += 1
-        self._failure = f'{type(error).__name__}: {error}'
-        self.get_logger().error(f'tick failed: {self._failure}', throttle_duration_sec=1.0)
+        failure = f'{type(error).__name__}: {error}'
+        self._status.tick_failed(failure)
+        self.get_logger().error(f'tick failed: {failure}', throttle_duration_sec=1.0)
         outputs = self.safe_outputs()
         if outputs is not None:
             for output, value in zip(self._outputs, outputs):
@@ -417,14 +491,13 @@ class SampledNode(Node):
         for output, value in zip(self._outputs, outputs):
             output.publish(value)
         self._tick += 1
-        self._window_ticks += 1
         self._last_tick_ns = now_ns
         if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
             self._checkpoint[1].set_result(self._tick)
             self._checkpoint = None
         if log is not None:
-            log.record(started, monotonic_ns(), outputs[0] if outputs else 0.0,
-                       values)
+            log.record(started, monotonic_ns(),
+                       0.0 if self._logged is None else outputs[self._logged], values)
             log.callback_cpu_ns += thread_time_ns() - cpu
 
     def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
@@ -475,65 +548,21 @@ class SampledNode(Node):
     # -- diagnostics -------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
-        now_ns = self._clock.now().nanoseconds
-        window = seconds(now_ns - self._window_start_ns)
-        rate_hz = 1.0 / self.period
-        rate = tick_rate_report(self._window_ticks, window, rate_hz)
-        ticks, self._window_start_ns, self._window_ticks = self._window_ticks, now_ns, 0
-        causes, values = self.faults()
-        causes = dict(causes)
-        rejected = sum(sampled_input.rejected for sampled_input in self._inputs)
-        if rejected > self._rejected_reported:
-            causes['rejected'] = (WARN, f'discarded {rejected - self._rejected_reported} '
-                                  'non-finite input samples since the last report')
-        self._rejected_reported = rejected
-        if self._gate.overruns:
-            causes['overruns'] = (ERROR, f'{self._gate.overruns} lockstep overruns: a tick '
-                                  'was armed while the previous one still waited for inputs')
-        if now_ns < self._start_ns:
-            wait = seconds(self._start_ns - now_ns)
-            causes['start'] = (OK, f'waiting for start_time, {wait:.1f} s from now')
-            rate = Report('tick rate', OK, 'not started yet (start_time)', rate.values)
-        if self._failure is not None:
-            causes['failed'] = (ERROR, f'{self._tick_failures} ticks failed since the last '
-                                f'report, the last with {self._failure}')
-            self._failure, self._tick_failures = None, 0
-        now = seconds(now_ns)
-        pairs = [
-            ('ticks', str(self._tick)),
-            ('lockstep', str(self.lockstep).lower()),
-            ('lockstep_overruns', str(self._gate.overruns)),
-            ('duplicate_timer_events', str(self._duplicate_timer_events)),
-            ('clock_jumps', str(self._clock_jumps)),
-            ('realtime', ', '.join(self._realtime) or 'off'),
-        ]
-        for index, sampled_input in enumerate(self._inputs):
-            arrived = sampled_input.received - self._received_reported[index]
-            self._received_reported[index] = sampled_input.received
-            input_rate = arrived / window if window > 0.0 else 0.0
-            publishers = self.get_publishers_info_by_topic(
-                self.resolve_topic_name(sampled_input.name))
-            name = sampled_input.name
-            if len(publishers) > 1:
-                nodes = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}'
-                                         for p in publishers))
-                causes[f'publishers.{name}'] = (
-                    ERROR if self.lockstep else WARN,
-                    f"{len(publishers)} publishers on '{name}' ({nodes}): samples of "
-                    'different sources are mixed')
-            if ticks > 0 and input_rate > rate_hz * (1.0 + RATE_TOLERANCE) and \
-                    arrived > ticks + 1:
-                causes[f'rate.{name}'] = (
-                    WARN, f"'{name}' arrives at {input_rate:.0f} Hz, faster than the node "
-                    f'ticks ({rate_hz:g} Hz): samples are being overwritten')
-            pairs += [
-                (f'{name}.received', str(sampled_input.received)),
-                (f'{name}.rejected', str(sampled_input.rejected)),
-                (f'{name}.age_s', f'{sampled_input.age(now):.6f}'),
-                (f'{name}.rate_hz', f'{input_rate:.1f}'),
-                (f'{name}.publishers', str(len(publishers))),
-            ]
-        self._episodes.update(causes)
-        level, message = worst(list(causes.values()), self.ok_message)
-        reports = [Report(self._task, level, message, pairs + values), rate]
+        reports = self._status.report(self._clock.now().nanoseconds, ShellCounts(
+            self._start_ns, self._tick, 1.0 / self.period, self._gate.overruns,
+            self._duplicate_timer_events, self._clock_jumps))
         publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)
+        self._status.published()
+
+    def _publishers_of(self, name: str) -> list:
+        return self.get_publishers_info_by_topic(self.resolve_topic_name(name))
+
+
+def _named(items: dict[str, Any], name: str, kind: str, names: Sequence[str]) -> Any:
+    """Return ``items[name]``, or raise a KeyError naming the value and the node's names."""
+    try:
+        return items[name]
+    except KeyError:
+        started = '' if items or not names else ' (the node has not started yet)'
+        raise KeyError(f"{kind} {name!r}: not one of the node's {kind}s "
+                       f'{list(names)}{started}') from None

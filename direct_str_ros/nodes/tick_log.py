@@ -2,7 +2,9 @@
 Per-tick wall-clock timings of a node, kept in preallocated arrays for the benchmark.
 
 Each tick records the monotonic time at which the tick's timer callback started, the time
-at which it had published, the main output it published and the input values it used.
+at which it had published, the value of one output it published (by default the node's
+first: the plant's ``plant_output``, the controller's ``control``) and the input values it
+used.
 ``time.monotonic_ns`` is one clock for every process on the machine, so the logs of nodes in
 separate processes can be joined (sensor-to-actuation latency). Recording costs a few
 hundred nanoseconds a tick and is off unless a node's ``timing_log`` parameter names a file.
@@ -20,10 +22,13 @@ class TickLog:
 
     :param inputs: the names of the node's input topics, one column each
     :param capacity: the number of ticks stored
+    :param output: the name of the output topic recorded, saved with the log
     """
 
-    def __init__(self, inputs: Sequence[str], capacity: int = 1 << 20) -> None:
+    def __init__(self, inputs: Sequence[str], capacity: int = 1 << 20,
+                 output: str = '') -> None:
         self.inputs = tuple(inputs)
+        self.output_name = output
         self.started_ns = np.zeros(capacity, dtype=np.int64)
         self.published_ns = np.zeros(capacity, dtype=np.int64)
         self.output = np.zeros(capacity)
@@ -40,7 +45,7 @@ class TickLog:
 
         :param started_ns: monotonic time at which the tick's callback started
         :param published_ns: monotonic time after the tick's publications
-        :param output: the main output published
+        :param output: the value published on the recorded output
         :param used: the input values used, None for an input not received yet
         """
         index = self.count
@@ -64,6 +69,7 @@ class TickLog:
         n = self.count
         np.savez(path, started_ns=self.started_ns[:n], published_ns=self.published_ns[:n],
                  output=self.output[:n], used=self.used[:n], inputs=np.array(self.inputs),
+                 output_name=np.array(self.output_name),
                  dropped=self.dropped, callback_cpu_ns=self.callback_cpu_ns,
                  **{key: np.array(value) for key, value in metadata.items()})
 
