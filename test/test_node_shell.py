@@ -1,11 +1,17 @@
-"""The parts of the nodes' shell that need no DDS: lockstep gate, tick grid, rate check, rules."""
+"""
+The parts of the nodes' shell: lockstep gate, tick grid, rate check, rules, counts, names.
 
-from diagnostic_msgs.msg import DiagnosticStatus
+The first need no DDS; on a minimal node, the report's counts since the last report, the
+inputs and outputs by name, and the output the timing log records.
+"""
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.diagnostics import RATE_TOLERANCE, tick_rate_report
 from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import sampling_settings
 from direct_str_ros.nodes.sampled_input import SampledInput
+from direct_str_ros.nodes.sampled_node import SampledNode
 from direct_str_ros.nodes.tick_scheduler import align_tolerance_ns, grid_wait_ns, lateness_ns
 import pytest
 
@@ -106,3 +112,113 @@ def test_every_node_reports_the_tick_rate_it_runs_at(ros):
     for name in NODES:
         for status in rated(name)[1:]:  # the first report's window began at the start
             assert status.message == 'desired tick rate met', (name, status.message)
+
+
+class CountingNode(SampledNode):
+    """A minimal node: counts its ticks cumulatively and reports them since the last report."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('counting', 'counting', inputs=['events_in'],
+                         outputs=['events_out', 'events_twice'], **kwargs)
+        self.events = 0
+        self.start()
+
+    def build_config(self, values):
+        return None
+
+    def apply_config(self, config) -> None:
+        pass
+
+    def update(self, time, period, inputs):
+        self.events += 1
+        return float(self.events), 2.0 * self.events
+
+    def counters(self):
+        return {'events': self.events}
+
+    def faults(self):
+        since = self.since_report('events')
+        causes = {'events': (DiagnosticStatus.WARN, f'{since} events since the last report')}
+        return causes if since else {}, [('events', str(self.events)),
+                                         ('events_since_report', str(since))]
+
+
+def test_faults_is_a_query_and_counts_since_the_last_report_are_exact(ros):
+    # Ticks on simulated time, reports on wall-clock time: however the reports fall between
+    # the ticks, each one's count since the last is the growth of the cumulative count from
+    # the report before, every tick counted once; and faults() changes nothing.
+    from helpers import advance_clock, Driver, sim_params, spin_until
+
+    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, diagnostics_period=0.05)))
+    driver = ros.node(Driver(ros.context))
+    statuses = []
+    driver.create_subscription(
+        DiagnosticArray, '/diagnostics', lambda message: statuses.extend(
+            {'level': s.level, 'message': s.message, **{v.key: v.value for v in s.values}}
+            for s in message.status if s.name == 'counting: counting'), 1000)
+    executor = ros.executor(node, driver)
+
+    def reported(events):
+        return any(status['events'] == str(events) for status in statuses)
+
+    for ticks in (3, 2):
+        for _ in range(ticks):
+            advance_clock(executor, driver, node, (node.ticks + 1) * 10_000_000)
+            assert node.faults() == node.faults()
+        events = node.events
+        spin_until(executor, lambda: reported(events), what=f'a report of {events} events')
+        # Reported and published: nothing since, asked twice or during a report.
+        assert node.since_report('events') == 0
+        assert node.faults() == node.faults() == (
+            {}, [('events', str(events)), ('events_since_report', '0')])
+    assert node.events == 5
+    previous = 0
+    for status in statuses:
+        events = int(status['events'])
+        since = events - previous
+        assert int(status['events_since_report']) == since, (status, previous)
+        if since:
+            assert (status['level'], status['message']) == (
+                DiagnosticStatus.WARN, f'{since} events since the last report')
+        else:
+            assert (status['level'], status['message']) == (DiagnosticStatus.OK, 'running')
+        previous = events
+    nonzero = [status for status in statuses if status['events_since_report'] != '0']
+    assert len(nonzero) >= 2  # the second phase's ticks came after a report of the first's
+    assert sum(int(status['events_since_report']) for status in statuses) == 5
+    with pytest.raises(KeyError, match=r"since_report\('event'\): the node has no such "
+                       r"counter; its counters\(\) are \['events'\]"):
+        node.since_report('event')
+
+
+def test_inputs_and_outputs_by_name_and_the_logged_output(ros, tmp_path):
+    from helpers import advance_clock, Driver, sim_params
+    from direct_str_ros.nodes.tick_log import load
+
+    path = tmp_path / 'counting.npz'
+
+    class Logged(CountingNode):
+        logged_output = 'events_twice'
+
+    node = Logged(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, timing_log=str(path)))
+    driver = ros.node(Driver(ros.context, publish_to=('events_in',)))
+    executor = ros.executor(node, driver)
+    try:
+        assert node.input_topic('events_in') is node.inputs[0]
+        assert node.output_topic('events_twice').publisher.topic_name == '/events_twice'
+        with pytest.raises(KeyError, match=r"input 'plant_output': not one of the node's "
+                           r"inputs \['events_in'\]"):
+            node.input_topic('plant_output')
+        with pytest.raises(KeyError, match=r"output 'control': not one of the node's "
+                           r"outputs \['events_out', 'events_twice'\]"):
+            node.output_topic('control')
+        for tick in range(1, 4):
+            advance_clock(executor, driver, node, tick * 10_000_000)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()  # writes the log
+    log = load(path)
+    assert list(log['output']) == [2.0, 4.0, 6.0]
+    assert str(log['output_name']) == 'events_twice'
