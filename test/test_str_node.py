@@ -194,7 +194,7 @@ def test_the_structure_is_read_only(ros, name, value):
 @pytest.mark.parametrize('values, name', [
     ({'initial_parameters': [1.0, 0.0]}, 'initial_parameters'),
     ({'law': 'indirect'}, 'law'),
-    ({'gain_store': '/tmp/direct_str_gains.yaml'}, 'gain_store'),
+    ({'gain_store': '/nonexistent/direct_str_gains.json'}, 'gain_store'),
     ({'str_order': 1, 'model_denominator_q': [-1.5], 'initial_parameters': [1.0, 0.0]},
      'model_denominator_q'),
 ])

@@ -45,7 +45,6 @@ lifecycle state (``lifecycle_state``) and is WARN while the controller is not ac
 """
 
 import math
-import os
 from pathlib import Path
 import sys
 from typing import Any, Optional, Sequence
@@ -63,14 +62,13 @@ from direct_str_ros.core.self_tuning_controller import SelfTuningController
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import publish, run_node
+from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
 from direct_str_ros.nodes.gain_store import (
-    file_identity, FileIdentity, GainSettings, GainStoreError, MAX_STORE_BYTES, parse_gains,
-    read_store, remove_stale_temporaries, save_gains, StoreFileError)
+    EstimateSettings, GainSettings, MAX_STORE_BYTES, StoreSettings)
 from direct_str_ros.nodes.parameters import describe, parameter_values
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.sampled_node import SampledNode
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -126,15 +124,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._report_ticks = 0
         self._last_error = math.nan
         self._last_plant_sample: Optional[float] = None
-        self._store_problem: Optional[str] = None
-        self._store_path: Optional[Path] = None
-        # The store file this controller may replace (None: there was none), and why it may
-        # not (set when the file is not one it wrote: only ~/save_gains then overwrites it).
-        self._store_expected: Optional[FileIdentity] = None
-        self._store_foreign: Optional[str] = None
+        self._gain_store: Optional[ControllerStore] = None
         self._resume_pending = False  # resume stored gains at the next activation
         self._configured = False
-        self._store_timer = None
         self.add_on_set_parameters_callback(self._refuse_when_finalized)
         self.create_service(Trigger, '~/reset', self._reset)
         self.create_service(SetBool, '~/set_adaptation', self._set_adaptation)
@@ -154,7 +146,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         return self._state_machine.current_state[1]
 
     def _configure(self) -> None:
-        self._check_store()
+        ControllerStore.check_file(self, self.get_parameter('gain_store').value)
         if not self._configured:
             if self.get_parameter('trigger').value == 'input':
                 self.trigger_input = 'plant_output'  # wall-clock time
@@ -169,23 +161,15 @@ class ControllerNode(SampledNode, LifecycleNode):
                     Float64, '~/prediction_error', qos, qos_overriding_options=OVERRIDES)
             self.start(ticking=False)
             self._configured = True
-        else:  # again, after a cleanup: the parameters as they are now
+        else:  # again, after a cleanup: the parameters as they are now, and a fresh start
             self.apply_config(self.build_config(parameter_values(self)))
+            # from the initial gains or estimate and covariance of the parameters in force
+            # (those set while unconfigured too), as at the first configure; the store, if
+            # any, is resumed at the activation
+            self._controller.reset()
+            if self._tuner is not None:
+                self._tuner.reset()
         self._resume_pending = True
-
-    def _check_store(self) -> None:
-        """Refuse a store that is not a regular file of bounded size; remove stale temporaries."""
-        store = self.get_parameter('gain_store').value
-        if not store:
-            return
-        for removed in remove_stale_temporaries(Path(store)):
-            self.get_logger().info(f'removed {removed}, left by an interrupted save')
-        try:
-            read_store(Path(store))
-        except StoreFileError as error:
-            raise ParameterError('gain_store', store, 'must be a regular file of at most '
-                                 f'{MAX_STORE_BYTES} bytes, or not exist yet: '
-                                 f'{error.reason}') from None
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
@@ -213,13 +197,13 @@ class ControllerNode(SampledNode, LifecycleNode):
         :param state: the state transitioned from
         :return: SUCCESS
         """
+        store = self._gain_store
         if self._resume_pending:
             self._resume_pending = False
-            self._resume_gains()
-        if self._store_path is not None and self._store_timer is None:
-            self._store_timer = self.create_timer(
-                self.get_parameter('gain_store_period').value, self._store,
-                clock=Clock(clock_type=ClockType.STEADY_TIME))
+            if store is not None:
+                store.resume()
+        if store is not None:
+            store.start()
         self.resume_ticks()
         self.get_logger().info('active: ticking')
         return TransitionCallbackReturn.SUCCESS
@@ -232,8 +216,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         :return: SUCCESS
         """
         self._halt()
-        if self._store_path is not None:
-            self._store()
+        if self._gain_store is not None:
+            self._gain_store.save()
         self.get_logger().info('inactive: safe_control published, gains held')
         return TransitionCallbackReturn.SUCCESS
 
@@ -263,15 +247,14 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         if state.label in SERVING_STATES:
             self._halt()
-            if self._store_path is not None:
-                self._store()
+            if self._gain_store is not None:
+                self._gain_store.save()
         return TransitionCallbackReturn.SUCCESS
 
     def _halt(self) -> None:
         self.pause_ticks()
-        if self._store_timer is not None:
-            self.destroy_timer(self._store_timer)
-            self._store_timer = None
+        if self._gain_store is not None:
+            self._gain_store.stop()
         self._hold(self._controller.config.safe_control)
         self._outputs[0].publish(self._controller.config.safe_control)
 
@@ -397,9 +380,10 @@ class ControllerNode(SampledNode, LifecycleNode):
             'Wall-clock seconds between saves of the gain store.', read_only=True,
             constraints='> 0'))
         declare('gain_store_key', '', describe(
-            'Stored with the gains; stored gains are resumed only with the same key, '
-            'sign_b and gammas. Name what the controller cannot know (e.g. the reference '
-            'model: "a_m=-1.5 b_m=1.5").', read_only=True))
+            'Stored with the gains; stored gains are resumed only with the same key, law and '
+            'sign_b, and the same gammas (mrac) or str_order, str_delay, model_denominator_q '
+            'and observer_q (direct_str). Name what the controller cannot know (e.g. the '
+            'reference model: "a_m=-1.5 b_m=1.5").', read_only=True))
 
     def build_config(self, values: dict[str, Any]) -> tuple[ControllerConfig, float]:
         """
@@ -415,10 +399,6 @@ class ControllerNode(SampledNode, LifecycleNode):
                 'str_order', 'str_delay', 'model_denominator_q', 'forgetting',
                 'covariance_initial', 'covariance_max', 'initial_parameters',
                 'leading_coefficient_min', 'sign_b')}, observer_q=values['observer_q'] or ())
-            if values['gain_store']:
-                raise ParameterError('gain_store', values['gain_store'],
-                                     'is not supported with law direct_str yet (only the '
-                                     "lesson's gains are stored): leave it empty")
         law = AdaptiveLawConfig(**{name: values[name] for name in (
             'gamma_y', 'gamma_r', 'sign_b', 'initial_gain_y', 'initial_gain_r', 'leakage',
             'leakage_gain', 'dead_zone', 'normalization', 'gain_y_min', 'gain_y_max',
@@ -434,13 +414,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             raise ParameterError('magnitude_limit', magnitude,
                                  f'must be <= {MAX_MAGNITUDE_LIMIT:g} (a larger one all but '
                                  'switches off the detection of a diverging loop)')
-        store = values['gain_store']
-        if store:
-            directory = Path(store).parent
-            if not directory.is_dir() or not os.access(directory, os.W_OK):
-                raise ParameterError('gain_store', store,
-                                     'its directory must exist and be writable')
-            require_positive('gain_store_period', values['gain_store_period'])
+        check_store_parameters(values['gain_store'], values['gain_store_period'])
         return (ControllerConfig(law, limits, excitation, values['safe_control']), magnitude,
                 choice, tuner)
 
@@ -462,8 +436,11 @@ class ControllerNode(SampledNode, LifecycleNode):
                 self._tuner = SelfTuningController(tuner, limits, controller.safe_control)
             else:
                 self._tuner.reconfigure(tuner, limits)
-        store = self.get_parameter('gain_store').value
-        self._store_path = Path(store) if store else None
+        store = self.get_parameter('gain_store').value  # read-only: one store for good
+        if store and self._gain_store is None:
+            self._gain_store = ControllerStore(
+                self, Path(store), self.get_parameter('gain_store_period').value,
+                self._store_settings, self._learned, self._resume)
 
     @property
     def gains(self) -> tuple[float, float]:
@@ -658,90 +635,43 @@ class ControllerNode(SampledNode, LifecycleNode):
                     response: Trigger.Response) -> Trigger.Response:
         if self._refused(response):
             return response
-        if self._store_path is None:
+        if self._gain_store is None:
             response.success, response.message = False, 'no gain_store is set'
             return response
-        response.success = self._store(force=True)
-        response.message = (f'gains saved to {self._store_path}' if response.success
-                            else self._store_problem)
-        return response
+        return self._gain_store.save_on_request(response)
 
-    def _gain_settings(self) -> GainSettings:
+    # what the gain store keeps of either law: settings, what is learned, how it resumes
+
+    def _store_settings(self) -> StoreSettings:
+        key = self.get_parameter('gain_store_key').value
+        tuner = self._tuner
+        if tuner is not None:
+            config = tuner.config
+            return EstimateSettings(config.sign_b, config.str_order, config.str_delay,
+                                    tuple(config.model_denominator_q),
+                                    tuple(config.observer_q), key)
         law = self._controller.config.law
-        return GainSettings(law.sign_b, law.gamma_y, law.gamma_r,
-                            self.get_parameter('gain_store_key').value)
+        return GainSettings(law.sign_b, law.gamma_y, law.gamma_r, key)
 
-    def _resume_gains(self) -> None:
-        """Resume the stored gains if they are for these settings; learn whose the file is."""
-        path = self._store_path
-        if path is None:
-            return
-        try:
-            found = read_store(path)
-            if found is None:
-                self._store_expected = self._store_foreign = None
-                raise GainStoreError(f'{path}: no stored gains yet')
-            content, identity = found
-            ours = identity == self._store_expected  # the file this controller last wrote
-            self._store_expected, self._store_foreign = identity, None
-            try:
-                gains = parse_gains(path, content, self._gain_settings())
-            except GainStoreError as error:
-                if not ours:  # someone else's: the periodic saves leave it alone
-                    self._store_foreign = str(error)
-                raise
-        except GainStoreError as error:
-            if isinstance(error, StoreFileError):  # it became one since the configure
-                self._store_foreign = str(error)
-            self.get_logger().warning(f'gain store not used: {error}; starting from the '
-                                      'initial gains')
-            return
-        self._controller.set_gains(*gains)
-        self.get_logger().info(f'resumed k_y = {gains[0]:.9g}, k_r = {gains[1]:.9g} from '
-                               f'{path}')
+    def _learned(self) -> tuple:
+        if self._tuner is not None:
+            return self._tuner.parameters, self._tuner.covariance
+        return self._controller.gains
 
-    def _store(self, force: bool = False) -> bool:
-        """
-        Save the gains; without ``force``, only over a file this controller wrote (or none).
-
-        :param force: overwrite whatever the store holds (``~/save_gains``)
-        :return: True if saved
-        """
-        path = self._store_path
-        gain_y, gain_r = self._controller.gains
-        try:
-            if not force:
-                current = file_identity(path)
-                if self._store_foreign is None and current is not None and \
-                        current != self._store_expected:
-                    self._store_foreign = (f'{path} was changed by another writer since this '
-                                           'controller last wrote it (another controller '
-                                           'sharing it?)')
-                if self._store_foreign is not None and current is not None:
-                    problem = (f'gain store not overwritten: {self._store_foreign}; '
-                               '~/save_gains overwrites it')
-                    if problem != self._store_problem:
-                        self.get_logger().warning(problem)
-                    self._store_problem = problem
-                    return False
-            self._store_expected = save_gains(path, gain_y, gain_r, self._gain_settings())
-        except (OSError, ValueError) as error:
-            problem = f'cannot save the gain store {path}: {error}'
-            if problem != self._store_problem:
-                self.get_logger().error(problem)
-            self._store_problem = problem
-            return False
-        if force and self._store_foreign is not None:
-            self.get_logger().warning(f'gain store {path} overwritten on request; it held: '
-                                      f'{self._store_foreign}')
-        self._store_foreign = self._store_problem = None
-        return True
+    def _resume(self, values: tuple) -> str:
+        if self._tuner is not None:
+            self._tuner.restore(*values)
+            parameters = ', '.join(f'{name} = {value:.9g}' for name, value in zip(
+                self._tuner.config.parameter_names, values[0]))
+            return (f'the estimate {parameters} and its covariance (trace '
+                    f'{float(values[1].trace()):.9g})')
+        self._controller.set_gains(*values)
+        return f'k_y = {values[0]:.9g}, k_r = {values[1]:.9g}'
 
     def destroy_node(self) -> None:
         """Save the gains (with a gain store, while inactive or active), then destroy the node."""
-        if self._store_path is not None and self._controller is not None and \
-                self.lifecycle_state in SERVING_STATES:
-            self._store()
+        if self._gain_store is not None and self.lifecycle_state in SERVING_STATES:
+            self._gain_store.save()
         super().destroy_node()
 
     # -- diagnostics -------------------------------------------------------------------------
@@ -797,8 +727,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             causes['excitation'] = (WARN, f'low excitation {excitation:.3g} < '
                                     f'excitation_threshold {threshold:g}: the gains need not '
                                     'converge to the ideal ones')
-        if self._store_problem is not None:
-            causes['store'] = (WARN, self._store_problem)
+        if self._gain_store is not None and self._gain_store.problem is not None:
+            causes['store'] = (WARN, self._gain_store.problem)
         values = [
             ('lifecycle_state', lifecycle),
             ('state', self._state),

@@ -1,17 +1,23 @@
 """
 Learned gains on disk, so that a restarted controller resumes where it was.
 
-The file is JSON: the gains and the settings they were learned with (``sign_b``,
-``gamma_y``, ``gamma_r`` and the user's ``gain_store_key``, which should name what the
-controller cannot know, such as the reference model's ``a_m`` and ``b_m``). It is written
+The file is JSON: what was learned and the settings it was learned with. For the lesson's law
+(``mrac``) the gains ``gain_y``, ``gain_r`` and ``sign_b``, ``gamma_y``, ``gamma_r`` and the
+user's ``gain_store_key``, which should name what the controller cannot know, such as the
+reference model's ``a_m`` and ``b_m`` (the format of the first version, unchanged: such a
+store has no ``law`` entry). For the self-tuner (``law: direct_str``) the estimate
+``parameters`` ``[r0, ..., s0, ...]`` and its covariance ``covariance`` (rows of ``P``), with
+``law``, ``sign_b``, ``str_order``, ``str_delay``, ``model_denominator_q``, ``observer_q``
+and the key: an estimate belongs to one structure and one desired closed loop. It is written
 atomically (a temporary file ``.<name>.XXXXXXXX`` in the same directory, fsync, rename), so a
 crash leaves either the old file or the new one, never half of one; the new file keeps the
 mode of the one it replaces (a new store: 0666 less the umask). Only a regular file of at
 most :data:`MAX_STORE_BYTES` is read (opened without blocking, checked on the open file, read
 with a bound): a FIFO, a device, a directory or a huge file is refused with
 :class:`StoreFileError`. Reading refuses, with the reason, a file that is missing, not JSON,
-incomplete, non-finite or written with other settings. :func:`remove_stale_temporaries`
-removes what an interrupted save left. No rclpy here.
+incomplete, non-finite, of another law, of the wrong shape (a covariance that is not
+``2*str_order`` square, symmetric and positive definite) or written with other settings.
+:func:`remove_stale_temporaries` removes what an interrupted save left. No rclpy here.
 """
 
 from dataclasses import asdict, dataclass
@@ -23,11 +29,18 @@ import re
 import secrets
 import stat
 import time
-from typing import Optional
+from typing import Any, Optional, Sequence, Union
+
+import numpy as np
 
 FORMAT = 'direct_str_ros controller gains'
 VERSION = 1
-#: The largest file read as a gain store (a store is about 200 bytes).
+#: The law a store without a ``law`` entry belongs to (the first version's stores).
+MRAC = 'mrac'
+#: The self-tuner's law.
+DIRECT_STR = 'direct_str'
+#: The largest file read as a gain store (a store of the lesson's law is about 200 bytes, of
+#: a self-tuner of order 10 about 10 kB).
 MAX_STORE_BYTES = 1 << 20
 #: A temporary file of the store older than this (seconds) is left from an interrupted save.
 STALE_TEMPORARY_SECONDS = 60.0
@@ -71,6 +84,29 @@ class GainSettings:
     key: str
 
 
+@dataclass(frozen=True)
+class EstimateSettings:
+    """The settings a self-tuner's estimate belongs to (its structure and desired loop)."""
+
+    sign_b: int
+    str_order: int
+    str_delay: int
+    model_denominator_q: tuple[float, ...]
+    observer_q: tuple[float, ...]
+    key: str
+
+    def document(self) -> dict[str, Any]:
+        """Return the settings as stored (tuples as JSON lists, the law named)."""
+        return {'law': DIRECT_STR, 'sign_b': self.sign_b, 'str_order': self.str_order,
+                'str_delay': self.str_delay,
+                'model_denominator_q': [float(v) for v in self.model_denominator_q],
+                'observer_q': [float(v) for v in self.observer_q], 'key': self.key}
+
+
+#: The settings of either law.
+StoreSettings = Union[GainSettings, EstimateSettings]
+
+
 def save_gains(path: Path, gain_y: float, gain_r: float,
                settings: GainSettings) -> FileIdentity:
     """
@@ -83,9 +119,48 @@ def save_gains(path: Path, gain_y: float, gain_r: float,
     :return: the identity of the file written (see :func:`file_identity`)
     :raises OSError: if the directory cannot be written
     """
-    path = Path(path)
-    document = {'format': FORMAT, 'version': VERSION, 'gain_y': gain_y, 'gain_r': gain_r,
-                'settings': asdict(settings)}
+    return _write(Path(path), {'format': FORMAT, 'version': VERSION, 'gain_y': gain_y,
+                               'gain_r': gain_r, 'settings': asdict(settings)})
+
+
+def save_estimate(path: Path, parameters: Sequence[float], covariance: np.ndarray,
+                  settings: EstimateSettings) -> FileIdentity:
+    """
+    Write a self-tuner's estimate, its covariance and their settings atomically.
+
+    :param path: the store
+    :param parameters: ``[r0, ..., s0, ...]``
+    :param covariance: ``P``, ``len(parameters)`` square
+    :param settings: what the estimate belongs to
+    :return: the identity of the file written (see :func:`file_identity`)
+    :raises OSError: if the directory cannot be written
+    :raises ValueError: if a value is not finite
+    """
+    return _write(Path(path), {
+        'format': FORMAT, 'version': VERSION, 'law': DIRECT_STR,
+        'parameters': [float(v) for v in parameters],
+        'covariance': [[float(v) for v in row] for row in np.asarray(covariance)],
+        'settings': settings.document()})
+
+
+def save_store(path: Path, values: tuple, settings: StoreSettings) -> FileIdentity:
+    """
+    Write what either law learned: ``(k_y, k_r)`` or ``(parameters, covariance)``.
+
+    :param path: the store
+    :param values: the gains, or the estimate and its covariance
+    :param settings: :class:`GainSettings` or :class:`EstimateSettings`
+    :return: the identity of the file written
+    :raises OSError: if the directory cannot be written
+    :raises ValueError: if a value is not finite
+    """
+    if isinstance(settings, EstimateSettings):
+        return save_estimate(path, values[0], values[1], settings)
+    return save_gains(path, values[0], values[1], settings)
+
+
+def _write(path: Path, document: dict[str, Any]) -> FileIdentity:
+    """Write ``document`` as the store, atomically, keeping the store's mode."""
     text = json.dumps(document, indent=2, allow_nan=False) + '\n'
     try:
         mode: Optional[int] = stat.S_IMODE(os.stat(path).st_mode)
@@ -230,20 +305,20 @@ def remove_stale_temporaries(path: Path,
     return removed
 
 
-def load_gains(path: Path, settings: GainSettings) -> tuple[float, float]:
+def load_gains(path: Path, settings: StoreSettings) -> tuple:
     """
-    Read gains learned with ``settings``.
+    Read gains (or a self-tuner's estimate) learned with ``settings``.
 
     :param path: the store
     :param settings: the settings in force now
-    :return: ``(k_y, k_r)``
+    :return: ``(k_y, k_r)``, or ``(parameters, covariance)`` (see :func:`parse_store`)
     :raises StoreFileError: if the path is not a regular file of bounded size, or unreadable
     :raises GainStoreError: if the file is missing, malformed or for other settings
     """
     found = read_store(path)
     if found is None:
         raise GainStoreError(f'{path}: no stored gains yet')
-    return parse_gains(path, found[0], settings)
+    return parse_store(path, found[0], settings)
 
 
 def parse_gains(path: Path, content: bytes, settings: GainSettings) -> tuple[float, float]:
@@ -256,6 +331,80 @@ def parse_gains(path: Path, content: bytes, settings: GainSettings) -> tuple[flo
     :return: ``(k_y, k_r)``
     :raises GainStoreError: if the content is not a gain store, or one of other settings
     """
+    document = _document(path, content, MRAC)
+    gains = document.get('gain_y'), document.get('gain_r')
+    if not all(_is_finite_number(g) for g in gains):
+        raise GainStoreError(f'{path}: the gains are missing or not finite: {gains}')
+    stored = document.get('settings')
+    if stored != asdict(settings):
+        raise GainStoreError(
+            f'{path}: the gains were learned with other settings ({stored}); now '
+            f'{asdict(settings)}')
+    return float(gains[0]), float(gains[1])
+
+
+def parse_estimate(path: Path, content: bytes,
+                   settings: EstimateSettings) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the estimate and covariance a store's content holds for ``settings``.
+
+    :param path: the store (for the messages)
+    :param content: what :func:`read_store` read
+    :param settings: the settings in force now
+    :return: ``(parameters, covariance)``
+    :raises GainStoreError: if the content is not a self-tuner's store, is of other settings,
+        or its estimate is not finite or not of the shape ``2*str_order`` (a covariance
+        square, symmetric and positive definite)
+    """
+    document = _document(path, content, DIRECT_STR)
+    stored = document.get('settings')
+    if stored != settings.document():
+        raise GainStoreError(
+            f'{path}: the estimate was learned with other settings ({stored}); now '
+            f'{settings.document()}')
+    m = 2 * settings.str_order
+    parameters, covariance = document.get('parameters'), document.get('covariance')
+    if not (isinstance(parameters, list) and len(parameters) == m and
+            all(map(_is_finite_number, parameters))):
+        raise GainStoreError(f'{path}: the estimate must be {m} finite numbers (2*str_order); '
+                             f'it is {parameters}')
+    if not (isinstance(covariance, list) and len(covariance) == m and all(
+            isinstance(row, list) and len(row) == m and all(map(_is_finite_number, row))
+            for row in covariance)):
+        raise GainStoreError(f'{path}: the covariance must be {m} x {m} finite numbers '
+                             '(2*str_order square)')
+    p = np.array(covariance, dtype=float)
+    if not np.array_equal(p, p.T):
+        raise GainStoreError(f'{path}: the covariance is not symmetric')
+    smallest = float(np.linalg.eigvalsh(p)[0])
+    if not smallest > 0.0:
+        raise GainStoreError(f'{path}: the covariance is not positive definite (smallest '
+                             f'eigenvalue {smallest:.6g})')
+    return np.array(parameters, dtype=float), p
+
+
+def parse_store(path: Path, content: bytes, settings: StoreSettings) -> tuple:
+    """
+    Return what a store holds for either law: see :func:`parse_gains`, :func:`parse_estimate`.
+
+    :param path: the store (for the messages)
+    :param content: what :func:`read_store` read
+    :param settings: :class:`GainSettings` or :class:`EstimateSettings`
+    :return: ``(k_y, k_r)`` or ``(parameters, covariance)``
+    :raises GainStoreError: if it holds nothing usable for these settings
+    """
+    if isinstance(settings, EstimateSettings):
+        return parse_estimate(path, content, settings)
+    return parse_gains(path, content, settings)
+
+
+def _is_finite_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and \
+        math.isfinite(value)
+
+
+def _document(path: Path, content: bytes, law: str) -> dict[str, Any]:
+    """Return the store's JSON document if it is a gain store of ``law``; else refuse."""
     try:
         document = json.loads(content.decode('utf-8'))
     except UnicodeDecodeError as error:
@@ -266,13 +415,8 @@ def parse_gains(path: Path, content: bytes, settings: GainSettings) -> tuple[flo
     if not isinstance(document, dict) or document.get('format') != FORMAT or \
             document.get('version') != VERSION:
         raise GainStoreError(f'{path}: not a gain store of this version')
-    gains = document.get('gain_y'), document.get('gain_r')
-    if not all(isinstance(g, (int, float)) and not isinstance(g, bool) and math.isfinite(g)
-               for g in gains):
-        raise GainStoreError(f'{path}: the gains are missing or not finite: {gains}')
-    stored = document.get('settings')
-    if stored != asdict(settings):
-        raise GainStoreError(
-            f'{path}: the gains were learned with other settings ({stored}); now '
-            f'{asdict(settings)}')
-    return float(gains[0]), float(gains[1])
+    stored = document.get('law', MRAC)
+    if stored != law:
+        raise GainStoreError(f'{path}: the store holds what law {stored!r} learned; this '
+                             f'controller runs law {law!r}')
+    return document
