@@ -149,6 +149,9 @@ def test_stale_or_non_finite_inputs_hold_safe_control_and_freeze_the_estimate(ro
     assert list(estimate.data) == learned
     out, estimate = loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
     assert loop.controller.state == 'adapting'
+    # the first fresh sample re-fills the signal history (n + d0 - 1 = 1 tick), then it learns
+    assert list(estimate.data) == learned
+    out, estimate = loop.step_estimate(reference=1.0, plant_output=0.6, model_output=0.4)
     assert list(estimate.data) != learned
 
 

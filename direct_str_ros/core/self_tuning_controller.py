@@ -9,6 +9,15 @@ state, the RST anti-windup form. An update that would make the estimate or the c
 non-finite is discarded (the state before it is restored), as the MRAC's is. A plain
 function over numbers and arrays (numba compiles it for the offline loop);
 :class:`SelfTuningController` keeps its state for the node.
+
+A node also *holds* (``safe_control`` while an input is missing or stale, nothing while
+inactive) and resumes estimates from a gain store; neither happens in the offline loop. The
+self-tuner's signal history (the filters ``u_f``, ``y_f`` and the past ``u``, ``y``,
+``u_c`` of the RST law) then no longer describes the plant: no sample was taken during the
+hold, and a resumed estimate comes without the samples it was learned on. So after a hold
+that followed steps of the law, and after a resume, the history is restarted from rest and
+re-filled with the estimation off (:func:`str_refill`) before the next estimation step, which
+then regresses on samples taken after the hold only.
 """
 
 from typing import NamedTuple
@@ -31,6 +40,44 @@ class StrTick(NamedTuple):
     prediction_error: float
     saturation: int
     adaptation: int
+
+
+def refill_ticks(settings: StrSettings) -> int:
+    """
+    Return how many fresh samples re-fill the signal history after it was restarted from rest.
+
+    ``n + d0 - 1 + deg A_o``: the regressor of the next step, ``u_f`` and ``y_f`` at
+    ``t - d0`` down to ``t - d0 - n + 1``, then holds filtered samples of the re-fill only,
+    with ``deg A_o`` more for the observer's own memory in the filter ``1/(A_o* A_m*)``.
+
+    :param settings: the self-tuner's settings
+    :return: the number of ticks with the estimation off
+    """
+    return settings.order + settings.delay - 1 + settings.observer.shape[0]
+
+
+def held_ticks(settings: StrSettings) -> int:
+    """
+    Return how many of the re-fill's first ticks keep the held control.
+
+    The RST law at ``t`` uses ``y`` and ``u`` down to ``t - n + 1`` and ``u_c`` down to
+    ``t - d0 + 1``: before ``max(n, d0) - 1`` fresh samples it would compute the control from
+    the rest the history was restarted at, not from the plant.
+
+    :param settings: the self-tuner's settings
+    :return: the number of ticks
+    """
+    return max(settings.order, settings.delay) - 1
+
+
+def restart_signals(state: StrState) -> None:
+    """
+    Restart the signal history from rest (zeros): the estimate and the covariance stay.
+
+    :param state: the state, updated in place
+    """
+    for history in (state.u, state.y, state.u_c, state.u_f, state.y_f):
+        history[:] = 0.0
 
 
 def _all_finite(values: np.ndarray) -> bool:
@@ -71,6 +118,36 @@ def str_update(settings: StrSettings, limits: ControlLimits, state: StrState,
     return StrTick(u, error, saturation, adaptation)
 
 
+def str_refill(settings: StrSettings, limits: ControlLimits, state: StrState,
+               last: np.ndarray, y: float, u_c: float, dt: float, hold: bool) -> StrTick:
+    """
+    Run one tick of the re-fill after a hold: the filters and the law, the estimation off.
+
+    The signals advance as at any step (:func:`str_update` with ``adapt`` false), with the
+    control actually applied fed back; with ``hold`` the control stays the one last
+    published (the history is still too short for the RST law, see :func:`held_ticks`).
+
+    :param settings: the self-tuner's settings
+    :param limits: the actuator limits
+    :param state: the self-tuner's state (its signals updated in place; the estimate and
+        the covariance are not touched)
+    :param last: ``[the control published at the previous tick]``
+    :param y: the measured plant output ``y(t)``
+    :param u_c: the command ``u_c(t)``
+    :param dt: seconds since the previous tick (for the rate limit)
+    :param hold: keep the last control instead of the law's
+    :return: the control, NaN for the prediction error (no estimation: the regressor is not
+        re-filled yet), how the control was limited, and :data:`FROZEN`
+    """
+    v, _ = str_step(settings, state, y, u_c, False)
+    if hold:
+        v = last[0]
+    u, saturation = limit_control(limits, v, last[0], dt)
+    str_applied(settings, state, u)
+    last[0] = u
+    return StrTick(u, np.nan, saturation, FROZEN)
+
+
 class SelfTuningController:
     """
     The self-tuner's state between ticks, around :func:`str_update`.
@@ -87,6 +164,11 @@ class SelfTuningController:
         self._limits = limits
         self._state = str_state(config)
         self._last = np.array([float(safe_control)])
+        # Whether the signals hold samples the law stepped on (at the start they are the
+        # rest the plant starts from, as in the offline loop), and how many ticks of the
+        # re-fill after a hold or a resume are left (0: the law estimates).
+        self._stepped = False
+        self._refill = 0
 
     @property
     def config(self) -> DirectStrConfig:
@@ -107,6 +189,11 @@ class SelfTuningController:
     def last_control(self) -> float:
         """Return the last control published."""
         return float(self._last[0])
+
+    @property
+    def refilling(self) -> int:
+        """Return how many ticks of the signals' re-fill are left (0: the law estimates)."""
+        return self._refill
 
     def covariance_summary(self) -> tuple[float, float]:
         """
@@ -154,16 +241,30 @@ class SelfTuningController:
             raise ValueError('the stored estimate is not finite')
         self._state.theta[:] = parameters
         self._state.covariance[:, :] = covariance
+        # the samples the estimate was learned on are not there: re-fill before estimating
+        self._restart_signals()
+
+    def _restart_signals(self) -> None:
+        restart_signals(self._state)
+        self._stepped = False
+        self._refill = refill_ticks(self._settings)
 
     def hold(self, u: float) -> None:
         """
         Record a control published without the law (safe control while waiting or stale).
 
-        The self-tuner's signals are not advanced: it resumes where its samples stopped.
+        No sample is taken during a hold, so the signal history the law stepped on before it
+        no longer describes the plant: it is restarted from rest here and re-filled with the
+        estimation off from the first fresh sample on (:func:`str_refill`), so that the
+        first estimation step after the hold regresses on samples taken after it only. A
+        hold before the law's first step (waiting at the start) keeps the history at rest,
+        as the offline loop does.
 
         :param u: the control published
         """
         self._last[0] = u
+        if self._stepped:
+            self._restart_signals()
 
     def update(self, y: float, u_c: float, dt: float, adapt: bool) -> StrTick:
         """
@@ -175,6 +276,12 @@ class SelfTuningController:
         :param adapt: False to keep the estimate
         :return: see :func:`str_update`
         """
+        self._stepped = True
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+            if self._refill:
+                done = refill_ticks(self._settings) - self._refill
+                self._refill -= 1
+                return str_refill(self._settings, self._limits, self._state, self._last, y,
+                                  u_c, dt, done < held_ticks(self._settings))
             return str_update(self._settings, self._limits, self._state, self._last, y, u_c,
                               dt, adapt)
