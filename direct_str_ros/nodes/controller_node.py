@@ -25,9 +25,10 @@ controller with fixed gains (the initial or resumed ones from the start, for com
 and for comparing fixed and adaptive control; the held ones at runtime) while the control
 keeps running, and only ``adapt`` true undoes it; ``~/set_adaptation`` sets ``adapt`` (so
 ``ros2 param get`` always shows whether the controller adapts). ``~/reset`` restores the
-initial gains. With ``gain_store`` set, the gains are saved periodically, on
-``~/save_gains``, at deactivate and at shutdown, and resumed at the first activation after a
-configure. The store must be a regular file of bounded size, or not exist yet (anything else
+initial gains. With ``gain_store`` set, the gains (with ``law: direct_str`` the estimate and
+its covariance) are saved periodically, on ``~/save_gains``, at deactivate and at shutdown,
+and resumed at the first activation after a configure (:mod:`.controller_store` does it all;
+a resumed self-tuner re-fills its signal history before it estimates again). The store must be a regular file of bounded size, or not exist yet (anything else
 is refused at configure); the periodic saves never overwrite a store this controller did not
 write (other settings, not a gain store, or changed by another writer since its last save):
 they stop with a WARN naming the file, and ``~/save_gains`` overwrites it on the operator's
@@ -60,9 +61,9 @@ from direct_str_ros.core.direct_str import DirectStrConfig
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.self_tuning_controller import SelfTuningController
 from direct_str_ros.core.validation import ParameterError, require_positive
+from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import publish, run_node
-from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
 from direct_str_ros.nodes.gain_store import (
     EstimateSettings, GainSettings, MAX_STORE_BYTES, StoreSettings)
 from direct_str_ros.nodes.parameters import describe, parameter_values
