@@ -28,11 +28,11 @@ keeps running, and only ``adapt`` true undoes it; ``~/set_adaptation`` sets ``ad
 initial gains. With ``gain_store`` set, the gains (with ``law: direct_str`` the estimate and
 its covariance) are saved periodically, on ``~/save_gains``, at deactivate and at shutdown,
 and resumed at the first activation after a configure (:mod:`.controller_store` does it all;
-a resumed self-tuner re-fills its signal history before it estimates again). The store must be a regular file of bounded size, or not exist yet (anything else
-is refused at configure); the periodic saves never overwrite a store this controller did not
-write (other settings, not a gain store, or changed by another writer since its last save):
-they stop with a WARN naming the file, and ``~/save_gains`` overwrites it on the operator's
-word.
+a resumed self-tuner re-fills its signal history before it estimates again). The store
+must be a regular file of bounded size, or not exist yet (anything else is refused at
+configure); the periodic saves never overwrite a store this controller did not write (other
+settings or law, not a gain store, or changed by another writer since its last save): they
+stop with a WARN naming the file, and ``~/save_gains`` overwrites it on the operator's word.
 
 The controller is a managed (lifecycle) node, as ros2_control users expect: configure builds
 the law from the parameters, activate starts ticking (and resumes stored gains), deactivate
