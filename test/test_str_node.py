@@ -10,6 +10,7 @@ tests step simulated time by hand and play the other nodes, as test_controller_n
 from dataclasses import replace
 import math
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from direct_str_ros.core.direct_str import DirectStrConfig, str_applied, str_state, str_step
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.controller_node import ControllerNode
@@ -22,7 +23,7 @@ from rclpy.parameter import Parameter
 import scipy.signal
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
-from test_controller_node import Loop
+from test_controller_node import Loop, values_of
 from test_direct_str import indirect_design, model_poles, motor
 from test_str_loops import example_3_7
 
@@ -247,3 +248,123 @@ def test_the_readme_recipes_of_the_self_tuner_run_as_written(tmp_path):
     _, out = results['sweep']
     assert (out / 'sweep.png').is_file()
     assert len((out / 'sweep.csv').read_text().splitlines()) == 1 + 11 * 7
+
+
+# -- the signals after a hold, the covariance's health, the fault table's rows ----------------
+
+#: Example 3.7's self-tuner on the hand-fed node: n = 2, d0 = 1, no observer.
+EXAMPLE = {'str_order': 2, 'model_denominator_q': [-1.3205, 0.4966],
+           'initial_parameters': [1.0, 0.0, 0.0, 0.0]}
+
+
+def fed(loop, samples):
+    """Feed ``(r, y)`` samples one tick each; return the controls and estimates published."""
+    controls, estimates = [], []
+    for r, y in samples:
+        out, estimate = loop.step_estimate(reference=r, plant_output=y, model_output=0.0)
+        controls.append(out['control'])
+        estimates.append(list(estimate.data)[:-1])
+    return controls, np.array(estimates)
+
+
+def test_after_a_hold_the_first_estimation_step_uses_samples_taken_after_it_only(ros):
+    from test_str_store import plain_rls, rst
+    loop = TunerLoop(ros, **EXAMPLE)
+    before = [(1.0, 0.1 * k) for k in range(1, 7)]
+    controls, estimates = fed(loop, before)
+    # the oracle from the start: signals at rest, RLS from the initial values
+    oracle = plain_rls(np.array([1.0, 0.0, 0.0, 0.0]), 100.0 * np.eye(4), controls,
+                       [y for _, y in before], 0)
+    np.testing.assert_allclose(estimates, [t for t, _ in oracle], rtol=1e-12, atol=1e-12)
+    theta, p = oracle[-1]
+    held = estimates[-1]
+    # the plant output goes silent until stale: safe_control, the estimate held
+    while loop.controller.state != 'stale':
+        out, _ = loop.step_estimate(reference=1.0, model_output=0.0)
+    assert out['control'] == 0.25
+    after = [(-1.0, 2.0 + 0.3 * k) for k in range(8)]
+    controls, estimates = fed(loop, after)
+    ys = [y for _, y in after]
+    # n + d0 - 1 + deg A_o = 2 ticks re-fill the history from rest (the estimate held; the
+    # first keeps the held control), then the RLS on the filtered samples of after the hold
+    assert controls[0] == 0.25
+    np.testing.assert_array_equal(estimates[:2], [held, held])
+    resumed = plain_rls(theta, p, controls, ys, 2)
+    np.testing.assert_allclose(estimates, [t for t, _ in resumed], rtol=1e-12, atol=1e-12)
+    for k in range(1, len(after)):
+        assert controls[k] == pytest.approx(rst(estimates[k], ys[k], ys[k - 1],
+                                                controls[k - 1], after[k][0]),
+                                            rel=1e-12, abs=1e-12)
+    np.testing.assert_allclose(loop.controller.tuner.covariance, resumed[-1][1], rtol=1e-9)
+
+
+def covariance_status(loop, words):
+    return loop.wait_status(lambda s: s.level == DiagnosticStatus.WARN and words in s.message,
+                            f'a WARN {words!r}')
+
+
+def test_a_covariance_at_its_bound_is_reported(ros):
+    # nothing excites the loop (y = r = 0): P grows as P/lambda until the bound scales it
+    loop = TunerLoop(ros, forgetting=0.5, covariance_initial=1.0, covariance_max=1.0)
+    for _ in range(3):
+        loop.step_estimate(reference=0.0, plant_output=0.0, model_output=0.0)
+    covariance = loop.controller.tuner.covariance
+    assert np.trace(covariance) == pytest.approx(2.0, rel=1e-15)  # covariance_max*2*str_order
+    status = covariance_status(loop, 'covariance at its bound')
+    assert float(values_of(status)['covariance_trace']) == pytest.approx(2.0)
+    assert loop.controller.faults()[0]['covariance'][0] == DiagnosticStatus.WARN
+
+
+def test_a_covariance_no_longer_positive_definite_is_reported(ros):
+    # two huge samples: the update's cancellation leaves P with a negative eigenvalue
+    loop = TunerLoop(ros, magnitude_limit=1e12)
+    for _ in range(2):
+        loop.step_estimate(reference=1.0, plant_output=1e8, model_output=0.0)
+    smallest = np.linalg.eigvalsh(loop.controller.tuner.covariance)[0]
+    assert smallest <= 0.0
+    status = covariance_status(loop, 'covariance not positive definite')
+    assert float(values_of(status)['covariance_min_eigenvalue']) <= 0.0
+    # ~/reset restores P and the report clears
+    client = loop.driver.create_client(Trigger, '/controller/reset')
+    spin_until(loop.executor, client.service_is_ready, what='the reset service')
+    future = client.call_async(Trigger.Request())
+    spin_until(loop.executor, future.done, what='the reset response')
+    mark = len(loop.diagnostics)
+    status = loop.wait_status(lambda s: 'covariance' not in s.message, 'a report without it',
+                              since=mark)
+    assert float(values_of(status)['covariance_trace']) == 200.0
+
+
+@pytest.mark.parametrize('sign_b', [1, -1])
+def test_r0_is_held_at_its_floor_on_the_side_of_sign_b(ros, sign_b):
+    loop = TunerLoop(ros, sign_b=sign_b, leading_coefficient_min=0.5,
+                     initial_parameters=[float(sign_b), 0.0])
+    # y stays 0 whatever the control: the least squares drive r0 to 0 at the second step
+    # (theta += P phi (y - phi^T theta)/(1 + phi^T P phi), phi = [u_f, 0]), the floor holds it
+    (u0, _), (u1, estimate) = [loop.step_estimate(reference=1.0, plant_output=0.0,
+                                                  model_output=0.0) for _ in range(2)]
+    u0 = u0['control']
+    assert u0 == 0.5 / sign_b  # t0 u_c / r0 = 0.5/r0
+    plain_r0 = sign_b - 100.0 * u0 / (1.0 + 100.0 * u0 * u0) * u0 * sign_b
+    assert sign_b * plain_r0 < 0.5  # where the plain least squares would go
+    assert estimate.data[0] == sign_b * 0.5
+    assert u1['control'] == 0.5 / (sign_b * 0.5)  # the law divides by the floor, finite
+
+
+def test_saturation_the_controller_state_is_the_limited_control(ros):
+    from test_str_store import plain_rls, rst
+    loop = TunerLoop(ros, control_min=-0.5, control_max=0.5, **EXAMPLE)
+    samples = [(1.0, 0.0), (1.0, 0.05), (1.0, 0.15), (-1.0, 0.3), (-1.0, 0.2), (1.0, 0.1)]
+    controls, estimates = fed(loop, samples)
+    ys = [y for _, y in samples]
+    assert max(map(abs, controls)) == 0.5 and controls.count(0.5) >= 1
+    # the estimator regressed on the limited controls, the law fed back the limited ones
+    oracle = plain_rls(np.array([1.0, 0.0, 0.0, 0.0]), 100.0 * np.eye(4), controls, ys, 0)
+    np.testing.assert_allclose(estimates, [t for t, _ in oracle], rtol=1e-12, atol=1e-12)
+    for k in range(1, len(samples)):
+        wanted = rst(estimates[k], ys[k], ys[k - 1], controls[k - 1], samples[k][0])
+        assert controls[k] == pytest.approx(min(max(wanted, -0.5), 0.5), rel=1e-12, abs=1e-12)
+    status = loop.wait_status(lambda s: 'saturated' in s.message, 'the saturation WARN',
+                              feed=lambda: loop.feed(reference=1.0, plant_output=0.0,
+                                                     model_output=0.0))
+    assert status.level == DiagnosticStatus.WARN

@@ -97,12 +97,13 @@ class Run:
         return controls[-1]
 
 
-def plain_rls(theta, p, controls, outputs, first):
+def plain_rls(theta, p, controls, outputs, first, floor=1e-3):
     """
     Return ``theta`` and ``P`` after each tick: RLS from ``first`` on, on signals from rest.
 
     ``u_f = u/A_m*``, ``y_f = y/A_m*`` from zero initial state (scipy), ``phi(k) = [u_f(k-1),
-    u_f(k-2), y_f(k-1), y_f(k-2)]``, the textbook update with ``lambda = 1``.
+    u_f(k-2), y_f(k-1), y_f(k-2)]``, the textbook update with ``lambda = 1``, and ``r0`` kept
+    at least ``floor`` (leading_coefficient_min, sign_b = 1).
     """
     u_f = scipy.signal.lfilter([1.0], A_M, controls)
     y_f = scipy.signal.lfilter([1.0], A_M, outputs)
@@ -114,6 +115,7 @@ def plain_rls(theta, p, controls, outputs, first):
             gain = p @ phi / (1.0 + phi @ p @ phi)
             theta = theta + gain * (y - phi @ theta)
             p = p - np.outer(gain, phi @ p)
+            theta[0] = max(theta[0], floor)
         history.append((theta.copy(), p.copy()))
     return history
 

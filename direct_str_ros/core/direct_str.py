@@ -332,9 +332,11 @@ def covariance_summary(state: StrState) -> tuple[float, float]:
     Return the covariance's trace and smallest eigenvalue (for diagnostics).
 
     :param state: the state
-    :return: ``(trace, smallest eigenvalue)``
+    :return: ``(trace, smallest eigenvalue)``; the eigenvalue is NaN if ``P`` is not finite
     """
     p = state.covariance
+    if not np.all(np.isfinite(p)):  # (the eigenvalues of a non-finite P are not defined)
+        return float(np.trace(p)), float('nan')
     symmetric = 0.5 * (p + p.T)
     return float(np.trace(p)), float(np.linalg.eigvalsh(symmetric)[0])
 

@@ -82,6 +82,9 @@ OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation'
            '~/saturation')
 #: Above this fraction of saturated ticks in a report period, the controller WARNs.
 SATURATION_WARN_FRACTION = 0.25
+#: A covariance whose trace is within this fraction of its bound sits at the bound (the
+#: scaling makes it equal to rounding).
+COVARIANCE_BOUND_TOLERANCE = 1.0e-9
 #: The largest ``magnitude_limit`` accepted.
 MAX_MAGNITUDE_LIMIT = 1.0e12
 #: The lifecycle states in which the services act (and the gains are worth saving).
@@ -728,6 +731,10 @@ class ControllerNode(SampledNode, LifecycleNode):
             causes['excitation'] = (WARN, f'low excitation {excitation:.3g} < '
                                     f'excitation_threshold {threshold:g}: the gains need not '
                                     'converge to the ideal ones')
+        if tuner is not None:
+            health = covariance_health(tuner)
+            if health is not None:
+                causes['covariance'] = (WARN, health)
         if self._gain_store is not None and self._gain_store.problem is not None:
             causes['store'] = (WARN, self._gain_store.problem)
         values = [
@@ -773,6 +780,32 @@ class ControllerNode(SampledNode, LifecycleNode):
         return (f'e_modification unstable at |e| = {abs(error):.3g}: leakage_gain*|e|/rate_hz = '
                 f'{step:.3g} > {EULER_LEAKAGE_LIMIT:g}, each tick multiplies the gains by '
                 f'{1.0 - step:.3g} (explicit Euler); lower leakage_gain or raise rate_hz')
+
+
+def covariance_health(tuner: SelfTuningController) -> Optional[str]:
+    """
+    Say what is wrong with the self-tuner's covariance ``P``; None if nothing is.
+
+    ``P`` must stay positive definite (rounding in the update can make its smallest
+    eigenvalue 0 or negative after a huge regressor; the estimate then no longer follows the
+    least squares), and a trace held at its bound means forgetting without excitation.
+
+    :param tuner: the self-tuner
+    :return: the WARN's message, or None
+    """
+    trace, smallest = tuner.covariance_summary()
+    config = tuner.config
+    bound = config.covariance_max * 2 * config.str_order
+    if not (math.isfinite(trace) and math.isfinite(smallest)):
+        return f'covariance not finite (trace {trace:.6g}): ~/reset restores P'
+    if smallest <= 0.0:
+        return (f'covariance not positive definite: smallest eigenvalue {smallest:.6g} <= 0 '
+                '(rounding after a huge regressor): the estimate no longer follows the least '
+                'squares; ~/reset restores P = covariance_initial I')
+    if trace >= bound * (1.0 - COVARIANCE_BOUND_TOLERANCE):
+        return (f'covariance at its bound: trace(P) = {trace:.6g} = covariance_max*2*str_order '
+                '(forgetting without excitation: P is scaled down each tick)')
+    return None
 
 
 def main(args: Optional[list[str]] = None) -> int:
