@@ -7,11 +7,13 @@ what a state cannot do is refused with the state named, and nothing kills the no
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from direct_str_ros.nodes.controller_node import ControllerNode
-from direct_str_ros.nodes.gain_store import GainSettings, load_gains, save_gains
+from direct_str_ros.nodes.gain_store import (
+    EstimateSettings, GainSettings, load_gains, save_estimate, save_gains)
 from direct_str_ros.tools.processes import start_node, stop
 from helpers import advance_clock, Driver, sim_params, spin_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+import numpy as np
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
@@ -309,3 +311,87 @@ def test_an_unconfigured_controller_process_survives_every_service_call(ros, pro
     assert future.result().current_state.id == State.PRIMARY_STATE_UNCONFIGURED
     assert process.poll() is None
     assert stop([process]) == [0], process.stdout.read()
+
+
+#: A first-order self-tuner for the managed controller.
+TUNER = {'law': 'direct_str', 'str_order': 1, 'model_denominator_q': [-0.5],
+         'initial_parameters': [1.0, 0.0]}
+
+
+def run_active(loop, ticks=4):
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
+    for _ in range(ticks):
+        loop.advance()
+
+
+def test_cleanup_then_configure_starts_from_the_initial_values_in_force(ros):
+    loop = Managed(ros, autostart=False, **TUNER)
+    run_active(loop)
+    assert list(loop.node.tuner.parameters) != [1.0, 0.0]
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    # set while unconfigured: in force at the next configure, whatever was learned before
+    for name, value in (('initial_parameters', [2.0, 0.5]), ('covariance_initial', 10.0)):
+        assert set_parameter(loop, name, value).successful
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert list(loop.node.tuner.parameters) == [2.0, 0.5]
+    assert np.array_equal(loop.node.tuner.covariance, 10.0 * np.eye(2))
+
+
+def test_cleanup_then_configure_starts_from_the_initial_gains_in_force(ros):
+    loop = Managed(ros, autostart=False)
+    run_active(loop)
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    assert set_parameter(loop, 'initial_gain_y', -0.5).successful
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.node.gains == (-0.5, 0.0)
+
+
+def test_a_self_tuners_store_is_saved_at_deactivate_and_resumed_after_cleanup(ros, tmp_path):
+    store = tmp_path / 'estimate.json'
+    settings = EstimateSettings(1, 1, 1, (-0.5,), (), '')
+    loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=100.0,
+                   **TUNER)
+    run_active(loop)
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)  # saves
+    learned, covariance = loop.node.tuner.parameters, loop.node.tuner.covariance
+    theta, p = load_gains(store, settings)
+    assert np.array_equal(theta, learned) and np.array_equal(p, covariance)
+    assert not np.array_equal(p, 100.0 * np.eye(2))
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    assert list(loop.node.tuner.parameters) == [1.0, 0.0]
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)  # resumes the store
+    assert np.array_equal(loop.node.tuner.parameters, learned)
+    assert np.array_equal(loop.node.tuner.covariance, covariance)
+    # ~/save_gains writes what it holds now
+    assert call(loop, Trigger, 'reset', Trigger.Request()).success
+    response = call(loop, Trigger, 'save_gains', Trigger.Request())
+    assert response.success and str(store) in response.message
+    theta, p = load_gains(store, settings)
+    assert list(theta) == [1.0, 0.0] and np.array_equal(p, 100.0 * np.eye(2))
+
+
+def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path):
+    store = tmp_path / 'estimate.json'
+    other = EstimateSettings(1, 1, 1, (-0.8,), (), '')
+    save_estimate(store, [0.3, 0.2], 2.0 * np.eye(2), other)
+    before = store.read_bytes()
+    loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=0.05,
+                   diagnostics_period=0.05, **TUNER)
+    reports = []
+    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
+        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    run_active(loop)
+    assert list(loop.node.tuner.parameters) != [0.3, 0.2]  # started from the initial ones
+    spin_until(loop.executor, lambda: any(
+        'not overwritten' in s.message and 'other settings' in s.message for s in reports),
+        what='the store WARN')
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert store.read_bytes() == before
+    assert call(loop, Trigger, 'save_gains', Trigger.Request()).success  # the operator's word
+    assert np.array_equal(load_gains(store, EstimateSettings(1, 1, 1, (-0.5,), (), ''))[0],
+                          loop.node.tuner.parameters)
