@@ -89,3 +89,38 @@ def test_reset_and_restore():
         tick.reconfigure(DirectStrConfig(str_order=1, model_denominator_q=(-0.5,),
                                          initial_parameters=(1.0, 0.0)),
                          ControlLimitsConfig().limits())
+
+
+@pytest.mark.parametrize('structure, refill, held', [
+    (EXAMPLE, 2, 1),  # n = 2, d0 = 1: n + d0 - 1 + deg A_o = 2, max(n, d0) - 1 = 1
+    ({'str_order': 1, 'str_delay': 2, 'model_denominator_q': (-0.5,), 'observer_q': (0.2,),
+      'initial_parameters': (1.0, 0.0)}, 3, 1),
+])
+def test_after_a_hold_or_a_restore_the_signals_are_refilled_before_estimating(
+        structure, refill, held):
+    for start in ('hold', 'restore'):
+        tick = SelfTuningController(DirectStrConfig(**structure),
+                                    ControlLimitsConfig().limits(), 0.25)
+        for y in (0.1, 0.3, 0.2):
+            tick.update(y, 1.0, 0.5, True)
+        if start == 'hold':
+            tick.hold(0.25)
+        else:
+            tick.restore(tick.parameters, tick.covariance)
+        theta, last = tick.parameters, tick.last_control  # (0.25 after the hold)
+        for k in range(refill):
+            result = tick.update(0.5 + 0.1 * k, -1.0, 0.5, True)
+            assert result.adaptation == FROZEN and math.isnan(result.prediction_error)
+            assert np.array_equal(tick.parameters, theta)
+            if k < held:
+                assert result.control == last, (start, k)  # the control held meanwhile
+        result = tick.update(0.9, -1.0, 0.5, True)
+        assert result.adaptation == ADAPTED and not np.array_equal(tick.parameters, theta)
+
+
+def test_a_hold_before_the_first_step_keeps_the_start_at_rest():
+    # waiting at the start: the offline loop's start, bit for bit
+    held, plain = controller(), controller()
+    held.hold(0.0)
+    for y in (0.1, 0.3, 0.2):
+        assert held.update(y, 1.0, 0.5, True) == plain.update(y, 1.0, 0.5, True)
