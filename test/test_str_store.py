@@ -5,10 +5,11 @@ A real controller process runs Example 3.7 (config/astrom_wittenmark_3_7.yaml) i
 with ``trigger: input``; the test plays the lockstep clock, the command and the plant (the DC
 motor sampled by scipy's zero-order hold, a plain state recursion here). It is killed with
 SIGKILL once its store holds the estimate of its last tick, and restarted with the same
-store. The oracles: a plain recursive least squares written here, on the signals filtered by
-scipy (``1/A_m*``, from rest), from the initial values for the first run and from what the
-store holds for the second; the estimates the killed controller published; the RST law
-``R u = T u_c - S y`` written here.
+store (its simulated time starts again at 0, a lockstep run of its own; the plant goes on
+where it was). The oracles: a plain recursive least squares written here, on the signals
+filtered by scipy (``1/A_m*``, from rest), from the initial values for the first run and
+from what the store holds for the second; the estimates the killed controller published;
+the RST law ``R u = T u_c - S y`` written here.
 """
 
 import json
