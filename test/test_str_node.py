@@ -368,3 +368,9 @@ def test_saturation_the_controller_state_is_the_limited_control(ros):
                               feed=lambda: loop.feed(reference=1.0, plant_output=0.0,
                                                      model_output=0.0))
     assert status.level == DiagnosticStatus.WARN
+    # asking does not reset the report period's counts: the same answer twice
+    for _ in range(3):
+        loop.step_estimate(reference=1.0, plant_output=0.0, model_output=0.0)
+    first = loop.controller.faults()
+    assert 'saturated' in first[0] or loop.controller.since_report('law_ticks') == 0
+    assert loop.controller.faults() == first

@@ -122,10 +122,10 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._last_prediction_error = math.nan
         self._state = 'waiting'
         self._stale_events = 0
+        # cumulative counts (counters()); the report period's share comes from since_report
         self._discarded_updates = 0
-        self._discarded_reported = 0
         self._saturated_ticks = 0
-        self._report_ticks = 0
+        self._law_ticks = 0
         self._last_error = math.nan
         self._last_plant_sample: Optional[float] = None
         self._gain_store: Optional[ControllerStore] = None
@@ -260,7 +260,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         if self._gain_store is not None:
             self._gain_store.stop()
         self._hold(self._controller.config.safe_control)
-        self._outputs[0].publish(self._controller.config.safe_control)
+        self.output_topic('control').publish(self._controller.config.safe_control)
 
     def _declare_parameters(self) -> None:
         law, limits, excitation = AdaptiveLawConfig(), ControlLimitsConfig(), ExcitationConfig()
@@ -493,12 +493,13 @@ class ControllerNode(SampledNode, LifecycleNode):
             self._hold(control)
         else:
             # A held plant sample (no new one since the last tick) must not drive updates.
-            sample_time = self.inputs[1].last_good_time
+            plant_output = self.input_topic('plant_output')
+            sample_time = plant_output.last_good_time
             fresh = self.lockstep or sample_time != self._last_plant_sample
             self._last_plant_sample = sample_time
             # the self-tuner steps only on a good sample of this tick (a NaN keeps its place
             # in lockstep and the held value stands in: no step then)
-            new_sample = self.inputs[1].took_good if self.lockstep else fresh
+            new_sample = plant_output.took_good if self.lockstep else fresh
             dt = clamp_integration_step(period, self.period)
             if tuner is None:
                 control, error, saturation, adaptation = controller.update(y, r, y_m, dt, fresh)
@@ -515,7 +516,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._log_transition(state)
         self._state = state
         self._last_error = error
-        self._report_ticks += 1
+        self._law_ticks += 1
         self._saturated_ticks += saturation != 0
         gain_y, gain_r = self.gains
         self._publish_estimate()
@@ -680,6 +681,15 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     # -- diagnostics -------------------------------------------------------------------------
 
+    def counters(self) -> dict[str, int]:
+        """
+        Return the cumulative counts whose report period's share :meth:`faults` reports.
+
+        :return: discarded updates, ticks with a saturated control, ticks the law ran
+        """
+        return {'discarded_updates': self._discarded_updates,
+                'saturated_ticks': int(self._saturated_ticks), 'law_ticks': self._law_ticks}
+
     def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
         Report the lifecycle and adaptation states, divergence, saturation, excitation, counters.
@@ -714,13 +724,12 @@ class ControllerNode(SampledNode, LifecycleNode):
             causes['diverging'] = (ERROR, f"diverging: {', '.join(beyond)} beyond "
                                    f'magnitude_limit {limit:g}' +
                                    ('' if leakage is None else f' ({leakage})'))
-        discarded = self._discarded_updates - self._discarded_reported
-        self._discarded_reported = self._discarded_updates
+        discarded = self.since_report('discarded_updates')
         if discarded:
             causes['discarded'] = (ERROR, f'{discarded} gain updates discarded since the last '
                                    'report (they would have made a gain non-finite)')
-        fraction = self._saturated_ticks / self._report_ticks if self._report_ticks else 0.0
-        self._saturated_ticks = self._report_ticks = 0
+        ticks = self.since_report('law_ticks')
+        fraction = self.since_report('saturated_ticks') / ticks if ticks else 0.0
         if fraction > SATURATION_WARN_FRACTION:
             causes['saturated'] = (WARN, f'control saturated in {100 * fraction:.0f}% of the '
                                    'ticks of the last report period')
