@@ -21,6 +21,8 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    # each node's parameter schema, read by nodes/parameter_schema.py from the package
+    package_data={PACKAGE + '.nodes': ['schema/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

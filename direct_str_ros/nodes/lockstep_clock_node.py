@@ -32,7 +32,7 @@ from direct_str_ros.core.validation import ParameterError, require_finite, requi
 from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from direct_str_ros.nodes.executors import publish, run_node
-from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.parameter_schema import load_schema
 from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -42,8 +42,6 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
-#: The data topics of the four nodes; a lockstep run waits for each of them every tick.
-DEFAULT_SYNC_TOPICS = ('reference', 'model_output', 'plant_output', 'control')
 
 #: ``on_sample(topic, index, value)``: the ``index``-th sample (from 0) arrived on ``topic``.
 SampleCallback = Callable[[str, int, float], None]
@@ -62,6 +60,12 @@ WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
 #: The longest ``stall_timeout`` accepted, wall seconds.
 MAX_STALL_TIMEOUT = 3600.0
+#: The clock's parameters (``nodes/schema/lockstep_clock.yaml``).
+SCHEMA = load_schema('lockstep_clock', {
+    'MAX_RATE_HZ': MAX_RATE_HZ, 'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT})
+#: The data topics of the four nodes; a lockstep run waits for each of them every tick (the
+#: default of ``sync_topics``).
+DEFAULT_SYNC_TOPICS = SCHEMA['sync_topics'].default
 
 
 class LockstepClock(Node):
@@ -74,29 +78,7 @@ class LockstepClock(Node):
 
     def __init__(self, on_sample: Optional[SampleCallback] = None, **kwargs: Any) -> None:
         super().__init__('lockstep_clock', **kwargs)
-        self.declare_parameter('rate_hz', 100.0, describe(
-            "Tick rate, Hz of simulated time; must equal the nodes' rate_hz.", read_only=True,
-            constraints=f'0 < rate_hz <= {MAX_RATE_HZ:g}', float_range=(0.0, MAX_RATE_HZ)))
-        self.declare_parameter('sync_topics', list(DEFAULT_SYNC_TOPICS), describe(
-            'Topics that must each deliver one sample per tick before time advances.',
-            read_only=True, constraints='at least one topic, no duplicates'))
-        self.declare_parameter('duration', 0.0, describe(
-            'Simulated seconds to run, then stop; 0 runs until shut down.', read_only=True,
-            constraints='>= 0'))
-        self.declare_parameter('retry_period', 0.1, describe(
-            'Wall seconds without progress before the current time is re-published.',
-            read_only=True, constraints='> 0, <= stall_timeout'))
-        self.declare_parameter('stall_timeout', 30.0, describe(
-            'Wall seconds without a completed tick before the run is given up (the '
-            'executable then exits with 1).', read_only=True, constraints='0 < it <= 3600'))
-        self.declare_parameter('report_period', 5.0, describe(
-            'Wall seconds between the log lines that say what a waiting run waits for.',
-            read_only=True, constraints='> 0'))
-        self.declare_parameter('results_file', '', describe(
-            "Write the run to this CSV, as run_scenario's results.csv (the controller's "
-            'gains are then sync topics too); a run that fails keeps its rows as FILE.partial; '
-            'empty: none.', read_only=True,
-            constraints='its directory must exist'))
+        SCHEMA.declare(self)
         self._settings()
         self._on_sample = on_sample
         self._tick = 0

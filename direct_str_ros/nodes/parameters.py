@@ -1,57 +1,43 @@
 """
 Parameters of the sampled-data nodes: descriptors, the shell's own settings and their rules.
 
-Every node declares its parameters with a descriptor from :func:`describe` (what ``ros2 param
-describe`` shows) and validates them in one place: the node's ``build_config`` builds the
-core's configuration objects from the proposed values and raises
+Every node declares its parameters from its schema (:mod:`.parameter_schema`: each parameter
+once, with its descriptor, what ``ros2 param describe`` shows) and validates them in one
+place: the node's ``build_config`` builds the core's configuration objects from the proposed
+values and raises
 :class:`~direct_str_ros.core.validation.ParameterError` naming the broken rule. At start the
 node stops with that message; at runtime the change is refused with it as the reason and the
 node keeps its old values (:func:`watch_parameters`).
+
+:func:`describe` (re-exported from :mod:`.parameter_schema`) builds a descriptor by hand, for
+the nodes not yet declared from a schema.
 """
 
 from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Sequence
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.nodes.parameter_schema import describe, load_schema  # noqa: F401
 from direct_str_ros.nodes.realtime import MAX_PRIORITY
-from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 import yaml
 
 
-def describe(description: str, *, read_only: bool = False, constraints: str = '',
-             float_range: Optional[tuple[float, float]] = None,
-             int_range: Optional[tuple[int, int, int]] = None) -> ParameterDescriptor:
-    """
-    Build a :class:`ParameterDescriptor` the ros2 CLI shows with ``ros2 param describe``.
-
-    :param description: what the parameter means, with its unit
-    :param read_only: True if changing it at runtime makes no sense
-    :param constraints: the validation rule, in words
-    :param float_range: inclusive ``(from, to)`` for a double parameter
-    :param int_range: inclusive ``(from, to, step)`` for an integer parameter
-    :return: the descriptor
-    """
-    descriptor = ParameterDescriptor(
-        description=description, read_only=read_only, additional_constraints=constraints)
-    if float_range is not None:
-        descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [
-            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=int_range[2])]
-    return descriptor
-
-
 #: ``input_timeout`` may not exceed this: a longer one would all but switch off the
 #: detection of a dead producer.
 MAX_INPUT_TIMEOUT = 10.0
+
+#: The shell's parameters (``nodes/schema/sampling.yaml``): section ``sampling`` for every
+#: node, ``inputs`` for a node with inputs.
+SAMPLING_SCHEMA = load_schema('sampling', {
+    'MAX_RATE_HZ': MAX_RATE_HZ, 'MAX_PRIORITY': MAX_PRIORITY,
+    'MAX_INPUT_TIMEOUT': MAX_INPUT_TIMEOUT})
 
 
 def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
@@ -61,47 +47,7 @@ def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
     :param node: the node
     :param has_inputs: True if the node subscribes to inputs (then it has ``input_timeout``)
     """
-    node.declare_parameter('rate_hz', 100.0, describe(
-        'Sample rate of the node timer, Hz (node clock: simulated time with '
-        'use_sim_time). Can change at runtime only outside lockstep.',
-        constraints=f'0 < rate_hz <= {MAX_RATE_HZ:g}', float_range=(0.0, MAX_RATE_HZ)))
-    node.declare_parameter('lockstep', False, describe(
-        'Run in lockstep with the lockstep_clock: tick k uses exactly the inputs of tick '
-        'k - 1 and waits for them. Requires use_sim_time:=true.', read_only=True))
-    node.declare_parameter('diagnostics_period', 1.0, describe(
-        'Period of the report on /diagnostics, wall-clock seconds (so that a node whose '
-        'simulated clock stands still still reports).', read_only=True,
-        constraints='> 0'))
-    node.declare_parameter('tick_offset', 0.0, describe(
-        'Phase of the ticks in the period, s: outside lockstep the node ticks at '
-        'k/rate_hz + tick_offset of its clock, so nodes in a chain can be phased (the '
-        'controller just after the plant publishes) to shorten the sensor-to-actuation '
-        'latency.', read_only=True, constraints='0 <= tick_offset < 1/rate_hz; 0 in lockstep'))
-    node.declare_parameter('start_time', 0.0, describe(
-        'The instant the node counts its time from (schedule, reference, simulation), '
-        'seconds of its clock (with the system clock: seconds since the epoch); the node '
-        'does not tick before it. Give nodes started separately the same start_time and '
-        'they count from the same instant. 0: the own start of the node.', read_only=True,
-        constraints='finite, >= 0; 0 in lockstep'))
-    node.declare_parameter('realtime_priority', 0, describe(
-        'SCHED_FIFO priority of every thread of the process (executor and DDS); 0: normal '
-        'scheduling. The node refuses to start where it is not permitted.', read_only=True,
-        constraints=f'0..{MAX_PRIORITY}; needs CAP_SYS_NICE or an rtprio limit',
-        int_range=(0, MAX_PRIORITY, 1)))
-    node.declare_parameter('cpu', -1, describe(
-        'CPU to pin every thread of the process to; -1: any.', read_only=True,
-        constraints='-1, or one of the CPUs the process may use'))
-    node.declare_parameter('lock_memory', False, describe(
-        "Lock the process's memory into RAM (mlockall): no page faults in a tick.",
-        read_only=True, constraints='needs CAP_IPC_LOCK or a memlock limit'))
-    node.declare_parameter('timing_log', '', describe(
-        'File (.npz) the node writes its per-tick wall-clock timings to when it is '
-        'destroyed, for the benchmark; empty: no timings are kept.', read_only=True))
-    if has_inputs:
-        node.declare_parameter('input_timeout', 0.5, describe(
-            'Seconds of node time without a good sample before an input counts as stale '
-            '(what the node then does depends on the node).',
-            constraints=f'2/rate_hz < input_timeout <= {MAX_INPUT_TIMEOUT:g}'))
+    SAMPLING_SCHEMA.declare(node, ('sampling', 'inputs') if has_inputs else ('sampling',))
 
 
 @dataclass(frozen=True)

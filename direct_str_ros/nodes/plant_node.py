@@ -15,17 +15,21 @@ the change is staged, the old schedule stays in force and the node reports WARN;
 agree the new schedule applies (at start they must agree).
 """
 
-from dataclasses import fields
 import sys
 from typing import Any, Optional, Sequence, Union
 
 from direct_str_ros.core.plant import (
-    MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, MAX_ORDER, Plant, PlantConfig,
-    ScheduleLengthError)
+    MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, MAX_MEASUREMENT_DELAY, MAX_ORDER, Plant,
+    PlantConfig, ScheduleLengthError)
 from direct_str_ros.nodes.diagnostics import ERROR, WARN
 from direct_str_ros.nodes.executors import run_node
-from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.sampled_node import SampledNode
+
+#: The plant's parameters (``nodes/schema/plant.yaml``), the defaults those of PlantConfig.
+SCHEMA = load_schema('plant', {
+    'MAX_ORDER': MAX_ORDER, 'MAX_ACTUATOR_FREQUENCY': MAX_ACTUATOR_FREQUENCY,
+    'MAX_ACTUATOR_DAMPING': MAX_ACTUATOR_DAMPING, 'MAX_MEASUREMENT_DELAY': MAX_MEASUREMENT_DELAY})
 
 
 class PlantNode(SampledNode):
@@ -40,66 +44,7 @@ class PlantNode(SampledNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('plant', 'plant simulation', inputs=['control'],
                          outputs=['plant_output'], **kwargs)
-        default = PlantConfig()
-        self.declare_parameter('initial_output', default.initial_output, describe(
-            'Plant output y at start.', read_only=True, constraints='finite'))
-        self.declare_parameter('schedule_times', list(default.schedule_times), describe(
-            "Times (s since start) from which each interval's plant holds.",
-            constraints='first entry 0.0, strictly increasing; one entry per interval of '
-            'schedule_a/b or of the numerators and denominators'))
-        self.declare_parameter('order', default.order, describe(
-            'Plant order n; above 1 the plant is given by schedule_numerators and '
-            'schedule_denominators.', read_only=True,
-            constraints=f'whole number, 1 <= it <= {MAX_ORDER}', int_range=(1, MAX_ORDER, 1)))
-        self.declare_parameter('schedule_a', list(default.schedule_a), describe(
-            'First-order shorthand b/(s - a): the coefficient a in each interval, 1/s '
-            '(hidden from the controller).',
-            constraints='finite, same length as schedule_times; keep the default when the '
-            'numerators/denominators are given'))
-        self.declare_parameter('schedule_b', list(default.schedule_b), describe(
-            'First-order shorthand: the input gain b in each interval (hidden from the '
-            'controller).',
-            constraints='finite and nonzero, same length as schedule_times; keep the default '
-            'when the numerators/denominators are given'))
-        self.declare_parameter('schedule_numerators', list(default.schedule_numerators), describe(
-            'Numerator coefficients c_1..c_n of each interval (highest power of s first), '
-            'one interval after the other; in force when they or the denominators differ '
-            "from the default (the lesson's plant as transfer functions).",
-            constraints='finite, order x len(schedule_times) entries, not all zero in an '
-            'interval'))
-        denominators = list(default.schedule_denominators)
-        self.declare_parameter('schedule_denominators', denominators, describe(
-            'Denominator coefficients d_1..d_n of s^n + d_1 s^(n-1) + ... + d_n in each '
-            'interval, one interval after the other.',
-            constraints='finite, order x len(schedule_times) entries'))
-        self.declare_parameter('actuator_natural_frequency', 0.0, describe(
-            'Unmodelled second-order actuator between u and the plant (unit DC gain), '
-            'natural frequency in rad/s; 0: none.',
-            constraints=f'finite, 0 <= it <= {MAX_ACTUATOR_FREQUENCY:g}'))
-        self.declare_parameter('actuator_damping_ratio', 1.0, describe(
-            "The actuator's damping ratio.",
-            constraints=f'finite, 0 < it <= {MAX_ACTUATOR_DAMPING:g}'))
-        self.declare_parameter('output_disturbance_amplitude', 0.0, describe(
-            'Amplitude of a sinusoidal disturbance added to the published output.',
-            constraints='finite'))
-        self.declare_parameter('output_disturbance_frequency', 0.0, describe(
-            'Its angular frequency, rad/s.', constraints='finite, >= 0'))
-        self.declare_parameter('output_noise_stddev', 0.0, describe(
-            'Standard deviation of Gaussian noise added to the published output (a function '
-            'of noise_seed and the tick: reproducible).', constraints='finite, >= 0'))
-        self.declare_parameter('noise_seed', 0, describe(
-            'Seed of the output noise.', constraints='>= 0'))
-        self.declare_parameter('input_disturbance', 0.0, describe(
-            'A constant added to the control u before the plant.', constraints='finite'))
-        self.declare_parameter('measurement_delay', 0, describe(
-            'Simulated channel: the output published at tick k is the measurement of tick '
-            'k - measurement_delay (the initial output before that); a change at runtime '
-            'keeps the history (a longer delay repeats past measurements, a shorter one '
-            'skips some).',
-            constraints='whole number, 0 <= it <= 100000'))
-        self.declare_parameter('measurement_dropout', 0.0, describe(
-            "Simulated channel: the probability that a tick's measurement is lost, published "
-            'as NaN (seeded by noise_seed, reproducible).', constraints='0 <= it < 1'))
+        SCHEMA.declare(self)
         self._plant: Optional[Plant] = None
         self._time = 0.0
         self._staged: Optional[str] = None
@@ -116,7 +61,7 @@ class PlantNode(SampledNode):
         :raises ParameterError: if a value breaks a rule (at start also for the lengths)
         """
         try:
-            return PlantConfig(**{field.name: values[field.name] for field in fields(PlantConfig)})
+            return config_from(PlantConfig, values)
         except ScheduleLengthError as error:
             if self._plant is None:
                 raise

@@ -6,8 +6,12 @@ from typing import Any, Optional, Sequence
 from direct_str_ros.core.reference_signal import (
     ReferenceSignal, ReferenceSignalConfig, WAVEFORMS)
 from direct_str_ros.nodes.executors import run_node
-from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.sampled_node import SampledNode
+
+#: The generator's parameters (``nodes/schema/reference_generator.yaml``), the defaults
+#: those of ReferenceSignalConfig.
+SCHEMA = load_schema('reference_generator', {'WAVEFORMS': list(WAVEFORMS)})
 
 
 class ReferenceGeneratorNode(SampledNode):
@@ -22,20 +26,7 @@ class ReferenceGeneratorNode(SampledNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', 'reference generation', inputs=[],
                          outputs=['reference'], **kwargs)
-        default = ReferenceSignalConfig()
-        self.declare_parameter('waveform', default.waveform, describe(
-            'Command waveform: sine = offset + amplitude*sin(w*t); square = offset + '
-            'amplitude*sgn(sin(w*t)); step = offset, then offset + amplitude from step_time; '
-            'constant = offset.', constraints=f'one of {list(WAVEFORMS)}'))
-        self.declare_parameter('offset', default.offset, describe(
-            'Offset of the command.', constraints='finite'))
-        self.declare_parameter('amplitude', default.amplitude, describe(
-            'Amplitude of the command (height of the step).', constraints='finite'))
-        self.declare_parameter('angular_frequency', default.angular_frequency, describe(
-            'Angular frequency w of sine and square, rad/s.',
-            constraints='finite, >= 0; > 0 for square'))
-        self.declare_parameter('step_time', default.step_time, describe(
-            'Time of the step, s since start.', constraints='finite'))
+        SCHEMA.declare(self)
         self._signal: Optional[ReferenceSignal] = None
         self.start()
 
@@ -46,10 +37,7 @@ class ReferenceGeneratorNode(SampledNode):
         :param values: every declared parameter's value
         :return: the validated configuration
         """
-        return ReferenceSignalConfig(
-            waveform=values['waveform'], offset=values['offset'],
-            amplitude=values['amplitude'], angular_frequency=values['angular_frequency'],
-            step_time=values['step_time'])
+        return config_from(ReferenceSignalConfig, values)
 
     def apply_config(self, config: ReferenceSignalConfig) -> None:
         """
