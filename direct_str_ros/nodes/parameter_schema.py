@@ -150,6 +150,8 @@ class Schema:
 
     path: str
     sections: tuple[Section, ...]
+    #: the constants the file may name, by name
+    constants: Mapping[str, Any]
 
     def __getitem__(self, name: str) -> ParameterSpec:
         """Return the parameter ``name``; raise KeyError naming the schema if it has none."""
@@ -270,7 +272,7 @@ def load_schema(node: Union[str, Path],
             if missing:
                 raise SchemaError(path, section.name, f'{section.config.__name__} has fields '
                                   f'without a parameter in the schema: {missing}')
-    return Schema(str(path), tuple(sections))
+    return Schema(str(path), tuple(sections), constants)
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -373,16 +375,20 @@ def _text(path: Path, where: str, key: str, text: Any, constants: Mapping[str, A
     if not isinstance(text, str):
         raise SchemaError(path, where, f'{key} must be text, not {text!r}')
     try:
-        for _, field, spec, conversion in string.Formatter().parse(text):
-            if field is None:
-                continue
-            if field not in constants:
-                raise SchemaError(path, where, f'{key} names {{{field}}}, not a constant of '
-                                  f'this schema {sorted(constants)}')
-            if conversion is not None or '{' in (spec or ''):
-                raise SchemaError(path, where, f'{key}: {{{field}}} takes a format spec only')
+        parsed = list(string.Formatter().parse(text))
+    except ValueError as error:  # an unmatched brace
+        raise SchemaError(path, where, f'{key} {text!r}: {error}') from None
+    for _, field, spec, conversion in parsed:
+        if field is None:
+            continue
+        if field not in constants:
+            raise SchemaError(path, where, f'{key} names {{{field}}}, not a constant of this '
+                              f'schema {sorted(constants)}')
+        if conversion is not None or '{' in (spec or ''):
+            raise SchemaError(path, where, f'{key}: {{{field}}} takes a format spec only')
+    try:
         return text.format_map(constants)
-    except ValueError as error:  # an unmatched brace, a format spec the value refuses
+    except ValueError as error:  # a format spec the constant's value refuses
         raise SchemaError(path, where, f'{key} {text!r}: {error}') from None
 
 
@@ -404,7 +410,8 @@ def _field_default_of(path: Path, where: str, name: str, kind: str, config: type
         raise SchemaError(path, where, f'{config.__name__}.{name} has no default')
     hint = typing.get_type_hints(config)[name]
     if not annotation_matches(kind, hint):
-        raise SchemaError(path, where, f'{config.__name__}.{name} is {hint}, not {kind}')
+        raise SchemaError(path, where, f'{config.__name__}.{name} is '
+                          f"{getattr(hint, '__name__', hint)}, not {kind}")
     return default
 
 
@@ -440,7 +447,7 @@ def _scalar(path: Path, where: str, kind: str, element: type, value: Any) -> Any
     if element is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if type(value) is not element:
-        raise SchemaError(path, where, f'the default {value!r} is not a {kind} value')
+        raise SchemaError(path, where, f'the default {value!r} is not of type {kind}')
     return value
 
 
@@ -463,8 +470,8 @@ def _range(path: Path, where: str, kind: str, given: Any,
         if element is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if type(value) is not element or (element is float and not math.isfinite(value)):
-            raise SchemaError(path, where, f'range {key} {given[key]!r} is not a finite '
-                              f'{kind} value')
+            raise SchemaError(path, where, f'range {key} {given[key]!r} is not finite and of '
+                              f'type {kind}')
         bounds.append(value)
     if bounds[0] > bounds[1]:
         raise SchemaError(path, where, f'range from {bounds[0]!r} exceeds to {bounds[1]!r}')
