@@ -4,14 +4,18 @@ The parameter tables of docs/interface.md are the nodes' own declarations, row f
 Each node is built with its defaults and asked what it declares (``ros2 param list`` and
 ``ros2 param describe`` read the same): every declared parameter has exactly one row, every
 row names a declared parameter, and the type, the default and whether it can change at
-runtime are what the node says. So the reference cannot drift from the code.
+runtime are what the node says. The nodes declared from a schema (``nodes/schema/``) are
+also checked against the schema itself: each entry has its row, with its type, default,
+read-only flag and every number of its rule. So the reference cannot drift from the code.
 """
 
 from pathlib import Path
 import re
 
+from direct_str_ros.nodes import lockstep_clock_node, plant_node, reference_generator_node
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
+from direct_str_ros.nodes.parameters import SAMPLING_SCHEMA
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
@@ -33,6 +37,12 @@ TYPES = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 
          ParameterType.PARAMETER_STRING_ARRAY: 'string[]',
          ParameterType.PARAMETER_INTEGER_ARRAY: 'integer[]',
          ParameterType.PARAMETER_BOOL_ARRAY: 'bool[]'}
+#: Each table of a node declared from a schema, and the schema.
+SCHEMAS = {'every node': SAMPLING_SCHEMA, 'plant': plant_node.SCHEMA,
+           'reference_generator': reference_generator_node.SCHEMA,
+           'lockstep_clock': lockstep_clock_node.SCHEMA}
+#: A number in a rule (1e+12 and 1e12 alike).
+NUMBER = re.compile(r'(?<!\w)(?<!\d\.)-?\d+(?:\.\d+)?(?:e[+-]?\d+)?(?!\w|\.\d)')
 
 
 def tables() -> dict[str, dict[str, dict[str, str]]]:
@@ -77,8 +87,8 @@ def test_each_declared_parameter_has_its_row_with_type_default_and_runtime(ros, 
     rows = dict(tables()[name])
     if name in SAMPLED:
         rows.update({parameter: row for parameter, row in tables()['every node'].items()
-                     if name != 'reference_generator'
-                     or not row['meaning'].startswith('nodes with inputs')})
+                     if name != 'reference_generator'  # the node without inputs
+                     or parameter not in SAMPLING_SCHEMA.names(['inputs'])})
     parameters = node.get_parameters_by_prefix('')  # (get_parameter refuses one not set)
     declared = {parameter for parameter in parameters
                 if parameter not in RCLPY_OWN and not parameter.startswith('qos_overrides.')}
@@ -97,3 +107,24 @@ def test_each_declared_parameter_has_its_row_with_type_default_and_runtime(ros, 
                 (name, parameter, row['runtime'])
         else:  # the lockstep clock's table: all fixed at start
             assert descriptor.read_only or parameter == 'use_sim_time', (name, parameter)
+
+
+@pytest.mark.parametrize('table', list(SCHEMAS))
+def test_each_schema_entry_has_its_row_with_type_default_runtime_and_numbers(table):
+    rows = tables()[table]
+    for spec in SCHEMAS[table].parameters():
+        assert spec.name in rows, (table, spec.name, 'not in docs/interface.md')
+        row = rows[spec.name]
+        kind = spec.kind.replace('_array', '[]')
+        assert row['type'] == kind, (table, spec.name)
+        default = None if spec.default is None else \
+            list(spec.default) if spec.kind.endswith('_array') else spec.default
+        assert documented_default(row['default']) == default, (table, spec.name)
+        if 'runtime' in row:
+            assert (row['runtime'] == 'no') == spec.read_only, (table, spec.name)
+        else:
+            assert spec.read_only, (table, spec.name)
+        # a bound of the code (MAX_ORDER, MAX_RATE_HZ, ...) changed: the table says so too
+        documented = {float(number) for number in NUMBER.findall(row['rule'])}
+        assert {float(number) for number in NUMBER.findall(spec.constraints)} <= documented, \
+            (table, spec.name, spec.constraints, row['rule'])
