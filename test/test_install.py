@@ -61,6 +61,21 @@ def test_ament_index_marker_package_xml_and_config_are_installed(install):
     assert (share / PACKAGE / 'config' / 'lesson_study.yaml').is_file()
 
 
+def test_installed_nodes_read_their_parameter_schemas_from_the_installed_package(install):
+    found = subprocess.run(sourced(install, (
+        f'{sys.executable} -c "from direct_str_ros.nodes import lockstep_clock_node, '
+        'parameters, plant_node, reference_generator_node as g; '
+        "print(*(m.SCHEMA.path for m in (lockstep_clock_node, plant_node, g)), "
+        'parameters.SAMPLING_SCHEMA.path)"')), capture_output=True, text=True, timeout=60,
+        cwd=install)  # not the source tree: the installed package
+    assert found.returncode == 0, found.stderr
+    paths = [Path(path) for path in found.stdout.split()]
+    assert [path.name for path in paths] == [
+        'lockstep_clock.yaml', 'plant.yaml', 'reference_generator.yaml', 'sampling.yaml']
+    for path in paths:
+        assert path.is_file() and install in path.parents, path
+
+
 def test_ament_index_finds_the_package_prefix(install):
     found = subprocess.run(sourced(install, (
         f'{sys.executable} -c "from ament_index_python.packages import get_package_prefix; '
