@@ -65,7 +65,7 @@ def test_installed_nodes_read_their_parameter_schemas_from_the_installed_package
     found = subprocess.run(sourced(install, (
         f'{sys.executable} -c "from direct_str_ros.nodes import lockstep_clock_node, '
         'parameters, plant_node, reference_generator_node as g; '
-        "print(*(m.SCHEMA.path for m in (lockstep_clock_node, plant_node, g)), "
+        'print(*(m.SCHEMA.path for m in (lockstep_clock_node, plant_node, g)), '
         'parameters.SAMPLING_SCHEMA.path)"')), capture_output=True, text=True, timeout=60,
         cwd=install)  # not the source tree: the installed package
     assert found.returncode == 0, found.stderr
