@@ -254,6 +254,12 @@ BROKEN = [
     ('float bound of an integer', 'c:\n  parameters:\n    x: {type: integer, default: 1, '
      'description: D., range: {from: 0.5, to: 2, step: 1}}\n', 'c.x',
      'range from 0.5 is not finite and of type integer'),
+    ('integer beyond int64', 'c:\n  parameters:\n    x: {type: integer, default: 1, '
+     'description: D., range: {from: 0, to: 9223372036854775808, step: 1}}\n', 'c.x',
+     'range to 9223372036854775808 is not finite and of type integer'),
+    ('integer default beyond int64', 'c:\n  parameters:\n    x: {type: integer, '
+     'default: -9223372036854775809, description: D.}\n', 'c.x',
+     'the default -9223372036854775809 is not of type integer'),
     ('integer range without step', 'c:\n  parameters:\n    x: {type: integer, default: 1, '
      'description: D., range: {from: 0, to: 2}}\n', 'c.x', "must give exactly ['from', 'to'"),
     ('infinite bound', 'c:\n  parameters:\n    x: {type: double, default: 1.0, '

@@ -60,6 +60,8 @@ SECTION_KEYS = frozenset({'config', 'parameters'})
 ENTRY_KEYS = frozenset({'type', 'description', 'read_only', 'constraints', 'range', 'default'})
 #: The keys of a range, by type (a range exists for these two types only).
 RANGE_KEYS = {'double': ('from', 'to'), 'integer': ('from', 'to', 'step')}
+#: The values a ROS 2 integer parameter can take (int64).
+INT64 = (-2 ** 63, 2 ** 63 - 1)
 #: Where configuration dataclasses live: a schema names nothing else.
 CONFIG_PACKAGE = 'direct_str_ros.core.'
 #: The package directory of the schema files.
@@ -446,7 +448,7 @@ def _typed(path: Path, where: str, kind: str, value: Any) -> Any:
 def _scalar(path: Path, where: str, kind: str, element: type, value: Any) -> Any:
     if element is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
-    if type(value) is not element:
+    if type(value) is not element or (element is int and not INT64[0] <= value <= INT64[1]):
         raise SchemaError(path, where, f'the default {value!r} is not of type {kind}')
     return value
 
@@ -469,7 +471,8 @@ def _range(path: Path, where: str, kind: str, given: Any,
             value = constants[value]
         if element is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
-        if type(value) is not element or (element is float and not math.isfinite(value)):
+        if type(value) is not element or not (
+                math.isfinite(value) if element is float else INT64[0] <= value <= INT64[1]):
             raise SchemaError(path, where, f'range {key} {given[key]!r} is not finite and of '
                               f'type {kind}')
         bounds.append(value)
