@@ -7,12 +7,11 @@ function per schedule interval (``schedule_numerators``, ``schedule_denominators
 coefficients stay inside this node: nothing it publishes carries them.
 
 Like a drive with a command watchdog, the plant applies ``u = 0`` while its control is stale
-(no sample for ``input_timeout``) and reports ERROR. The schedule's three arrays can be
-arrays (``schedule_times`` with ``schedule_a``/``schedule_b``, or with the numerators and
-denominators) can be
-changed one at a time (``ros2 param set``, ``ros2 param load``): while their lengths differ
-the change is staged, the old schedule stays in force and the node reports WARN; once they
-agree the new schedule applies (at start they must agree).
+(no sample for ``input_timeout``) and reports ERROR. The schedule's arrays
+(``schedule_times`` with ``schedule_a``/``schedule_b``, or with the numerators and
+denominators) can be changed one at a time (``ros2 param set``, ``ros2 param load``): while
+their lengths differ the change is staged, the old schedule stays in force and the node
+reports WARN; once they agree the new schedule applies (at start they must agree).
 """
 
 import sys
