@@ -25,12 +25,14 @@ written (a full disk) stops the run, is removed, and makes the executable exit w
 from collections import deque
 import sys
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
+from direct_str_ros.core.control_law import LAWS
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
+from direct_str_ros.nodes.estimate_message import estimate_names
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.parameter_schema import load_schema
 from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
@@ -62,7 +64,8 @@ WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
 MAX_STALL_TIMEOUT = 3600.0
 #: The clock's parameters (``nodes/schema/lockstep_clock.yaml``).
 SCHEMA = load_schema('lockstep_clock', {
-    'MAX_RATE_HZ': MAX_RATE_HZ, 'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT})
+    'MAX_RATE_HZ': MAX_RATE_HZ, 'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT,
+    'LAWS': ', '.join(LAWS)})
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick (the
 #: default of ``sync_topics``).
 DEFAULT_SYNC_TOPICS = SCHEMA['sync_topics'].default
@@ -139,17 +142,28 @@ class LockstepClock(Node):
         if get('use_sim_time').value:
             raise ParameterError(
                 'use_sim_time', True, 'must be false: the lockstep clock defines simulated time')
-        self._results = None
-        path = get('results_file').value
+        law = get('results_law').value
+        if law not in LAWS:
+            raise ParameterError('results_law', law, f'must be one of {list(LAWS)}')
+        self._results = self._rows = None
+        self._results_path = path = get('results_file').value
+        #: a self-tuner's samples that came before its first estimate (which names columns)
+        self._early: Optional[list[tuple[str, int, Any]]] = None
         if path:
-            from direct_str_ros.offline.results_file import ResultsStream, ROW_TOPICS, RowAssembler
+            from direct_str_ros.offline.results_file import (
+                law_row_topics, PARAMETERS_TOPIC, ResultsStream)
             try:
+                # (opened now: a file that cannot be written is refused before the run)
                 self._results = ResultsStream(path, rms_from=0.0)
             except OSError as error:
                 raise ParameterError('results_file', path, f'cannot be written: '
                                      f'{error.strerror}') from None
-            self._rows = RowAssembler(self._period_ns, self._results.add)
-            topics += [topic for topic in ROW_TOPICS if topic not in topics]
+            row = law_row_topics(law)
+            if PARAMETERS_TOPIC in row:
+                self._early = []  # the columns follow the estimate's layout
+            else:
+                self._start_rows(self._results.columns)
+            topics += [topic for topic in row if topic not in topics]
         self._counts = dict.fromkeys(topics, 0)
 
     @property
@@ -261,6 +275,9 @@ class LockstepClock(Node):
         results, self._results = self._results, None
         if results is None:
             return
+        if self._early is not None:  # no estimate came, so no row: nothing to keep
+            results.discard()
+            return
         try:
             if self.finished:
                 results.finish()
@@ -289,13 +306,40 @@ class LockstepClock(Node):
                 self._on_sample(topic, index, data)
             if self._results is not None:
                 try:
-                    self._rows.offer(topic, index, data)
+                    self._offer(topic, index, data, message)
                 except OSError as error:  # a full disk: the file is already removed
                     self._results = None
                     self._write_failed(error)
                     return
             self._advance()
         return receive
+
+    def _start_rows(self, columns: Sequence[str]) -> None:
+        from direct_str_ros.offline.results_file import RowAssembler
+        self._rows = RowAssembler(self._period_ns, self._results.add, columns)
+
+    def _offer(self, topic: str, index: int, data: Any, message: Any) -> None:
+        """Give a sample to the rows; a self-tuner's wait for its estimate's names."""
+        if self._rows is None:
+            self._early.append((topic, index, data))
+            if not isinstance(message, Float64MultiArray):
+                return
+            from direct_str_ros.offline.results_file import ResultsStream
+            from direct_str_ros.offline.sampled_loop import BASE_COLUMNS
+            try:
+                names = estimate_names(message)
+            except ValueError as error:
+                self._fail(f'lockstep run stopped at t = {self.time:g} s: {topic}: {error}')
+                return
+            self._results.discard()  # reopened with the columns the estimate names
+            self._results = ResultsStream(self._results_path, rms_from=0.0,
+                                          columns=(*BASE_COLUMNS, *names))
+            self._start_rows(self._results.columns)
+            early, self._early = self._early, None
+            for sample in early:
+                self._rows.offer(*sample)
+            return
+        self._rows.offer(topic, index, data)
 
     def _write_failed(self, error: OSError) -> None:
         self.write_error = error

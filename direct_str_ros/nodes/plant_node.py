@@ -113,10 +113,10 @@ class PlantNode(SampledNode):
         :return: faults and key-values
         """
         causes = {}
-        if self.inputs[0].value is None:
+        if self.input_topic('control').value is None:
             causes['waiting'] = (WARN, 'no control received yet: input held at u = 0')
         elif self._watchdog:
-            age = self.input_ages()[0]
+            (age,) = self.input_ages()  # (the one input, control)
             causes['stale'] = (ERROR, f'control stale ({age:.3f} s old, input_timeout '
                                f'{self.input_timeout:g} s): applying u = 0')
         if self._staged is not None:

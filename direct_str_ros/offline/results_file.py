@@ -41,6 +41,18 @@ STR_ROW_TOPICS = {topic: column for topic, column in ROW_TOPICS.items()
                   if not topic.startswith('controller/')}
 
 
+def law_row_topics(law: str) -> list[str]:
+    """
+    Return the topics whose samples make a row of a run of a control law.
+
+    :param law: ``'mrac'`` (the gains on two topics) or ``'direct_str'`` (the estimate array)
+    :return: the topics; :data:`PARAMETERS_TOPIC` carries an array
+    """
+    if law == 'mrac':
+        return list(ROW_TOPICS)
+    return [*STR_ROW_TOPICS, PARAMETERS_TOPIC]
+
+
 def row_topics(columns: Sequence[str]) -> list[str]:
     """
     Return the topics whose samples make a row of ``columns``.
@@ -48,9 +60,7 @@ def row_topics(columns: Sequence[str]) -> list[str]:
     :param columns: the run's columns (the lesson's law's, or a self-tuner's)
     :return: the topics; :data:`PARAMETERS_TOPIC` carries an array
     """
-    if 'gain_y' in columns:
-        return list(ROW_TOPICS)
-    return [*STR_ROW_TOPICS, PARAMETERS_TOPIC]
+    return law_row_topics('mrac' if 'gain_y' in columns else 'direct_str')
 
 
 def law_columns(columns: Sequence[str]) -> tuple[str, ...]:

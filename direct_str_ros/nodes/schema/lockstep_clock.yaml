@@ -51,3 +51,12 @@ lockstep_clock:
         none.
       read_only: true
       constraints: its directory must exist
+    results_law:
+      type: string
+      default: mrac
+      description: >-
+        The controller's law, for results_file's columns: mrac (the gains, from
+        controller/gain_y and gain_r) or direct_str (the estimate and t0 from the array on
+        controller/parameters, named as its layout names them).
+      read_only: true
+      constraints: one of {LAWS}
