@@ -125,7 +125,7 @@ def test_first_order_transfer_function_form_is_bit_identical_to_a_m_b_m():
     for k, (value, h) in enumerate(zip(commands(500, seed=3), [0.01, 0.0173, 0.002] * 200)):
         y_m = zoh_step(-3.0, 2.0, y_m, value, h)  # the first-order model as it always was
         a_m, b_m = transfer.first_order()
-        assert model_step(a_m, b_m, table, state, value, h) == y_m, k
+        assert model_step(a_m, b_m, table, np.zeros(0), state, value, h) == y_m, k
         assert first.advance(value, h) == y_m, k
         assert second.advance(value, h) == y_m, k
 

@@ -13,8 +13,26 @@ model is given once). Every pole must lie in the open left half plane.
 A first-order model is advanced by the closed-form exact step
 (:func:`~direct_str_ros.core.discretization.zoh_step`), a higher order by the exact
 zero-order-hold steps of its observer canonical form (:mod:`~direct_str_ros.core.exact_steps`),
-whose first state is the output: ``y_m = x_1``. :func:`model_step` does both; it is a plain
-function, so the node and the offline loop (compiled with numba or not) share it. No rclpy.
+whose first state is the output: ``y_m = x_1``.
+
+The discrete form is the direct self-tuner's desired response ``y_m = A_m(1) q^-d0 / A_m*
+r`` (static gain 1), given by ``discrete_denominator = [a_m1, ..., a_mn]``, the monic
+``A_m = q^n + a_m1 q^(n-1) + ... + a_mn`` (every root strictly inside the unit circle), and
+``discrete_delay = d0``. In the command's time, ``r(k)`` being the sample the reference
+generator publishes at tick ``k``::
+
+    y_m(k) = A_m(1) r(k - d0) - a_m1 y_m(k - 1) - ... - a_mn y_m(k - n)
+
+The model runs one step per tick, so it is meant for the node's own sample period (the
+self-tuner's). The reference edge carries one sample of delay (docs/timing.md): the sample
+the model takes at tick ``k`` is ``r(k - 1)``, so it delays that sample by ``d0 - 1`` more
+ticks itself (:func:`discrete_model_step`). Then ``y_m`` is the response the self-tuner
+with ``str_delay = d0`` aims at, with either trigger of the controller: its control of tick
+``k`` acts on the plant output of tick ``k + 1``, and a timer's sample of delay is one of the
+``d0`` the self-tuner is designed for.
+
+:func:`model_step` steps every form; it is a plain function, so the node and the offline loop
+(compiled with numba or not) share it. No rclpy.
 """
 
 from dataclasses import dataclass
@@ -39,6 +57,8 @@ DEFAULT_DENOMINATOR = (1.5,)
 #: The highest order accepted: the stability check takes the roots of the denominator,
 #: which grow ill-conditioned with the degree, and no reference model needs more.
 MAX_ORDER = 20
+#: The longest delay of the discrete form, as the self-tuner's ``str_delay``.
+MAX_DELAY = 10
 
 
 @dataclass(frozen=True)
@@ -47,7 +67,9 @@ class ReferenceModelConfig:
     Configuration of the reference model; field names are its node's parameter names.
 
     Either ``a_m`` and ``b_m`` (first order) or ``order``, ``numerator`` and ``denominator``
-    (any order) give the model; :meth:`transfer_function` returns it whichever form was used.
+    (any order) give the continuous model; :meth:`transfer_function` returns it whichever form
+    was used. ``discrete_denominator`` and ``discrete_delay`` give the discrete one instead
+    (:attr:`discrete`; empty: the continuous model is in force).
     """
 
     a_m: float = DEFAULT_A_M
@@ -56,6 +78,8 @@ class ReferenceModelConfig:
     order: int = 1
     numerator: Sequence[float] = DEFAULT_NUMERATOR
     denominator: Sequence[float] = DEFAULT_DENOMINATOR
+    discrete_denominator: Sequence[float] = ()
+    discrete_delay: int = 1
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
@@ -77,6 +101,9 @@ class ReferenceModelConfig:
         object.__setattr__(self, 'b_m', b_m)
         object.__setattr__(
             self, 'initial_output', require_finite('initial_output', self.initial_output))
+        self._check_discrete()
+        if self.discrete:
+            return
         if self.transfer_function_given:
             self._check_transfer_function()
             return
@@ -91,6 +118,59 @@ class ReferenceModelConfig:
         if b_m == 0.0:
             raise ParameterError('b_m', self.b_m, 'must be nonzero: the command would have '
                                  'no effect on the model')
+
+    def _check_discrete(self) -> None:
+        delay = self.discrete_delay
+        if isinstance(delay, bool) or not isinstance(delay, numbers.Integral) or \
+                not 1 <= delay <= MAX_DELAY:
+            raise ParameterError('discrete_delay', delay,
+                                 f'must be a whole number, 1 <= discrete_delay <= {MAX_DELAY}')
+        object.__setattr__(self, 'discrete_delay', int(delay))
+        coefficients = require_finite_sequence(
+            'discrete_denominator', _sequence('discrete_denominator', self.discrete_denominator))
+        object.__setattr__(self, 'discrete_denominator', coefficients)
+        if not coefficients:
+            if delay != 1:
+                raise ParameterError(
+                    'discrete_delay', delay, 'must keep its default 1 while '
+                    'discrete_denominator is not given (the continuous model has no delay)')
+            return
+        if len(coefficients) > MAX_ORDER:
+            raise ParameterError('discrete_denominator', list(coefficients),
+                                 f'must have 1 to {MAX_ORDER} coefficients [a_m1, ..., a_mn]')
+        roots = np.roots(np.concatenate([[1.0], coefficients]))
+        if np.any(np.abs(roots) >= 1.0):
+            shown = ', '.join(f'{root:.6g}' for root in np.round(roots, 6))
+            raise ParameterError(
+                'discrete_denominator', list(coefficients), 'must be stable: every root of '
+                'q^n + a_m1 q^(n-1) + ... + a_mn strictly inside the unit circle (roots '
+                f'{shown}, magnitudes {", ".join(f"{m:.6g}" for m in np.abs(roots))})')
+        for name, default in (('a_m', DEFAULT_A_M), ('b_m', DEFAULT_B_M), ('order', 1),
+                              ('numerator', DEFAULT_NUMERATOR),
+                              ('denominator', DEFAULT_DENOMINATOR)):
+            value = getattr(self, name)
+            if (tuple(value) if isinstance(value, tuple) else value) != default:
+                shown = list(value) if isinstance(value, tuple) else value
+                raise ParameterError(
+                    name, shown, f'must keep its default {_shown(default)} when '
+                    'discrete_denominator is given: the discrete model is then in force and '
+                    'the continuous one is not used; give the model one way')
+
+    @property
+    def discrete(self) -> bool:
+        """Return whether the discrete form (``discrete_denominator``) gives the model."""
+        return len(self.discrete_denominator) > 0
+
+    def state_size(self) -> int:
+        """
+        Return the length of the model's state.
+
+        :return: ``order`` for the continuous model; ``n + d0 - 1`` for the discrete one
+            (its last ``n`` outputs and the ``d0 - 1`` samples it still delays)
+        """
+        if self.discrete:
+            return len(self.discrete_denominator) + self.discrete_delay - 1
+        return self.order
 
     def _check_transfer_function(self) -> None:
         for name, value, default in (('a_m', self.a_m, DEFAULT_A_M),
@@ -138,8 +218,11 @@ class ReferenceModelConfig:
         Return ``(a_m, b_m)`` in force of a first-order model, whichever form gave it.
 
         :return: ``(a_m, b_m)``, or ``(-denominator[0], numerator[0])``
-        :raises ValueError: if the order is above 1
+        :raises ValueError: if the order is above 1, or the discrete model is in force
         """
+        if self.discrete:
+            raise ValueError('the discrete reference model has no continuous first-order '
+                             'coefficients (a_m, b_m)')
         if self.order != 1:
             raise ValueError(f'a reference model of order {self.order} has no first-order '
                              'coefficients (a_m, b_m)')
@@ -148,31 +231,86 @@ class ReferenceModelConfig:
         return self.a_m, self.b_m
 
 
+def _shown(default: object) -> str:
+    return str(list(default)) if isinstance(default, tuple) else f'{default:g}'
+
+
 def _sequence(name: str, values: Sequence[float]) -> Sequence[float]:
     if isinstance(values, (str, bytes)) or not hasattr(values, '__iter__'):
         raise ParameterError(name, values, 'must be an array of numbers')
     return values
 
 
-def model_step(a_m: float, b_m: float, table: np.ndarray, state: np.ndarray, r: float,
-               h: float) -> float:
+def discrete_coefficients(config: ReferenceModelConfig) -> np.ndarray:
     """
-    Advance the model's state in place by ``h`` seconds with the command ``r`` held.
+    Return the discrete model's coefficients as :func:`model_step` takes them.
 
-    An empty table (:func:`~direct_str_ros.core.exact_steps.empty_table` with ``m = 0``) means
-    a first-order model: ``state[0]`` is advanced by ``zoh_step(a_m, b_m, ...)``. Otherwise
-    the table's step of ``h`` (interval 0) advances the observer-form state and ``a_m``,
-    ``b_m`` are not read. A plain function (the offline loop compiles it with numba).
+    :param config: the model
+    :return: ``[A_m(1), a_m1, ..., a_mn]``; empty for the continuous model
+    """
+    if not config.discrete:
+        return np.zeros(0)
+    coefficients = np.asarray(config.discrete_denominator, dtype=float)
+    return np.concatenate([[1.0 + float(np.sum(coefficients))], coefficients])
+
+
+def discrete_model_step(coefficients: np.ndarray, state: np.ndarray, r: float) -> float:
+    """
+    Run one tick of the discrete model; update its state in place.
+
+    ``y_m(k) = A_m(1) w(k - d0 + 1) - a_m1 y_m(k - 1) - ... - a_mn y_m(k - n)`` for the sample
+    ``w(k)`` taken at tick ``k`` (the command of tick ``k - 1``: with the reference edge's
+    sample of delay, ``A_m(1) q^-d0 / A_m*`` of the command). A plain function (the offline
+    loop compiles it with numba).
+
+    :param coefficients: ``[A_m(1), a_m1, ..., a_mn]`` (:func:`discrete_coefficients`)
+    :param state: ``[y_m(k-1), ..., y_m(k-n), w(k-1), ..., w(k-d0+1)]`` (updated in place:
+        the same for ``k + 1``)
+    :param r: the sample ``w(k)``
+    :return: ``y_m(k)``, also ``state[0]`` afterwards
+    """
+    n = coefficients.shape[0] - 1
+    lag = state.shape[0] - n  # d0 - 1: the samples still delayed
+    delayed = r
+    if lag > 0:
+        delayed = state[n + lag - 1]
+        for i in range(n + lag - 1, n, -1):
+            state[i] = state[i - 1]
+        state[n] = r
+    y_m = coefficients[0] * delayed
+    for i in range(n):
+        y_m -= coefficients[1 + i] * state[i]
+    for i in range(n - 1, 0, -1):
+        state[i] = state[i - 1]
+    state[0] = y_m
+    return y_m
+
+
+def model_step(a_m: float, b_m: float, table: np.ndarray, discrete: np.ndarray,
+               state: np.ndarray, r: float, h: float) -> float:
+    """
+    Advance the model's state in place by one tick: ``h`` seconds with the command ``r`` held.
+
+    A non-empty ``discrete`` means the discrete model: one step of
+    :func:`discrete_model_step`, whatever ``h``. Otherwise an empty table
+    (:func:`~direct_str_ros.core.exact_steps.empty_table` with ``m = 0``) means a first-order
+    model: ``state[0]`` is advanced by ``zoh_step(a_m, b_m, ...)``; and a table's step of
+    ``h`` (interval 0) advances the observer-form state of a higher order (``a_m``, ``b_m``
+    then not read). A plain function (the offline loop compiles it with numba).
 
     :param a_m: the first-order model's pole
     :param b_m: the first-order model's input gain
     :param table: the model's exact steps (:func:`model_steps`), or an empty table
+    :param discrete: the discrete model's coefficients (:func:`discrete_coefficients`), empty
+        for the continuous model
     :param state: the model's state (:func:`initial_state`), updated in place
     :param r: the command, held over the step
     :param h: the step length, seconds, >= 0
     :return: the model output ``y_m = state[0]`` at the end of the step (NaN if the table
         lacks the step of ``h``)
     """
+    if discrete.shape[0] > 0:
+        return discrete_model_step(discrete, state, r)
     if int(table[0, 1]) == 0:
         state[0] = zoh_step(a_m, b_m, state[0], r, h)
         return state[0]
@@ -187,9 +325,9 @@ def model_steps(config: ReferenceModelConfig,
     :param config: the model
     :param keep: the most steps the table keeps (None: all)
     :return: the steps of its observer canonical form (one schedule interval), None for
-        order 1 (:func:`model_step` then takes an empty table)
+        order 1 and for the discrete model (:func:`model_step` then takes an empty table)
     """
-    if config.order == 1:
+    if config.order == 1 or config.discrete:
         return None
     a, b, _ = realization(config.transfer_function())
     return ExactSteps([(a, b)], keep)
@@ -199,10 +337,13 @@ def initial_state(config: ReferenceModelConfig) -> np.ndarray:
     """
     Return the model's state at start: ``initial_output`` in ``x_1 = y_m``, zeros after it.
 
+    For the discrete model ``y_m(0) = initial_output``, the earlier outputs and the delayed
+    commands zero.
+
     :param config: the model
-    :return: an array of ``order`` values
+    :return: an array of :meth:`~ReferenceModelConfig.state_size` values
     """
-    state = np.zeros(config.order)
+    state = np.zeros(config.state_size())
     state[0] = config.initial_output
     return state
 
@@ -225,7 +366,9 @@ class ReferenceModel:
     def _configure(self, config: ReferenceModelConfig) -> None:
         self._config = config
         self._steps = model_steps(config, KEPT_STEPS)
-        self._coefficients = config.first_order() if config.order == 1 else (0.0, 0.0)
+        self._discrete = discrete_coefficients(config)
+        self._coefficients = config.first_order() if config.order == 1 and \
+            not config.discrete else (0.0, 0.0)
 
     @property
     def config(self) -> ReferenceModelConfig:
@@ -242,18 +385,43 @@ class ReferenceModel:
         """Return a copy of the observer-form state vector, ``y_m`` first."""
         return self._state.copy()
 
+    def check_change(self, config: ReferenceModelConfig) -> None:
+        """
+        Raise :class:`ParameterError` if ``config`` cannot replace the one in force at runtime.
+
+        The state's layout is fixed at start: the form (continuous or discrete) and, of the
+        discrete model, its order (the length of ``discrete_denominator``) and delay.
+
+        :param config: the proposed configuration
+        :raises ParameterError: naming the parameter and the rule
+        """
+        old = self._config
+        if config.discrete != old.discrete or \
+                len(config.discrete_denominator) != len(old.discrete_denominator):
+            raise ParameterError(
+                'discrete_denominator', list(config.discrete_denominator),
+                f'must keep its length {len(old.discrete_denominator)} at runtime (fixed at '
+                "start with the model's state; 0: the continuous model); only its "
+                'coefficients may change')
+        if config.discrete_delay != old.discrete_delay:
+            raise ParameterError('discrete_delay', config.discrete_delay,
+                                 f'is fixed at start ({old.discrete_delay})')
+
     def reconfigure(self, config: ReferenceModelConfig) -> None:
         """
         Use new coefficients from now on; the current state is kept.
 
-        The observer form's first state is the output, so ``y_m`` goes on continuously.
+        The observer form's first state is the output, so ``y_m`` goes on continuously; the
+        discrete model keeps its past outputs and delayed commands.
 
         :param config: the new configuration (its ``initial_output`` applies at the next reset)
-        :raises ValueError: if its order differs (the order is fixed at start)
+        :raises ValueError: if its order differs (the order is fixed at start), or
+            :meth:`check_change` refuses it
         """
         if config.order != self._config.order:
             raise ValueError(f'the order cannot change at runtime ({self._config.order} '
                              f'to {config.order})')
+        self.check_change(config)
         self._configure(config)
 
     def reset(self) -> None:
@@ -264,10 +432,12 @@ class ReferenceModel:
         """
         Hold the command ``r`` for ``h`` seconds and return the new model output.
 
+        The discrete model runs one step whatever ``h`` (one step per tick).
+
         :param r: the reference command, held over the step
         :param h: the step length in seconds, >= 0
         :return: the model output at the end of the step
-        :raises ValueError: if ``h < 0``
+        :raises ValueError: if ``h < 0`` (a continuous model above first order)
         """
         steps = self._steps
         if steps is None:
@@ -279,4 +449,4 @@ class ReferenceModel:
                 steps.add(0, h)
             table = steps.table
         a_m, b_m = self._coefficients
-        return float(model_step(a_m, b_m, table, self._state, r, h))
+        return float(model_step(a_m, b_m, table, self._discrete, self._state, r, h))

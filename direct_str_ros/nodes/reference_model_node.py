@@ -10,17 +10,23 @@ form is in force as soon as ``numerator`` or ``denominator`` differs from its de
 ``a_m`` and ``b_m`` must then keep theirs. A change that makes the model unstable (a pole
 not in the open left half plane) is refused with the poles as the reason; an accepted change
 keeps the model's state, so ``y_m`` goes on continuously.
+
+``discrete_denominator`` (not set by default) gives the discrete model instead, the direct
+self-tuner's desired response ``y_m(k) = A_m(1) r(k - d0) - a_m1 y_m(k - 1) - ... - a_mn
+y_m(k - n)`` with ``d0 = discrete_delay``, one step per tick
+(:mod:`~direct_str_ros.core.reference_model`).
 """
 
 import sys
 from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.reference_model import (
-    MAX_ORDER, ReferenceModel, ReferenceModelConfig)
+    MAX_DELAY, MAX_ORDER, ReferenceModel, ReferenceModelConfig)
 from direct_str_ros.nodes.diagnostics import WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.sampled_node import SampledNode
+from rclpy.parameter import Parameter
 
 
 class ReferenceModelNode(SampledNode):
@@ -57,6 +63,24 @@ class ReferenceModelNode(SampledNode):
             'd_n without its leading 1.',
             constraints='order finite coefficients; stable: every pole in the open left half '
             'plane'))
+        # not set by default: ROS 2 has no empty double array, and the continuous model is
+        # the default
+        self.declare_parameter('discrete_denominator', Parameter.Type.DOUBLE_ARRAY, describe(
+            "The discrete model instead of the continuous one: the direct self-tuner's "
+            'desired response y_m = A_m(1) q^-d0 / A_m* r (static gain 1), A_m = q^n + '
+            'a_m1 q^(n-1) + ... + a_mn given as [a_m1, ..., a_mn]: y_m(k) = A_m(1) r(k - d0) - '
+            'a_m1 y_m(k-1) - ... - a_mn y_m(k-n), r(k) the command of tick k (the reference '
+            "topic carries one tick of that delay). One step per tick: meant for the node's "
+            "own sample period, the self-tuner's (model_denominator_q of the controller at "
+            'its rate_hz). Not set: the continuous model is in force.',
+            constraints=f'1..{MAX_ORDER} finite coefficients; stable: every root strictly '
+            'inside the unit circle (checked at start and at every change); a_m, b_m, order, '
+            'numerator, denominator at their defaults; its length fixed at start'))
+        self.declare_parameter('discrete_delay', default.discrete_delay, describe(
+            'd0 of the discrete model, ticks from a command to the first response to it: the '
+            "controller's str_delay, with either trigger.", read_only=True,
+            constraints=f'whole number, 1 <= discrete_delay <= {MAX_DELAY}; 1 unless '
+            'discrete_denominator is set', int_range=(1, MAX_DELAY, 1)))
         self.declare_parameter('initial_output', default.initial_output, describe(
             'Model output y_m at start.', read_only=True, constraints='finite'))
         self._model: Optional[ReferenceModel] = None
@@ -68,9 +92,14 @@ class ReferenceModelNode(SampledNode):
 
         :param values: every declared parameter's value
         :return: the validated configuration
+        :raises ParameterError: if a value breaks a rule, or changes what is fixed at start
         """
-        return ReferenceModelConfig(**{name: values[name] for name in (
-            'a_m', 'b_m', 'initial_output', 'order', 'numerator', 'denominator')})
+        config = ReferenceModelConfig(**{name: values[name] for name in (
+            'a_m', 'b_m', 'initial_output', 'order', 'numerator', 'denominator',
+            'discrete_delay')}, discrete_denominator=values['discrete_denominator'] or ())
+        if self._model is not None:
+            self._model.check_change(config)
+        return config
 
     def apply_config(self, config: ReferenceModelConfig) -> None:
         """

@@ -42,7 +42,8 @@ except ImportError:  # pragma: no cover - depends on the installation
 #: The core's plain functions the tick loop calls that take arrays: inlined into the loop.
 _INLINED = (
     plant.plant_step, plant.advance_output, exact_steps.advance_state, exact_steps.step_state,
-    reference_model.model_step, measurement_channel.channel_step,
+    reference_model.model_step, reference_model.discrete_model_step,
+    measurement_channel.channel_step,
     self_tuning_controller.str_update, direct_str.str_step,
     direct_str.str_applied, direct_str.rls_update, direct_str.rst_control,
     direct_str.regressor, direct_str._shift_in, direct_str._filtered,
@@ -128,12 +129,13 @@ def _inline(function) -> None:
 
 def _views_of(out, step_ns, reference, plant_times, plant_a, plant_b, plant_state,
               plant_extra, noise, delayed, dropped, model_a, model_b, model_state, model_steps,
-              law, limits, excitation, state, ring, window, memo, steps, choice, tuner,
-              tuner_state, tuner_last):
+              model_discrete, law, limits, excitation, state, ring, window, memo, steps, choice,
+              tuner, tuner_state, tuner_last):
     """Call the compiled ``run_ticks`` on views of its arrays without reference counts."""
     _loop(_view(out), step_ns, reference, _view(plant_times), _view(plant_a), _view(plant_b),
           _view(plant_state), plant_extra, _view(noise), _view(delayed), _view(dropped),
-          model_a, model_b, _view(model_state), _view(model_steps), law, limits, excitation,
+          model_a, model_b, _view(model_state), _view(model_steps), _view(model_discrete),
+          law, limits, excitation,
           _view(state), _view(ring),
           _view(window), _view(memo), _view(steps), choice, tuner, tuner_state,
           _view(tuner_last))

@@ -31,7 +31,8 @@ from direct_str_ros.core.plant import (
     dropout_draw, initial_state, measure, measurement_noise, plant_memo, plant_schedule,
     plant_step, plant_steps, PlantConfig)
 from direct_str_ros.core.reference_model import (
-    initial_state as model_initial_state, model_step, model_steps, ReferenceModelConfig)
+    discrete_coefficients, initial_state as model_initial_state, model_step, model_steps,
+    ReferenceModelConfig)
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
 from direct_str_ros.core.self_tuning_controller import str_update
@@ -129,7 +130,7 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
               plant_state: np.ndarray, plant_extra: tuple[float, float, float, float, float],
               noise: np.ndarray, delayed: np.ndarray, dropped: np.ndarray,
               model_a: float, model_b: float, model_state: np.ndarray,
-              model_steps: np.ndarray,
+              model_steps: np.ndarray, model_discrete: np.ndarray,
               law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
               state: np.ndarray, ring: np.ndarray, window: np.ndarray,
               memo: np.ndarray, steps: np.ndarray, choice: tuple[int, int],
@@ -160,6 +161,8 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
     :param model_state: the model's state at t = 0, ``y_m = x_1`` (updated in place)
     :param model_steps: the exact steps of a model above first order (its step of one period
         in it); an empty table for a first-order model
+    :param model_discrete: the discrete model's coefficients (``discrete_coefficients``),
+        empty for a continuous model
     :param law: the adaptation settings
     :param limits: the actuator limits
     :param excitation: the excitation settings
@@ -193,7 +196,8 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
-        y_m = model_step(model_a, model_b, model_steps, model_state, r_prev, period)
+        y_m = model_step(model_a, model_b, model_steps, model_discrete, model_state, r_prev,
+                         period)
         plant_state[0] = plant_step(memo, steps, plant_times, plant_a, plant_b,
                                     natural_frequency, damping, input_disturbance, plant_state,
                                     u, previous, now)
@@ -271,7 +275,8 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     exact = plant_steps(plant)
     steps = empty_table() if exact is None else \
         exact.prefill(plant.schedule_times, step_ns, ticks)
-    model_a, model_b = model.first_order() if model.order == 1 else (0.0, 0.0)
+    model_a, model_b = model.first_order() if model.order == 1 and not model.discrete \
+        else (0.0, 0.0)
     model_exact = model_steps(model)
     model_table = empty_table()
     if model_exact is not None:
@@ -282,7 +287,8 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
         loop(out, step_ns, scenario.reference.arguments(), *schedule,
              initial_state(plant), extra, noise, delayed, dropped,
-             model_a, model_b, model_initial_state(model), model_table, law.settings(),
+             model_a, model_b, model_initial_state(model), model_table,
+             discrete_coefficients(model), law.settings(),
              scenario.limits.limits(), scenario.excitation.settings(), state, ring, window,
              plant_memo(), steps,
              (scenario.control_law.index, int(scenario.control_law.same_tick)),

@@ -462,14 +462,14 @@ def ideal_gain_table(plant: PlantConfig, model: ReferenceModelConfig) -> list[di
     """
     Return the ideal gains of each plant interval (for interpretation only).
 
-    The lesson's matching gains exist for a first-order plant and model only.
+    The lesson's matching gains exist for a first-order plant and continuous model only.
 
     :param plant: the plant's schedule
     :param model: the reference model
     :return: one ``{'from', 'to', 'gain_y', 'gain_r'}`` per interval (``to`` is None last);
         none above first order
     """
-    if plant.order != 1 or model.order != 1:
+    if plant.order != 1 or model.order != 1 or model.discrete:
         return []
     times = list(plant.schedule_times) + [None]
     table = []
@@ -498,7 +498,7 @@ def summarize(results: dict[str, Any], parameters: dict[str, dict[str, Any]],
                        if field.name in plant}),
         ReferenceModelConfig(**{field.name: model[field.name]
                                 for field in fields(ReferenceModelConfig)
-                                if field.name in model}))
+                                if model.get(field.name) is not None}))  # None: not set
     simulated = results['duration']
     summary = dict(results)
     summary.update({
