@@ -3,7 +3,8 @@
 # h = 0.5 s; A_m from the continuous poles with zeta = 0.7, omega = 1 (a_m1 = -1.3205,
 # a_m2 = 0.4966), d0 = 1, no observer; the command a square wave of amplitude 1 and period
 # 50 s; theta(0) = [1, 0, 0, 0], P(0) = 100 I. The control of tick k uses the plant output of
-# tick k (trigger: input), as the book computes it.
+# tick k (trigger: input), as the book computes it. The reference model is the discrete
+# desired response q^-d0 A_m(1)/A_m*, the one the self-tuner aims at.
 #
 #   run_scenario --params-file config/astrom_wittenmark_3_7.yaml
 /**:
@@ -20,10 +21,10 @@ reference_generator:
 
 reference_model:
   ros__parameters:
-    # the continuous model 1/(s^2 + 1.4 s + 1): the same poles as A_m
-    order: 2
-    numerator: [0.0, 1.0]
-    denominator: [1.4, 1.0]
+    # the self-tuner's desired response y_m = q^-d0 A_m(1)/A_m* u_c: the controller's A_m
+    # and d0, so tracking_error is the distance from the response the self-tuner aims at
+    discrete_denominator: [-1.3205, 0.4966]
+    discrete_delay: 1
 
 plant:
   ros__parameters:

@@ -20,6 +20,7 @@ from direct_str_ros.core.direct_str import DirectStrConfig
 from direct_str_ros.core.reference_model import (
     discrete_coefficients, initial_state, model_step, model_steps, ReferenceModel,
     ReferenceModelConfig)
+from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
 from direct_str_ros.offline import compiled_loop
@@ -328,11 +329,18 @@ def test_the_shipped_example_uses_the_controllers_desired_response():
     assert model['discrete_delay'] == controller['str_delay']
     table = {name: values['ros__parameters'] for name, values in nodes.items()
              if name in ('reference_model', 'controller', 'plant', 'reference_generator')}
-    scenario, _ = scenario_from_parameters(table, 100.0, 2.0)
+    duration = nodes['lockstep_clock']['ros__parameters']['duration']
+    scenario, _ = scenario_from_parameters(table, duration, 2.0)
     assert scenario.model.discrete
-    run = simulate(scenario)
+    run = simulate(scenario)  # what the nodes compute, bit for bit (tested above)
     # the adaptive run tracks the desired response once the estimate has converged
-    assert np.max(np.abs(run['tracking_error'][-50:])) < 1e-2
+    assert np.max(np.abs(run['tracking_error'][-100:])) < 1e-3
+    # the RMS the README and docs/direct_str.md print is this run's
+    rms = f"{rms_after(run['time'], run['tracking_error'], 25.0):.4e}".replace('e-0', 'e-')
+    readme = (REPO / 'README.md').read_text()
+    section = readme[readme.index('## A second law'):readme.index('## Build and run')]
+    assert f'RMS {rms} from t = 25 s' in section
+    assert f'from t = 25 s is {rms}' in (REPO / 'docs' / 'direct_str.md').read_text()
 
 
 def model_node(ros, **values):
