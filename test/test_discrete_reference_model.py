@@ -17,6 +17,7 @@ from pathlib import Path
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.control_law import ControlLawConfig
 from direct_str_ros.core.direct_str import DirectStrConfig
+from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_model import (
     discrete_coefficients, initial_state, model_step, model_steps, ReferenceModel,
     ReferenceModelConfig)
@@ -164,9 +165,7 @@ def test_the_continuous_model_is_untouched_and_has_no_ideal_gains_when_discrete(
     config = ReferenceModelConfig(discrete_denominator=(-0.5,))
     with pytest.raises(ValueError, match='no continuous first-order coefficients'):
         config.first_order()
-    plant = example_3_7().plant
-    lesson = replace(plant, order=1, schedule_numerators=(1.2, 0.8),
-                     schedule_denominators=(0.6, 1.0), schedule_times=(0.0, 20.0))
+    lesson = PlantConfig()
     assert ideal_gain_table(lesson, ReferenceModelConfig())  # the lesson's matching gains
     assert ideal_gain_table(lesson, config) == []
 
@@ -269,10 +268,8 @@ def test_the_model_anywhere_else_leaves_a_tracking_error(trigger, changes):
 def test_the_compiled_loop_runs_the_discrete_model_bit_identical():
     if not compiled_loop.available():
         pytest.skip('numba is not installed')
-    for scenario in (ideal_example('timer', duration=60.0),
-                     example_3_7(duration=60.0, forgetting=0.98)):
-        if not scenario.model.discrete:
-            scenario = replace(scenario, model=ideal_example().model)
+    adaptive = replace(example_3_7(duration=60.0, forgetting=0.98), model=ideal_example().model)
+    for scenario in (ideal_example('timer', duration=60.0), adaptive):
         plain, fast = simulate(scenario), compiled_loop.simulate_compiled(scenario)
         for name in plain:
             assert np.array_equal(plain[name], fast[name]), name
