@@ -19,13 +19,14 @@ from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes import lockstep_clock_node, parameters, plant_node
-from direct_str_ros.nodes import reference_generator_node
+from direct_str_ros.nodes import reference_generator_node, reference_model_node
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.nodes.parameter_schema import (
     config_from, load_schema, SchemaError, TYPES)
 from direct_str_ros.nodes.parameters import parameter_values
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
+from direct_str_ros.nodes.reference_model_node import ReferenceModelNode
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -35,7 +36,8 @@ SCHEMAS = Path(__file__).resolve().parents[1] / 'direct_str_ros' / 'nodes' / 'sc
 #: Each shipped schema and the module-level schema its node loaded from it.
 LOADED = {'sampling': parameters.SAMPLING_SCHEMA, 'plant': plant_node.SCHEMA,
           'reference_generator': reference_generator_node.SCHEMA,
-          'lockstep_clock': lockstep_clock_node.SCHEMA}
+          'lockstep_clock': lockstep_clock_node.SCHEMA,
+          'reference_model': reference_model_node.SCHEMA}
 #: The converted nodes and the schema sections each declares.
 NODES = {
     'plant': (PlantNode, [('sampling', 'sampling'), ('sampling', 'inputs'),
@@ -43,6 +45,8 @@ NODES = {
     'reference_generator': (ReferenceGeneratorNode, [
         ('sampling', 'sampling'), ('reference_generator', 'reference_generator')]),
     'lockstep_clock': (LockstepClock, [('lockstep_clock', 'lockstep_clock')]),
+    'reference_model': (ReferenceModelNode, [
+        ('sampling', 'sampling'), ('sampling', 'inputs'), ('reference_model', 'reference_model')]),
 }
 #: rclpy's own parameters.
 RCLPY_OWN = {'use_sim_time', 'start_type_description_service'}

@@ -24,9 +24,12 @@ from direct_str_ros.core.reference_model import (
     MAX_DELAY, MAX_ORDER, ReferenceModel, ReferenceModelConfig)
 from direct_str_ros.nodes.diagnostics import WARN
 from direct_str_ros.nodes.executors import run_node
-from direct_str_ros.nodes.parameters import describe
+from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.sampled_node import SampledNode
-from rclpy.parameter import Parameter
+
+#: The model's parameters (``nodes/schema/reference_model.yaml``), the defaults those of
+#: ReferenceModelConfig.
+SCHEMA = load_schema('reference_model', {'MAX_ORDER': MAX_ORDER, 'MAX_DELAY': MAX_DELAY})
 
 
 class ReferenceModelNode(SampledNode):
@@ -41,48 +44,7 @@ class ReferenceModelNode(SampledNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_model', 'reference model', inputs=['reference'],
                          outputs=['model_output'], **kwargs)
-        default = ReferenceModelConfig()
-        self.declare_parameter('a_m', default.a_m, describe(
-            'Model pole a_m, 1/s (first-order shorthand: numerator = [b_m], denominator = '
-            '[-a_m]).', constraints='a_m < 0 (stable); its default when numerator or '
-            'denominator is given'))
-        self.declare_parameter('b_m', default.b_m, describe(
-            'Model input gain b_m (first-order shorthand).',
-            constraints='finite, nonzero; its default when numerator or denominator is given'))
-        self.declare_parameter('order', default.order, describe(
-            'Order n of the model. Above 1 the model is given by numerator and denominator.',
-            read_only=True, constraints=f'whole number, 1 <= order <= {MAX_ORDER}',
-            int_range=(1, MAX_ORDER, 1)))
-        self.declare_parameter('numerator', list(default.numerator), describe(
-            'Numerator [c_1, ..., c_n] of the model c_1 s^(n-1) + ... + c_n over the '
-            'denominator, highest power of s first (leading zeros for a relative degree above '
-            'one). Default and denominator default: a_m and b_m are in force.',
-            constraints='order finite coefficients, not all zero'))
-        self.declare_parameter('denominator', list(default.denominator), describe(
-            'Denominator [d_1, ..., d_n] of the model: the monic s^n + d_1 s^(n-1) + ... + '
-            'd_n without its leading 1.',
-            constraints='order finite coefficients; stable: every pole in the open left half '
-            'plane'))
-        # not set by default: ROS 2 has no empty double array, and the continuous model is
-        # the default
-        self.declare_parameter('discrete_denominator', Parameter.Type.DOUBLE_ARRAY, describe(
-            "The discrete model instead of the continuous one: the direct self-tuner's "
-            'desired response y_m = A_m(1) q^-d0 / A_m* r (static gain 1), A_m = q^n + '
-            'a_m1 q^(n-1) + ... + a_mn given as [a_m1, ..., a_mn]: y_m(k) = A_m(1) r(k - d0) - '
-            'a_m1 y_m(k-1) - ... - a_mn y_m(k-n), r(k) the command of tick k (the reference '
-            "topic carries one tick of that delay). One step per tick: meant for the node's "
-            "own sample period, the self-tuner's (model_denominator_q of the controller at "
-            'its rate_hz). Not set: the continuous model is in force.',
-            constraints=f'1..{MAX_ORDER} finite coefficients; stable: every root strictly '
-            'inside the unit circle (checked at start and at every change); a_m, b_m, order, '
-            'numerator, denominator at their defaults; its length fixed at start'))
-        self.declare_parameter('discrete_delay', default.discrete_delay, describe(
-            'd0 of the discrete model, ticks from a command to the first response to it: the '
-            "controller's str_delay, with either trigger.", read_only=True,
-            constraints=f'whole number, 1 <= discrete_delay <= {MAX_DELAY}; 1 unless '
-            'discrete_denominator is set', int_range=(1, MAX_DELAY, 1)))
-        self.declare_parameter('initial_output', default.initial_output, describe(
-            'Model output y_m at start.', read_only=True, constraints='finite'))
+        SCHEMA.declare(self)
         self._model: Optional[ReferenceModel] = None
         self.start()
 
@@ -94,9 +56,7 @@ class ReferenceModelNode(SampledNode):
         :return: the validated configuration
         :raises ParameterError: if a value breaks a rule, or changes what is fixed at start
         """
-        config = ReferenceModelConfig(**{name: values[name] for name in (
-            'a_m', 'b_m', 'initial_output', 'order', 'numerator', 'denominator',
-            'discrete_delay')}, discrete_denominator=values['discrete_denominator'] or ())
+        config = config_from(ReferenceModelConfig, values)
         if self._model is not None:
             self._model.check_change(config)
         return config
@@ -136,12 +96,13 @@ class ReferenceModelNode(SampledNode):
 
         :return: faults and key-values
         """
-        if self.inputs[0].value is None:
+        reference = self.input_topic('reference').value
+        if reference is None:
             return {'waiting': (WARN, 'no reference received yet: command held at r = 0')}, []
         stale = self.stale_inputs()
         if stale:
             return {'stale': (WARN, f'reference stale ({stale[0][1]:.3f} s old): the model '
-                              f'holds r = {self.inputs[0].value:g}')}, []
+                              f'holds r = {reference:g}')}, []
         return {}, []
 
 
