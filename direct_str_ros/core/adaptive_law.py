@@ -201,9 +201,9 @@ def require_stable_leakage(config: AdaptiveLawConfig, rate_hz: float) -> None:
             config.leakage_gain >= EULER_LEAKAGE_LIMIT * rate_hz:
         raise ParameterError(
             'leakage_gain', config.leakage_gain,
-            f'must be < 2*rate_hz = {EULER_LEAKAGE_LIMIT * rate_hz:g} with sigma leakage (each '
-            'tick multiplies the gains by 1 - leakage_gain/rate_hz, at least 1 in magnitude '
-            'beyond: the explicit Euler step diverges)')
+            f'must be < {EULER_LEAKAGE_LIMIT:g}*rate_hz = {EULER_LEAKAGE_LIMIT * rate_hz:g} with '
+            'sigma leakage (each tick multiplies the gains by 1 - leakage_gain/rate_hz, at '
+            'least 1 in magnitude beyond: the explicit Euler step diverges)')
 
 
 def control(theta: np.ndarray, phi: Sequence[float]) -> float:

@@ -54,6 +54,12 @@ def polynomial_product(first: Sequence[float], second: Sequence[float]) -> tuple
     return tuple(float(value) for value in product[1:])
 
 
+#: The largest plant order ``str_order`` the self-tuner estimates for.
+MAX_STR_ORDER = 10
+#: The largest pole excess ``str_delay``.
+MAX_STR_DELAY = 10
+
+
 @dataclass(frozen=True)
 class DirectStrConfig:
     """Configuration of the direct self-tuner; field names are the controller's parameters."""
@@ -71,10 +77,10 @@ class DirectStrConfig:
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
-        for name, low in (('str_order', 1), ('str_delay', 1)):
+        for name, high in (('str_order', MAX_STR_ORDER), ('str_delay', MAX_STR_DELAY)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 10:
-                raise ParameterError(name, value, 'must be a whole number in 1..10')
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+                raise ParameterError(name, value, f'must be a whole number in 1..{high}')
         n, d0 = self.str_order, self.str_delay
         model = require_finite_sequence('model_denominator_q', self.model_denominator_q)
         if len(model) != n:
