@@ -14,6 +14,7 @@ from pathlib import Path
 import re
 import typing
 
+from direct_str_ros.core.controller import ControllerConfig
 from direct_str_ros.core.direct_str import DirectStrConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig
@@ -236,6 +237,12 @@ def plant_section(**changed) -> str:
     return ''.join(lines)
 
 
+#: The self-tuner's schema above without constants (the broken cases give only BIG).
+TUNER = SELF_TUNER.replace('MAX_STR_ORDER', '10')
+#: A section whose config has a field the node passes itself.
+GIVEN = ('c:\n  config: direct_str_ros.core.controller.ControllerConfig\n  given: {given}\n'
+         '  parameters:\n    safe_control: {{type: double, description: D.}}\n')
+
 BROKEN = [
     ('unknown entry key', 'c:\n  parameters:\n    x: {type: double, defualt: 1.0, '
      'description: D.}\n', 'c.x', "unknown keys ['defualt']"),
@@ -305,6 +312,30 @@ BROKEN = [
      "PlantConfig has fields without a parameter in the schema: ['noise_seed']"),
     ('not a mapping', '- a\n- b\n', '', 'must be a mapping of sections'),
     ('no parameters', 'c:\n  parameters: {}\n', 'c', "'parameters' must map at least one"),
+    ('default neither of its type nor a constant', 'c:\n  parameters:\n    x: {type: integer, '
+     'default: HUGE, description: D.}\n', 'c.x',
+     "the default 'HUGE' is not of type integer nor a constant of this schema ['BIG']"),
+    ('constant default of another type', 'c:\n  parameters:\n    x: {type: integer, '
+     'default: BIG, description: D.}\n', 'c.x', 'the default 4.0 is not of type integer'),
+    ('shared field with another default', TUNER.replace('default: 1,', 'default: -1,'),
+     'direct_str', 'DirectStrConfig.sign_b has the default 1, the parameter law.sign_b -1: '
+     'a shared field needs one default'),
+    ('shared field of another type', TUNER.replace(
+        'sign_b: {type: integer, default: 1,', 'sign_b: {type: double, default: 1.0,').replace(
+        'range: {from: -1, to: 1, step: 2}', 'range: {from: -1.0, to: 1.0}'),
+     'direct_str', 'DirectStrConfig.sign_b is int, not double as the parameter law.sign_b'),
+    ('given without config', 'c:\n  given: [x]\n  parameters:\n    x: {type: double, '
+     'default: 1.0, description: D.}\n', 'c', "'given' names fields of the section's config"),
+    ('given not a list', GIVEN.format(given='law'), 'c',
+     "'given' 'law' must be a list of field names, each once"),
+    ('given twice', GIVEN.format(given='[law, law, limits, excitation]'), 'c',
+     'must be a list of field names, each once'),
+    ('given not a field', GIVEN.format(given='[law, limits, excitation, limit]'), 'c',
+     "ControllerConfig has no field 'limit' ('given')"),
+    ('given and a parameter', GIVEN.format(given='[law, limits, excitation, safe_control]'),
+     'c.safe_control', "is in 'given': the node passes it"),
+    ('field neither a parameter nor given', GIVEN.format(given='[law, limits]'), 'c',
+     "ControllerConfig has fields without a parameter in the schema: ['excitation']"),
 ]
 
 
@@ -329,6 +360,26 @@ def test_the_whole_plant_section_of_the_broken_cases_is_itself_valid(tmp_path):
     schema = load_schema(path)
     assert schema.names() == [field.name for field in fields(PlantConfig)]
     assert schema['schedule_a'].default == PlantConfig().schedule_a
+
+
+def test_the_valid_variants_of_the_broken_cases_load(tmp_path):
+    # (each broken case above is refused for its one change)
+    path = tmp_path / 'valid.yaml'
+    path.write_text(TUNER)
+    assert load_schema(path)['sign_b'].default == DirectStrConfig().sign_b
+    path.write_text(GIVEN.format(given='[law, limits, excitation]'))
+    schema = load_schema(path)
+    assert schema.section('c').given == ('law', 'limits', 'excitation')
+    assert schema['safe_control'].default == ControllerConfig().safe_control
+    # a double's default may name a constant; a string's default is its text
+    path.write_text('c:\n  parameters:\n    x: {type: double, default: BIG, description: D.}\n'
+                    '    y: {type: string, default: BIG, description: D.}\n'
+                    '    z: {type: integer, default: 3, description: D., '
+                    'range: {from: 0, to: LIMIT, step: 1}}\n')
+    schema = load_schema(path, {'BIG': 4, 'LIMIT': 3})
+    assert (schema['x'].default, schema['y'].default, schema['z'].bounds) == \
+        (4.0, 'BIG', (0, 3, 1))
+    assert isinstance(schema['x'].default, float)
 
 
 def test_every_schema_type_is_a_ros_type_of_its_own():

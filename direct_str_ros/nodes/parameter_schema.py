@@ -16,10 +16,15 @@ mapping of parameter names to their entry::
 
 A section that names a core configuration dataclass (``config``) takes each parameter's
 default from the dataclass field of the same name, which must exist and have the entry's
-type: the default is written once, in the core, next to its rule (``__post_init__``). A
-section without ``config`` gives each default in the entry (``default``). An empty array
-default is declared *not set* (by its type alone): ROS 2 has no empty array, so the node
-reads None and :func:`config_from` passes the field's default.
+type: the default is written once, in the core, next to its rule (``__post_init__``). Every
+field of the dataclass is a parameter of the schema: of its own section, of another one
+(two dataclasses sharing a field, as ``sign_b``, share the parameter: the field's type and
+default must then be the parameter's), or named in the section's ``given`` (the fields the
+node builds itself and passes to :func:`config_from`, such as a part that is another
+configuration). A section without ``config`` gives each default in the entry (``default``;
+a double's or an integer's may name a constant of the code, as a range bound may). An empty
+array default is declared *not set* (by its type alone): ROS 2 has no empty array, so the
+node reads None and :func:`config_from` passes the field's default.
 
 Constants of the code are never copied into a schema as numbers: the node passes a table of
 the constants its schema may name, and ``{NAME}`` (with a format spec, ``{NAME:g}``) in a
@@ -56,7 +61,7 @@ TYPES = {
     'string_array': (Parameter.Type.STRING_ARRAY, str),
 }
 #: The keys of a section and of an entry.
-SECTION_KEYS = frozenset({'config', 'parameters'})
+SECTION_KEYS = frozenset({'config', 'given', 'parameters'})
 ENTRY_KEYS = frozenset({'type', 'description', 'read_only', 'constraints', 'range', 'default'})
 #: The keys of a range, by type (a range exists for these two types only).
 RANGE_KEYS = {'double': ('from', 'to'), 'integer': ('from', 'to', 'step')}
@@ -144,6 +149,8 @@ class Section:
     name: str
     config: Optional[type]
     parameters: tuple[ParameterSpec, ...]
+    #: the fields of ``config`` the node passes to :func:`config_from` itself (no parameters)
+    given: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -270,11 +277,35 @@ def load_schema(node: Union[str, Path],
         sections.append(section)
     for section in sections:
         if section.config is not None:
-            missing = [field.name for field in fields(section.config) if field.name not in seen]
-            if missing:
-                raise SchemaError(path, section.name, f'{section.config.__name__} has fields '
-                                  f'without a parameter in the schema: {missing}')
+            _check_fields(path, section, sections)
     return Schema(str(path), tuple(sections), constants)
+
+
+def _check_fields(path: Path, section: Section, sections: list[Section]) -> None:
+    """Check that each field of a section's config is a parameter of its type and default."""
+    config, given = section.config, set(section.given)
+    specs = {spec.name: spec for other in sections for spec in other.parameters}
+    missing = [field.name for field in fields(config)
+               if field.name not in specs and field.name not in given]
+    if missing:
+        raise SchemaError(path, section.name, f'{config.__name__} has fields without a '
+                          f'parameter in the schema: {missing}')
+    own = {spec.name for spec in section.parameters}
+    hints = typing.get_type_hints(config)
+    for field in fields(config):
+        if field.name in own or field.name in given:
+            continue
+        spec = specs[field.name]  # a parameter of another section: one type, one default
+        if not annotation_matches(spec.kind, hints[field.name]):
+            raise SchemaError(path, section.name, f'{config.__name__}.{field.name} is '
+                              f"{getattr(hints[field.name], '__name__', hints[field.name])}, "
+                              f'not {spec.kind} as the parameter {spec.section}.{spec.name}')
+        default = _field_default(field)
+        if default is MISSING or _typed(path, section.name, spec.kind, default) != spec.default:
+            shown = 'no default' if default is MISSING else f'the default {default!r}'
+            raise SchemaError(path, section.name, f'{config.__name__}.{field.name} has '
+                              f'{shown}, the parameter {spec.section}.{spec.name} '
+                              f'{spec.default!r}: a shared field needs one default')
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -308,6 +339,7 @@ def _section(path: Path, name: str, body: Any, constants: Mapping[str, Any]) -> 
     if not isinstance(entries, dict) or not entries:
         raise SchemaError(path, name, "'parameters' must map at least one name to its entry")
     config_fields = {field.name: field for field in fields(config)} if config else {}
+    given = _given(path, name, body, config, config_fields, entries)
     specs = []
     for parameter, entry in entries.items():
         where = f'{name}.{parameter}'
@@ -315,7 +347,29 @@ def _section(path: Path, name: str, body: Any, constants: Mapping[str, Any]) -> 
             raise SchemaError(path, where, 'a parameter name must be an identifier')
         specs.append(_entry(path, where, name, parameter, entry, config, config_fields,
                             constants))
-    return Section(name, config, tuple(specs))
+    return Section(name, config, tuple(specs), given)
+
+
+def _given(path: Path, name: str, body: dict, config: Optional[type],
+           config_fields: dict[str, Field], entries: dict) -> tuple[str, ...]:
+    """Return the section's ``given`` fields, checked: fields of its config, no parameters."""
+    if 'given' not in body:
+        return ()
+    given = body['given']
+    if config is None:
+        raise SchemaError(path, name, "'given' names fields of the section's config, and the "
+                          'section has none')
+    if not isinstance(given, list) or not given or \
+            not all(isinstance(field, str) for field in given) or len(set(given)) < len(given):
+        raise SchemaError(path, name, f"'given' {given!r} must be a list of field names, "
+                          'each once')
+    for field in given:
+        if field not in config_fields:
+            raise SchemaError(path, name, f"{config.__name__} has no field {field!r} ('given')")
+        if field in entries:
+            raise SchemaError(path, f'{name}.{field}', "is in 'given': the node passes it, "
+                              'it is no parameter of this section')
+    return tuple(given)
 
 
 def _config_class(path: Path, where: str, dotted: Any) -> type:
@@ -360,6 +414,11 @@ def _entry(path: Path, where: str, section: str, name: str, entry: Any,
         raise SchemaError(path, where, 'needs a default (its section names no config)')
     else:
         default = entry['default']
+        if isinstance(default, str) and kind in RANGE_KEYS:  # a double or an integer
+            if default not in constants:
+                raise SchemaError(path, where, f'the default {default!r} is not of type {kind} '
+                                  f'nor a constant of this schema {sorted(constants)}')
+            default = constants[default]
     default = _typed(path, where, kind, default)
     bounds = _range(path, where, kind, entry['range'], constants) if 'range' in entry else None
     if bounds is not None and default is not None and not (
