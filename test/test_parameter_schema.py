@@ -14,13 +14,18 @@ from pathlib import Path
 import re
 import typing
 
-from direct_str_ros.core.controller import ControllerConfig
+from direct_str_ros.core import divergence
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.control_law import ControlLawConfig
+from direct_str_ros.core.control_limits import ControlLimitsConfig
+from direct_str_ros.core.controller import ControllerConfig, ExcitationConfig
 from direct_str_ros.core.direct_str import DirectStrConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig
 from direct_str_ros.core.validation import ParameterError
-from direct_str_ros.nodes import lockstep_clock_node, parameters, plant_node
+from direct_str_ros.nodes import controller_node, lockstep_clock_node, parameters, plant_node
 from direct_str_ros.nodes import reference_generator_node
+from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.nodes.parameter_schema import (
     config_from, load_schema, SchemaError, TYPES)
@@ -36,14 +41,21 @@ SCHEMAS = Path(__file__).resolve().parents[1] / 'direct_str_ros' / 'nodes' / 'sc
 #: Each shipped schema and the module-level schema its node loaded from it.
 LOADED = {'sampling': parameters.SAMPLING_SCHEMA, 'plant': plant_node.SCHEMA,
           'reference_generator': reference_generator_node.SCHEMA,
-          'lockstep_clock': lockstep_clock_node.SCHEMA}
-#: The converted nodes and the schema sections each declares.
+          'lockstep_clock': lockstep_clock_node.SCHEMA, 'controller': controller_node.SCHEMA}
+#: The controller's sections: it declares every one of them with either law.
+CONTROLLER = [('sampling', 'sampling'), ('sampling', 'inputs')] + [
+    ('controller', section) for section in (
+        'lifecycle', 'control_law', 'adaptive_law', 'controller', 'control_limits',
+        'excitation', 'divergence', 'direct_str', 'gain_store')]
+#: The converted nodes, the schema sections each declares, and the parameters it starts with.
 NODES = {
     'plant': (PlantNode, [('sampling', 'sampling'), ('sampling', 'inputs'),
-                          ('plant', 'plant')]),
+                          ('plant', 'plant')], {}),
     'reference_generator': (ReferenceGeneratorNode, [
-        ('sampling', 'sampling'), ('reference_generator', 'reference_generator')]),
-    'lockstep_clock': (LockstepClock, [('lockstep_clock', 'lockstep_clock')]),
+        ('sampling', 'sampling'), ('reference_generator', 'reference_generator')], {}),
+    'lockstep_clock': (LockstepClock, [('lockstep_clock', 'lockstep_clock')], {}),
+    'controller': (ControllerNode, CONTROLLER, {}),
+    'controller, law direct_str': (ControllerNode, CONTROLLER, {'law': 'direct_str'}),
 }
 #: rclpy's own parameters.
 RCLPY_OWN = {'use_sim_time', 'start_type_description_service'}
@@ -79,10 +91,15 @@ def expected_entries(schema: str, section: str) -> dict[str, dict]:
     found = {}
     for name, entry in body['parameters'].items():
         default = getattr(instance, name) if instance is not None else entry['default']
+        if instance is None and entry['type'] in ('double', 'integer') and \
+                isinstance(default, str):  # a constant of the code, by name
+            default = constants[default]
         bounds = entry.get('range')
         found[name] = {
             'type': ROS_TYPES[entry['type']],
-            'default': list(default) if isinstance(default, (list, tuple)) else default,
+            # an empty array is declared not set (ROS 2 has none): the node reads None
+            'default': (list(default) or None) if isinstance(default, (list, tuple))
+            else default,
             'description': entry['description'].format(**constants),
             'constraints': entry.get('constraints', '').format(**constants),
             'read_only': entry.get('read_only', False),
@@ -100,8 +117,9 @@ def test_every_shipped_schema_is_loaded_by_its_node():
 
 @pytest.mark.parametrize('name', list(NODES))
 def test_node_declares_exactly_its_schema_with_descriptors_and_defaults(ros, name):
-    node_class, sections = NODES[name]
-    node = ros.node(node_class(context=ros.context))
+    node_class, sections, overrides = NODES[name]
+    node = ros.node(node_class(context=ros.context, parameter_overrides=[
+        Parameter(parameter, value=value) for parameter, value in overrides.items()]))
     expected = {}
     for schema, section in sections:
         expected.update(expected_entries(schema, section))
@@ -113,6 +131,8 @@ def test_node_declares_exactly_its_schema_with_descriptors_and_defaults(ros, nam
         value = declared[parameter].value
         value = list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
             else value
+        if parameter in overrides:
+            value = entry['default']  # (what the node was started with; the rest as declared)
         assert (descriptor.type, value) == (entry['type'].value, entry['default']), parameter
         assert isinstance(value, type(entry['default'])), parameter  # 100.0, never 100
         assert descriptor.description == entry['description'], parameter
@@ -137,9 +157,12 @@ def test_config_entries_are_one_field_each_of_their_type(name):
             matching = [field for field in fields(config) if field.name == parameter]
             assert len(matching) == 1, (section, parameter)
             assert hints[parameter] in ANNOTATIONS[entry['type']], (section, parameter)
-        # and config_from finds every field among the schema's parameters
+        # and config_from finds every field among the schema's parameters or the fields the
+        # node passes itself (given)
         every = {parameter for other in raw(name).values() for parameter in other['parameters']}
-        assert {field.name for field in fields(config)} <= every, section
+        assert {field.name for field in fields(config)} <= every | set(body.get('given', [])), \
+            section
+        assert not set(body.get('given', [])) & set(body['parameters']), section
 
 
 @pytest.mark.parametrize('name', list(LOADED))
@@ -148,7 +171,8 @@ def test_no_constant_of_the_code_is_copied_into_a_schema_as_a_number(name):
     for constant, value in LOADED[name].constants.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             continue
-        for written in {f'{value:g}', str(value), repr(float(value))}:
+        shorthand = re.sub(r'e\+0*', 'e', f'{value:g}')  # 1e12, as a person writes 1e+12
+        for written in {f'{value:g}', str(value), repr(float(value)), shorthand}:
             assert not re.search(rf'(?<![\w.+-]){re.escape(written)}(?![\w.])', text), \
                 (name, constant, written)
         assert f'{{{constant}' in text or constant in re.findall(r'\b[A-Z_]+\b', text), \
@@ -380,6 +404,50 @@ def test_the_valid_variants_of_the_broken_cases_load(tmp_path):
     assert (schema['x'].default, schema['y'].default, schema['z'].bounds) == \
         (4.0, 'BIG', (0, 3, 1))
     assert isinstance(schema['x'].default, float)
+
+
+@pytest.mark.parametrize('law', ['mrac', 'direct_str'])
+def test_the_controller_builds_the_core_configurations_from_its_schema(ros, law):
+    node = ros.node(ControllerNode(context=ros.context,
+                                   parameter_overrides=[Parameter('law', value=law)]))
+    values = parameter_values(node)
+    assert values['observer_q'] is None  # declared not set, built as the field's default ()
+    controller, magnitude, choice, tuner = node.build_config(values)
+    # the core's defaults, built here from the dataclasses
+    assert controller == ControllerConfig(AdaptiveLawConfig(), ControlLimitsConfig(),
+                                          ExcitationConfig(), 0.0)
+    assert magnitude == divergence.DIVERGENCE_LIMIT == 1.0e6
+    assert choice == ControlLawConfig(law)
+    assert tuner == (DirectStrConfig() if law == 'direct_str' else None)
+    # one parameter per field: sign_b reaches both laws, each value its field
+    changed = {**values, 'sign_b': -1, 'initial_parameters': [-2.0, 0.0, 0.5, 0.0],
+               'gamma_y': 2.5, 'control_max': 3.0, 'safe_control': 0.5,
+               'excitation_window': 2.0, 'forgetting': 0.95, 'magnitude_limit': 1.0e3}
+    controller, magnitude, choice, tuner = node.build_config(changed)
+    assert controller == ControllerConfig(
+        AdaptiveLawConfig(gamma_y=2.5, sign_b=-1), ControlLimitsConfig(control_max=3.0),
+        ExcitationConfig(excitation_window=2.0), 0.5)
+    assert magnitude == 1.0e3
+    if law == 'direct_str':
+        assert tuner == DirectStrConfig(sign_b=-1, initial_parameters=(-2.0, 0.0, 0.5, 0.0),
+                                        forgetting=0.95)
+    else:
+        assert tuner is None
+
+
+@pytest.mark.parametrize('changed, rule', [
+    ({'str_order': 11}, "'str_order' = 11 is invalid: must be a whole number in 1..10"),
+    ({'str_delay': 2}, "'observer_q' = [] is invalid: must have str_delay - 1 = 1"),
+    ({'magnitude_limit': 2.0e12},
+     "'magnitude_limit' = 2000000000000.0 is invalid: must be <= 1e+12"),
+    ({'safe_control': 5.0, 'control_max': 1.0}, "'safe_control' = 5.0 is invalid"),
+])
+def test_the_controller_refuses_a_bad_value_with_the_rule(ros, changed, rule):
+    node = ros.node(ControllerNode(context=ros.context,
+                                   parameter_overrides=[Parameter('law', value='direct_str')]))
+    with pytest.raises(ParameterError) as caught:
+        node.build_config({**parameter_values(node), **changed})
+    assert rule in str(caught.value)
 
 
 def test_every_schema_type_is_a_ros_type_of_its_own():

@@ -57,7 +57,7 @@ from direct_str_ros.core.control_law import ControlLawConfig, LAWS, TRIGGERS
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.controller import (
     AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig, FROZEN)
-from direct_str_ros.core.direct_str import DirectStrConfig
+from direct_str_ros.core.direct_str import DirectStrConfig, MAX_STR_DELAY, MAX_STR_ORDER
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.self_tuning_controller import SelfTuningController
 from direct_str_ros.core.validation import ParameterError, require_positive
@@ -66,7 +66,8 @@ from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.gain_store import (
     EstimateSettings, GainSettings, MAX_STORE_BYTES, StoreSettings)
-from direct_str_ros.nodes.parameters import describe, parameter_values
+from direct_str_ros.nodes.parameter_schema import config_from, load_schema
+from direct_str_ros.nodes.parameters import parameter_values
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.sampled_node import SampledNode
 from rcl_interfaces.msg import SetParametersResult
@@ -87,6 +88,13 @@ SATURATION_WARN_FRACTION = 0.25
 COVARIANCE_BOUND_TOLERANCE = 1.0e-9
 #: The largest ``magnitude_limit`` accepted.
 MAX_MAGNITUDE_LIMIT = 1.0e12
+#: The controller's parameters (``nodes/schema/controller.yaml``): every one declared with
+#: either law; the defaults are those of the core's configurations.
+SCHEMA = load_schema('controller', {
+    'LAWS': list(LAWS), 'TRIGGERS': list(TRIGGERS), 'LEAKAGES': list(LEAKAGES),
+    'ANTI_WINDUPS': list(ANTI_WINDUPS), 'MAX_STR_ORDER': MAX_STR_ORDER,
+    'MAX_STR_DELAY': MAX_STR_DELAY, 'DIVERGENCE_LIMIT': DIVERGENCE_LIMIT,
+    'MAX_MAGNITUDE_LIMIT': MAX_MAGNITUDE_LIMIT, 'MAX_STORE_BYTES': MAX_STORE_BYTES})
 #: The lifecycle states in which the services act (and the gains are worth saving).
 SERVING_STATES = ('inactive', 'active')
 #: The task status's message while the controller is not active, by lifecycle state.
@@ -111,7 +119,7 @@ class ControllerNode(SampledNode, LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', 'adaptive control', inputs=INPUTS, outputs=OUTPUTS,
                          **kwargs)
-        self._declare_parameters()
+        SCHEMA.declare(self)
         self._controller: Optional[AdaptiveController] = None
         #: the self-tuner (law direct_str), None with the lesson's law
         self._tuner: Optional[SelfTuningController] = None
@@ -262,156 +270,22 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._hold(self._controller.config.safe_control)
         self.output_topic('control').publish(self._controller.config.safe_control)
 
-    def _declare_parameters(self) -> None:
-        law, limits, excitation = AdaptiveLawConfig(), ControlLimitsConfig(), ExcitationConfig()
-        declare = self.declare_parameter
-        declare('autostart', True, describe(
-            'Configure and activate at start (the lifecycle services change the state '
-            'then on); false: stay unconfigured until told.', read_only=True))
-        declare('law', 'mrac', describe(
-            "The control law: mrac (the lesson's direct adaptive law, u = k_y*y + k_r*r) or "
-            'direct_str (the direct self-tuning regulator of Astrom and Wittenmark, Alg. 3.3).',
-            read_only=True, constraints=f'one of {list(LAWS)}'))
-        declare('trigger', 'timer', describe(
-            'What runs a tick: timer (tick k uses the samples of tick k - 1) or input (each '
-            'new plant_output sample, at once: the control of tick k from the plant output of '
-            'tick k, as the self-tuner of the book; in lockstep the tick waits for the samples '
-            'of its own tick; on wall-clock time the timer then acts only when the sample is '
-            'overdue, so stale inputs still reach safe_control on time).', read_only=True,
-            constraints=f'one of {list(TRIGGERS)}'))
-        declare('gamma_y', law.gamma_y, describe(
-            'Adaptation gain of the feedback gain k_y.', constraints='gamma_y > 0'))
-        declare('gamma_r', law.gamma_r, describe(
-            'Adaptation gain of the feedforward gain k_r.', constraints='gamma_r > 0'))
-        declare('sign_b', law.sign_b, describe(
-            'Known sign of the plant input gain b (the control direction); fixed at start: '
-            'reversing the direction of a running adaptive loop is never safe.',
-            read_only=True, constraints='+1 or -1', int_range=(-1, 1, 2)))
-        declare('initial_gain_y', law.initial_gain_y, describe(
-            'k_y at start and after ~/reset.', constraints='finite, within the gain box'))
-        declare('initial_gain_r', law.initial_gain_r, describe(
-            'k_r at start and after ~/reset.', constraints='finite, within the gain box'))
-        declare('safe_control', 0.0, describe(
-            'Control published while inputs are missing or stale (adaptation frozen).',
-            constraints='finite, within [control_min, control_max]'))
-        declare('leakage', law.leakage, describe(
-            'Leakage of the gains: none; sigma (dk/dt = ... - leakage_gain*k); '
-            'e_modification (dk/dt = ... - leakage_gain*|e|*k).',
-            constraints=f'one of {list(LEAKAGES)}'))
-        declare('leakage_gain', law.leakage_gain, describe(
-            'sigma or mu of the leakage (e_modification WARNs while leakage_gain*|e|/rate_hz '
-            '> 2: its explicit Euler step is then unstable).',
-            constraints='finite, >= 0; < 2*rate_hz with sigma'))
-        declare('dead_zone', law.dead_zone, describe(
-            'No adaptation while |e| <= dead_zone; outside, adaptation on the excess '
-            '|e| - dead_zone (continuous dead zone).', constraints='finite, >= 0'))
-        declare('normalization', law.normalization, describe(
-            'The gradient term is divided by 1 + normalization*(y^2 + r^2).',
-            constraints='finite, >= 0'))
-        for gain in ('gain_y', 'gain_r'):
-            declare(f'{gain}_min', getattr(law, f'{gain}_min'), describe(
-                f'Lower bound of {gain} (projection); -inf for none.',
-                constraints=f'not NaN, < {gain}_max'))
-            declare(f'{gain}_max', getattr(law, f'{gain}_max'), describe(
-                f'Upper bound of {gain} (projection); inf for none.',
-                constraints=f'not NaN, > {gain}_min'))
-        declare('anti_windup', law.anti_windup, describe(
-            'While the control is limited: conditional (do not adapt in the direction that '
-            'deepens the saturation) or none.', constraints=f'one of {list(ANTI_WINDUPS)}'))
-        declare('adapt', law.adapt, describe(
-            'Adapt the gains; false: run with the gains fixed (from the start: the initial or '
-            'resumed gains, for commissioning and for comparing fixed and adaptive control; '
-            'at runtime: the held gains). ~/set_adaptation sets it.'))
-        declare('control_min', limits.control_min, describe(
-            'Lower limit of the published control; -inf for none.',
-            constraints='not NaN, < control_max'))
-        declare('control_max', limits.control_max, describe(
-            'Upper limit of the published control; inf for none.',
-            constraints='not NaN, > control_min'))
-        declare('control_rate_limit', limits.control_rate_limit, describe(
-            'Largest change of the control per second; inf for none.', constraints='> 0'))
-        declare('excitation_window', excitation.excitation_window, describe(
-            'Seconds over which ~/excitation averages phi*phi^T.', constraints='> 0'))
-        declare('excitation_threshold', excitation.excitation_threshold, describe(
-            'Excitation below this WARNs (and freezes adaptation with '
-            'freeze_on_low_excitation).', constraints='finite, >= 0'))
-        declare('freeze_on_low_excitation', excitation.freeze_on_low_excitation, describe(
-            'Freeze adaptation while ~/excitation is below excitation_threshold.'))
-        declare('magnitude_limit', DIVERGENCE_LIMIT, describe(
-            'A gain or control beyond this magnitude (or not finite) reports ERROR: the loop '
-            'is diverging.', constraints='0 < magnitude_limit <= 1e12'))
-        tuner = DirectStrConfig()
-        declare('str_order', tuner.str_order, describe(
-            'direct_str: the order n of the plant (R and S of degree n - 1).', read_only=True,
-            constraints='whole number, 1..10', int_range=(1, 10, 1)))
-        declare('str_delay', tuner.str_delay, describe(
-            'direct_str: the pole excess d0 of the sampled plant (1 with trigger input for a '
-            'plant of relative degree 1 or 2 sampled with a zero-order hold).',
-            read_only=True, constraints='whole number, 1..10', int_range=(1, 10, 1)))
-        declare('model_denominator_q', list(tuner.model_denominator_q), describe(
-            'direct_str: the desired closed loop A_m = q^n + a_m1 q^(n-1) + ... + a_mn as '
-            '[a_m1, ..., a_mn]; fixed at start (the estimate belongs to one A_m).',
-            read_only=True, constraints='str_order finite coefficients; every root inside '
-            'the unit circle; A_m(1) != 0'))
-        # not set by default: ROS 2 has no empty double array, and d0 = 1 needs no observer
-        declare('observer_q', Parameter.Type.DOUBLE_ARRAY, describe(
-            'direct_str: the observer A_o as [a_o1, ...], degree d0 - 1; not set for d0 = 1.',
-            read_only=True, constraints='str_delay - 1 coefficients; roots inside the unit '
-            'circle'))
-        declare('forgetting', tuner.forgetting, describe(
-            'direct_str: the forgetting factor lambda of the recursive least squares.',
-            constraints='0 < forgetting <= 1', float_range=(0.0, 1.0)))
-        declare('covariance_initial', tuner.covariance_initial, describe(
-            'direct_str: P(0) = covariance_initial * I, at start and after ~/reset.',
-            constraints='> 0, <= covariance_max'))
-        declare('covariance_max', tuner.covariance_max, describe(
-            'direct_str: the covariance is scaled down whenever its trace exceeds '
-            'covariance_max * 2*str_order (no blow-up under forgetting without excitation).',
-            constraints='>= covariance_initial'))
-        declare('initial_parameters', list(tuner.initial_parameters), describe(
-            'direct_str: the estimate [r0, ..., r(n-1), s0, ..., s(n-1)] at start and after '
-            '~/reset.', constraints='2*str_order finite entries; sign_b*r0 >= '
-            'leading_coefficient_min'))
-        declare('leading_coefficient_min', tuner.leading_coefficient_min, describe(
-            'direct_str: |r0| is kept at least this far from zero on the side of sign_b (an '
-            'estimate r0 = 0 makes the law non-causal).', constraints='> 0'))
-        declare('gain_store', '', describe(
-            'File the gains are saved to and resumed from at start; empty: none. A store '
-            'this controller did not write is not overwritten but by ~/save_gains.',
-            read_only=True, constraints='its directory must exist and be writable; a regular '
-            f'file of at most {MAX_STORE_BYTES} bytes, or none yet'))
-        declare('gain_store_period', 1.0, describe(
-            'Wall-clock seconds between saves of the gain store.', read_only=True,
-            constraints='> 0'))
-        declare('gain_store_key', '', describe(
-            'Stored with the gains; stored gains are resumed only with the same key, law and '
-            'sign_b, and the same gammas (mrac) or str_order, str_delay, model_denominator_q '
-            'and observer_q (direct_str). Name what the controller cannot know (e.g. the '
-            'reference model: "a_m=-1.5 b_m=1.5").', read_only=True))
-
-    def build_config(self, values: dict[str, Any]) -> tuple[ControllerConfig, float]:
+    def build_config(self, values: dict[str, Any]) -> tuple[
+            ControllerConfig, float, ControlLawConfig, Optional[DirectStrConfig]]:
         """
         Build the controller's configuration from parameter values.
 
         :param values: every declared parameter's value
-        :return: ``(configuration, magnitude_limit)``
+        :return: ``(configuration, magnitude_limit, law and trigger, the self-tuner's
+            configuration or None)``
+        :raises ParameterError: naming the first value that breaks a rule
         """
-        choice = ControlLawConfig(values['law'], values['trigger'])
-        tuner = None
-        if choice.law == 'direct_str':
-            tuner = DirectStrConfig(**{name: values[name] for name in (
-                'str_order', 'str_delay', 'model_denominator_q', 'forgetting',
-                'covariance_initial', 'covariance_max', 'initial_parameters',
-                'leading_coefficient_min', 'sign_b')}, observer_q=values['observer_q'] or ())
-        law = AdaptiveLawConfig(**{name: values[name] for name in (
-            'gamma_y', 'gamma_r', 'sign_b', 'initial_gain_y', 'initial_gain_r', 'leakage',
-            'leakage_gain', 'dead_zone', 'normalization', 'gain_y_min', 'gain_y_max',
-            'gain_r_min', 'gain_r_max', 'anti_windup', 'adapt')})
-        limits = ControlLimitsConfig(values['control_min'], values['control_max'],
-                                     values['control_rate_limit'])
-        excitation = ExcitationConfig(values['excitation_window'],
-                                      values['excitation_threshold'],
-                                      values['freeze_on_low_excitation'])
+        choice = config_from(ControlLawConfig, values)
+        # the self-tuner's parameters are declared with either law, and checked with its own
+        tuner = config_from(DirectStrConfig, values) if choice.law == 'direct_str' else None
+        law = config_from(AdaptiveLawConfig, values)
+        limits = config_from(ControlLimitsConfig, values)
+        excitation = config_from(ExcitationConfig, values)
         require_stable_leakage(law, values['rate_hz'])
         magnitude = require_positive('magnitude_limit', values['magnitude_limit'])
         if magnitude > MAX_MAGNITUDE_LIMIT:
@@ -419,8 +293,9 @@ class ControllerNode(SampledNode, LifecycleNode):
                                  f'must be <= {MAX_MAGNITUDE_LIMIT:g} (a larger one all but '
                                  'switches off the detection of a diverging loop)')
         check_store_parameters(values['gain_store'], values['gain_store_period'])
-        return (ControllerConfig(law, limits, excitation, values['safe_control']), magnitude,
-                choice, tuner)
+        controller = config_from(ControllerConfig, values, law=law, limits=limits,
+                                 excitation=excitation)
+        return controller, magnitude, choice, tuner
 
     def apply_config(self, config: tuple) -> None:
         """
