@@ -14,12 +14,18 @@ from pathlib import Path
 import re
 import typing
 
+from direct_str_ros.core import divergence
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.control_law import ControlLawConfig
+from direct_str_ros.core.control_limits import ControlLimitsConfig
+from direct_str_ros.core.controller import ControllerConfig, ExcitationConfig
 from direct_str_ros.core.direct_str import DirectStrConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig
 from direct_str_ros.core.validation import ParameterError
-from direct_str_ros.nodes import lockstep_clock_node, parameters, plant_node
+from direct_str_ros.nodes import controller_node, lockstep_clock_node, parameters, plant_node
 from direct_str_ros.nodes import reference_generator_node, reference_model_node
+from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.nodes.parameter_schema import (
     config_from, load_schema, SchemaError, TYPES)
@@ -36,17 +42,25 @@ SCHEMAS = Path(__file__).resolve().parents[1] / 'direct_str_ros' / 'nodes' / 'sc
 #: Each shipped schema and the module-level schema its node loaded from it.
 LOADED = {'sampling': parameters.SAMPLING_SCHEMA, 'plant': plant_node.SCHEMA,
           'reference_generator': reference_generator_node.SCHEMA,
-          'lockstep_clock': lockstep_clock_node.SCHEMA,
+          'lockstep_clock': lockstep_clock_node.SCHEMA, 'controller': controller_node.SCHEMA,
           'reference_model': reference_model_node.SCHEMA}
-#: The converted nodes and the schema sections each declares.
+#: The controller's sections: it declares every one of them with either law.
+CONTROLLER = [('sampling', 'sampling'), ('sampling', 'inputs')] + [
+    ('controller', section) for section in (
+        'lifecycle', 'control_law', 'adaptive_law', 'controller', 'control_limits',
+        'excitation', 'divergence', 'direct_str', 'gain_store')]
+#: The converted nodes, the schema sections each declares, and the parameters it starts with.
 NODES = {
     'plant': (PlantNode, [('sampling', 'sampling'), ('sampling', 'inputs'),
-                          ('plant', 'plant')]),
+                          ('plant', 'plant')], {}),
     'reference_generator': (ReferenceGeneratorNode, [
-        ('sampling', 'sampling'), ('reference_generator', 'reference_generator')]),
-    'lockstep_clock': (LockstepClock, [('lockstep_clock', 'lockstep_clock')]),
+        ('sampling', 'sampling'), ('reference_generator', 'reference_generator')], {}),
+    'lockstep_clock': (LockstepClock, [('lockstep_clock', 'lockstep_clock')], {}),
+    'controller': (ControllerNode, CONTROLLER, {}),
+    'controller, law direct_str': (ControllerNode, CONTROLLER, {'law': 'direct_str'}),
     'reference_model': (ReferenceModelNode, [
-        ('sampling', 'sampling'), ('sampling', 'inputs'), ('reference_model', 'reference_model')]),
+        ('sampling', 'sampling'), ('sampling', 'inputs'), ('reference_model', 'reference_model')],
+        {}),
 }
 #: rclpy's own parameters.
 RCLPY_OWN = {'use_sim_time', 'start_type_description_service'}
@@ -82,10 +96,15 @@ def expected_entries(schema: str, section: str) -> dict[str, dict]:
     found = {}
     for name, entry in body['parameters'].items():
         default = getattr(instance, name) if instance is not None else entry['default']
+        if instance is None and entry['type'] in ('double', 'integer') and \
+                isinstance(default, str):  # a constant of the code, by name
+            default = constants[default]
         bounds = entry.get('range')
         found[name] = {
             'type': ROS_TYPES[entry['type']],
-            'default': list(default) if isinstance(default, (list, tuple)) else default,
+            # an empty array is declared not set (ROS 2 has none): the node reads None
+            'default': (list(default) or None) if isinstance(default, (list, tuple))
+            else default,
             'description': entry['description'].format(**constants),
             'constraints': entry.get('constraints', '').format(**constants),
             'read_only': entry.get('read_only', False),
@@ -103,8 +122,9 @@ def test_every_shipped_schema_is_loaded_by_its_node():
 
 @pytest.mark.parametrize('name', list(NODES))
 def test_node_declares_exactly_its_schema_with_descriptors_and_defaults(ros, name):
-    node_class, sections = NODES[name]
-    node = ros.node(node_class(context=ros.context))
+    node_class, sections, overrides = NODES[name]
+    node = ros.node(node_class(context=ros.context, parameter_overrides=[
+        Parameter(parameter, value=value) for parameter, value in overrides.items()]))
     expected = {}
     for schema, section in sections:
         expected.update(expected_entries(schema, section))
@@ -116,6 +136,8 @@ def test_node_declares_exactly_its_schema_with_descriptors_and_defaults(ros, nam
         value = declared[parameter].value
         value = list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
             else value
+        if parameter in overrides:
+            value = entry['default']  # (what the node was started with; the rest as declared)
         assert (descriptor.type, value) == (entry['type'].value, entry['default']), parameter
         assert isinstance(value, type(entry['default'])), parameter  # 100.0, never 100
         assert descriptor.description == entry['description'], parameter
@@ -140,9 +162,12 @@ def test_config_entries_are_one_field_each_of_their_type(name):
             matching = [field for field in fields(config) if field.name == parameter]
             assert len(matching) == 1, (section, parameter)
             assert hints[parameter] in ANNOTATIONS[entry['type']], (section, parameter)
-        # and config_from finds every field among the schema's parameters
+        # and config_from finds every field among the schema's parameters or the fields the
+        # node passes itself (given)
         every = {parameter for other in raw(name).values() for parameter in other['parameters']}
-        assert {field.name for field in fields(config)} <= every, section
+        assert {field.name for field in fields(config)} <= every | set(body.get('given', [])), \
+            section
+        assert not set(body.get('given', [])) & set(body['parameters']), section
 
 
 @pytest.mark.parametrize('name', list(LOADED))
@@ -151,7 +176,8 @@ def test_no_constant_of_the_code_is_copied_into_a_schema_as_a_number(name):
     for constant, value in LOADED[name].constants.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             continue
-        for written in {f'{value:g}', str(value), repr(float(value))}:
+        shorthand = re.sub(r'e\+0*', 'e', f'{value:g}')  # 1e12, as a person writes 1e+12
+        for written in {f'{value:g}', str(value), repr(float(value)), shorthand}:
             assert not re.search(rf'(?<![\w.+-]){re.escape(written)}(?![\w.])', text), \
                 (name, constant, written)
         assert f'{{{constant}' in text or constant in re.findall(r'\b[A-Z_]+\b', text), \
@@ -240,6 +266,12 @@ def plant_section(**changed) -> str:
     return ''.join(lines)
 
 
+#: The self-tuner's schema above without constants (the broken cases give only BIG).
+TUNER = SELF_TUNER.replace('MAX_STR_ORDER', '10')
+#: A section whose config has a field the node passes itself.
+GIVEN = ('c:\n  config: direct_str_ros.core.controller.ControllerConfig\n  given: {given}\n'
+         '  parameters:\n    safe_control: {{type: double, description: D.}}\n')
+
 BROKEN = [
     ('unknown entry key', 'c:\n  parameters:\n    x: {type: double, defualt: 1.0, '
      'description: D.}\n', 'c.x', "unknown keys ['defualt']"),
@@ -309,6 +341,30 @@ BROKEN = [
      "PlantConfig has fields without a parameter in the schema: ['noise_seed']"),
     ('not a mapping', '- a\n- b\n', '', 'must be a mapping of sections'),
     ('no parameters', 'c:\n  parameters: {}\n', 'c', "'parameters' must map at least one"),
+    ('default neither of its type nor a constant', 'c:\n  parameters:\n    x: {type: integer, '
+     'default: HUGE, description: D.}\n', 'c.x',
+     "the default 'HUGE' is not of type integer nor a constant of this schema ['BIG']"),
+    ('constant default of another type', 'c:\n  parameters:\n    x: {type: integer, '
+     'default: BIG, description: D.}\n', 'c.x', 'the default 4.0 is not of type integer'),
+    ('shared field with another default', TUNER.replace('default: 1,', 'default: -1,'),
+     'direct_str', 'DirectStrConfig.sign_b has the default 1, the parameter law.sign_b -1: '
+     'a shared field needs one default'),
+    ('shared field of another type', TUNER.replace(
+        'sign_b: {type: integer, default: 1,', 'sign_b: {type: double, default: 1.0,').replace(
+        'range: {from: -1, to: 1, step: 2}', 'range: {from: -1.0, to: 1.0}'),
+     'direct_str', 'DirectStrConfig.sign_b is int, not double as the parameter law.sign_b'),
+    ('given without config', 'c:\n  given: [x]\n  parameters:\n    x: {type: double, '
+     'default: 1.0, description: D.}\n', 'c', "'given' names fields of the section's config"),
+    ('given not a list', GIVEN.format(given='law'), 'c',
+     "'given' 'law' must be a list of field names, each once"),
+    ('given twice', GIVEN.format(given='[law, law, limits, excitation]'), 'c',
+     'must be a list of field names, each once'),
+    ('given not a field', GIVEN.format(given='[law, limits, excitation, limit]'), 'c',
+     "ControllerConfig has no field 'limit' ('given')"),
+    ('given and a parameter', GIVEN.format(given='[law, limits, excitation, safe_control]'),
+     'c.safe_control', "is in 'given': the node passes it"),
+    ('field neither a parameter nor given', GIVEN.format(given='[law, limits]'), 'c',
+     "ControllerConfig has fields without a parameter in the schema: ['excitation']"),
 ]
 
 
@@ -333,6 +389,70 @@ def test_the_whole_plant_section_of_the_broken_cases_is_itself_valid(tmp_path):
     schema = load_schema(path)
     assert schema.names() == [field.name for field in fields(PlantConfig)]
     assert schema['schedule_a'].default == PlantConfig().schedule_a
+
+
+def test_the_valid_variants_of_the_broken_cases_load(tmp_path):
+    # (each broken case above is refused for its one change)
+    path = tmp_path / 'valid.yaml'
+    path.write_text(TUNER)
+    assert load_schema(path)['sign_b'].default == DirectStrConfig().sign_b
+    path.write_text(GIVEN.format(given='[law, limits, excitation]'))
+    schema = load_schema(path)
+    assert schema.section('c').given == ('law', 'limits', 'excitation')
+    assert schema['safe_control'].default == ControllerConfig().safe_control
+    # a double's default may name a constant; a string's default is its text
+    path.write_text('c:\n  parameters:\n    x: {type: double, default: BIG, description: D.}\n'
+                    '    y: {type: string, default: BIG, description: D.}\n'
+                    '    z: {type: integer, default: 3, description: D., '
+                    'range: {from: 0, to: LIMIT, step: 1}}\n')
+    schema = load_schema(path, {'BIG': 4, 'LIMIT': 3})
+    assert (schema['x'].default, schema['y'].default, schema['z'].bounds) == \
+        (4.0, 'BIG', (0, 3, 1))
+    assert isinstance(schema['x'].default, float)
+
+
+@pytest.mark.parametrize('law', ['mrac', 'direct_str'])
+def test_the_controller_builds_the_core_configurations_from_its_schema(ros, law):
+    node = ros.node(ControllerNode(context=ros.context,
+                                   parameter_overrides=[Parameter('law', value=law)]))
+    values = parameter_values(node)
+    assert values['observer_q'] is None  # declared not set, built as the field's default ()
+    controller, magnitude, choice, tuner = node.build_config(values)
+    # the core's defaults, built here from the dataclasses
+    assert controller == ControllerConfig(AdaptiveLawConfig(), ControlLimitsConfig(),
+                                          ExcitationConfig(), 0.0)
+    assert magnitude == divergence.DIVERGENCE_LIMIT == 1.0e6
+    assert choice == ControlLawConfig(law)
+    assert tuner == (DirectStrConfig() if law == 'direct_str' else None)
+    # one parameter per field: sign_b reaches both laws, each value its field
+    changed = {**values, 'sign_b': -1, 'initial_parameters': [-2.0, 0.0, 0.5, 0.0],
+               'gamma_y': 2.5, 'control_max': 3.0, 'safe_control': 0.5,
+               'excitation_window': 2.0, 'forgetting': 0.95, 'magnitude_limit': 1.0e3}
+    controller, magnitude, choice, tuner = node.build_config(changed)
+    assert controller == ControllerConfig(
+        AdaptiveLawConfig(gamma_y=2.5, sign_b=-1), ControlLimitsConfig(control_max=3.0),
+        ExcitationConfig(excitation_window=2.0), 0.5)
+    assert magnitude == 1.0e3
+    if law == 'direct_str':
+        assert tuner == DirectStrConfig(sign_b=-1, initial_parameters=(-2.0, 0.0, 0.5, 0.0),
+                                        forgetting=0.95)
+    else:
+        assert tuner is None
+
+
+@pytest.mark.parametrize('changed, rule', [
+    ({'str_order': 11}, "'str_order' = 11 is invalid: must be a whole number in 1..10"),
+    ({'str_delay': 2}, "'observer_q' = [] is invalid: must have str_delay - 1 = 1"),
+    ({'magnitude_limit': 2.0e12},
+     "'magnitude_limit' = 2000000000000.0 is invalid: must be <= 1e+12"),
+    ({'safe_control': 5.0, 'control_max': 1.0}, "'safe_control' = 5.0 is invalid"),
+])
+def test_the_controller_refuses_a_bad_value_with_the_rule(ros, changed, rule):
+    node = ros.node(ControllerNode(context=ros.context,
+                                   parameter_overrides=[Parameter('law', value='direct_str')]))
+    with pytest.raises(ParameterError) as caught:
+        node.build_config({**parameter_values(node), **changed})
+    assert rule in str(caught.value)
 
 
 def test_every_schema_type_is_a_ros_type_of_its_own():
