@@ -237,8 +237,9 @@ gain_store:
       type: string
       default: ''
       description: >-
-        File the gains are saved to and resumed from at start; empty: none. A store this
-        controller did not write is not overwritten but by ~/save_gains.
+        File the gains (with law direct_str: the estimate and its covariance) are saved to
+        and resumed from at the first activation after a configure; empty: none. A store
+        this controller did not write is not overwritten except by ~/save_gains.
       read_only: true
       constraints: >-
         its directory must exist and be writable; a regular file of at most
