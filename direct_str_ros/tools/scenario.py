@@ -82,6 +82,9 @@ RECORDED_TOPICS = ('controller/tracking_error', 'controller/excitation', 'contro
 STR_RECORDED_TOPICS = ('controller/prediction_error',)
 
 DEFAULT_RATE_HZ = 500.0
+#: The figure's title, by the controller's law.
+TITLES = {'mrac': ('Direct adaptive control', 'no estimates of a or b'),
+          'direct_str': ('Direct self-tuning regulator', 'R, S, T estimated, no plant model')}
 DEFAULT_DURATION = 40.0
 DEFAULT_RMS_FROM = 25.0
 
@@ -666,10 +669,11 @@ def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRu
         print(report(summary), flush=True)
         if not options.no_plot:
             where = '' if namespace == '/' else f', loop {namespace}'
+            name, what = TITLES[run.parameters['controller'].get('law', 'mrac')]
             write_atomically(files['results.png'], functools.partial(
                 plot, columns=stream.plot_columns(),
-                title=f'Direct adaptive control on ROS 2 nodes (lockstep, {rate:g} Hz{where}): '
-                      'no estimates of a or b', diverged_at=summary['diverged_at']))
+                title=f'{name} on ROS 2 nodes (lockstep, {rate:g} Hz{where}): {what}',
+                diverged_at=summary['diverged_at']))
             written.append(files['results.png'])
 
 

@@ -604,7 +604,7 @@ def main(args: Optional[list[str]] = None) -> int:
         print(f'sweep: error: {error}', file=sys.stderr)
         return 2
     for node, names in unused.items():
-        print(f'sweep: {node}: {", ".join(names)} only matter on the nodes, not in the loop',
+        print(f'sweep: {node}: {", ".join(names)} matter only on the nodes, not in the loop',
               file=sys.stderr)
     compiled = compiled_loop.available()
     if not options.quiet:
