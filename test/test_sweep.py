@@ -156,7 +156,7 @@ def test_node_only_parameters_of_the_files_are_named_and_progress_is_shown(tmp_p
                  '--vary', 'gamma_r=1,2,3', '--duration', '1', '--jobs', '1', '--rms-from', '0',
                  '--output-dir', str(tmp_path), '--no-plot']) == 0
     captured = capsys.readouterr()
-    assert 'sweep: controller: input_timeout only matter on the nodes' in captured.err
+    assert 'sweep: controller: input_timeout matter only on the nodes' in captured.err
     progress = [line for line in captured.err.splitlines() if 'runs,' in line]
     assert progress and progress[-1].startswith('[' + '#' * 30 + '] 3/3 runs')
     assert '3 of 3 runs bounded' in captured.out
