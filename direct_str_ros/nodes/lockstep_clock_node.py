@@ -23,8 +23,10 @@ written (a full disk) stops the run, is removed, and makes the executable exit w
 """
 
 from collections import deque
+from pathlib import Path
 import sys
 import time
+from time import monotonic_ns
 from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
@@ -34,6 +36,7 @@ from direct_str_ros.nodes.diagnostics import (
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.parameters import describe
 from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
+from direct_str_ros.nodes.tick_log import DIAGNOSTICS, GATE, PUBLISH, RECEIVE, TickLog, UPDATE
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -97,6 +100,11 @@ class LockstepClock(Node):
             'gains are then sync topics too); a run that fails keeps its rows as FILE.partial; '
             'empty: none.', read_only=True,
             constraints='its directory must exist'))
+        self.declare_parameter('timing_log', '', describe(
+            'File (.npz) the clock writes its per-tick wall-clock timings and budget to when '
+            'it is destroyed, for the benchmark; empty: none kept.', read_only=True,
+            constraints='its directory must exist'))
+        self._tick_log: Optional[TickLog] = None
         self._settings()
         self._on_sample = on_sample
         self._tick = 0
@@ -119,6 +127,8 @@ class LockstepClock(Node):
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
         self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
+        if self._tick_log is not None:
+            self._tick_log.time_clock(self)  # the /clock watch: clock handling
         for topic in self._counts:
             # a self-tuner's estimate comes as one array per tick on its parameters topic
             kind = Float64MultiArray if topic.rsplit('/', 1)[-1] == 'parameters' else Float64
@@ -127,8 +137,11 @@ class LockstepClock(Node):
         self._diagnostics = DiagnosticsPublisher(self)
         self._diagnostics_pub = self._diagnostics.publisher
         self._started = time.monotonic()
-        self.create_timer(self._retry_period, self._retry)
-        self.create_timer(1.0, self._publish_diagnostics)
+        retry, report = self._retry, self._publish_diagnostics
+        if self._tick_log is not None:  # the watchdog and the report: diagnostics
+            retry, report = (self._tick_log.timed(timer, DIAGNOSTICS) for timer in (retry, report))
+        self.create_timer(self._retry_period, retry)
+        self.create_timer(1.0, report)
         self.add_on_set_parameters_callback(self._refuse_changes)
 
     def _settings(self) -> None:
@@ -169,6 +182,11 @@ class LockstepClock(Node):
             self._rows = RowAssembler(self._period_ns, self._results.add)
             topics += [topic for topic in ROW_TOPICS if topic not in topics]
         self._counts = dict.fromkeys(topics, 0)
+        timing_log = get('timing_log').value
+        if timing_log and not Path(timing_log).parent.is_dir():
+            raise ParameterError('timing_log', timing_log, 'its directory must exist')
+        if timing_log:
+            self._tick_log = TickLog((), output='/clock')
 
     @property
     def tick(self) -> int:
@@ -294,15 +312,26 @@ class LockstepClock(Node):
             self._write_failed(error)
 
     def destroy_node(self) -> None:
-        """Close the results file, then destroy the node."""
+        """Close the results file, write the timing log if one is kept, destroy the node."""
         self.finish_results()
+        if self._tick_log is not None:
+            self._tick_log.describe_node(self)
+            self._tick_log.save(Path(self.get_parameter('timing_log').value),
+                                rate_hz=1e9 / self._period_ns)
+            self._tick_log = None
         super().destroy_node()
 
     def _receiver(self, topic: str) -> Callable[[Any], None]:
         def receive(message: Any) -> None:
+            log = self._tick_log
+            if log is not None:
+                started, accounted = monotonic_ns(), log.accounted_ns
+                log.deliveries += 1
             index = self._counts[topic]
             self._counts[topic] = index + 1
             data = message.data if isinstance(message, Float64) else tuple(message.data)
+            if log is not None:
+                recording = monotonic_ns()
             if self._on_sample is not None:
                 self._on_sample(topic, index, data)
             if self._results is not None:
@@ -312,7 +341,11 @@ class LockstepClock(Node):
                     self._results = None
                     self._write_failed(error)
                     return
+            if log is not None:
+                log.add(UPDATE, monotonic_ns() - recording)
             self._advance()
+            if log is not None:
+                log.close(RECEIVE, started, accounted)
         return receive
 
     def _write_failed(self, error: OSError) -> None:
@@ -352,11 +385,19 @@ class LockstepClock(Node):
                    'in a lockstep run: every node follows it')
 
     def _advance(self) -> None:
+        log = self._tick_log
+        if log is not None:
+            started, accounted = monotonic_ns(), log.accounted_ns
         while not self.done and self._intrusion is None and \
                 all(c >= self._tick for c in self._counts.values()):
             if self._tick == 1:
                 self.first_tick_done = time.monotonic()
+                if log is not None:  # the budget's steady ticks begin after the first
+                    log.mark_window()
             if self._tick == self._last_tick:
+                if log is not None:
+                    log.close(GATE, started, accounted)
+                    log = None
                 self.finished = True
                 self.finished_at = time.monotonic()
                 self._reach_checkpoint()
@@ -365,9 +406,18 @@ class LockstepClock(Node):
                 return
             self._tick += 1
             self._progressed = True
+            if log is not None:
+                publishing = monotonic_ns()
             self._publish_time()
+            if log is not None:
+                published = monotonic_ns()
+                log.add(PUBLISH, published - publishing)
+                log.publications += 1
+                log.record(publishing, published, self.time, ())
             if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
                 self._reach_checkpoint()
+        if log is not None:
+            log.close(GATE, started, accounted)
 
     def _reach_checkpoint(self) -> None:
         if self._checkpoint is not None:

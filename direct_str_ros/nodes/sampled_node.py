@@ -47,7 +47,8 @@ from direct_str_ros.nodes.realtime import apply_realtime, RealtimeError
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.status_report import (
     count_since, Faults, ShellCounts, StatusReporter)
-from direct_str_ros.nodes.tick_log import TickLog
+from direct_str_ros.nodes.tick_log import (
+    CLOCK, DIAGNOSTICS, GATE, RECEIVE, TickLog)
 from direct_str_ros.nodes.tick_scheduler import TickScheduler
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.context import Context
@@ -261,6 +262,7 @@ class SampledNode(Node):
                           clock=self._wall)
         if settings.timing_log:
             self._tick_log = TickLog(self._input_names, output=logged)
+            self._tick_log.time_clock(self)  # rclpy's /clock callback: clock handling
         self._scheduler = TickScheduler(self, self._clock, self._on_timer)
         if ticking:
             self.resume_ticks()
@@ -387,6 +389,7 @@ class SampledNode(Node):
     def destroy_node(self) -> None:
         """Write the timing log, if one is kept, then destroy the node."""
         if self._tick_log is not None:
+            self._tick_log.describe_node(self)
             self._tick_log.save(
                 Path(self._settings.timing_log), rate_hz=1.0 / self.period,
                 tick_offset=self._settings.offset_ns / 1e9)
@@ -427,10 +430,16 @@ class SampledNode(Node):
             're-anchored, nothing adapted across the jump')
 
     def _on_timer(self) -> None:
+        log = self._tick_log
+        if log is not None:
+            started, accounted, cpu = monotonic_ns(), log.accounted_ns, thread_time_ns()
         try:
             self._timer_tick()
         except Exception as error:  # noqa: B902 (a failed tick must not end the node)
             self._fail_tick(error)
+        if log is not None:
+            log.close(CLOCK, started, accounted)
+            log.callback_cpu_ns += thread_time_ns() - cpu
 
     def _fail_tick(self, error: Exception) -> None:
         failure = f'{type(error).__name__}: {error}'
@@ -451,7 +460,13 @@ class SampledNode(Node):
             self._duplicate_timer_events += 1
             return
         self._last_armed_ns = now_ns
-        if self._gate.arm(now_ns):
+        log = self._tick_log
+        if log is not None:
+            arming = monotonic_ns()
+        overrun = self._gate.arm(now_ns)
+        if log is not None:
+            log.add(GATE, monotonic_ns() - arming)
+        if overrun:
             # The lockstep clock advanced while a tick still waited for inputs: only possible
             # if a node outside the clock's sync topics publishes into this one.
             self.get_logger().error(
@@ -466,8 +481,13 @@ class SampledNode(Node):
             trigger.age(seconds(now_ns)) > TRIGGER_OVERDUE_PERIODS * self._settings.period
 
     def _run_released(self) -> None:
+        log = self._tick_log
+        if log is not None:
+            gating = monotonic_ns()
         first = self._tick == 0 and not (self.lockstep and self.same_tick)
         now_ns = self._gate.release(first)
+        if log is not None:
+            log.add(GATE, monotonic_ns() - gating)
         if now_ns is not None:
             # Tick 1 has no inputs of tick 0: nothing is consumed, held values stay None.
             self._run_tick(now_ns, consume=not first)
@@ -475,7 +495,7 @@ class SampledNode(Node):
     def _run_tick(self, now_ns: int, consume: bool) -> None:
         log = self._tick_log
         if log is not None:
-            started, cpu = monotonic_ns(), thread_time_ns()
+            started = monotonic_ns()
         if self.lockstep:
             # Tick k is at k * period: the lockstep clock publishes exactly these times.
             now_ns = self._start_ns + (self._tick + 1) * self._settings.period_ns
@@ -487,24 +507,33 @@ class SampledNode(Node):
         self._tick_clock_s = seconds(now_ns)
         period = 0.0 if self._jumped else seconds(now_ns - previous_ns)
         self._jumped = False
+        if log is not None:
+            taken = monotonic_ns()
         outputs = self.update(seconds(now_ns - self._start_ns), period, values)
+        if log is not None:
+            updated = monotonic_ns()
         for output, value in zip(self._outputs, outputs):
             output.publish(value)
+        if log is not None:
+            published = monotonic_ns()
         self._tick += 1
         self._last_tick_ns = now_ns
         if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
             self._checkpoint[1].set_result(self._tick)
             self._checkpoint = None
         if log is not None:
-            log.record(started, monotonic_ns(),
+            log.record(started, published,
                        0.0 if self._logged is None else outputs[self._logged], values)
-            log.callback_cpu_ns += thread_time_ns() - cpu
+            log.tick_parts(started, taken, updated, published, len(self._outputs))
+            if self._tick == 1:  # the budget's steady ticks begin after the first
+                log.mark_window()
 
     def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
         def receive(message: Float64) -> None:
             log = self._tick_log
             if log is not None:
-                cpu = thread_time_ns()
+                cpu, started, accounted = thread_time_ns(), monotonic_ns(), log.accounted_ns
+                log.deliveries += 1
             now = seconds(self._clock.now().nanoseconds)
             if not sampled_input.offer(message.data, now):
                 self.get_logger().warning(
@@ -525,6 +554,7 @@ class SampledNode(Node):
                     except Exception as error:  # noqa: B902 (must not end the node)
                         self._fail_tick(error)
             if log is not None:
+                log.close(RECEIVE, started, accounted)
                 log.callback_cpu_ns += thread_time_ns() - cpu
         return receive
 
@@ -548,11 +578,16 @@ class SampledNode(Node):
     # -- diagnostics -------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
+        log = self._tick_log
+        if log is not None:
+            started, accounted = monotonic_ns(), log.accounted_ns
         reports = self._status.report(self._clock.now().nanoseconds, ShellCounts(
             self._start_ns, self._tick, 1.0 / self.period, self._gate.overruns,
             self._duplicate_timer_events, self._clock_jumps))
         publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)
         self._status.published()
+        if log is not None:
+            log.close(DIAGNOSTICS, started, accounted)
 
     def _publishers_of(self, name: str) -> list:
         return self.get_publishers_info_by_topic(self.resolve_topic_name(name))

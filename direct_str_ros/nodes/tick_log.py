@@ -6,14 +6,32 @@ at which it had published, the value of one output it published (by default the 
 first: the plant's ``plant_output``, the controller's ``control``) and the input values it
 used.
 ``time.monotonic_ns`` is one clock for every process on the machine, so the logs of nodes in
-separate processes can be joined (sensor-to-actuation latency). Recording costs a few
-hundred nanoseconds a tick and is off unless a node's ``timing_log`` parameter names a file.
+separate processes can be joined (sensor-to-actuation latency).
+
+The log also keeps the node's **budget**: the wall time of its callbacks split into the
+parts of a tick (:data:`PARTS`), each region counted once (a region's nested parts are taken
+out of it), the messages the node published and those its subscriptions received (new
+samples and repeated ``/clock`` times apart), and the node's own publishers and
+subscriptions; :meth:`TickLog.mark_window` takes the snapshot from which a run's steady
+ticks are counted. Recording costs a few hundred nanoseconds a tick and is off unless a
+node's ``timing_log`` parameter names a file.
 """
 
 from pathlib import Path
-from typing import Optional, Sequence
+from time import monotonic_ns
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
+
+#: The parts of a tick, in the order of the benchmark's table: the subscription callbacks
+#: of its inputs, the lockstep gate, the node's core call (the clock: the run's rows),
+#: publishing, clock handling (``/clock`` and the timer), diagnostics bookkeeping (the
+#: periodic report), and the rest of the shell's tick (taking the inputs, the tick's times,
+#: counters, this log).
+PARTS = ('receive', 'gate', 'update', 'publish', 'clock', 'diagnostics', 'shell')
+RECEIVE, GATE, UPDATE, PUBLISH, CLOCK, DIAGNOSTICS, SHELL = range(len(PARTS))
+#: The counts kept beside the parts.
+COUNTS = ('ticks', 'publications', 'deliveries', 'repeated_deliveries')
 
 
 class TickLog:
@@ -37,6 +55,24 @@ class TickLog:
         self.dropped = 0
         #: CPU time spent in the node's callbacks (thread time), nanoseconds
         self.callback_cpu_ns = 0
+        #: wall nanoseconds of each part of :data:`PARTS`, cumulative
+        self.part_ns = [0] * len(PARTS)
+        #: the sum of :attr:`part_ns` (what an enclosing region takes out of itself)
+        self.accounted_ns = 0
+        #: messages published by the ticks (data samples; the clock's ``/clock``)
+        self.publications = 0
+        #: messages received by the node's subscriptions: new samples
+        self.deliveries = 0
+        #: messages received that repeat a time already received (a re-published ``/clock``)
+        self.repeated_deliveries = 0
+        #: the monotonic time at which the latest region ended
+        self.last_ns = 0
+        #: ``(monotonic ns, part_ns, counts)`` when the steady window began, None before
+        self.window: Optional[tuple[int, list[int], list[int]]] = None
+        #: the node's publishers and subscriptions, ``(topic, message type)`` each
+        self.publishers: list[tuple[str, str]] = []
+        self.subscriptions: list[tuple[str, str]] = []
+        self._last_clock: Any = None
 
     def record(self, started_ns: int, published_ns: int, output: float,
                used: Sequence[Optional[float]]) -> None:
@@ -59,19 +95,160 @@ class TickLog:
             self.used[index, column] = np.nan if value is None else value
         self.count = index + 1
 
+    @property
+    def ticks(self) -> int:
+        """Return the number of ticks recorded, stored or not."""
+        return self.count + self.dropped
+
+    def add(self, part: int, nanoseconds: int) -> None:
+        """
+        Add wall time to one part of the budget.
+
+        :param part: an index into :data:`PARTS`
+        :param nanoseconds: the time
+        """
+        self.part_ns[part] += nanoseconds
+        self.accounted_ns += nanoseconds
+
+    def close(self, part: int, started_ns: int, accounted_ns: int) -> int:
+        """
+        End a region that began at ``started_ns``: its time less its nested parts to ``part``.
+
+        :param part: an index into :data:`PARTS`
+        :param started_ns: the monotonic time at which the region began
+        :param accounted_ns: :attr:`accounted_ns` when it began
+        :return: the monotonic time at which it ended
+        """
+        ended = monotonic_ns()
+        self.add(part, ended - started_ns - (self.accounted_ns - accounted_ns))
+        self.last_ns = ended
+        return ended
+
+    def tick_parts(self, started_ns: int, taken_ns: int, updated_ns: int,
+                   published_ns: int, publications: int) -> int:
+        """
+        Add one tick's shell, update and publish times; return when the tick ended.
+
+        :param started_ns: when the tick began
+        :param taken_ns: when its inputs were taken and its times computed
+        :param updated_ns: when the node's core call returned
+        :param published_ns: when its publications were done
+        :param publications: the messages it published
+        :return: the monotonic time at which it ended (its bookkeeping included)
+        """
+        ended = monotonic_ns()
+        self.add(UPDATE, updated_ns - taken_ns)
+        self.add(PUBLISH, published_ns - updated_ns)
+        self.add(SHELL, taken_ns - started_ns + ended - published_ns)
+        self.publications += publications
+        self.last_ns = ended
+        return ended
+
+    def counts(self) -> list[int]:
+        """Return the counts of :data:`COUNTS`, in order."""
+        return [self.ticks, self.publications, self.deliveries, self.repeated_deliveries]
+
+    def mark_window(self) -> None:
+        """Begin the steady window now: later parts and counts are the run's steady ticks."""
+        self.window = (monotonic_ns(), list(self.part_ns), self.counts())
+
+    def describe_node(self, node: Any) -> None:
+        """
+        Keep the node's publishers and subscriptions, as ``(topic, message type)``.
+
+        :param node: an rclpy node
+        """
+        def named(endpoint: Any) -> tuple[str, str]:
+            kind = endpoint.msg_type
+            return endpoint.topic_name, f"{kind.__module__.split('.')[0]}/{kind.__name__}"
+        self.publishers = [named(publisher) for publisher in node.publishers]
+        self.subscriptions = [named(subscription) for subscription in node.subscriptions]
+
+    def timed(self, function: Callable[[], None], part: int) -> Callable[[], None]:
+        """
+        Return ``function`` (a timer's callback) timed as ``part``.
+
+        :param function: the callback
+        :param part: an index into :data:`PARTS`
+        :return: the timed callback
+        """
+        def timed() -> None:
+            started, accounted = monotonic_ns(), self.accounted_ns
+            function()
+            self.close(part, started, accounted)
+        return timed
+
+    def timed_callback(self, callback: Callable[[Any], None], part: int,
+                       time_of: Callable[[Any], Any]) -> Callable[[Any], None]:
+        """
+        Return ``callback`` timed as ``part``, its messages counted as deliveries.
+
+        A message whose ``time_of`` equals the previous one's is a repeated delivery (a
+        re-published ``/clock`` time).
+
+        :param callback: a subscription's callback
+        :param part: an index into :data:`PARTS`
+        :param time_of: what identifies a message's sample (its time)
+        :return: the timed callback
+        """
+        def timed(message: Any) -> None:
+            started, accounted = monotonic_ns(), self.accounted_ns
+            stamp = time_of(message)
+            if stamp == self._last_clock:
+                self.repeated_deliveries += 1
+            else:
+                self._last_clock = stamp
+                self.deliveries += 1
+            callback(message)
+            self.close(part, started, accounted)
+        return timed
+
+    def time_clock(self, node: Any) -> None:
+        """
+        Time the node's ``/clock`` subscriptions (rclpy's time source) as clock handling.
+
+        :param node: an rclpy node (one with ``use_sim_time`` has such a subscription)
+        """
+        for subscription in node.subscriptions:
+            if subscription.topic_name == '/clock':
+                subscription.callback = self.timed_callback(subscription.callback, CLOCK,
+                                                            clock_time)
+
     def save(self, path: Path, **metadata: float) -> None:
         """
-        Write the recorded ticks and ``metadata`` to a ``.npz`` file.
+        Write the recorded ticks, the budget and ``metadata`` to a ``.npz`` file.
 
         :param path: the file
         :param metadata: scalars stored beside the arrays (rate, offsets, CPU time, ...)
         """
         n = self.count
+        window = self.window or (0, [0] * len(PARTS), [0] * len(COUNTS))
+
+        def endpoints(pairs: list[tuple[str, str]]) -> np.ndarray:
+            return np.array(pairs, dtype=str).reshape(-1, 2)
         np.savez(path, started_ns=self.started_ns[:n], published_ns=self.published_ns[:n],
                  output=self.output[:n], used=self.used[:n], inputs=np.array(self.inputs),
                  output_name=np.array(self.output_name),
                  dropped=self.dropped, callback_cpu_ns=self.callback_cpu_ns,
+                 parts=np.array(PARTS), part_ns=np.array(self.part_ns, dtype=np.int64),
+                 counts=np.array(self.counts(), dtype=np.int64),
+                 window_ns=np.array([window[0], self.last_ns], dtype=np.int64),
+                 window_part_ns=np.array(window[1], dtype=np.int64),
+                 window_counts=np.array(window[2], dtype=np.int64),
+                 windowed=np.array(self.window is not None),
+                 publishers=endpoints(self.publishers),
+                 subscriptions=endpoints(self.subscriptions),
                  **{key: np.array(value) for key, value in metadata.items()})
+
+
+def clock_time(message: Any) -> tuple[int, int]:
+    """
+    Return the time a ``rosgraph_msgs/Clock`` message carries.
+
+    :param message: the message
+    :return: ``(sec, nanosec)``
+    """
+    return message.clock.sec, message.clock.nanosec
 
 
 def load(path: Path) -> dict[str, np.ndarray]:
