@@ -9,6 +9,11 @@ Sections (each can be chosen with ``--sections``):
   :func:`main` passes (the repository's ``benchmarks/`` passes the lesson's own program);
 - ``lockstep``: the lesson's 40 s study at 500 Hz in lockstep on simulated time, all nodes in
   one process (each executor) and one process per node;
+- ``budget``: where one lockstep tick of that study goes, as ``run_scenario`` runs it (one
+  process, EventsExecutor): per node and for the clock, the microseconds of each part of a
+  tick (:data:`~direct_str_ros.nodes.tick_log.PARTS`) from the nodes' own timing logs, the
+  publications and deliveries per tick, and what is left outside the callbacks (executor,
+  DDS, rclpy);
 - ``wall``: the loop on wall-clock time at several rates, all nodes in one process and one
   process per node (as ``ros2 run`` starts them), the controller on its timer and on each
   plant sample (``trigger``): achieved rate of ``control``, tick-period error, missed ticks,
@@ -22,6 +27,12 @@ Sections (each can be chosen with ``--sections``):
 It prints Markdown tables, writes everything as JSON (``--output``), and optionally the
 Markdown report to a file (``--markdown``). Every DDS participant it starts stays on the
 loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set).
+
+Repeated measurements keep every run (``run_values``), and the report compares the run with a
+stored previous result (``--compare``, by default docs/benchmark.json when it exists),
+figure by figure, with the minimum, median and maximum of each side's runs: a figure is worse
+when every new run is worse than every stored run (see :func:`verdict`); the exit code is
+then :data:`WORSE`.
 """
 
 import argparse
@@ -49,6 +60,10 @@ import numpy as np
 
 #: The wall-clock rates measured by default, Hz.
 DEFAULT_RATES = (100.0, 250.0, 500.0, 1000.0)
+#: Exit code when a figure got worse than the compared result beyond the run-to-run spread.
+WORSE = 1
+#: The result compared with unless ``--compare`` names another (when it exists).
+DEFAULT_COMPARE = Path('docs') / 'benchmark.json'
 #: The controller ticks this fraction of a period after the plant: late enough that the
 #: plant's sample has arrived despite timer jitter (measured: p99 of several percent of the
 #: period, hundreds of microseconds), so it is used in the same period.
@@ -115,6 +130,22 @@ def lesson_method() -> ReferenceProgram:
             lambda: simulate_continuous(Scenario()))
 
 
+def run_times(function: Callable[[], Any], repeats: int) -> list[float]:
+    """
+    Return the wall time of each of ``repeats`` calls.
+
+    :param function: what to time
+    :param repeats: how many calls
+    :return: seconds, one per call
+    """
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return times
+
+
 def median_time(function: Callable[[], Any], repeats: int) -> float:
     """
     Return the median wall time of ``repeats`` calls.
@@ -123,12 +154,7 @@ def median_time(function: Callable[[], Any], repeats: int) -> float:
     :param repeats: how many calls
     :return: seconds
     """
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return statistics.median(run_times(function, repeats))
 
 
 def bench_core(repeats: int, reference: ReferenceProgram) -> dict[str, Any]:
@@ -147,19 +173,24 @@ def bench_core(repeats: int, reference: ReferenceProgram) -> dict[str, Any]:
     # control, limits, excitation window, adaptation.
     controller = AdaptiveController(ControllerConfig(), 1.0 / Scenario.rate_hz)
     calls = 200000
-    tick = min(timeit.repeat(lambda: controller.update(0.9, 1.1, 0.85, 0.002, True),
-                             number=calls, repeat=max(repeats, 3))) / calls
+    ticks = [seconds / calls for seconds in timeit.repeat(
+        lambda: controller.update(0.9, 1.1, 0.85, 0.002, True), number=calls,
+        repeat=max(repeats, 3))]
+    tick = min(ticks)
     log('core: offline 40 s loop')
-    offline = median_time(lambda: simulate(Scenario()), repeats)
+    offline_runs = run_times(lambda: simulate(Scenario()), repeats)
+    offline = statistics.median(offline_runs)
     reference_name, program = reference
     log(f'core: {reference_name}')
-    lesson_seconds = median_time(program, max(1, repeats // 2))
-    compiled = None
+    lesson_runs = run_times(program, max(1, repeats // 2))
+    lesson_seconds = statistics.median(lesson_runs)
+    compiled, compiled_runs = None, []
     if compiled_loop.available():
         log('core: compiled offline loop')
         compiled_loop.simulate_compiled(Scenario())  # compile (or load the cache) first
-        compiled = median_time(lambda: compiled_loop.simulate_compiled(Scenario()),
-                               max(repeats, 5))
+        compiled_runs = run_times(lambda: compiled_loop.simulate_compiled(Scenario()),
+                                  max(repeats, 5))
+        compiled = statistics.median(compiled_runs)
     return {
         'controller_tick_us': tick * 1e6,
         'offline_run_s': offline,
@@ -169,6 +200,9 @@ def bench_core(repeats: int, reference: ReferenceProgram) -> dict[str, Any]:
         'speedup': lesson_seconds / offline,
         'compiled_run_s': compiled,
         'compiled_speedup': None if compiled is None else lesson_seconds / compiled,
+        'run_values': {'controller_tick_us': [value * 1e6 for value in ticks],
+                       'offline_run_s': offline_runs, 'lesson_run_s': lesson_runs,
+                       **({'compiled_run_s': compiled_runs} if compiled_runs else {})},
     }
 
 
@@ -224,6 +258,110 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
         close_all(context, nodes=[clock] if clock is not None else [])
         stop(processes)
     return wall
+
+
+# -- budget ----------------------------------------------------------------------------------
+
+def spread(values: list[float]) -> dict[str, Any]:
+    """
+    Return the minimum, median and maximum of repeated runs, and the runs.
+
+    :param values: one value per run
+    :return: ``{'min', 'median', 'max', 'runs'}``
+    """
+    return {'min': min(values), 'median': statistics.median(values), 'max': max(values),
+            'runs': list(values)}
+
+
+def tick_budget(logs: dict[str, dict[str, np.ndarray]], clock: str = 'lockstep_clock'
+                ) -> dict[str, Any]:
+    """
+    Compute one lockstep run's budget per tick from the timing logs of its nodes and clock.
+
+    Every log counts from its steady window (after its first tick; the clock's after every
+    node had published tick 1) to its last region, so start-up and discovery are left out.
+    The run's measured tick is the wall time from the earliest window start to the latest end
+    over the steady ticks; in one process the callbacks run one at a time, so the parts of
+    every node, which never count a nested region twice, add up to at most that; the rest
+    (``outside_us``) is the executor, DDS and rclpy between and around the callbacks.
+
+    :param logs: each node's log by name (see :func:`~direct_str_ros.nodes.tick_log.load`)
+    :param clock: the name of the clock's log, whose steady ticks divide every total
+    :return: ``ticks``, ``tick_us``, per node ``parts_us`` (each of
+        :data:`~direct_str_ros.nodes.tick_log.PARTS`), ``total_us``, ``publications`` and
+        ``deliveries`` per tick and ``repeated_deliveries`` (a re-published time), the sum
+        over nodes ``accounted_us``, ``outside_us``, and each node's ``topology``
+    """
+    from direct_str_ros.nodes.tick_log import COUNTS, PARTS
+    for name, data in logs.items():
+        if not bool(data['windowed']):
+            raise ValueError(f'the timing log of {name} has no steady window (fewer than '
+                             'two ticks?)')
+    steady = {name: data['counts'] - data['window_counts'] for name, data in logs.items()}
+    ticks = int(steady[clock][COUNTS.index('ticks')])
+    if ticks < 1:
+        raise ValueError(f'the run has no steady tick (the clock counted {ticks})')
+    start = min(int(data['window_ns'][0]) for data in logs.values())
+    end = max(int(data['window_ns'][1]) for data in logs.values())
+    nodes, topology = {}, {}
+    for name, data in logs.items():
+        parts = (data['part_ns'] - data['window_part_ns']) / ticks / 1e3
+        counts = dict(zip(COUNTS, (int(count) for count in steady[name])))
+        nodes[name] = {
+            'parts_us': {part: float(parts[index]) for index, part in enumerate(PARTS)},
+            'total_us': float(parts.sum()), 'ticks': counts['ticks'],
+            'publications': counts['publications'] / ticks,
+            'deliveries': counts['deliveries'] / ticks,
+            'repeated_deliveries': counts['repeated_deliveries']}
+        topology[name] = {'publishes': [list(pair) for pair in data['publishers']],
+                          'subscribes': [list(pair) for pair in data['subscriptions']]}
+    tick_us = (end - start) / ticks / 1e3
+    accounted = sum(node['total_us'] for node in nodes.values())
+    return {'ticks': ticks, 'tick_us': tick_us, 'nodes': nodes, 'accounted_us': accounted,
+            'outside_us': tick_us - accounted, 'topology': topology}
+
+
+def bench_budget(duration: float, rate: float, directory: Path,
+                 executor: str = 'events') -> dict[str, Any]:
+    """
+    Run the study as ``run_scenario`` runs it, every node and the clock keeping a timing log.
+
+    :param duration: simulated seconds
+    :param rate: sample rate, Hz
+    :param directory: where the timing logs go
+    :param executor: the executor (``run_scenario``'s default: events)
+    :return: the run's :func:`tick_budget`
+    """
+    from direct_str_ros.nodes.tick_log import load
+    from direct_str_ros.tools.scenario import CLOCK, NODES, run_nodes
+    paths = {name: directory / f'{name}.npz' for name in (*NODES, CLOCK)}
+    for path in paths.values():
+        path.unlink(missing_ok=True)
+    run_nodes({name: {'timing_log': str(path)} for name, path in paths.items()}, duration,
+              rate, executor=executor)
+    return tick_budget({name: load(path) for name, path in paths.items()}, CLOCK)
+
+
+def budget_spread(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """
+    Return the budget of repeated runs: every figure's minimum, median and maximum.
+
+    :param runs: the runs' :func:`tick_budget`
+    :return: the same structure with :func:`spread` in place of each number (``topology``
+        and the ticks from the first run)
+    """
+    first = runs[0]
+    nodes = {}
+    for name, node in first['nodes'].items():
+        nodes[name] = {
+            'parts_us': {part: spread([run['nodes'][name]['parts_us'][part] for run in runs])
+                         for part in node['parts_us']},
+            **{key: spread([run['nodes'][name][key] for run in runs])
+               for key in ('total_us', 'publications', 'deliveries', 'repeated_deliveries')}}
+    return {'ticks': first['ticks'], 'runs': len(runs), 'nodes': nodes,
+            **{key: spread([run[key] for run in runs])
+               for key in ('tick_us', 'accounted_us', 'outside_us')},
+            'topology': first['topology']}
 
 
 # -- wall clock ------------------------------------------------------------------------------
@@ -320,6 +458,17 @@ def median_of(runs: list[dict[str, Any]]) -> dict[str, Any]:
     first = runs[0]
     return {key: median_of([run[key] for run in runs]) if isinstance(first[key], dict)
             else statistics.median(float(run[key]) for run in runs) for key in first}
+
+
+def values_of(runs: list[dict[str, Any]]) -> dict[str, list[float]]:
+    """
+    Return every run's value of each plain measurement (those not inside dicts).
+
+    :param runs: the runs' results, with the same keys
+    :return: the values by key, one per run
+    """
+    return {key: [float(run[key]) for run in runs] for key in runs[0]
+            if not isinstance(runs[0][key], dict)}
 
 
 def bench_wall_one_process(rate: float, duration: float, executor: str,
@@ -481,7 +630,7 @@ def bench_commands(command: list[str], repeats: int, directory: Path) -> dict[st
     :param directory: where they run
     :return: both best times and their ratio
     """
-    def best(line: list[str], name: str) -> float:
+    def best(line: list[str], name: str) -> list[float]:
         times = []
         for index in range(repeats):
             where = directory / f'{name}_{index}'
@@ -490,12 +639,14 @@ def bench_commands(command: list[str], repeats: int, directory: Path) -> dict[st
             subprocess.run(line, cwd=where, check=True, capture_output=True, timeout=600,
                            env=dict(os.environ, MPLBACKEND='Agg'))
             times.append(time.monotonic() - start)
-        return min(times)
+        return times
     scenario = best([str(Path(sys.executable).parent / 'run_scenario'), '--quiet'],
                     'run_scenario')
     lesson = best(command, 'lesson')
-    return {'run_scenario_s': scenario, 'lesson_program_s': lesson,
-            'ratio': scenario / lesson}
+    return {'run_scenario_s': min(scenario), 'lesson_program_s': min(lesson),
+            'ratio': min(scenario) / min(lesson),
+            'run_values': {'run_scenario_s': scenario, 'lesson_program_s': lesson,
+                           'ratio': [a / b for a, b in zip(scenario, lesson)]}}
 
 
 def rss_megabytes(pid: int) -> float:
@@ -677,6 +828,194 @@ def bench_hop(hops: int) -> dict[str, Any]:
     return {'hops': count[0], 'hop_us': hop * 1e6, 'publish_us': bare * 1e6}
 
 
+# -- comparison ------------------------------------------------------------------------------
+
+#: The wall-clock loop's figures compared, and which way is better.
+WALL_FIGURES = {'achieved_rate_hz': 'higher', 'period_error_p99_pct': 'lower',
+                'missed_ticks_pct': 'lower', 'latency_p50_us': 'lower',
+                'latency_p99_us': 'lower'}
+#: Per-tick counts are compared at this resolution (their last digits are the run's edges).
+COUNT_DIGITS = 2
+
+
+def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """
+    Return every figure of a benchmark result that a comparison judges, with its runs.
+
+    Reads this version's results (``run_values``, budgets' ``runs``) and earlier ones, which
+    stored most figures as one summary value (a median or a best run) without its runs:
+    such a figure is ``summary_only``.
+
+    :param results: a benchmark result, as :func:`main` writes it
+    :return: by name: ``runs`` (one value per run), ``better`` (``'lower'`` or
+        ``'higher'``), ``summary_only``
+    """
+    found: dict[str, dict[str, Any]] = {}
+
+    def add(name: str, values: Any, better: str = 'lower', summary_only: bool = False,
+            digits: Optional[int] = None) -> None:
+        runs = [float(value) for value in values if value is not None]
+        if digits is not None:
+            runs = [round(value, digits) for value in runs]
+        if runs:
+            found[name] = {'runs': runs, 'better': better, 'summary_only': summary_only}
+
+    def section_figure(section: dict[str, Any], key: str, name: str,
+                       better: str = 'lower') -> None:
+        values = (section.get('run_values') or {}).get(key)
+        if values:
+            add(name, values, better)
+        elif section.get(key) is not None:
+            add(name, [section[key]], better, summary_only=True)
+
+    core = results.get('core') or {}
+    for key, label in (('controller_tick_us', 'one controller tick, us'),
+                       ('offline_run_s', 'offline loop, s'),
+                       ('compiled_run_s', 'compiled loop, s'),
+                       ('lesson_run_s', "the lesson's program, s (the machine's speed)")):
+        section_figure(core, key, f'core: {label}')
+    for row in results.get('lockstep') or []:
+        add(f"lockstep, {row['mode']}, {row['executor']}: wall s",
+            row.get('runs') or [row['wall_s']], summary_only=not row.get('runs'))
+    commands = results.get('commands') or {}
+    for key, label in (('run_scenario_s', 'run_scenario s'),
+                       ('lesson_program_s', "the lesson's program s"),
+                       ('ratio', 'ratio')):
+        section_figure(commands, key, f'commands: {label}')
+    for row in results.get('wall') or []:
+        where = (f"wall, {row['mode']}, {row['executor']}, {row.get('trigger', 'timer')}, "
+                 f"{row['rate_hz']:g} Hz")
+        for key, better in WALL_FIGURES.items():
+            section_figure(row, key, f'{where}: {key}', better)
+    sweep = results.get('sweep') or {}
+    for key in ('command_wall_s', 'runs_wall_s', 'one_run_one_core_ms'):
+        if sweep.get(key) is not None:  # measured once
+            add(f'sweep: {key}', [sweep[key]])
+    hop = results.get('hop') or {}
+    for key in ('hop_us', 'publish_us'):
+        if hop.get(key) is not None:
+            add(f'hop: {key}', [hop[key]])
+    budget = results.get('budget')
+    if budget:
+        add('budget: the tick, us', budget['tick_us']['runs'])
+        add('budget: outside the callbacks, us', budget['outside_us']['runs'])
+        for name, node in budget['nodes'].items():
+            for part, value in node['parts_us'].items():
+                add(f'budget, {name}: {part} us', value['runs'])
+            add(f'budget, {name}: sum us', node['total_us']['runs'])
+            for key in ('publications', 'deliveries'):
+                add(f'budget, {name}: {key} per tick', node[key]['runs'],
+                    digits=COUNT_DIGITS)
+    return found
+
+
+def verdict(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """
+    Judge one figure: ``'worse'``, ``'better'``, ``'within spread'`` or ``'not judged'``.
+
+    Worse means every new run is worse than every stored run (for a figure where lower is
+    better: the new minimum above the stored maximum). If nothing changed, the runs of both
+    sides are exchangeable, and so complete separation happens by chance with probability
+    1 / C(n + m, n) for n and m runs (1 in 20 for 3 and 3, 1 in 252 for 5 and 5): the rule
+    needs no assumption on the distribution of the noise. A side with fewer than two runs,
+    or only a stored summary, has no spread to judge by.
+
+    :param old: the stored figure (see :func:`figures`)
+    :param new: this run's
+    :return: the verdict
+    """
+    if old['summary_only'] or new['summary_only'] or len(old['runs']) < 2 or \
+            len(new['runs']) < 2:
+        return 'not judged'
+    sign = 1.0 if new['better'] == 'lower' else -1.0
+    old_runs = [sign * value for value in old['runs']]
+    new_runs = [sign * value for value in new['runs']]
+    if min(new_runs) > max(old_runs):
+        return 'worse'
+    if max(new_runs) < min(old_runs):
+        return 'better'
+    return 'within spread'
+
+
+def compare(old: dict[str, Any], new: dict[str, Any]) -> list[dict[str, Any]]:
+    """
+    Compare two benchmark results figure by figure (the figures both have).
+
+    :param old: the stored result
+    :param new: this run's
+    :return: one row per common figure: ``figure``, ``old`` and ``new`` (see
+        :func:`figures`), ``verdict``
+    """
+    before, after = figures(old), figures(new)
+    return [{'figure': name, 'old': before[name], 'new': figure,
+             'verdict': verdict(before[name], figure)}
+            for name, figure in after.items() if name in before]
+
+
+def _span(figure: dict[str, Any]) -> str:
+    runs = figure['runs']
+    if figure['summary_only']:
+        return f'{runs[0]:.4g} (stored without its runs)'
+    return (f'{min(runs):.4g} / {statistics.median(runs):.4g} / {max(runs):.4g} '
+            f'({len(runs)})')
+
+
+def comparison_markdown(rows: list[dict[str, Any]], old: dict[str, Any],
+                        new: dict[str, Any], source: Path) -> str:
+    """
+    Format a comparison as a Markdown section ending with its verdict line.
+
+    :param rows: :func:`compare`'s rows
+    :param old: the stored result
+    :param new: this run's
+    :param source: the stored result's file
+    :return: the section
+    """
+    before, after = (result.get('machine', {}) for result in (old, new))
+    lines = [f"## Compared with {source} ({before.get('date', 'undated')})", '',
+             'Each side: minimum / median / maximum of its runs (how many). A figure is '
+             'worse when every run of this benchmark is worse than every stored run, better '
+             'in the opposite case, otherwise within the run-to-run spread; one with a '
+             'single value on a side (measured once, or stored without its runs) is shown, '
+             'not judged.', '']
+    for key in ('cpu', 'cores', 'system', 'python', 'rclpy', 'rmw'):
+        if before.get(key) != after.get(key):
+            lines += [f'Not the same {key}: stored {before.get(key)!r}, this run '
+                      f"{after.get(key)!r}; a difference may be the machine's.", '']
+    lines += ['| figure | stored | this run | median change | verdict |',
+              '| --- | --- | --- | --- | --- |']
+    for row in rows:
+        old_median = statistics.median(row['old']['runs'])
+        new_median = statistics.median(row['new']['runs'])
+        change = f'{100 * (new_median - old_median) / abs(old_median):+.1f}%' \
+            if old_median else 'n/a'
+        verdict_text = row['verdict'] if row['verdict'] != 'worse' else '**worse**'
+        lines.append(f"| {row['figure']} | {_span(row['old'])} | {_span(row['new'])} | "
+                     f'{change} | {verdict_text} |')
+    lines.append('')
+    unmeasured = len(set(figures(old)) - set(figures(new)))
+    if unmeasured:
+        lines += [f'{unmeasured} stored figures were not measured in this run.', '']
+    lines.append(verdict_line(rows))
+    return '\n'.join(lines) + '\n'
+
+
+def verdict_line(rows: list[dict[str, Any]]) -> str:
+    """
+    Say in one line whether a figure got worse beyond its run-to-run spread.
+
+    :param rows: :func:`compare`'s rows
+    :return: the line (it begins with ``WORSE:`` when one did)
+    """
+    worse = [row['figure'] for row in rows if row['verdict'] == 'worse']
+    judged = sum(row['verdict'] != 'not judged' for row in rows)
+    if worse:
+        return (f'WORSE: {len(worse)} of {judged} judged figures got worse beyond their '
+                f"run-to-run spread: {'; '.join(worse)}")
+    return (f'No figure got worse beyond its run-to-run spread ({judged} judged, '
+            f'{len(rows) - judged} not judged).')
+
+
 # -- report ----------------------------------------------------------------------------------
 
 def markdown(results: dict[str, Any]) -> str:
@@ -717,6 +1056,9 @@ def markdown(results: dict[str, Any]) -> str:
             lines.append(f"| {row['mode']} | {row['executor']} | {row['wall_s']:.2f} | "
                          f"{row['real_time_factor']:.2f} |")
         lines.append('')
+    budget = results.get('budget')
+    if budget:
+        lines += budget_markdown(budget)
     wall = results.get('wall')
     if wall:
         priority = wall[0].get('realtime_priority', 0)
@@ -797,6 +1139,43 @@ def markdown(results: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def _cell(figure: dict[str, Any], digits: int = 1) -> str:
+    """Return a spread as ``median (min-max)``."""
+    return (f"{figure['median']:.{digits}f} ({figure['min']:.{digits}f}-"
+            f"{figure['max']:.{digits}f})")
+
+
+def budget_markdown(budget: dict[str, Any]) -> list[str]:
+    """
+    Format the per-tick budget as a Markdown table and its totals.
+
+    :param budget: :func:`budget_spread` of the runs, with ``rate_hz`` and ``duration_s``
+    :return: the lines
+    """
+    from direct_str_ros.nodes.tick_log import PARTS
+    lines = [f"## Where a lockstep tick goes: the budget per tick ({budget['duration_s']:g} s "
+             f"at {budget['rate_hz']:g} Hz as run_scenario runs it: one process, "
+             f"{budget.get('executor', 'events')} executor)", '',
+             'Microseconds per tick of each part, from the timing logs of the nodes and the '
+             'clock over the steady ticks (after tick 1), median (min-max) of '
+             f"{budget['runs']} runs of {budget['ticks']} ticks; publications and "
+             'deliveries (messages received by subscriptions) per tick. Outside the '
+             'callbacks: the measured tick less every part (executor, DDS, rclpy).', '',
+             '| node | ' + ' | '.join(PARTS) + ' | sum | publications | deliveries |',
+             '| --- ' * (len(PARTS) + 4) + '|']
+    for name, node in budget['nodes'].items():
+        parts = ' | '.join(_cell(node['parts_us'][part]) for part in PARTS)
+        lines.append(f"| {name} | {parts} | {_cell(node['total_us'])} | "
+                     f"{_cell(node['publications'], 2)} | {_cell(node['deliveries'], 2)} |")
+    blank = ' | '.join([''] * len(PARTS))
+    lines += [f"| all nodes and the clock | {blank} | {_cell(budget['accounted_us'])} | "
+              f"{sum(n['publications']['median'] for n in budget['nodes'].values()):.2f} | "
+              f"{sum(n['deliveries']['median'] for n in budget['nodes'].values()):.2f} |",
+              f"| outside the callbacks | {blank} | {_cell(budget['outside_us'])} | | |",
+              f"| the tick (measured) | {blank} | {_cell(budget['tick_us'])} | | |", '']
+    return lines
+
+
 def _plain(value: Any) -> Any:
     """Return ``value`` as plain JSON data: NumPy scalars as numbers, NaN as None."""
     if isinstance(value, dict):
@@ -821,9 +1200,9 @@ def _rates(text: str) -> list[float]:
     return rates
 
 
-SECTIONS = ('core', 'lockstep', 'commands', 'wall', 'profile', 'sweep', 'soak')
+SECTIONS = ('core', 'lockstep', 'budget', 'commands', 'wall', 'profile', 'sweep', 'soak')
 #: The sections run unless --sections names others (the soak takes ten minutes).
-DEFAULT_SECTIONS = ('core', 'lockstep', 'commands', 'wall', 'profile', 'sweep')
+DEFAULT_SECTIONS = ('core', 'lockstep', 'budget', 'commands', 'wall', 'profile', 'sweep')
 
 
 def _sections(text: str) -> list[str]:
@@ -861,11 +1240,41 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--wall-duration', type=real(above=0.0), default=5.0,
                         help='measured seconds of each wall-clock run (default 5)')
     parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
-                        help='simulated seconds of each lockstep run (default 40)')
-    parser.add_argument('--output', type=Path, default=Path('benchmark.json'),
-                        help='JSON results (default benchmark.json)')
+                        help="simulated seconds of each lockstep run, the budget's too "
+                             '(default 40)')
+    parser.add_argument('--budget-rate', type=_rates, default=[500.0], metavar='HZ',
+                        help="sample rate of the budget section's runs (default 500)")
+    parser.add_argument('--output', type=Path,
+                        help='JSON results (default benchmark.json; none with --load)')
     parser.add_argument('--markdown', type=Path, help='also write the Markdown report here')
+    parser.add_argument('--compare', type=Path, metavar='FILE',
+                        help='a stored result to compare with, figure by figure (default '
+                             f'{DEFAULT_COMPARE} when it exists); exit code {WORSE} if a '
+                             'figure got worse beyond its run-to-run spread')
+    parser.add_argument('--no-compare', action='store_true',
+                        help='compare with no stored result')
+    parser.add_argument('--load', type=Path, metavar='FILE',
+                        help='measure nothing: report (and compare) the result in FILE')
     return parser
+
+
+def read_result(path: Path) -> dict[str, Any]:
+    """
+    Read a benchmark result written by :func:`main`.
+
+    :param path: the JSON file
+    :return: the result
+    :raises ValueError: naming the file and what is wrong with it
+    """
+    try:
+        result = json.loads(path.read_text(encoding='utf-8'))
+    except OSError as error:
+        raise ValueError(f'{path}: cannot be read: {error.strerror}') from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f'{path}: not JSON: {error}') from None
+    if not isinstance(result, dict) or 'machine' not in result:
+        raise ValueError(f'{path}: not a benchmark result (no "machine")')
+    return result
 
 
 def main(args: Optional[list[str]] = None,
@@ -879,9 +1288,53 @@ def main(args: Optional[list[str]] = None,
     :param args: command-line arguments (``sys.argv[1:]`` when None)
     :param reference: the program the core section compares the offline loop with
         (default: :func:`lesson_method`)
-    :return: the exit code
+    :return: the exit code: 0, :data:`WORSE` if a figure got worse than the compared result
+        beyond its run-to-run spread, 2 for a bad option or file
     """
-    options = build_parser().parse_args(args)
+    parser = build_parser()
+    options = parser.parse_args(args)
+    compare_with = None if options.no_compare else options.compare
+    if compare_with is None and not options.no_compare and DEFAULT_COMPARE.is_file():
+        compare_with = DEFAULT_COMPARE
+    try:  # both read before anything is measured (or written over: --output may be it)
+        stored = read_result(compare_with) if compare_with is not None else None
+        results = read_result(options.load) if options.load is not None else None
+    except ValueError as error:
+        parser.error(str(error))
+    if results is None:
+        results = measure(options, reference, reference_command)
+    report = markdown(results)
+    rows: list[dict[str, Any]] = []
+    if stored is not None:
+        rows = compare(stored, results)
+        report += '\n' + comparison_markdown(rows, stored, results, compare_with)
+    print(report)
+    written = []
+    output = options.output or (None if options.load is not None else Path('benchmark.json'))
+    if output is not None:
+        output.write_text(
+            json.dumps(_plain(results), indent=2, allow_nan=False) + '\n', encoding='utf-8')
+        written.append(output)
+    if options.markdown is not None:
+        options.markdown.write_text(report, encoding='utf-8')
+        written.append(options.markdown)
+    if written:
+        log('wrote ' + ', '.join(str(path) for path in written))
+    if stored is not None:
+        log(verdict_line(rows))
+    return WORSE if any(row['verdict'] == 'worse' for row in rows) else 0
+
+
+def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
+            reference_command: Optional[list[str]]) -> dict[str, Any]:
+    """
+    Run the chosen sections.
+
+    :param options: the parsed command line
+    :param reference: the program the core section compares the offline loop with
+    :param reference_command: the command the ``commands`` section compares with
+    :return: the results, by section
+    """
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     results: dict[str, Any] = {'machine': machine(), 'repeat': options.repeat}
     sections = options.sections
@@ -903,6 +1356,15 @@ def main(args: Optional[list[str]] = None,
             rows.append({'mode': mode, 'executor': executor, 'wall_s': wall,
                          'runs': walls, 'real_time_factor': duration / wall})
         results['lockstep'] = rows
+    if 'budget' in sections:
+        runs, rate = [], options.budget_rate[0]
+        with tempfile.TemporaryDirectory(prefix='direct_str_ros_budget_') as directory:
+            for index in range(options.repeat):
+                log(f'budget: {options.lockstep_duration:g} s at {rate:g} Hz, timing logs: '
+                    f'run {index + 1}/{options.repeat}')
+                runs.append(bench_budget(options.lockstep_duration, rate, Path(directory)))
+        results['budget'] = {'duration_s': options.lockstep_duration, 'rate_hz': rate,
+                             'executor': 'events', **budget_spread(runs)}
     if 'commands' in sections:
         if reference_command is None:
             log('commands: skipped (no reference program; benchmarks/lesson_program.py '
@@ -932,7 +1394,8 @@ def main(args: Optional[list[str]] = None,
                     row = median_of(runs)
                     row.update({'mode': mode, 'executor': executor, 'trigger': trigger,
                                 'rate_hz': rate, 'runs': len(runs),
-                                'realtime_priority': options.realtime})
+                                'realtime_priority': options.realtime,
+                                'run_values': values_of(runs)})
                     rows.append(row)
         results['wall'] = rows
     if 'profile' in sections:
@@ -947,16 +1410,7 @@ def main(args: Optional[list[str]] = None,
     if 'soak' in sections:
         log(f'soak: the four nodes at 500 Hz for {options.soak_duration:g} s')
         results['soak'] = bench_soak(options.soak_duration, 500.0)
-    report = markdown(results)
-    print(report)
-    options.output.write_text(
-        json.dumps(_plain(results), indent=2, allow_nan=False) + '\n', encoding='utf-8')
-    written = [options.output]
-    if options.markdown is not None:
-        options.markdown.write_text(report, encoding='utf-8')
-        written.append(options.markdown)
-    log('wrote ' + ', '.join(str(path) for path in written))
-    return 0
+    return results
 
 
 if __name__ == '__main__':
