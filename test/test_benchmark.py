@@ -69,8 +69,8 @@ def test_lesson_program_is_loaded_from_the_lesson_text(tmp_path):
 
 def test_core_section_writes_json_and_markdown(tmp_path, capsys):
     output, report = tmp_path / 'b.json', tmp_path / 'b.md'
-    assert main(['--sections', 'core', '--repeat', '1', '--output', str(output),
-                 '--markdown', str(report)]) == 0
+    assert main(['--sections', 'core', '--repeat', '1', '--no-compare', '--output',
+                 str(output), '--markdown', str(report)]) == 0
     core = json.loads(output.read_text())['core']
     assert core['lesson_reference'] == "the lesson's method (RK4, NumPy per step)"
     assert 0 < core['controller_tick_us'] < 1000
@@ -108,7 +108,7 @@ def test_the_lessons_program_is_the_reference_of_the_core_section(tmp_path):
                     '\n12. C++ Implementation\n')
     output = tmp_path / 'b.json'
     assert lesson_program.main(['--lesson', str(text), '--sections', 'core', '--repeat', '1',
-                                '--output', str(output)]) == 0
+                                '--no-compare', '--output', str(output)]) == 0
     core = json.loads(output.read_text())['core']
     assert core['lesson_reference'] == "the lesson's program (lesson.txt), its RK4 loop"
 
@@ -117,11 +117,12 @@ def test_the_lessons_program_is_the_reference_of_the_core_section(tmp_path):
 def test_every_section_runs_on_the_real_nodes(tmp_path):
     """A short run of each section: the benchmark works end to end (numbers not judged)."""
     output = tmp_path / 'b.json'
-    assert main(['--sections', 'lockstep,wall,profile,sweep,soak', '--repeat', '1',
+    assert main(['--sections', 'lockstep,budget,wall,profile,sweep,soak', '--repeat', '1',
                  '--rates', '200', '--lockstep-duration', '0.5', '--wall-duration', '0.5',
-                 '--sweep-grid', '3', '--soak-duration', '12', '--output', str(output),
-                 '--markdown', str(tmp_path / 'b.md')]) == 0
+                 '--sweep-grid', '3', '--soak-duration', '12', '--no-compare', '--output',
+                 str(output), '--markdown', str(tmp_path / 'b.md')]) == 0
     results = json.loads(output.read_text())
+    assert results['budget']['ticks'] == 249 and results['budget']['rate_hz'] == 500.0
     assert [(row['mode'], row['executor']) for row in results['lockstep']] == [
         ('one process', 'events'), ('one process', 'single'), ('one per node', 'events'),
         ('one per node', 'single')]

@@ -948,8 +948,24 @@ def compare(old: dict[str, Any], new: dict[str, Any]) -> list[dict[str, Any]]:
     """
     before, after = figures(old), figures(new)
     return [{'figure': name, 'old': before[name], 'new': figure,
-             'verdict': verdict(before[name], figure)}
+             'verdict': verdict(before[name], figure),
+             'every_run_worse': every_run_worse(before[name], figure)}
             for name, figure in after.items() if name in before]
+
+
+def every_run_worse(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """
+    Tell whether every new run is worse than every stored value (for an unjudged figure).
+
+    Said of a figure :func:`verdict` does not judge, so that a change is not silent.
+
+    :param old: the stored figure
+    :param new: this run's
+    :return: True if so
+    """
+    sign = 1.0 if new['better'] == 'lower' else -1.0
+    return min(sign * value for value in new['runs']) > \
+        max(sign * value for value in old['runs'])
 
 
 def _span(figure: dict[str, Any]) -> str:
@@ -990,6 +1006,8 @@ def comparison_markdown(rows: list[dict[str, Any]], old: dict[str, Any],
         change = f'{100 * (new_median - old_median) / abs(old_median):+.1f}%' \
             if old_median else 'n/a'
         verdict_text = row['verdict'] if row['verdict'] != 'worse' else '**worse**'
+        if row['verdict'] == 'not judged' and row['every_run_worse']:
+            verdict_text += ' (every run worse than the stored value)'
         lines.append(f"| {row['figure']} | {_span(row['old'])} | {_span(row['new'])} | "
                      f'{change} | {verdict_text} |')
     lines.append('')
@@ -1005,15 +1023,20 @@ def verdict_line(rows: list[dict[str, Any]]) -> str:
     Say in one line whether a figure got worse beyond its run-to-run spread.
 
     :param rows: :func:`compare`'s rows
-    :return: the line (it begins with ``WORSE:`` when one did)
+    :return: the line (it begins with ``WORSE:`` when one did); it also names the figures
+        not judged whose every run is worse than the stored value
     """
     worse = [row['figure'] for row in rows if row['verdict'] == 'worse']
     judged = sum(row['verdict'] != 'not judged' for row in rows)
+    unjudged = [row['figure'] for row in rows
+                if row['verdict'] == 'not judged' and row['every_run_worse']]
+    also = (f"; not judged (no spread on a side), but every run worse than the stored value: "
+            f"{'; '.join(unjudged)}") if unjudged else ''
     if worse:
         return (f'WORSE: {len(worse)} of {judged} judged figures got worse beyond their '
-                f"run-to-run spread: {'; '.join(worse)}")
+                f"run-to-run spread: {'; '.join(worse)}{also}")
     return (f'No figure got worse beyond its run-to-run spread ({judged} judged, '
-            f'{len(rows) - judged} not judged).')
+            f'{len(rows) - judged} not judged){also}.')
 
 
 # -- report ----------------------------------------------------------------------------------

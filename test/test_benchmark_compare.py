@@ -1,0 +1,180 @@
+"""
+The benchmark's comparison with a stored result, on synthetic results and on the stored one.
+
+The rule is restated here from its definition (a figure is worse when every new run is worse
+than every stored run), not taken from the code's output.
+"""
+
+import copy
+import json
+from pathlib import Path
+import statistics
+
+from direct_str_ros.nodes.tick_log import PARTS
+from direct_str_ros.tools.benchmark import compare, figures, main, verdict_line, WORSE
+import pytest
+
+STORED = Path(__file__).resolve().parents[1] / 'docs' / 'benchmark.json'
+MACHINE = {'date': '2026-12-16 09:00 UTC', 'cpu': 'a CPU', 'cores': 2, 'system': 'Linux',
+           'python': '3.11.7', 'rclpy': '7.1.6', 'rmw': 'rmw_fastrtps_cpp (default)'}
+
+
+def result(offline_runs, rate_runs, budget_tick_runs):
+    """Return a benchmark result with a core, a wall-clock row and a budget."""
+    def spread(values):
+        return {'min': min(values), 'median': statistics.median(values),
+                'max': max(values), 'runs': values}
+    template = json.loads(STORED.read_text())  # every key a report prints
+    core = {key: value for key, value in template['core'].items() if key != 'run_values'}
+    wall = {key: value for key, value in template['wall'][0].items() if key != 'run_values'}
+    return {
+        'machine': dict(MACHINE), 'repeat': len(offline_runs),
+        'core': {**core, 'offline_run_s': statistics.median(offline_runs),
+                 'run_values': {'offline_run_s': offline_runs}},
+        'wall': [{**wall, 'mode': 'one process', 'executor': 'events', 'trigger': 'timer',
+                  'rate_hz': 500.0, 'achieved_rate_hz': statistics.median(rate_runs),
+                  'run_values': {'achieved_rate_hz': rate_runs}}],
+        'budget': {'ticks': 99, 'runs': len(budget_tick_runs), 'duration_s': 2.0,
+                   'rate_hz': 50.0, 'executor': 'events',
+                   'tick_us': spread(budget_tick_runs),
+                   'accounted_us': spread([0.5 * t for t in budget_tick_runs]),
+                   'outside_us': spread([0.5 * t for t in budget_tick_runs]),
+                   'nodes': {'plant': {
+                       'parts_us': {part: spread([30.0, 31.0, 32.0]) for part in PARTS},
+                       'total_us': spread([100.0, 101.0, 103.0]),
+                       'publications': spread([1.0, 1.0, 1.0]),
+                       'deliveries': spread([2.0, 2.0, 2.0]),
+                       'repeated_deliveries': spread([0, 0, 0])}},
+                   'topology': {}},
+    }
+
+
+OLD = result([0.20, 0.22, 0.25], [499.0, 499.5, 500.0], [800.0, 850.0, 900.0])
+
+
+def write(path, data):
+    path.write_text(json.dumps(data))
+    return str(path)
+
+
+def expected_verdict(old_runs, new_runs, better='lower'):
+    sign = 1 if better == 'lower' else -1
+    old_runs, new_runs = [sign * v for v in old_runs], [sign * v for v in new_runs]
+    if min(new_runs) > max(old_runs):
+        return 'worse'
+    if max(new_runs) < min(old_runs):
+        return 'better'
+    return 'within spread'
+
+
+def test_a_result_within_the_spread_passes(tmp_path, capsys):
+    new = result([0.21, 0.24, 0.30], [499.2, 499.9, 500.1], [820.0, 880.0, 950.0])
+    report = tmp_path / 'report.md'
+    assert main(['--load', write(tmp_path / 'new.json', new), '--compare',
+                 write(tmp_path / 'old.json', OLD), '--markdown', str(report)]) == 0
+    text = report.read_text()
+    assert 'No figure got worse beyond its run-to-run spread' in text
+    # the stored and new minimum / median / maximum, never the median alone
+    row = next(line for line in text.splitlines() if line.startswith('| core: offline'))
+    assert '| 0.2 / 0.22 / 0.25 (3) | 0.21 / 0.24 / 0.3 (3) |' in row
+    assert row.endswith('| within spread |')
+    assert 'No figure got worse' in capsys.readouterr().err
+    assert not (tmp_path / 'benchmark.json').exists()  # --load measures and writes nothing
+
+
+def test_a_worse_result_is_named_and_fails(tmp_path, capsys):
+    # the offline loop: every new run slower than every stored run; the rate (higher is
+    # better) lower in every run; the budget's tick overlaps the stored runs
+    new = result([0.26, 0.27, 0.31], [497.0, 498.0, 498.9], [880.0, 905.0, 990.0])
+    report = tmp_path / 'report.md'
+    assert main(['--load', write(tmp_path / 'new.json', new), '--compare',
+                 write(tmp_path / 'old.json', OLD), '--markdown', str(report)]) == WORSE
+    text = report.read_text()
+    verdicts = {row['figure']: row['verdict'] for row in compare(OLD, new)}
+    assert verdicts['core: offline loop, s'] == expected_verdict(
+        [0.20, 0.22, 0.25], [0.26, 0.27, 0.31]) == 'worse'
+    rate = 'wall, one process, events, timer, 500 Hz: achieved_rate_hz'
+    assert verdicts[rate] == expected_verdict(
+        [499.0, 499.5, 500.0], [497.0, 498.0, 498.9], 'higher') == 'worse'
+    assert verdicts['budget: the tick, us'] == 'within spread'
+    line = text.strip().splitlines()[-1]
+    assert line.startswith('WORSE: 2 of ')
+    assert 'core: offline loop, s' in line and rate in line
+    assert 'WORSE: 2 of ' in capsys.readouterr().err
+    row = next(line for line in text.splitlines() if line.startswith('| core: offline'))
+    assert '| +22.7% | **worse** |' in row  # the medians 0.22 -> 0.27
+
+
+def test_a_better_result_is_better_and_counts_are_figures():
+    new = copy.deepcopy(OLD)
+    new['core']['run_values']['offline_run_s'] = [0.10, 0.11, 0.12]
+    new['budget']['nodes']['plant']['deliveries']['runs'] = [3.0, 3.0, 3.0]
+    verdicts = {row['figure']: row['verdict'] for row in compare(OLD, new)}
+    assert verdicts['core: offline loop, s'] == 'better'
+    assert verdicts['budget, plant: deliveries per tick'] == 'worse'  # one more per tick
+    assert verdicts['budget, plant: update us'] == 'within spread'
+
+
+def test_one_run_or_a_summary_is_shown_not_judged():
+    new = copy.deepcopy(OLD)
+    new['core']['run_values']['offline_run_s'] = [9.0]  # one run, far slower
+    old = copy.deepcopy(OLD)
+    old['wall'][0].pop('run_values')  # a stored median without its runs
+    new['wall'][0]['run_values']['achieved_rate_hz'] = [100.0, 101.0]
+    rows = compare(old, new)
+    verdicts = {row['figure']: row['verdict'] for row in rows}
+    rate = 'wall, one process, events, timer, 500 Hz: achieved_rate_hz'
+    assert verdicts['core: offline loop, s'] == 'not judged'
+    assert verdicts[rate] == 'not judged'
+    # not judged, but not silent: every run below the stored 499.5 Hz, and 9 s > 0.25 s
+    line = verdict_line(rows)
+    assert line.startswith('No figure got worse beyond its run-to-run spread')
+    assert line.endswith('but every run worse than the stored value: core: offline loop, s; '
+                         f'{rate}.')
+
+
+def test_the_stored_result_compares_by_what_it_holds(tmp_path):
+    stored = json.loads(STORED.read_text())
+    found = figures(stored)
+    # what the stored result holds: the lockstep rows with their runs, the rest as summaries
+    for row in stored['lockstep']:
+        figure = found[f"lockstep, {row['mode']}, {row['executor']}: wall s"]
+        assert figure['runs'] == (row.get('runs') or [row['wall_s']])
+    assert all(figure['summary_only'] for name, figure in found.items()
+               if name.startswith('core: ') and 'run_values' not in stored['core'])
+    assert {row['verdict'] for row in compare(stored, stored)} <= {'within spread',
+                                                                    'not judged'}
+    slower = copy.deepcopy(stored)
+    row = slower['lockstep'][0]
+    row['runs'] = [max(row['runs']) * 1.1 + index for index in range(3)]
+    name = f"lockstep, {row['mode']}, {row['executor']}: wall s"
+    verdicts = {r['figure']: r['verdict'] for r in compare(stored, slower)}
+    assert verdicts[name] == expected_verdict(stored['lockstep'][0]['runs'], row['runs'])
+    assert main(['--load', write(tmp_path / 'new.json', slower), '--compare',
+                 str(STORED)]) == (WORSE if verdicts[name] == 'worse' else 0)
+
+
+def test_the_default_is_docs_benchmark_json_when_it_exists(tmp_path, monkeypatch, capsys):
+    new = result([0.30, 0.31, 0.32], [499.0, 499.5, 500.0], [800.0, 850.0, 900.0])
+    path = write(tmp_path / 'new.json', new)
+    monkeypatch.chdir(tmp_path)
+    assert main(['--load', path]) == 0  # no docs/benchmark.json here: nothing compared
+    assert 'Compared with' not in capsys.readouterr().out
+    (tmp_path / 'docs').mkdir()
+    write(tmp_path / 'docs' / 'benchmark.json', OLD)
+    assert main(['--load', path]) == WORSE
+    assert '## Compared with docs/benchmark.json (2026-12-16 09:00 UTC)' in \
+        capsys.readouterr().out
+    assert main(['--load', path, '--no-compare']) == 0
+
+
+@pytest.mark.parametrize('content, message', [
+    (None, 'cannot be read'), ('{"core": ', 'not JSON'), ('[1]', 'not a benchmark result')])
+def test_a_bad_stored_result_is_refused_before_measuring(tmp_path, capsys, content, message):
+    path = tmp_path / 'old.json'
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(SystemExit) as caught:
+        main(['--sections', 'core', '--compare', str(path)])
+    assert caught.value.code == 2
+    assert f'{path}: {message}' in capsys.readouterr().err
