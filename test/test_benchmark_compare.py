@@ -178,3 +178,24 @@ def test_a_bad_stored_result_is_refused_before_measuring(tmp_path, capsys, conte
         main(['--sections', 'core', '--compare', str(path)])
     assert caught.value.code == 2
     assert f'{path}: {message}' in capsys.readouterr().err
+
+
+def test_the_report_keeps_the_guide_above_the_marker(tmp_path):
+    from direct_str_ros.tools.benchmark import REPORT_MARKER
+    new = result([0.21, 0.24, 0.30], [499.2, 499.9, 500.1], [820.0, 880.0, 950.0])
+    path = write(tmp_path / 'new.json', new)
+    page = tmp_path / 'benchmark.md'
+    page.write_text(f'# Guide\n\nhow to read it\n\n{REPORT_MARKER}\n\nthe old report\n')
+    assert main(['--load', path, '--no-compare', '--markdown', str(page)]) == 0
+    text = page.read_text()
+    assert text.startswith(f'# Guide\n\nhow to read it\n\n{REPORT_MARKER}\n\n# direct_str_ros')
+    assert 'the old report' not in text and '## Where a lockstep tick goes' in text
+    plain = tmp_path / 'plain.md'
+    plain.write_text('anything\n')
+    assert main(['--load', path, '--no-compare', '--markdown', str(plain)]) == 0
+    assert plain.read_text().startswith('# direct_str_ros benchmark')
+
+
+def test_the_stored_page_has_the_marker():
+    from direct_str_ros.tools.benchmark import REPORT_MARKER
+    assert REPORT_MARKER in (STORED.parent / 'benchmark.md').read_text()

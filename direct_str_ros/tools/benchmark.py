@@ -64,6 +64,8 @@ DEFAULT_RATES = (100.0, 250.0, 500.0, 1000.0)
 WORSE = 1
 #: The result compared with unless ``--compare`` names another (when it exists).
 DEFAULT_COMPARE = Path('docs') / 'benchmark.json'
+#: In a ``--markdown`` file that has this line, the report replaces what follows it only.
+REPORT_MARKER = '<!-- the report: written by benchmark --markdown, everything below -->'
 #: The controller ticks this fraction of a period after the plant: late enough that the
 #: plant's sample has arrived despite timer jitter (measured: p99 of several percent of the
 #: period, hundreds of microseconds), so it is used in the same period.
@@ -1269,7 +1271,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="sample rate of the budget section's runs (default 500)")
     parser.add_argument('--output', type=Path,
                         help='JSON results (default benchmark.json; none with --load)')
-    parser.add_argument('--markdown', type=Path, help='also write the Markdown report here')
+    parser.add_argument('--markdown', type=Path,
+                        help='also write the Markdown report here (below the line '
+                             f'{REPORT_MARKER!r} if the file has it: docs/benchmark.md)')
     parser.add_argument('--compare', type=Path, metavar='FILE',
                         help='a stored result to compare with, figure by figure (default '
                              f'{DEFAULT_COMPARE} when it exists); exit code {WORSE} if a '
@@ -1339,13 +1343,31 @@ def main(args: Optional[list[str]] = None,
             json.dumps(_plain(results), indent=2, allow_nan=False) + '\n', encoding='utf-8')
         written.append(output)
     if options.markdown is not None:
-        options.markdown.write_text(report, encoding='utf-8')
+        write_report(options.markdown, report)
         written.append(options.markdown)
     if written:
         log('wrote ' + ', '.join(str(path) for path in written))
     if stored is not None:
         log(verdict_line(rows))
     return WORSE if any(row['verdict'] == 'worse' for row in rows) else 0
+
+
+def write_report(path: Path, report: str) -> None:
+    """
+    Write the Markdown report; in a file with :data:`REPORT_MARKER`, only below that line.
+
+    So docs/benchmark.md keeps its guide when a run writes its report into it.
+
+    :param path: the file
+    :param report: the report
+    """
+    try:
+        text = path.read_text(encoding='utf-8')
+    except (FileNotFoundError, IsADirectoryError, UnicodeDecodeError):
+        text = ''
+    head, marker, _ = text.partition(REPORT_MARKER)
+    prefix = head + marker + '\n\n' if marker else ''
+    path.write_text(prefix + report, encoding='utf-8')
 
 
 def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
