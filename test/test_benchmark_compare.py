@@ -142,8 +142,8 @@ def test_the_stored_result_compares_by_what_it_holds(tmp_path):
         assert figure['runs'] == (row.get('runs') or [row['wall_s']])
     assert all(figure['summary_only'] for name, figure in found.items()
                if name.startswith('core: ') and 'run_values' not in stored['core'])
-    assert {row['verdict'] for row in compare(stored, stored)} <= {'within spread',
-                                                                    'not judged'}
+    verdicts = {row['verdict'] for row in compare(stored, stored)}
+    assert verdicts <= {'within spread', 'not judged'}
     slower = copy.deepcopy(stored)
     row = slower['lockstep'][0]
     row['runs'] = [max(row['runs']) * 1.1 + index for index in range(3)]

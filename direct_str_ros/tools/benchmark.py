@@ -1032,8 +1032,8 @@ def verdict_line(rows: list[dict[str, Any]]) -> str:
     judged = sum(row['verdict'] != 'not judged' for row in rows)
     unjudged = [row['figure'] for row in rows
                 if row['verdict'] == 'not judged' and row['every_run_worse']]
-    also = (f"; not judged (no spread on a side), but every run worse than the stored value: "
-            f"{'; '.join(unjudged)}") if unjudged else ''
+    also = ('; not judged (no spread on a side), but every run worse than the stored value: '
+            + '; '.join(unjudged)) if unjudged else ''
     if worse:
         return (f'WORSE: {len(worse)} of {judged} judged figures got worse beyond their '
                 f"run-to-run spread: {'; '.join(worse)}{also}")
