@@ -85,6 +85,7 @@ def test_core_section_writes_json_and_markdown(tmp_path, capsys):
     (['--sections', 'core,speed'], "unknown sections ['speed']"),
     (['--repeat', '0'], "'0' must be >= 1"),
     (['--wall-duration', '-1'], "'-1' must be a finite number > 0"),
+    (['--budget-rate', '50,100'], "'50,100' is not a number"),
 ])
 def test_bad_options_are_refused(args, message, capsys):
     with pytest.raises(SystemExit) as caught:
@@ -137,6 +138,9 @@ def test_every_section_runs_on_the_real_nodes(tmp_path):
         assert row['controller_offset_us'] == (1250.0 if row['trigger'] == 'timer' else 0.0)
     assert results['profile'] and results['profile'][0]['calls'] > 0
     assert results['hop']['hops'] == 20000 and results['hop']['hop_us'] > 0
+    assert results['hop']['run_values']['hop_us'] == [results['hop']['hop_us']]
+    assert results['sweep']['run_values']['command_wall_s'] == [
+        results['sweep']['command_wall_s']]
     assert results['sweep']['runs'] == 9 and results['sweep']['runs_wall_s'] > 0
     soak = results['soak']
     assert len(soak['times_s']) >= 2

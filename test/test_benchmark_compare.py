@@ -199,3 +199,17 @@ def test_the_report_keeps_the_guide_above_the_marker(tmp_path):
 def test_the_stored_page_has_the_marker():
     from direct_str_ros.tools.benchmark import REPORT_MARKER
     assert REPORT_MARKER in (STORED.parent / 'benchmark.md').read_text()
+
+
+def test_the_sweep_and_the_hop_are_judged_by_their_runs():
+    old, new = copy.deepcopy(OLD), copy.deepcopy(OLD)
+    old['sweep'] = {'runs': 10000, 'jobs': 2, 'command_wall_s': 16.0,
+                    'run_values': {'command_wall_s': [15.5, 16.0, 16.4]}}
+    new['sweep'] = {**old['sweep'], 'run_values': {'command_wall_s': [16.5, 17.0, 17.1]}}
+    old['hop'] = {'hops': 20000, 'hop_us': 15.0, 'run_values': {'hop_us': [14.0, 15.0, 16.0]}}
+    new['hop'] = {**old['hop'], 'run_values': {'hop_us': [15.5, 15.9, 16.2]}}
+    verdicts = {row['figure']: row['verdict'] for row in compare(old, new)}
+    assert verdicts['sweep: command_wall_s'] == 'worse'
+    assert verdicts['hop: hop_us'] == 'within spread'
+    stored = json.loads(STORED.read_text())  # measured once there
+    assert figures(stored)['sweep: command_wall_s']['runs'] == [stored['sweep']['command_wall_s']]

@@ -591,12 +591,13 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
 
 # -- sweep and soak --------------------------------------------------------------------------
 
-def bench_sweep(runs_per_axis: int, directory: Path) -> dict[str, Any]:
+def bench_sweep(runs_per_axis: int, directory: Path, repeats: int = 1) -> dict[str, Any]:
     """
     Time the ``sweep`` command as a user starts it: the lesson's study over a gamma grid.
 
     :param runs_per_axis: values of gamma_y and of gamma_r (runs: its square)
     :param directory: where the sweep writes
+    :param repeats: how many times the command runs (medians; every run in ``run_values``)
     :return: runs, workers, the command's wall time, the time of the runs alone, and one
         compiled run on one core
     """
@@ -610,14 +611,21 @@ def bench_sweep(runs_per_axis: int, directory: Path) -> dict[str, Any]:
     subprocess.run(command[:3] + ['--vary', 'controller.gamma_r=1', '--output-dir',
                                   str(directory), '--quiet', '--no-plot'],
                    check=True, capture_output=True, timeout=600)  # compiled into the cache
-    start = time.monotonic()
-    subprocess.run(command, check=True, capture_output=True, timeout=1800)
-    wall = time.monotonic() - start
-    summary = json.loads((directory / 'sweep.json').read_text())
-    one = median_time(lambda: run_summary(Scenario(), 25.0), 20) \
-        if compiled_loop.available() else math.nan
-    return {'runs': summary['runs'], 'jobs': summary['jobs'], 'command_wall_s': wall,
-            'runs_wall_s': summary['wall_seconds'], 'one_run_one_core_ms': one * 1e3}
+    walls, runs_walls = [], []
+    for _ in range(repeats):
+        start = time.monotonic()
+        subprocess.run(command, check=True, capture_output=True, timeout=1800)
+        walls.append(time.monotonic() - start)
+        summary = json.loads((directory / 'sweep.json').read_text())
+        runs_walls.append(summary['wall_seconds'])
+    ones = [seconds * 1e3 for seconds in run_times(lambda: run_summary(Scenario(), 25.0), 20)] \
+        if compiled_loop.available() else [math.nan]
+    return {'runs': summary['runs'], 'jobs': summary['jobs'],
+            'command_wall_s': statistics.median(walls),
+            'runs_wall_s': statistics.median(runs_walls),
+            'one_run_one_core_ms': statistics.median(ones),
+            'run_values': {'command_wall_s': walls, 'runs_wall_s': runs_walls,
+                           'one_run_one_core_ms': ones}}
 
 
 def bench_commands(command: list[str], repeats: int, directory: Path) -> dict[str, Any]:
@@ -771,7 +779,7 @@ def bench_profile(duration: float) -> list[dict[str, Any]]:
     return rows
 
 
-def bench_hop(hops: int) -> dict[str, Any]:
+def bench_hop(hops: int, repeats: int = 1) -> dict[str, Any]:
     """
     Measure one DDS hop in one process: a Float64 published and its callback run.
 
@@ -779,7 +787,8 @@ def bench_hop(hops: int) -> dict[str, Any]:
     callback publishes the next message. A lockstep tick is made of such hops (every data
     sample to each subscriber, /clock to every node), so their cost is the floor of a tick.
 
-    :param hops: messages in all
+    :param hops: messages in all, per run
+    :param repeats: runs of the ping-pong (medians; every run in ``run_values``)
     :return: microseconds per hop, and of a bare publish
     """
     import rclpy
@@ -818,16 +827,22 @@ def bench_hop(hops: int) -> dict[str, Any]:
         while (to_pong.get_subscription_count() == 0 or to_ping.get_subscription_count() == 0) \
                 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-        start = time.perf_counter()
-        to_pong.publish(message)
-        deadline = time.monotonic() + 120.0
-        while count[0] < hops and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.1)
-        hop = (time.perf_counter() - start) / max(count[0], 1)
-        bare = median_time(lambda: [to_pong.publish(message) for _ in range(1000)], 3) / 1000
+        hop_runs = []
+        for _ in range(repeats):
+            count[0] = 0
+            start = time.perf_counter()
+            to_pong.publish(message)
+            deadline = time.monotonic() + 120.0
+            while count[0] < hops and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+            hop_runs.append((time.perf_counter() - start) / max(count[0], 1) * 1e6)
+        bare_runs = [seconds / 1000 * 1e6 for seconds in run_times(
+            lambda: [to_pong.publish(message) for _ in range(1000)], max(repeats, 3))]
     finally:
         close_all(context, executor, nodes)
-    return {'hops': count[0], 'hop_us': hop * 1e6, 'publish_us': bare * 1e6}
+    return {'hops': count[0], 'hop_us': statistics.median(hop_runs),
+            'publish_us': statistics.median(bare_runs),
+            'run_values': {'hop_us': hop_runs, 'publish_us': bare_runs}}
 
 
 # -- comparison ------------------------------------------------------------------------------
@@ -891,11 +906,15 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
             section_figure(row, key, f'{where}: {key}', better)
     sweep = results.get('sweep') or {}
     for key in ('command_wall_s', 'runs_wall_s', 'one_run_one_core_ms'):
-        if sweep.get(key) is not None:  # measured once
+        if sweep.get('run_values'):
+            section_figure(sweep, key, f'sweep: {key}')
+        elif sweep.get(key) is not None:  # measured once
             add(f'sweep: {key}', [sweep[key]])
     hop = results.get('hop') or {}
     for key in ('hop_us', 'publish_us'):
-        if hop.get(key) is not None:
+        if hop.get('run_values'):
+            section_figure(hop, key, f'hop: {key}')
+        elif hop.get(key) is not None:  # measured once
             add(f'hop: {key}', [hop[key]])
     budget = results.get('budget')
     if budget:
@@ -1267,7 +1286,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
                         help="simulated seconds of each lockstep run, the budget's too "
                              '(default 40)')
-    parser.add_argument('--budget-rate', type=_rates, default=[500.0], metavar='HZ',
+    parser.add_argument('--budget-rate', type=real(above=0.0, at_most=10000.0), default=500.0,
+                        metavar='HZ',
                         help="sample rate of the budget section's runs (default 500)")
     parser.add_argument('--output', type=Path,
                         help='JSON results (default benchmark.json; none with --load)')
@@ -1402,7 +1422,7 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
                          'runs': walls, 'real_time_factor': duration / wall})
         results['lockstep'] = rows
     if 'budget' in sections:
-        runs, rate = [], options.budget_rate[0]
+        runs, rate = [], options.budget_rate
         with tempfile.TemporaryDirectory(prefix='direct_str_ros_budget_') as directory:
             for index in range(options.repeat):
                 log(f'budget: {options.lockstep_duration:g} s at {rate:g} Hz, timing logs: '
@@ -1447,11 +1467,12 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
         log('profile: 4 s lockstep run')
         results['profile'] = bench_profile(4.0)
         log('profile: one DDS hop in one process')
-        results['hop'] = bench_hop(20000)
+        results['hop'] = bench_hop(20000, options.repeat)
     if 'sweep' in sections:
         log(f'sweep: {options.sweep_grid ** 2} runs of the study')
         with tempfile.TemporaryDirectory(prefix='direct_str_ros_sweep_') as directory:
-            results['sweep'] = bench_sweep(options.sweep_grid, Path(directory))
+            results['sweep'] = bench_sweep(options.sweep_grid, Path(directory),
+                                           options.repeat)
     if 'soak' in sections:
         log(f'soak: the four nodes at 500 Hz for {options.soak_duration:g} s')
         results['soak'] = bench_soak(options.soak_duration, 500.0)
