@@ -184,7 +184,7 @@ def bench_core(repeats: int, reference: ReferenceProgram) -> dict[str, Any]:
     offline = statistics.median(offline_runs)
     reference_name, program = reference
     log(f'core: {reference_name}')
-    lesson_runs = run_times(program, max(1, repeats // 2))
+    lesson_runs = run_times(program, repeats)  # every run kept: the machine's speed
     lesson_seconds = statistics.median(lesson_runs)
     compiled, compiled_runs = None, []
     if compiled_loop.available():
@@ -569,7 +569,9 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
           else ()), executor=executor)
         for name in NODES}
     try:
-        time.sleep(3.0)  # start-up (imports, discovery) and warm-up; not measured
+        # start-up (imports, discovery), then one second of warm-up; not measured
+        wait_for_samples(('plant_output', 'control'), processes, 120.0)
+        time.sleep(1.0)
         for name, process in processes.items():
             if process.poll() is not None:
                 raise RuntimeError(f'{name} exited: {process.stdout.read()}')
@@ -587,6 +589,48 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
                                      for name in processes}
     result['controller_offset_us'] = phase['controller'] * 1e6
     return result
+
+
+def wait_for_samples(topics: tuple[str, ...], processes: dict[str, Any],
+                     timeout: float) -> None:
+    """
+    Wait until a listener of its own has received a sample on every topic (nodes started).
+
+    :param topics: the data topics
+    :param processes: the node processes, by name (one that exits ends the wait)
+    :param timeout: wall seconds at most
+    :raises RuntimeError: if a process exited, or a topic had no sample in time
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    from direct_str_ros.nodes.executors import close_all
+    from direct_str_ros.nodes.qos import data_qos
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    node = executor = None
+    seen: set[str] = set()
+    try:
+        node = Node('benchmark_start_watch', context=context)
+        for topic in topics:
+            node.create_subscription(Float64, topic, lambda _, topic=topic: seen.add(topic),
+                                     data_qos(False, publisher=False))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        while len(seen) < len(topics) and time.monotonic() < deadline:
+            for name, process in processes.items():
+                if process.poll() is not None:
+                    raise RuntimeError(f'{name} exited: {process.stdout.read()}')
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        close_all(context, executor, [node] if node is not None else [])
+    if len(seen) < len(topics):
+        missing = sorted(set(topics) - seen)
+        raise RuntimeError(f'no sample on {missing} within {timeout:g} s of the start')
 
 
 # -- sweep and soak --------------------------------------------------------------------------
