@@ -51,6 +51,14 @@ lockstep_clock:
         none.
       read_only: true
       constraints: its directory must exist
+    timing_log:
+      type: string
+      default: ''
+      description: >-
+        File (.npz) the clock writes its per-tick wall-clock timings and budget to when it is
+        destroyed, for the benchmark; empty: none kept.
+      read_only: true
+      constraints: its directory must exist
     results_law:
       type: string
       default: mrac
