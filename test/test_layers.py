@@ -83,7 +83,8 @@ def test_the_core_has_each_concept_in_a_file_named_after_it():
     assert CORE_MODULES == ['adaptive_law', 'control_law', 'control_limits', 'controller',
                             'direct_str',
                             'discretization', 'divergence', 'exact_steps', 'excitation',
-                            'matching', 'measurement_channel', 'plant', 'reference_model',
+                            'law_interface', 'matching', 'measurement_channel', 'plant',
+                            'reference_model',
                             'reference_signal',
                             'sample_period', 'self_tuning_controller', 'step_memo',
                             'tracking_metrics', 'transfer_function', 'validation']

@@ -329,15 +329,15 @@ def run_active(loop, ticks=4):
 def test_cleanup_then_configure_starts_from_the_initial_values_in_force(ros):
     loop = Managed(ros, autostart=False, **TUNER)
     run_active(loop)
-    assert list(loop.node.tuner.parameters) != [1.0, 0.0]
+    assert list(loop.node.law.parameters) != [1.0, 0.0]
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
     assert loop.transition(Transition.TRANSITION_CLEANUP)
     # set while unconfigured: in force at the next configure, whatever was learned before
     for name, value in (('initial_parameters', [2.0, 0.5]), ('covariance_initial', 10.0)):
         assert set_parameter(loop, name, value).successful
     assert loop.transition(Transition.TRANSITION_CONFIGURE)
-    assert list(loop.node.tuner.parameters) == [2.0, 0.5]
-    assert np.array_equal(loop.node.tuner.covariance, 10.0 * np.eye(2))
+    assert list(loop.node.law.parameters) == [2.0, 0.5]
+    assert np.array_equal(loop.node.law.covariance, 10.0 * np.eye(2))
 
 
 def test_cleanup_then_configure_starts_from_the_initial_gains_in_force(ros):
@@ -357,16 +357,16 @@ def test_a_self_tuners_store_is_saved_at_deactivate_and_resumed_after_cleanup(ro
                    **TUNER)
     run_active(loop)
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)  # saves
-    learned, covariance = loop.node.tuner.parameters, loop.node.tuner.covariance
+    learned, covariance = loop.node.law.parameters, loop.node.law.covariance
     theta, p = load_gains(store, settings)
     assert np.array_equal(theta, learned) and np.array_equal(p, covariance)
     assert not np.array_equal(p, 100.0 * np.eye(2))
     assert loop.transition(Transition.TRANSITION_CLEANUP)
-    assert list(loop.node.tuner.parameters) == [1.0, 0.0]
+    assert list(loop.node.law.parameters) == [1.0, 0.0]
     assert loop.transition(Transition.TRANSITION_CONFIGURE)
     assert loop.transition(Transition.TRANSITION_ACTIVATE)  # resumes the store
-    assert np.array_equal(loop.node.tuner.parameters, learned)
-    assert np.array_equal(loop.node.tuner.covariance, covariance)
+    assert np.array_equal(loop.node.law.parameters, learned)
+    assert np.array_equal(loop.node.law.covariance, covariance)
     # ~/save_gains writes what it holds now
     assert call(loop, Trigger, 'reset', Trigger.Request()).success
     response = call(loop, Trigger, 'save_gains', Trigger.Request())
@@ -386,7 +386,7 @@ def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path
     loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
         s for s in msg.status if s.name == 'controller: adaptive control'), 50)
     run_active(loop)
-    assert list(loop.node.tuner.parameters) != [0.3, 0.2]  # started from the initial ones
+    assert list(loop.node.law.parameters) != [0.3, 0.2]  # started from the initial ones
     spin_until(loop.executor, lambda: any(
         'not overwritten' in s.message and 'other settings' in s.message for s in reports),
         what='the store WARN')
@@ -394,4 +394,4 @@ def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path
     assert store.read_bytes() == before
     assert call(loop, Trigger, 'save_gains', Trigger.Request()).success  # the operator's word
     assert np.array_equal(load_gains(store, EstimateSettings(1, 1, 1, (-0.5,), (), ''))[0],
-                          loop.node.tuner.parameters)
+                          loop.node.law.parameters)

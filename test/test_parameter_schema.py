@@ -417,7 +417,9 @@ def test_the_controller_builds_the_core_configurations_from_its_schema(ros, law)
                                    parameter_overrides=[Parameter('law', value=law)]))
     values = parameter_values(node)
     assert values['observer_q'] is None  # declared not set, built as the field's default ()
-    controller, magnitude, choice, tuner = node.build_config(values)
+    config, magnitude, choice = node.build_config(values)
+    # the law's configuration: the shared ControllerConfig, and the self-tuner's with it
+    controller, tuner = (config, None) if law == 'mrac' else config
     # the core's defaults, built here from the dataclasses
     assert controller == ControllerConfig(AdaptiveLawConfig(), ControlLimitsConfig(),
                                           ExcitationConfig(), 0.0)
@@ -428,7 +430,8 @@ def test_the_controller_builds_the_core_configurations_from_its_schema(ros, law)
     changed = {**values, 'sign_b': -1, 'initial_parameters': [-2.0, 0.0, 0.5, 0.0],
                'gamma_y': 2.5, 'control_max': 3.0, 'safe_control': 0.5,
                'excitation_window': 2.0, 'forgetting': 0.95, 'magnitude_limit': 1.0e3}
-    controller, magnitude, choice, tuner = node.build_config(changed)
+    config, magnitude, choice = node.build_config(changed)
+    controller, tuner = (config, None) if law == 'mrac' else config
     assert controller == ControllerConfig(
         AdaptiveLawConfig(gamma_y=2.5, sign_b=-1), ControlLimitsConfig(control_max=3.0),
         ExcitationConfig(excitation_window=2.0), 0.5)

@@ -169,7 +169,7 @@ def test_adapt_false_and_reset(ros):
     future = client.call_async(Trigger.Request())
     spin_until(loop.executor, future.done, what='the reset response')
     assert future.result().success and 'initial_parameters' in future.result().message
-    assert list(loop.controller.tuner.parameters) == [1.0, 0.0]
+    assert list(loop.controller.law.parameters) == [1.0, 0.0]
 
 
 @pytest.mark.parametrize('name, value, words', [
@@ -295,7 +295,7 @@ def test_after_a_hold_the_first_estimation_step_uses_samples_taken_after_it_only
         assert controls[k] == pytest.approx(rst(estimates[k], ys[k], ys[k - 1],
                                                 controls[k - 1], after[k][0]),
                                             rel=1e-12, abs=1e-12)
-    np.testing.assert_allclose(loop.controller.tuner.covariance, resumed[-1][1], rtol=1e-9)
+    np.testing.assert_allclose(loop.controller.law.covariance, resumed[-1][1], rtol=1e-9)
 
 
 def covariance_status(loop, words):
@@ -308,7 +308,7 @@ def test_a_covariance_at_its_bound_is_reported(ros):
     loop = TunerLoop(ros, forgetting=0.5, covariance_initial=1.0, covariance_max=1.0)
     for _ in range(3):
         loop.step_estimate(reference=0.0, plant_output=0.0, model_output=0.0)
-    covariance = loop.controller.tuner.covariance
+    covariance = loop.controller.law.covariance
     assert np.trace(covariance) == pytest.approx(2.0, rel=1e-15)  # covariance_max*2*str_order
     status = covariance_status(loop, 'covariance at its bound')
     assert float(values_of(status)['covariance_trace']) == pytest.approx(2.0)
@@ -320,7 +320,7 @@ def test_a_covariance_no_longer_positive_definite_is_reported(ros):
     loop = TunerLoop(ros, magnitude_limit=1e12)
     for _ in range(2):
         loop.step_estimate(reference=1.0, plant_output=1e8, model_output=0.0)
-    smallest = np.linalg.eigvalsh(loop.controller.tuner.covariance)[0]
+    smallest = np.linalg.eigvalsh(loop.controller.law.covariance)[0]
     assert smallest <= 0.0
     status = covariance_status(loop, 'covariance not positive definite')
     assert float(values_of(status)['covariance_min_eigenvalue']) <= 0.0

@@ -7,15 +7,42 @@ both run on the same node, topics and loops. ``trigger`` is ``timer`` (the tick 
 the samples of tick ``k - 1``: one sample of delay on every edge) or ``input`` (the tick runs
 on the plant's sample: the control of tick ``k`` is computed from the plant output of tick
 ``k``, as the self-tuner of the book does; in lockstep the clock gates on it in that order).
+
+:data:`CONTROL_LAWS` is the registry the controller node builds its law from: by name, how
+the law's configuration is built from the parameter values and how its controller (the law
+interface, :mod:`.law_interface`) is made from it.
 """
 
 from dataclasses import dataclass
+from typing import Any, Callable, Mapping, NamedTuple
 
+from direct_str_ros.core.controller import AdaptiveController, common_config, ConfigMaker
+from direct_str_ros.core.law_interface import LawController
+from direct_str_ros.core.self_tuning_controller import self_tuner_config, SelfTunerLaw
 from direct_str_ros.core.validation import ParameterError
 
+
+class ControlLaw(NamedTuple):
+    """How the controller node builds one law."""
+
+    #: ``configure(make, values)``: the law's configuration from the parameter values (see
+    #: :data:`~.controller.ConfigMaker`); raises ParameterError naming a broken rule
+    configure: Callable[[ConfigMaker, Mapping[str, Any]], Any]
+    #: ``create(config, period)``: the law's controller; ``reconfigure(config, period)``
+    #: on it uses new settings
+    create: Callable[[Any, float], LawController]
+    #: whether it publishes an estimate (``~/parameters`` and ``~/prediction_error``)
+    publishes_estimate: bool
+
+
+#: The laws by name, in the order of ``law``'s options and the loops' indices.
+CONTROL_LAWS = {
+    'mrac': ControlLaw(common_config, AdaptiveController, False),
+    'direct_str': ControlLaw(self_tuner_config, SelfTunerLaw, True),
+}
 #: ``law`` options, and their index in the loops.
-LAWS = ('mrac', 'direct_str')
-MRAC, DIRECT_STR = range(len(LAWS))
+LAWS = tuple(CONTROL_LAWS)
+MRAC, DIRECT_STR = LAWS.index('mrac'), LAWS.index('direct_str')
 #: ``trigger`` options.
 TRIGGERS = ('timer', 'input')
 

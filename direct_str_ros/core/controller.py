@@ -8,16 +8,20 @@ unless adaptation is frozen. :func:`controller_update` is the lesson's case,
 ``phi = [y, r]``: the sequence the controller node runs at every tick with fresh inputs and
 the offline loop runs at every tick after the first. Plain functions over numbers and NumPy
 arrays (numba compiles them for the offline loop); :class:`AdaptiveController` keeps their
-state for the node.
+state for the node, and is the lesson's law as the node runs it (the law interface of
+:mod:`.law_interface`); :func:`common_config` builds the part every law is configured with.
 """
 
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+import math
+from typing import Any, Callable, Mapping, NamedTuple, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, control, integrate_gains, LawSettings)
+    AdaptiveLawConfig, control, EULER_LEAKAGE_LIMIT, integrate_gains, LawSettings,
+    require_stable_leakage)
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig, limit_control
 from direct_str_ros.core.excitation import excitation_buffers, excitation_update
+from direct_str_ros.core.law_interface import HealthCheck, LawTick, WARN
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 import numpy as np
 
@@ -150,13 +154,53 @@ class ControllerConfig:
         self.limits.bounds(self.safe_control)
 
 
+#: Builds a configuration dataclass from the parameter values: ``make(cls, **given)`` (the
+#: node passes :func:`~direct_str_ros.nodes.parameter_schema.config_from` over its values).
+ConfigMaker = Callable[..., Any]
+
+
+def common_config(make: ConfigMaker, values: Mapping[str, Any]) -> ControllerConfig:
+    """
+    Build the part every law is configured with: the actuator limits, ``safe_control``, ``adapt``.
+
+    The lesson's law's parameters are declared with either law, and checked with either.
+
+    :param make: builds a configuration from the parameter values
+    :param values: the parameter values (``rate_hz`` for the leakage's rule)
+    :return: the configuration
+    :raises ParameterError: naming the first value that breaks a rule
+    """
+    law = make(AdaptiveLawConfig)
+    limits = make(ControlLimitsConfig)
+    excitation = make(ExcitationConfig)
+    require_stable_leakage(law, values['rate_hz'])
+    return make(ControllerConfig, law=law, limits=limits, excitation=excitation)
+
+
+@dataclass(frozen=True)
+class GainSettings:
+    """The settings learned gains belong to (what the gain store keeps beside them)."""
+
+    sign_b: int
+    gamma_y: float
+    gamma_r: float
+    key: str
+
+
 class AdaptiveController:
     """
     The controller's state between ticks, around :func:`controller_update`.
 
+    It is the lesson's law (``law: mrac``) as the node runs it: the methods after
+    :meth:`update` are the law interface (:class:`~.law_interface.LawController`).
+
     :param config: the configuration
     :param period: the nominal sample period, seconds (sets the excitation window's length)
     """
+
+    #: the lesson's law publishes no estimate on ``~/parameters`` and has no prediction error
+    estimate_names: tuple[str, ...] = ()
+    prediction_error = math.nan
 
     def __init__(self, config: ControllerConfig, period: float) -> None:
         self._state = np.append(config.law.initial_theta(), config.safe_control)
@@ -166,6 +210,11 @@ class AdaptiveController:
     @property
     def config(self) -> ControllerConfig:
         """Return the configuration in force."""
+        return self._config
+
+    @property
+    def common(self) -> ControllerConfig:
+        """Return the configuration in force (it is the part every law has)."""
         return self._config
 
     @property
@@ -194,9 +243,15 @@ class AdaptiveController:
         if getattr(self, '_ring', None) is None or self._ring.shape[0] != ticks:
             self._ring, self._window = excitation_buffers(ticks)
 
-    def reset(self) -> None:
-        """Return the gains to the configured initial gains."""
+    def reset(self) -> str:
+        """
+        Return the gains to the configured initial gains.
+
+        :return: what they are now, for ``~/reset``
+        """
         self._set_theta(self._config.law.initial_theta())
+        gain_y, gain_r = self.gains
+        return f'gains reset to k_y = {gain_y:g}, k_r = {gain_r:g}'
 
     def set_gains(self, gain_y: float, gain_r: float) -> None:
         """
@@ -241,3 +296,106 @@ class AdaptiveController:
                 self._law, self._limits, self._excitation, self._state, self._ring,
                 self._window, y, r, y_m, dt, adapt and self._law.adapt)
         return u, e, saturation, adaptation
+
+    # -- the law interface (core/law_interface.py) -------------------------------------------
+
+    def tick(self, y: float, r: float, y_m: float, dt: float, fresh: bool,
+             new_sample: bool) -> LawTick:
+        """
+        Run one tick with the inputs ready: :meth:`update`, adapting on a fresh sample only.
+
+        :param y: the measured plant output
+        :param r: the reference command
+        :param y_m: the reference-model output
+        :param dt: the integration step, seconds
+        :param fresh: whether the plant sample is a new one (a held one never adapts)
+        :param new_sample: unused (the lesson's law runs at every tick)
+        :return: the control, how it was limited, the adaptation, NaN (no prediction error)
+        """
+        u, _, saturation, adaptation = self.update(y, r, y_m, dt, fresh)
+        return LawTick(u, saturation, adaptation, math.nan)
+
+    def estimate_values(self) -> list[float]:
+        """Return nothing: the lesson's law publishes no estimate."""
+        return []
+
+    def watched(self) -> list[tuple[str, float]]:
+        """Return the gains, by name, for the divergence watch."""
+        gain_y, gain_r = self.gains
+        return [('k_y', gain_y), ('k_r', gain_r)]
+
+    def frozen_at(self) -> str:
+        """Say what adaptation is frozen at: the gains."""
+        gain_y, gain_r = self.gains
+        return f'k_y = {gain_y:g}, k_r = {gain_r:g}'
+
+    def key_values(self) -> list[tuple[str, str]]:
+        """Return the gains as ``/diagnostics`` key-values."""
+        gain_y, gain_r = self.gains
+        return [('gain_y', f'{gain_y:.6g}'), ('gain_r', f'{gain_r:.6g}')]
+
+    def health(self, active: bool, running: bool, error: float,
+               period: float) -> list[HealthCheck]:
+        """
+        Check e-modification's Euler step (while active) and the excitation (while running).
+
+        :param active: whether the node is active
+        :param running: whether it is active with its inputs, adapting or frozen
+        :param error: the last tracking error
+        :param period: the nominal sample period, seconds
+        :return: the WARNs ``leakage`` (it explains a divergence too) and ``excitation``
+        """
+        checks = []
+        leakage = unstable_leakage(self._config.law, error, period) if active else None
+        if leakage is not None:
+            checks.append(HealthCheck('leakage', WARN, leakage, True))
+        threshold = self._config.excitation.excitation_threshold
+        if running and self.excitation < threshold:
+            checks.append(HealthCheck(
+                'excitation', WARN, f'low excitation {self.excitation:.3g} < '
+                f'excitation_threshold {threshold:g}: the gains need not converge to the '
+                'ideal ones'))
+        return checks
+
+    def store_settings(self, key: str) -> GainSettings:
+        """
+        Return the settings the gains belong to.
+
+        :param key: the user's ``gain_store_key``
+        :return: the settings
+        """
+        law = self._config.law
+        return GainSettings(law.sign_b, law.gamma_y, law.gamma_r, key)
+
+    def learned(self) -> tuple[float, float]:
+        """Return what the gain store saves: the gains."""
+        return self.gains
+
+    def resume(self, values: Sequence[float]) -> str:
+        """
+        Resume stored gains (clamped into the gain box).
+
+        :param values: ``(k_y, k_r)``
+        :return: what was resumed, for the log
+        """
+        self.set_gains(*values)
+        return f'k_y = {values[0]:.9g}, k_r = {values[1]:.9g}'
+
+
+def unstable_leakage(law: AdaptiveLawConfig, error: float, period: float) -> Optional[str]:
+    """
+    Say why e-modification's Euler step is unstable at the error ``error``; None if it is not.
+
+    :param law: the adaptive law's configuration
+    :param error: the tracking error
+    :param period: the nominal sample period, seconds
+    :return: the WARN's message, or None
+    """
+    if law.leakage != 'e_modification' or not math.isfinite(error):
+        return None
+    step = law.leakage_gain * max(abs(error) - law.dead_zone, 0.0) * period
+    if step <= EULER_LEAKAGE_LIMIT:
+        return None
+    return (f'e_modification unstable at |e| = {abs(error):.3g}: leakage_gain*|e|/rate_hz = '
+            f'{step:.3g} > {EULER_LEAKAGE_LIMIT:g}, each tick multiplies the gains by '
+            f'{1.0 - step:.3g} (explicit Euler); lower leakage_gain or raise rate_hz')

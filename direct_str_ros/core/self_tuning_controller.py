@@ -18,19 +18,35 @@ hold, and a resumed estimate comes without the samples it was learned on. So aft
 that followed steps of the law, and after a resume, the history is restarted from rest and
 re-filled with the estimation off (:func:`str_refill`) before the next estimation step, which
 then regresses on samples taken after the hold only.
+
+:class:`SelfTunerLaw` is the self-tuner as the controller node runs it (``law:
+direct_str``, the law interface of :mod:`.law_interface`): a :class:`SelfTuningController`
+with the part every law is configured with, its estimate on ``~/parameters``, its
+covariance's health and what the gain store keeps of it (:class:`EstimateSettings`).
 """
 
-from typing import NamedTuple
+from dataclasses import dataclass
+import math
+from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 from direct_str_ros.core.control_limits import ControlLimits, limit_control
-from direct_str_ros.core.controller import ADAPTED, DISCARDED, FROZEN
+from direct_str_ros.core.controller import (
+    ADAPTED, common_config, ConfigMaker, ControllerConfig, DISCARDED, FROZEN)
 from direct_str_ros.core.direct_str import (
     covariance_summary, DirectStrConfig, str_applied, str_state, str_step, StrSettings,
     StrState)
+from direct_str_ros.core.law_interface import HealthCheck, LawTick, WARN
 import numpy as np
 
 #: What happened to the estimate at a tick: the MRAC's codes (core/controller.py).
-__all__ = ['ADAPTED', 'DISCARDED', 'FROZEN', 'SelfTuningController', 'str_update', 'StrTick']
+__all__ = ['ADAPTED', 'DISCARDED', 'EstimateSettings', 'FROZEN', 'SelfTunerConfig',
+           'SelfTunerLaw', 'SelfTuningController', 'str_update', 'StrTick']
+
+#: The law's name, as the gain store records it.
+LAW = 'direct_str'
+#: A covariance whose trace is within this fraction of its bound sits at the bound (the
+#: scaling makes it equal to rounding).
+COVARIANCE_BOUND_TOLERANCE = 1.0e-9
 
 
 class StrTick(NamedTuple):
@@ -285,3 +301,221 @@ class SelfTuningController:
                                   u_c, dt, done < held_ticks(self._settings))
             return str_update(self._settings, self._limits, self._state, self._last, y, u_c,
                               dt, adapt)
+
+
+@dataclass(frozen=True)
+class EstimateSettings:
+    """The settings a self-tuner's estimate belongs to (its structure and desired loop)."""
+
+    sign_b: int
+    str_order: int
+    str_delay: int
+    model_denominator_q: tuple[float, ...]
+    observer_q: tuple[float, ...]
+    key: str
+
+    def document(self) -> dict[str, Any]:
+        """Return the settings as stored (tuples as JSON lists, the law named)."""
+        return {'law': LAW, 'sign_b': self.sign_b, 'str_order': self.str_order,
+                'str_delay': self.str_delay,
+                'model_denominator_q': [float(v) for v in self.model_denominator_q],
+                'observer_q': [float(v) for v in self.observer_q], 'key': self.key}
+
+
+class SelfTunerConfig(NamedTuple):
+    """The self-tuner's configuration and the part every law is configured with."""
+
+    common: ControllerConfig
+    tuner: DirectStrConfig
+
+
+def self_tuner_config(make: ConfigMaker, values: Mapping[str, Any]) -> SelfTunerConfig:
+    """
+    Build the self-tuner's configuration from the parameter values.
+
+    :param make: builds a configuration from the parameter values
+    :param values: the parameter values
+    :return: the configuration
+    :raises ParameterError: naming the first value that breaks a rule
+    """
+    tuner = make(DirectStrConfig)
+    return SelfTunerConfig(common_config(make, values), tuner)
+
+
+def covariance_health(tuner: SelfTuningController) -> Optional[str]:
+    """
+    Say what is wrong with the self-tuner's covariance ``P``; None if nothing is.
+
+    ``P`` must stay positive definite (rounding in the update can make its smallest
+    eigenvalue 0 or negative after a huge regressor; the estimate then no longer follows the
+    least squares), and a trace held at its bound means forgetting without excitation.
+
+    :param tuner: the self-tuner
+    :return: the WARN's message, or None
+    """
+    trace, smallest = tuner.covariance_summary()
+    config = tuner.config
+    bound = config.covariance_max * 2 * config.str_order
+    if not (math.isfinite(trace) and math.isfinite(smallest)):
+        return f'covariance not finite (trace {trace:.6g}): ~/reset restores P'
+    if smallest <= 0.0:
+        return (f'covariance not positive definite: smallest eigenvalue {smallest:.6g} <= 0 '
+                '(rounding after a huge regressor): the estimate no longer follows the least '
+                'squares; ~/reset restores P = covariance_initial I')
+    if trace >= bound * (1.0 - COVARIANCE_BOUND_TOLERANCE):
+        return (f'covariance at its bound: trace(P) = {trace:.6g} = covariance_max*2*str_order '
+                '(forgetting without excitation: P is scaled down each tick)')
+    return None
+
+
+class SelfTunerLaw:
+    """
+    The self-tuner as the controller node runs it: the law interface around the self-tuner.
+
+    :param config: the configuration
+    :param period: the nominal sample period, seconds (unused: the self-tuner has no window)
+    """
+
+    #: no gains, no excitation window: NaN on the lesson's topics
+    gains = (math.nan, math.nan)
+    excitation = math.nan
+
+    def __init__(self, config: SelfTunerConfig, period: float) -> None:
+        self.common = config.common
+        self.tuner = SelfTuningController(config.tuner, config.common.limits.limits(),
+                                          config.common.safe_control)
+        self.prediction_error = math.nan
+        #: the estimate and t0 (the layout is fixed at start: str_order is read-only)
+        self.estimate_names = (*config.tuner.parameter_names, 't0')
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """Return a copy of the estimate ``[r0, ..., s0, ...]``."""
+        return self.tuner.parameters
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Return a copy of the covariance ``P``."""
+        return self.tuner.covariance
+
+    @property
+    def last_control(self) -> float:
+        """Return the last control published."""
+        return self.tuner.last_control
+
+    def reconfigure(self, config: SelfTunerConfig, period: float) -> None:
+        """
+        Use new settings (the estimate, the covariance and the signals' past are kept).
+
+        :param config: the new configuration
+        :param period: the nominal sample period, seconds (unused)
+        """
+        self.common = config.common
+        self.tuner.reconfigure(config.tuner, config.common.limits.limits())
+
+    def tick(self, y: float, r: float, y_m: float, dt: float, fresh: bool,
+             new_sample: bool) -> LawTick:
+        """
+        Run one tick: a step of the self-tuner on a new plant sample, else the control held.
+
+        :param y: the measured plant output
+        :param r: the command ``u_c``
+        :param y_m: unused (the desired response is in the self-tuner's design)
+        :param dt: seconds since the previous tick
+        :param fresh: unused (``new_sample`` says whether the self-tuner steps)
+        :param new_sample: whether a good plant sample arrived for this tick (it steps once
+            per plant sample, never on a held one)
+        :return: the control, how it was limited, the adaptation and the prediction error
+        """
+        if not new_sample:
+            self.prediction_error = math.nan
+            return LawTick(self.tuner.last_control, 0, FROZEN, math.nan)
+        tick = self.tuner.update(y, r, dt, self.common.law.adapt)
+        self.prediction_error = tick.prediction_error
+        return LawTick(tick.control, tick.saturation, tick.adaptation, tick.prediction_error)
+
+    def hold(self, control: float) -> None:
+        """
+        Record a control published without the law (no estimation this tick).
+
+        :param control: the control published
+        """
+        self.tuner.hold(control)
+        self.prediction_error = math.nan
+
+    def reset(self) -> str:
+        """
+        Return the estimate and the covariance to their initial values.
+
+        :return: what they are now, for ``~/reset``
+        """
+        self.tuner.reset()
+        config = self.tuner.config
+        return (f'estimate reset to initial_parameters {list(config.initial_parameters)}, '
+                f'P = {config.covariance_initial:g} I')
+
+    def estimate_values(self) -> list[float]:
+        """Return the estimate and ``t0``, for ``~/parameters``."""
+        return [*map(float, self.tuner.parameters), self.tuner.config.t0]
+
+    def watched(self) -> list[tuple[str, float]]:
+        """Return the estimate, by name, for the divergence watch."""
+        return list(zip(self.tuner.config.parameter_names, map(float, self.tuner.parameters)))
+
+    def frozen_at(self) -> str:
+        """Say what adaptation is frozen at: the estimate."""
+        return f'the estimate {[round(float(v), 6) for v in self.tuner.parameters]}'
+
+    def key_values(self) -> list[tuple[str, str]]:
+        """Return the estimate, t0, the prediction error and the covariance's summary."""
+        tuner = self.tuner
+        trace, smallest = tuner.covariance_summary()
+        estimates = [(name, f'{value:.6g}') for name, value in zip(
+            tuner.config.parameter_names, tuner.parameters)]
+        return [*estimates, ('t0', f'{tuner.config.t0:.6g}'),
+                ('prediction_error', f'{self.prediction_error:.6g}'),
+                ('covariance_trace', f'{trace:.6g}'),
+                ('covariance_min_eigenvalue', f'{smallest:.6g}')]
+
+    def health(self, active: bool, running: bool, error: float,
+               period: float) -> list[HealthCheck]:
+        """
+        Check the covariance (:func:`covariance_health`), in any state.
+
+        :param active: unused
+        :param running: unused
+        :param error: unused
+        :param period: unused
+        :return: the WARN ``covariance``, if it has a problem
+        """
+        health = covariance_health(self.tuner)
+        return [] if health is None else [HealthCheck('covariance', WARN, health)]
+
+    def store_settings(self, key: str) -> EstimateSettings:
+        """
+        Return the settings the estimate belongs to: its structure and desired loop.
+
+        :param key: the user's ``gain_store_key``
+        :return: the settings
+        """
+        config = self.tuner.config
+        return EstimateSettings(config.sign_b, config.str_order, config.str_delay,
+                                tuple(config.model_denominator_q), tuple(config.observer_q),
+                                key)
+
+    def learned(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return what the gain store saves: the estimate and its covariance."""
+        return self.tuner.parameters, self.tuner.covariance
+
+    def resume(self, values: Sequence[np.ndarray]) -> str:
+        """
+        Resume a stored estimate and covariance (the signals re-filled before estimating).
+
+        :param values: ``(parameters, covariance)``
+        :return: what was resumed, for the log
+        """
+        self.tuner.restore(*values)
+        parameters = ', '.join(f'{name} = {value:.9g}' for name, value in zip(
+            self.tuner.config.parameter_names, values[0]))
+        return (f'the estimate {parameters} and its covariance (trace '
+                f'{float(values[1].trace()):.9g})')

@@ -51,21 +51,17 @@ import sys
 from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, EULER_LEAKAGE_LIMIT, LEAKAGES,
-    MAX_STEP_PERIODS, require_stable_leakage)
-from direct_str_ros.core.control_law import ControlLawConfig, LAWS, TRIGGERS
-from direct_str_ros.core.control_limits import ControlLimitsConfig
-from direct_str_ros.core.controller import (
-    AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig, FROZEN)
-from direct_str_ros.core.direct_str import DirectStrConfig, MAX_STR_DELAY, MAX_STR_ORDER
+    AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, LEAKAGES, MAX_STEP_PERIODS)
+from direct_str_ros.core.control_law import CONTROL_LAWS, ControlLawConfig, LAWS, TRIGGERS
+from direct_str_ros.core.controller import DISCARDED
+from direct_str_ros.core.direct_str import MAX_STR_DELAY, MAX_STR_ORDER
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
-from direct_str_ros.core.self_tuning_controller import SelfTuningController
+from direct_str_ros.core.law_interface import LawController
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
 from direct_str_ros.nodes.executors import publish, run_node
-from direct_str_ros.nodes.gain_store import (
-    EstimateSettings, GainSettings, MAX_STORE_BYTES, StoreSettings)
+from direct_str_ros.nodes.gain_store import MAX_STORE_BYTES, StoreSettings
 from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.parameters import parameter_values
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
@@ -83,9 +79,6 @@ OUTPUTS = ('control', '~/tracking_error', '~/gain_y', '~/gain_r', '~/excitation'
            '~/saturation')
 #: Above this fraction of saturated ticks in a report period, the controller WARNs.
 SATURATION_WARN_FRACTION = 0.25
-#: A covariance whose trace is within this fraction of its bound sits at the bound (the
-#: scaling makes it equal to rounding).
-COVARIANCE_BOUND_TOLERANCE = 1.0e-9
 #: The largest ``magnitude_limit`` accepted.
 MAX_MAGNITUDE_LIMIT = 1.0e12
 #: The controller's parameters (``nodes/schema/controller.yaml``): every one declared with
@@ -95,6 +88,8 @@ SCHEMA = load_schema('controller', {
     'ANTI_WINDUPS': list(ANTI_WINDUPS), 'MAX_STR_ORDER': MAX_STR_ORDER,
     'MAX_STR_DELAY': MAX_STR_DELAY, 'DIVERGENCE_LIMIT': DIVERGENCE_LIMIT,
     'MAX_MAGNITUDE_LIMIT': MAX_MAGNITUDE_LIMIT, 'MAX_STORE_BYTES': MAX_STORE_BYTES})
+#: A law's health check's level (core/law_interface.py: 0, 1, 2) as /diagnostics' level.
+LEVELS = (OK, WARN, ERROR)
 #: The lifecycle states in which the services act (and the gains are worth saving).
 SERVING_STATES = ('inactive', 'active')
 #: The task status's message while the controller is not active, by lifecycle state.
@@ -120,14 +115,12 @@ class ControllerNode(SampledNode, LifecycleNode):
         super().__init__('controller', 'adaptive control', inputs=INPUTS, outputs=OUTPUTS,
                          **kwargs)
         SCHEMA.declare(self)
-        self._controller: Optional[AdaptiveController] = None
-        #: the self-tuner (law direct_str), None with the lesson's law
-        self._tuner: Optional[SelfTuningController] = None
+        #: the law's controller (core/law_interface.py), built through CONTROL_LAWS
+        self._law: Optional[LawController] = None
         self._parameters_output = self._prediction_output = None
         # reused every tick, as the shell's Float64 outputs are (publish serializes at once)
         self._estimate_message: Optional[Float64MultiArray] = None
         self._prediction_message = Float64()
-        self._last_prediction_error = math.nan
         self._state = 'waiting'
         self._stale_events = 0
         # cumulative counts (counters()); the report period's share comes from since_report
@@ -163,8 +156,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             if self.get_parameter('trigger').value == 'input':
                 self.trigger_input = 'plant_output'  # wall-clock time
                 self.same_tick = True  # lockstep
-            if self.get_parameter('law').value == 'direct_str' and \
-                    self._parameters_output is None:
+            law = CONTROL_LAWS.get(self.get_parameter('law').value)  # (checked in start)
+            if law is not None and law.publishes_estimate and self._parameters_output is None:
                 # before start(), whose parameter callbacks would log each QoS override
                 qos = data_qos(self.get_parameter('lockstep').value, publisher=True)
                 self._parameters_output = self.create_publisher(
@@ -178,9 +171,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             # from the initial gains or estimate and covariance of the parameters in force
             # (those set while unconfigured too), as at the first configure; the store, if
             # any, is resumed at the activation
-            self._controller.reset()
-            if self._tuner is not None:
-                self._tuner.reset()
+            self._law.reset()
         self._resume_pending = True
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -241,9 +232,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         :return: SUCCESS
         """
         self.pause_ticks()
-        self._controller.reset()
-        if self._tuner is not None:
-            self._tuner.reset()
+        self._law.reset()
         self._state = 'waiting'
         return TransitionCallbackReturn.SUCCESS
 
@@ -267,81 +256,67 @@ class ControllerNode(SampledNode, LifecycleNode):
         self.pause_ticks()
         if self._gain_store is not None:
             self._gain_store.stop()
-        self._hold(self._controller.config.safe_control)
-        self.output_topic('control').publish(self._controller.config.safe_control)
+        safe_control = self._law.common.safe_control
+        self._hold(safe_control)
+        self.output_topic('control').publish(safe_control)
 
-    def build_config(self, values: dict[str, Any]) -> tuple[
-            ControllerConfig, float, ControlLawConfig, Optional[DirectStrConfig]]:
+    def build_config(self, values: dict[str, Any]) -> tuple[Any, float, ControlLawConfig]:
         """
         Build the controller's configuration from parameter values.
 
         :param values: every declared parameter's value
-        :return: ``(configuration, magnitude_limit, law and trigger, the self-tuner's
-            configuration or None)``
+        :return: ``(the law's configuration, magnitude_limit, law and trigger)``
         :raises ParameterError: naming the first value that breaks a rule
         """
         choice = config_from(ControlLawConfig, values)
-        # the self-tuner's parameters are declared with either law, and checked with its own
-        tuner = config_from(DirectStrConfig, values) if choice.law == 'direct_str' else None
-        law = config_from(AdaptiveLawConfig, values)
-        limits = config_from(ControlLimitsConfig, values)
-        excitation = config_from(ExcitationConfig, values)
-        require_stable_leakage(law, values['rate_hz'])
+        # every law's parameters are declared with either law; the law checks its own
+        config = CONTROL_LAWS[choice.law].configure(
+            lambda cls, **given: config_from(cls, values, **given), values)
         magnitude = require_positive('magnitude_limit', values['magnitude_limit'])
         if magnitude > MAX_MAGNITUDE_LIMIT:
             raise ParameterError('magnitude_limit', magnitude,
                                  f'must be <= {MAX_MAGNITUDE_LIMIT:g} (a larger one all but '
                                  'switches off the detection of a diverging loop)')
         check_store_parameters(values['gain_store'], values['gain_store_period'])
-        controller = config_from(ControllerConfig, values, law=law, limits=limits,
-                                 excitation=excitation)
-        return controller, magnitude, choice, tuner
+        return config, magnitude, choice
 
     def apply_config(self, config: tuple) -> None:
         """
-        Use new settings; the current gains (or the self-tuner's estimate) are kept.
+        Use new settings; what the law learned (the gains, the estimate) is kept.
 
         :param config: the validated configuration (of :meth:`build_config`)
         """
-        controller, self._magnitude_limit, self._choice, tuner = config
+        law, self._magnitude_limit, self._choice = config
         period = 1.0 / self.get_parameter('rate_hz').value
-        if self._controller is None:
-            self._controller = AdaptiveController(controller, period)
+        if self._law is None:  # law is read-only: one law for good
+            self._law = CONTROL_LAWS[self._choice.law].create(law, period)
         else:
-            self._controller.reconfigure(controller, period)
-        if tuner is not None:
-            limits = controller.limits.limits()
-            if self._tuner is None:
-                self._tuner = SelfTuningController(tuner, limits, controller.safe_control)
-            else:
-                self._tuner.reconfigure(tuner, limits)
+            self._law.reconfigure(law, period)
         store = self.get_parameter('gain_store').value  # read-only: one store for good
         if store and self._gain_store is None:
             self._gain_store = ControllerStore(
                 self, Path(store), self.get_parameter('gain_store_period').value,
-                self._store_settings, self._learned, self._resume)
+                self._store_settings, self._law.learned, self._law.resume)
+
+    @property
+    def law(self) -> LawController:
+        """Return the law's controller (the law interface of core/law_interface.py)."""
+        return self._law
 
     @property
     def gains(self) -> tuple[float, float]:
-        """Return the current gains ``(k_y, k_r)``; NaN with the self-tuner (it has none)."""
-        if self._tuner is not None:
-            return math.nan, math.nan
-        return self._controller.gains
-
-    @property
-    def tuner(self) -> Optional[SelfTuningController]:
-        """Return the self-tuner of law direct_str (None with the lesson's law)."""
-        return self._tuner
+        """Return the current gains ``(k_y, k_r)``; NaN for a law without them."""
+        return self._law.gains
 
     @property
     def law_config(self) -> AdaptiveLawConfig:
-        """Return the adaptive law's configuration in force."""
-        return self._controller.config.law
+        """Return the adaptive law's configuration in force (declared with either law)."""
+        return self._law.common.law
 
     @property
     def adapting(self) -> bool:
         """Return the parameter ``adapt``: False while adaptation is frozen by the operator."""
-        return self._controller.config.law.adapt
+        return self._law.common.law.adapt
 
     @property
     def state(self) -> str:
@@ -358,13 +333,13 @@ class ControllerNode(SampledNode, LifecycleNode):
         :return: ``(u, e, k_y, k_r, excitation, saturation)`` for the output topics
         """
         r, y, y_m = inputs
-        controller, tuner = self._controller, self._tuner
+        law = self._law
         saturation = 0
         if r is None or y is None or y_m is None:
-            state, control, error = 'waiting', controller.config.safe_control, math.nan
+            state, control, error = 'waiting', law.common.safe_control, math.nan
             self._hold(control)
         elif self.stale_inputs():
-            state, control, error = 'stale', controller.config.safe_control, y - y_m
+            state, control, error = 'stale', law.common.safe_control, y - y_m
             self._hold(control)
         else:
             # A held plant sample (no new one since the last tick) must not drive updates.
@@ -376,15 +351,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             # in lockstep and the held value stands in: no step then)
             new_sample = plant_output.took_good if self.lockstep else fresh
             dt = clamp_integration_step(period, self.period)
-            if tuner is None:
-                control, error, saturation, adaptation = controller.update(y, r, y_m, dt, fresh)
-            elif new_sample:  # the self-tuner steps once per plant sample, never on a held one
-                tick = tuner.update(y, r, dt, self.adapting)
-                control, saturation, adaptation = tick.control, tick.saturation, tick.adaptation
-                error, self._last_prediction_error = y - y_m, tick.prediction_error
-            else:
-                control, error, adaptation = tuner.last_control, y - y_m, FROZEN
-                self._last_prediction_error = math.nan
+            control, saturation, adaptation, _ = law.tick(y, r, y_m, dt, fresh, new_sample)
+            error = y - y_m
             state = 'adapting' if self.adapting else 'frozen'
             if adaptation == DISCARDED:
                 self._discarded_updates += 1
@@ -395,29 +363,25 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._saturated_ticks += saturation != 0
         gain_y, gain_r = self.gains
         self._publish_estimate()
-        excitation = controller.excitation if tuner is None else math.nan  # (not computed)
-        return control, error, gain_y, gain_r, excitation, float(saturation)
+        return control, error, gain_y, gain_r, law.excitation, float(saturation)
 
     def _hold(self, control: float) -> None:
         """Record a control published without the law (safe control)."""
-        self._controller.hold(control)
-        if self._tuner is not None:
-            self._tuner.hold(control)
-            self._last_prediction_error = math.nan  # no estimation this tick
+        self._law.hold(control)
 
     def _publish_estimate(self) -> None:
-        """Publish the self-tuner's estimate with t0, and its prediction error (direct_str)."""
+        """Publish the law's estimate and its prediction error (a law that has one)."""
         if self._parameters_output is None:
             return
-        tuner, message = self._tuner, self._estimate_message
-        if message is None:  # the layout is fixed at start (str_order is read-only)
-            names = (*tuner.config.parameter_names, 't0')
+        law, message = self._law, self._estimate_message
+        if message is None:  # the layout is fixed at start (the law is read-only)
+            names = law.estimate_names
             message = self._estimate_message = Float64MultiArray()
             message.layout.dim = [MultiArrayDimension(label=','.join(names), size=len(names),
                                                       stride=len(names))]
-        message.data = [*map(float, tuner.parameters), tuner.config.t0]
+        message.data = law.estimate_values()
         publish(self._parameters_output, message, self.context)
-        self._prediction_message.data = self._last_prediction_error
+        self._prediction_message.data = law.prediction_error
         publish(self._prediction_output, self._prediction_message, self.context)
 
     def safe_outputs(self) -> tuple:
@@ -428,8 +392,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         gain_y, gain_r = self.gains
         self._publish_estimate()
-        return (self._controller.config.safe_control, math.nan, gain_y, gain_r,
-                self._controller.excitation, 0.0)
+        return (self._law.common.safe_control, math.nan, gain_y, gain_r,
+                self._law.excitation, 0.0)
 
     def _log_transition(self, state: str) -> None:
         if state == self._state:
@@ -439,7 +403,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             self.get_logger().error(
                 f'inputs stale for more than {self.input_timeout:g} s ({self._stale_text()})'
                 f': adaptation frozen, control = safe_control = '
-                f'{self._controller.config.safe_control:g}')
+                f'{self._law.common.safe_control:g}')
         elif state == 'adapting':
             self.get_logger().info('inputs fresh: adapting')
 
@@ -479,17 +443,9 @@ class ControllerNode(SampledNode, LifecycleNode):
     def _reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self._refused(response):
             return response
-        self._controller.reset()
+        response.message = self._law.reset()
         self._resume_pending = False  # the operator's reset wins over the stored gains
         response.success = True
-        if self._tuner is not None:
-            self._tuner.reset()
-            response.message = ('estimate reset to initial_parameters '
-                                f'{list(self._tuner.config.initial_parameters)}, '
-                                f'P = {self._tuner.config.covariance_initial:g} I')
-        else:
-            gain_y, gain_r = self._controller.gains
-            response.message = f'gains reset to k_y = {gain_y:g}, k_r = {gain_r:g}'
         self.get_logger().info(response.message)
         return response
 
@@ -502,12 +458,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         if not result.successful:
             response.success, response.message = False, f'refused: {result.reason}'
             return response
-        gain_y, gain_r = self._controller.gains
-        held = f'k_y = {gain_y:g}, k_r = {gain_r:g}' if self._tuner is None else \
-            f'the estimate {[round(float(v), 6) for v in self._tuner.parameters]}'
         response.success = True
         response.message = 'adaptation resumed' if self.adapting else \
-            f'adaptation frozen at {held}'
+            f'adaptation frozen at {self._law.frozen_at()}'
         self.get_logger().info(response.message)
         return response
 
@@ -520,33 +473,10 @@ class ControllerNode(SampledNode, LifecycleNode):
             return response
         return self._gain_store.save_on_request(response)
 
-    # what the gain store keeps of either law: settings, what is learned, how it resumes
+    # what the gain store keeps of the law: its settings, what is learned, how it resumes
 
     def _store_settings(self) -> StoreSettings:
-        key = self.get_parameter('gain_store_key').value
-        tuner = self._tuner
-        if tuner is not None:
-            config = tuner.config
-            return EstimateSettings(config.sign_b, config.str_order, config.str_delay,
-                                    tuple(config.model_denominator_q),
-                                    tuple(config.observer_q), key)
-        law = self._controller.config.law
-        return GainSettings(law.sign_b, law.gamma_y, law.gamma_r, key)
-
-    def _learned(self) -> tuple:
-        if self._tuner is not None:
-            return self._tuner.parameters, self._tuner.covariance
-        return self._controller.gains
-
-    def _resume(self, values: tuple) -> str:
-        if self._tuner is not None:
-            self._tuner.restore(*values)
-            parameters = ', '.join(f'{name} = {value:.9g}' for name, value in zip(
-                self._tuner.config.parameter_names, values[0]))
-            return (f'the estimate {parameters} and its covariance (trace '
-                    f'{float(values[1].trace()):.9g})')
-        self._controller.set_gains(*values)
-        return f'k_y = {values[0]:.9g}, k_r = {values[1]:.9g}'
+        return self._law.store_settings(self.get_parameter('gain_store_key').value)
 
     def destroy_node(self) -> None:
         """Save the gains (with a gain store, while inactive or active), then destroy the node."""
@@ -571,9 +501,8 @@ class ControllerNode(SampledNode, LifecycleNode):
 
         :return: faults and key-values
         """
-        controller, tuner = self._controller, self._tuner
-        gain_y, gain_r = self.gains
-        control = controller.last_control if tuner is None else tuner.last_control
+        law = self._law
+        control = law.last_control
         lifecycle = self.lifecycle_state
         active = lifecycle == 'active'
         causes = {}
@@ -587,18 +516,20 @@ class ControllerNode(SampledNode, LifecycleNode):
         elif self._state == 'frozen':
             causes['frozen'] = (OK, 'holding the gains: adaptation frozen (adapt: false, set '
                                 'by parameter or ~/set_adaptation)')
+        checks = law.health(active, active and self._state in ('adapting', 'frozen'),
+                            self._last_error, self.period)
+        # the law's checks that explain a divergence come before it, the others after the
+        # shell's own
+        explaining = [check for check in checks if check.explains_divergence]
+        for check in explaining:
+            causes[check.key] = (LEVELS[check.level], check.message)
         limit = self._magnitude_limit
-        watched = [('k_y', gain_y), ('k_r', gain_r)] if tuner is None else \
-            list(zip(tuner.config.parameter_names, map(float, tuner.parameters)))
-        beyond = [f'{name} = {value:.6g}' for name, value in (*watched, ('u', control))
+        beyond = [f'{name} = {value:.6g}' for name, value in (*law.watched(), ('u', control))
                   if diverged(value, limit)]
-        leakage = self._unstable_leakage() if active and tuner is None else None
-        if leakage is not None:
-            causes['leakage'] = (WARN, leakage)
         if beyond:
+            notes = ''.join(f' ({check.message})' for check in explaining)
             causes['diverging'] = (ERROR, f"diverging: {', '.join(beyond)} beyond "
-                                   f'magnitude_limit {limit:g}' +
-                                   ('' if leakage is None else f' ({leakage})'))
+                                   f'magnitude_limit {limit:g}' + notes)
         discarded = self.since_report('discarded_updates')
         if discarded:
             causes['discarded'] = (ERROR, f'{discarded} gain updates discarded since the last '
@@ -608,17 +539,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         if fraction > SATURATION_WARN_FRACTION:
             causes['saturated'] = (WARN, f'control saturated in {100 * fraction:.0f}% of the '
                                    'ticks of the last report period')
-        excitation = controller.excitation
-        threshold = controller.config.excitation.excitation_threshold
-        if tuner is None and active and self._state in ('adapting', 'frozen') and \
-                excitation < threshold:
-            causes['excitation'] = (WARN, f'low excitation {excitation:.3g} < '
-                                    f'excitation_threshold {threshold:g}: the gains need not '
-                                    'converge to the ideal ones')
-        if tuner is not None:
-            health = covariance_health(tuner)
-            if health is not None:
-                causes['covariance'] = (WARN, health)
+        for check in checks:
+            if not check.explains_divergence:
+                causes[check.key] = (LEVELS[check.level], check.message)
         if self._gain_store is not None and self._gain_store.problem is not None:
             causes['store'] = (WARN, self._gain_store.problem)
         values = [
@@ -627,69 +550,16 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('trigger', 'each plant_output sample' if self.trigger_input else 'timer'),
             ('adaptation', 'on' if self.adapting else 'frozen (adapt: false)'),
             ('law', self._choice.law),
-            *self._estimate_values(),
+            *law.key_values(),
             ('tracking_error', f'{self._last_error:.6g}'),
             ('control', f'{control:.6g}'),
-            ('excitation', f'{excitation:.6g}'),
+            ('excitation', f'{law.excitation:.6g}'),
             ('saturated_fraction', f'{fraction:.3f}'),
             ('stale_events', str(self._stale_events)),
             ('discarded_gain_updates', str(self._discarded_updates)),
             ('max_integration_step_s', f'{MAX_STEP_PERIODS * self.period:g}'),
         ]
         return causes, values
-
-    def _estimate_values(self) -> list[tuple[str, str]]:
-        """Return the law's parameters as key-values: the gains, or the estimate and P."""
-        tuner = self._tuner
-        if tuner is None:
-            gain_y, gain_r = self._controller.gains
-            return [('gain_y', f'{gain_y:.6g}'), ('gain_r', f'{gain_r:.6g}')]
-        trace, smallest = tuner.covariance_summary()
-        estimates = [(name, f'{value:.6g}') for name, value in zip(
-            tuner.config.parameter_names, tuner.parameters)]
-        return [*estimates, ('t0', f'{tuner.config.t0:.6g}'),
-                ('prediction_error', f'{self._last_prediction_error:.6g}'),
-                ('covariance_trace', f'{trace:.6g}'),
-                ('covariance_min_eigenvalue', f'{smallest:.6g}')]
-
-    def _unstable_leakage(self) -> Optional[str]:
-        """Say why e-modification's Euler step is unstable at the last error; None if it is not."""
-        law = self._controller.config.law
-        error = self._last_error
-        if law.leakage != 'e_modification' or not math.isfinite(error):
-            return None
-        step = law.leakage_gain * max(abs(error) - law.dead_zone, 0.0) * self.period
-        if step <= EULER_LEAKAGE_LIMIT:
-            return None
-        return (f'e_modification unstable at |e| = {abs(error):.3g}: leakage_gain*|e|/rate_hz = '
-                f'{step:.3g} > {EULER_LEAKAGE_LIMIT:g}, each tick multiplies the gains by '
-                f'{1.0 - step:.3g} (explicit Euler); lower leakage_gain or raise rate_hz')
-
-
-def covariance_health(tuner: SelfTuningController) -> Optional[str]:
-    """
-    Say what is wrong with the self-tuner's covariance ``P``; None if nothing is.
-
-    ``P`` must stay positive definite (rounding in the update can make its smallest
-    eigenvalue 0 or negative after a huge regressor; the estimate then no longer follows the
-    least squares), and a trace held at its bound means forgetting without excitation.
-
-    :param tuner: the self-tuner
-    :return: the WARN's message, or None
-    """
-    trace, smallest = tuner.covariance_summary()
-    config = tuner.config
-    bound = config.covariance_max * 2 * config.str_order
-    if not (math.isfinite(trace) and math.isfinite(smallest)):
-        return f'covariance not finite (trace {trace:.6g}): ~/reset restores P'
-    if smallest <= 0.0:
-        return (f'covariance not positive definite: smallest eigenvalue {smallest:.6g} <= 0 '
-                '(rounding after a huge regressor): the estimate no longer follows the least '
-                'squares; ~/reset restores P = covariance_initial I')
-    if trace >= bound * (1.0 - COVARIANCE_BOUND_TOLERANCE):
-        return (f'covariance at its bound: trace(P) = {trace:.6g} = covariance_max*2*str_order '
-                '(forgetting without excitation: P is scaled down each tick)')
-    return None
 
 
 def main(args: Optional[list[str]] = None) -> int:

@@ -20,7 +20,7 @@ incomplete, non-finite, of another law, of the wrong shape (a covariance that is
 :func:`remove_stale_temporaries` removes what an interrupted save left. No rclpy here.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 import json
 import math
 import os
@@ -31,14 +31,14 @@ import stat
 import time
 from typing import Any, Optional, Sequence, Union
 
+from direct_str_ros.core.controller import GainSettings
+from direct_str_ros.core.self_tuning_controller import EstimateSettings, LAW as DIRECT_STR
 import numpy as np
 
 FORMAT = 'direct_str_ros controller gains'
 VERSION = 1
 #: The law a store without a ``law`` entry belongs to (the first version's stores).
 MRAC = 'mrac'
-#: The self-tuner's law.
-DIRECT_STR = 'direct_str'
 #: The largest file read as a gain store (a store of the lesson's law is about 200 bytes, of
 #: a self-tuner of order 10 about 10 kB).
 MAX_STORE_BYTES = 1 << 20
@@ -74,36 +74,7 @@ class StoreFileError(GainStoreError):
         super().__init__(f'{path}: {reason}')
 
 
-@dataclass(frozen=True)
-class GainSettings:
-    """The settings learned gains belong to."""
-
-    sign_b: int
-    gamma_y: float
-    gamma_r: float
-    key: str
-
-
-@dataclass(frozen=True)
-class EstimateSettings:
-    """The settings a self-tuner's estimate belongs to (its structure and desired loop)."""
-
-    sign_b: int
-    str_order: int
-    str_delay: int
-    model_denominator_q: tuple[float, ...]
-    observer_q: tuple[float, ...]
-    key: str
-
-    def document(self) -> dict[str, Any]:
-        """Return the settings as stored (tuples as JSON lists, the law named)."""
-        return {'law': DIRECT_STR, 'sign_b': self.sign_b, 'str_order': self.str_order,
-                'str_delay': self.str_delay,
-                'model_denominator_q': [float(v) for v in self.model_denominator_q],
-                'observer_q': [float(v) for v in self.observer_q], 'key': self.key}
-
-
-#: The settings of either law.
+#: The settings of either law (each law's core file defines its own; re-exported here).
 StoreSettings = Union[GainSettings, EstimateSettings]
 
 
