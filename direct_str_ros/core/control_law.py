@@ -16,7 +16,9 @@ interface, :mod:`.law_interface`) is made from it.
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, NamedTuple
 
+from direct_str_ros.core.adaptive_law import ANTI_WINDUPS, LEAKAGES
 from direct_str_ros.core.controller import AdaptiveController, common_config, ConfigMaker
+from direct_str_ros.core.direct_str import MAX_STR_DELAY, MAX_STR_ORDER
 from direct_str_ros.core.law_interface import LawController
 from direct_str_ros.core.self_tuning_controller import self_tuner_config, SelfTunerLaw
 from direct_str_ros.core.validation import ParameterError
@@ -45,6 +47,12 @@ LAWS = tuple(CONTROL_LAWS)
 MRAC, DIRECT_STR = LAWS.index('mrac'), LAWS.index('direct_str')
 #: ``trigger`` options.
 TRIGGERS = ('timer', 'input')
+#: The constants of the code the laws' rules in ``nodes/schema/controller.yaml`` name
+#: (``{NAME}``), besides the shell's own.
+RULE_CONSTANTS = {
+    'LAWS': list(LAWS), 'TRIGGERS': list(TRIGGERS), 'LEAKAGES': list(LEAKAGES),
+    'ANTI_WINDUPS': list(ANTI_WINDUPS), 'MAX_STR_ORDER': MAX_STR_ORDER,
+    'MAX_STR_DELAY': MAX_STR_DELAY}
 
 
 @dataclass(frozen=True)
@@ -56,8 +64,8 @@ class ControlLawConfig:
 
     def __post_init__(self) -> None:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
-        if self.law not in LAWS:
-            raise ParameterError('law', self.law, f'must be one of {list(LAWS)}')
+        if self.law not in CONTROL_LAWS:
+            raise ParameterError('law', self.law, f'must be one of {list(CONTROL_LAWS)}')
         if self.trigger not in TRIGGERS:
             raise ParameterError('trigger', self.trigger, f'must be one of {list(TRIGGERS)}')
 

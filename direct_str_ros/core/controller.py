@@ -21,15 +21,19 @@ from direct_str_ros.core.adaptive_law import (
     require_stable_leakage)
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig, limit_control
 from direct_str_ros.core.excitation import excitation_buffers, excitation_update
-from direct_str_ros.core.law_interface import HealthCheck, LawTick, WARN
+from direct_str_ros.core.law_interface import (
+    ADAPTED, DISCARDED, FROZEN, HealthCheck, LawTick, WARN)
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 import numpy as np
 
 #: The controller's state array is ``[theta_0 .. theta_(p-1), last published control]``:
 #: the gains first (``[k_y, k_r]`` for the lesson), the control last.
 LAST_CONTROL = -1
-#: What happened to the gains at a tick (the ``adaptation`` returned by the update).
-ADAPTED, FROZEN, DISCARDED = range(3)
+#: What happened to the gains at a tick (the ``adaptation`` returned by the update): the
+#: law interface's codes (core/law_interface.py).
+__all__ = ['ADAPTED', 'AdaptiveController', 'common_config', 'ConfigMaker', 'ControllerConfig',
+           'controller_tick', 'controller_update', 'DISCARDED', 'ExcitationConfig',
+           'ExcitationSettings', 'FROZEN', 'GainSettings', 'LAST_CONTROL', 'unstable_leakage']
 
 
 class ExcitationSettings(NamedTuple):

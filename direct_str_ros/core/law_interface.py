@@ -20,6 +20,10 @@ if TYPE_CHECKING:  # (the laws' files import this one)
 
 #: A health check's level: diagnostic_msgs' OK, WARN and ERROR.
 OK, WARN, ERROR = 0, 1, 2
+#: What happened to what a law learns at a tick (:attr:`LawTick.adaptation`): updated, kept
+#: (adaptation frozen, or no step), or its update discarded (it would have made a value
+#: non-finite; the node counts and reports it).
+ADAPTED, FROZEN, DISCARDED = range(3)
 
 
 class LawTick(NamedTuple):
@@ -28,7 +32,7 @@ class LawTick(NamedTuple):
     control: float
     #: how the control was limited (:func:`~.control_limits.limit_control`)
     saturation: int
-    #: ADAPTED, FROZEN or DISCARDED (:mod:`.controller`)
+    #: :data:`ADAPTED`, :data:`FROZEN` or :data:`DISCARDED`
     adaptation: int
     #: the estimator's prediction error, NaN for a law without one (or no estimation)
     prediction_error: float
@@ -70,7 +74,7 @@ class LawController(Protocol):
              new_sample: bool) -> LawTick:
         """Run one tick with inputs ready (``fresh``: not a held plant sample)."""
 
-    def hold(self, control: float) -> None:
+    def hold(self, u: float) -> None:
         """Record a control published without the law (safe control)."""
 
     def reset(self) -> str:

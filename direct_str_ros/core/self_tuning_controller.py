@@ -434,13 +434,13 @@ class SelfTunerLaw:
         self.prediction_error = tick.prediction_error
         return LawTick(tick.control, tick.saturation, tick.adaptation, tick.prediction_error)
 
-    def hold(self, control: float) -> None:
+    def hold(self, u: float) -> None:
         """
         Record a control published without the law (no estimation this tick).
 
-        :param control: the control published
+        :param u: the control published
         """
-        self.tuner.hold(control)
+        self.tuner.hold(u)
         self.prediction_error = math.nan
 
     def reset(self) -> str:

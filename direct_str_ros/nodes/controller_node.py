@@ -51,12 +51,10 @@ import sys
 from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
-    AdaptiveLawConfig, ANTI_WINDUPS, clamp_integration_step, LEAKAGES, MAX_STEP_PERIODS)
-from direct_str_ros.core.control_law import CONTROL_LAWS, ControlLawConfig, LAWS, TRIGGERS
-from direct_str_ros.core.controller import DISCARDED
-from direct_str_ros.core.direct_str import MAX_STR_DELAY, MAX_STR_ORDER
+    AdaptiveLawConfig, clamp_integration_step, MAX_STEP_PERIODS)
+from direct_str_ros.core.control_law import CONTROL_LAWS, ControlLawConfig, RULE_CONSTANTS
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
-from direct_str_ros.core.law_interface import LawController
+from direct_str_ros.core.law_interface import DISCARDED, LawController
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
@@ -84,9 +82,7 @@ MAX_MAGNITUDE_LIMIT = 1.0e12
 #: The controller's parameters (``nodes/schema/controller.yaml``): every one declared with
 #: either law; the defaults are those of the core's configurations.
 SCHEMA = load_schema('controller', {
-    'LAWS': list(LAWS), 'TRIGGERS': list(TRIGGERS), 'LEAKAGES': list(LEAKAGES),
-    'ANTI_WINDUPS': list(ANTI_WINDUPS), 'MAX_STR_ORDER': MAX_STR_ORDER,
-    'MAX_STR_DELAY': MAX_STR_DELAY, 'DIVERGENCE_LIMIT': DIVERGENCE_LIMIT,
+    **RULE_CONSTANTS, 'DIVERGENCE_LIMIT': DIVERGENCE_LIMIT,
     'MAX_MAGNITUDE_LIMIT': MAX_MAGNITUDE_LIMIT, 'MAX_STORE_BYTES': MAX_STORE_BYTES})
 #: A law's health check's level (core/law_interface.py: 0, 1, 2) as /diagnostics' level.
 LEVELS = (OK, WARN, ERROR)
