@@ -14,7 +14,9 @@ recursive least squares, then ``R u = T u_c - S y`` within the same limits (the 
 control fed back: RST anti-windup); it publishes its estimate and ``t0`` on
 ``~/parameters`` (``std_msgs/Float64MultiArray``, labelled ``r0 .. s0 .. t0``) and
 ``~/prediction_error``, and ``~/gain_y``/``~/gain_r`` carry NaN. Neither law sees the plant's
-coefficients.
+coefficients. The node names neither: it builds the law through the core's registry
+(:data:`~direct_str_ros.core.control_law.CONTROL_LAWS`) and runs it through the law interface
+(:mod:`~direct_str_ros.core.law_interface`), so a new law touches no line here.
 
 Safe behaviour: while an input has never arrived (waiting, WARN) or has been silent for
 ``input_timeout`` seconds (stale, ERROR) the controller freezes its gains and publishes
