@@ -156,7 +156,7 @@ def test_a_third_law_registered_in_the_core_alone_runs_on_the_node(ros, proporti
     assert loop.controller.state == 'adapting'
     # its health check and key-values reach /diagnostics through the node's report
     status = loop.wait_status(lambda s: s.level == DiagnosticStatus.WARN and
-                              'large offset 1.9' in s.message, 'the law\'s WARN')
+                              'large offset 1.9' in s.message, "the law's WARN")
     values = values_of(status)
     assert (values['law'], values['gain'], values['offset']) == ('proportional', '2', '1.9')
     assert values['excitation'] == 'nan'
