@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, NamedTuple
 
 from direct_str_ros.core.adaptive_law import ANTI_WINDUPS, LEAKAGES
-from direct_str_ros.core.controller import AdaptiveController, common_config, ConfigMaker
+from direct_str_ros.core.controller import AdaptiveController, common_config
 from direct_str_ros.core.direct_str import MAX_STR_DELAY, MAX_STR_ORDER
-from direct_str_ros.core.law_interface import LawController
+from direct_str_ros.core.law_interface import ConfigMaker, LawController
 from direct_str_ros.core.self_tuning_controller import self_tuner_config, SelfTunerLaw
 from direct_str_ros.core.validation import ParameterError
 
@@ -28,7 +28,7 @@ class ControlLaw(NamedTuple):
     """How the controller node builds one law."""
 
     #: ``configure(make, values)``: the law's configuration from the parameter values (see
-    #: :data:`~.controller.ConfigMaker`); raises ParameterError naming a broken rule
+    #: :data:`~.law_interface.ConfigMaker`); raises ParameterError naming a broken rule
     configure: Callable[[ConfigMaker, Mapping[str, Any]], Any]
     #: ``create(config, period)``: the law's controller; ``reconfigure(config, period)``
     #: on it uses new settings

@@ -14,7 +14,7 @@ state for the node, and is the lesson's law as the node runs it (the law interfa
 
 from dataclasses import dataclass
 import math
-from typing import Any, Callable, Mapping, NamedTuple, Optional, Sequence
+from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, control, EULER_LEAKAGE_LIMIT, integrate_gains, LawSettings,
@@ -22,7 +22,7 @@ from direct_str_ros.core.adaptive_law import (
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig, limit_control
 from direct_str_ros.core.excitation import excitation_buffers, excitation_update
 from direct_str_ros.core.law_interface import (
-    ADAPTED, DISCARDED, FROZEN, HealthCheck, LawTick, WARN)
+    ADAPTED, ConfigMaker, DISCARDED, FROZEN, HealthCheck, LawTick, WARN)
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 import numpy as np
 
@@ -31,7 +31,7 @@ import numpy as np
 LAST_CONTROL = -1
 #: What happened to the gains at a tick (the ``adaptation`` returned by the update): the
 #: law interface's codes (core/law_interface.py).
-__all__ = ['ADAPTED', 'AdaptiveController', 'common_config', 'ConfigMaker', 'ControllerConfig',
+__all__ = ['ADAPTED', 'AdaptiveController', 'common_config', 'ControllerConfig',
            'controller_tick', 'controller_update', 'DISCARDED', 'ExcitationConfig',
            'ExcitationSettings', 'FROZEN', 'GainSettings', 'LAST_CONTROL', 'unstable_leakage']
 
@@ -156,11 +156,6 @@ class ControllerConfig:
         object.__setattr__(self, 'safe_control', require_finite('safe_control',
                                                                 self.safe_control))
         self.limits.bounds(self.safe_control)
-
-
-#: Builds a configuration dataclass from the parameter values: ``make(cls, **given)`` (the
-#: node passes :func:`~direct_str_ros.nodes.parameter_schema.config_from` over its values).
-ConfigMaker = Callable[..., Any]
 
 
 def common_config(make: ConfigMaker, values: Mapping[str, Any]) -> ControllerConfig:

@@ -13,7 +13,7 @@ level of :data:`OK`, :data:`WARN` or :data:`ERROR`), which the node turns into i
 ``/diagnostics`` status. No rclpy here.
 """
 
-from typing import Any, NamedTuple, Protocol, Sequence, TYPE_CHECKING
+from typing import Any, Callable, NamedTuple, Protocol, Sequence, TYPE_CHECKING
 
 if TYPE_CHECKING:  # (the laws' files import this one)
     from direct_str_ros.core.controller import ControllerConfig
@@ -24,6 +24,10 @@ OK, WARN, ERROR = 0, 1, 2
 #: (adaptation frozen, or no step), or its update discarded (it would have made a value
 #: non-finite; the node counts and reports it).
 ADAPTED, FROZEN, DISCARDED = range(3)
+#: Builds a configuration dataclass from the parameter values: ``make(cls, **given)`` (the
+#: node passes :func:`~direct_str_ros.nodes.parameter_schema.config_from` over its values);
+#: a law's ``configure`` in :data:`~.control_law.CONTROL_LAWS` builds its configuration so.
+ConfigMaker = Callable[..., Any]
 
 
 class LawTick(NamedTuple):

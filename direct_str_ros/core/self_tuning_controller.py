@@ -31,11 +31,11 @@ from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 from direct_str_ros.core.control_limits import ControlLimits, limit_control
 from direct_str_ros.core.controller import (
-    ADAPTED, common_config, ConfigMaker, ControllerConfig, DISCARDED, FROZEN)
+    ADAPTED, common_config, ControllerConfig, DISCARDED, FROZEN)
 from direct_str_ros.core.direct_str import (
     covariance_summary, DirectStrConfig, str_applied, str_state, str_step, StrSettings,
     StrState)
-from direct_str_ros.core.law_interface import HealthCheck, LawTick, WARN
+from direct_str_ros.core.law_interface import ConfigMaker, HealthCheck, LawTick, WARN
 import numpy as np
 
 #: What happened to the estimate at a tick: the MRAC's codes (core/controller.py).
