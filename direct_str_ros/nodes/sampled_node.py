@@ -68,25 +68,34 @@ class Float64Output:
     A Float64 publisher that reuses one message for every sample.
 
     ``publish`` serializes the message at once, so reusing it is safe, and it saves building
-    a message object per topic per tick on the hot path.
+    a message object per topic per tick on the hot path. On wall-clock time (a volatile
+    publisher: nobody could receive the sample later) a sample that no subscription would
+    receive is not published at all; in lockstep every sample is (a peer that matches late
+    still gets it from the transient-local history, and the protocol counts each one).
 
     :param publisher: the rclpy publisher
     :param context: the publisher's context
+    :param always: publish every sample, subscribed or not (lockstep)
     """
 
-    def __init__(self, publisher: Publisher, context: Context) -> None:
+    def __init__(self, publisher: Publisher, context: Context, always: bool = True) -> None:
         self.publisher = publisher
         self._context = context
         self._message = Float64()
+        self._always = always
 
-    def publish(self, value: float) -> None:
+    def publish(self, value: float) -> bool:
         """
-        Publish one sample.
+        Publish one sample, or skip it if nobody subscribes (wall-clock time only).
 
         :param value: the sample
+        :return: True if it was published
         """
+        if not self._always and not self.publisher.get_subscription_count():
+            return False
         self._message.data = value
         publish(self.publisher, self._message, self._context)
+        return True
 
 
 class SampledNode(Node):
@@ -244,7 +253,8 @@ class SampledNode(Node):
                 data_qos(self.lockstep, publisher=False), qos_overriding_options=OVERRIDES)
         self._outputs = [Float64Output(self.create_publisher(
             Float64, name, data_qos(self.lockstep, publisher=True),
-            qos_overriding_options=OVERRIDES), self.context) for name in self._output_names]
+            qos_overriding_options=OVERRIDES), self.context, always=self.lockstep)
+            for name in self._output_names]
         self._outputs_by_name = dict(zip(self._output_names, self._outputs))
         logged = self.logged_output or next(iter(self._output_names), '')
         if logged:
@@ -512,8 +522,9 @@ class SampledNode(Node):
         outputs = self.update(seconds(now_ns - self._start_ns), period, values)
         if log is not None:
             updated = monotonic_ns()
+        sent = 0
         for output, value in zip(self._outputs, outputs):
-            output.publish(value)
+            sent += output.publish(value)
         if log is not None:
             published = monotonic_ns()
         self._tick += 1
@@ -524,7 +535,7 @@ class SampledNode(Node):
         if log is not None:
             log.record(started, published,
                        0.0 if self._logged is None else outputs[self._logged], values)
-            log.tick_parts(started, taken, updated, published, len(self._outputs))
+            log.tick_parts(started, taken, updated, published, sent)
             if self._tick == 1:  # the budget's steady ticks begin after the first
                 log.mark_window()
 
