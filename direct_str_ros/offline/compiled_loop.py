@@ -11,7 +11,8 @@ package needs it.
 Atomic reference counts, which numba takes on every array passed to a function that is
 not inlined, cost a large share of the loop's time (docs/performance.md has the figures).
 So the core functions that take arrays are inlined into the loop (``inline='always'``), and
-the loop runs on views of its arrays without numba's reference counts (:func:`_view`; the
+the loop runs on views of its arrays without numba's reference counts (:func:`_views_of`:
+every array in its arguments, inside their named tuples too, found from their types; the
 caller keeps the arrays alive for the call). The compiled code is cached on disk under a
 key made of the source of every function it contains, so a change in any of them compiles
 anew and nothing stale is ever loaded.
@@ -104,22 +105,40 @@ def _compiled_functions() -> tuple[tuple[Callable, ...], tuple[Callable, ...]]:
 
 
 _compiled: Optional[TickLoop] = None
-# the compiled parts of _views_of, set by compiled_tick_loop
+# the compiled run_ticks, which _views_of calls; set by compiled_tick_loop
 _loop: Optional[TickLoop] = None
-_view = None
-
-if numba is not None:
-    @intrinsic
-    def _address_as_pointer(typing_context, address):
-        """Return the integer ``address`` as a pointer (numba intrinsic)."""
-        def generate(context, builder, signature, arguments):
-            return builder.inttoptr(arguments[0], cgutils.voidptr_t)
-        return types.voidptr(address), generate
 
 
-def _uncounted_view(array: np.ndarray) -> np.ndarray:
-    """Return a float64 view of ``array``'s memory that numba keeps no reference count of."""
-    return numba.carray(_address_as_pointer(array.ctypes.data), array.shape, np.float64)
+def _uncounted_value(context, builder, value_type, value):
+    """
+    Return ``value`` with every array in it (at any depth of tuples) left uncounted.
+
+    An array whose meminfo is null is one numba takes and drops no reference count of (what
+    ``numba.carray`` makes of a pointer); the rest of the array (data, shape, strides) is
+    the same, so it is a view of the same memory. The code generation of ``_uncounted``.
+    """
+    if isinstance(value_type, types.Array):
+        array = context.make_array(value_type)(context, builder, value)
+        array.meminfo = cgutils.get_null_value(array.meminfo.type)
+        array.parent = cgutils.get_null_value(array.parent.type)
+        return array._getvalue()
+    if isinstance(value_type, types.BaseTuple):
+        members = [_uncounted_value(context, builder, member,
+                                    builder.extract_value(value, index))
+                   for index, member in enumerate(value_type.types)]
+        return context.make_tuple(builder, value_type, members)
+    return value
+
+
+def _uncounted_typing(typing_context, value):
+    """Type ``_uncounted(value)``: the same type, views of its arrays without counts."""
+    def generate(context, builder, signature, arguments):
+        return _uncounted_value(context, builder, signature.args[0], arguments[0])
+    return value(value), generate
+
+
+#: ``_uncounted(value)`` in compiled code: ``value``, its arrays viewed without counts
+_uncounted = intrinsic(_uncounted_typing) if numba is not None else None
 
 
 def available() -> bool:
@@ -139,7 +158,8 @@ def source_key() -> str:
     """
     digest = hashlib.sha256(numba.__version__.encode() if numba else b'')
     inlined, called = _compiled_functions()
-    for function in (run_ticks, _views_of, _uncounted_view, *inlined, *called):
+    for function in (run_ticks, _views_of, _uncounted_typing, _uncounted_value, *inlined,
+                     *called):
         digest.update(inspect.getsource(function).encode())
     return digest.hexdigest()[:16]
 
@@ -167,18 +187,9 @@ def _inline(function) -> None:
     overload(function, inline='always')(typing)
 
 
-def _views_of(out, step_ns, reference, plant_times, plant_a, plant_b, plant_state,
-              plant_extra, noise, delayed, dropped, model_a, model_b, model_state, model_steps,
-              model_discrete, law, limits, excitation, state, ring, window, memo, steps, choice,
-              tuner, tuner_state, tuner_last):
+def _views_of(*arguments):
     """Call the compiled ``run_ticks`` on views of its arrays without reference counts."""
-    _loop(_view(out), step_ns, reference, _view(plant_times), _view(plant_a), _view(plant_b),
-          _view(plant_state), plant_extra, _view(noise), _view(delayed), _view(dropped),
-          model_a, model_b, _view(model_state), _view(model_steps), _view(model_discrete),
-          law, limits, excitation,
-          _view(state), _view(ring),
-          _view(window), _view(memo), _view(steps), choice, tuner, tuner_state,
-          _view(tuner_last))
+    _loop(*_uncounted(arguments))
 
 
 def compiled_tick_loop() -> TickLoop:
@@ -191,7 +202,7 @@ def compiled_tick_loop() -> TickLoop:
     :return: the compiled loop, with the signature of ``run_ticks``
     :raises ImportError: if numba is not installed
     """
-    global _compiled, _loop, _view
+    global _compiled, _loop
     if not available():
         raise ImportError('the compiled loop needs numba: pip install direct_str_ros[fast]')
     if _compiled is None:
@@ -202,7 +213,6 @@ def compiled_tick_loop() -> TickLoop:
             register_jitable(function)
         # read when caching is enabled, i.e. by the decorations below
         numba.config.CACHE_DIR = str(cache_directory())
-        _view = numba.njit(cache=True)(_uncounted_view)
         _loop = numba.njit(cache=True)(run_ticks)
         _compiled = numba.njit(cache=True)(_views_of)
     return _compiled

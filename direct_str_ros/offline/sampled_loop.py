@@ -15,7 +15,7 @@ fast way to run a scenario without ROS.
 
 from dataclasses import dataclass, fields, replace
 import math
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, LawSettings, require_stable_leakage)
@@ -125,84 +125,137 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
     return scenario, unused
 
 
-def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float, float, float],
-              plant_times: Sequence[float], plant_a: Sequence[float], plant_b: Sequence[float],
-              plant_state: np.ndarray, plant_extra: tuple[float, float, float, float, float],
-              noise: np.ndarray, delayed: np.ndarray, dropped: np.ndarray,
-              model_a: float, model_b: float, model_state: np.ndarray,
-              model_steps: np.ndarray, model_discrete: np.ndarray,
-              law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
-              state: np.ndarray, ring: np.ndarray, window: np.ndarray,
-              memo: np.ndarray, steps: np.ndarray, choice: tuple[int, int],
-              tuner: StrSettings, tuner_state: StrState, tuner_last: np.ndarray) -> None:
+class TickSettings(NamedTuple):
+    """The run's timing, command and law: what every node's tick shares."""
+
+    #: the sample period, nanoseconds
+    step_ns: int
+    #: the leading arguments of ``reference_value`` (waveform and shape)
+    reference: tuple[int, float, float, float, float]
+    #: :data:`~direct_str_ros.core.control_law.MRAC` or ``DIRECT_STR``
+    law: int
+    #: 1 if the controller's tick ``k`` uses the samples of tick ``k`` (``trigger: input``),
+    #: 0 if those of tick ``k - 1``
+    same_tick: int
+
+
+class PlantRun(NamedTuple):
+    """The plant's part of a run: schedule, state, disturbances, channel and step tables."""
+
+    #: the schedule's interval start times
+    times: Sequence[float]
+    #: the first-order plant's coefficient of each interval (zeros above)
+    a: Sequence[float]
+    #: the first-order plant's input gain of each interval (zeros above)
+    b: Sequence[float]
+    #: the state ``[x_1 .. x_n, p, v]`` at t = 0 (``y = x_1``; updated in place)
+    state: np.ndarray
+    #: the actuator's natural frequency and damping ratio
+    natural_frequency: float
+    damping: float
+    input_disturbance: float
+    #: the output disturbance's amplitude and frequency
+    disturbance: float
+    disturbance_frequency: float
+    #: the measurement noise of each tick, scaled (zeros for none)
+    noise: np.ndarray
+    #: 1.0 for each tick whose measurement the channel loses, else 0.0
+    dropped: np.ndarray
+    #: the channel's history, ``measurement_delay + 1`` slots (updated in place; see
+    #: :func:`~direct_str_ros.core.measurement_channel.channel_step`)
+    delayed: np.ndarray
+    #: the first-order plant's memo of the actuator's steps (``plant_memo()``)
+    memo: np.ndarray
+    #: the exact steps of a plant above first order, every step of the run in it
+    #: (``ExactSteps.prefill``); an empty table for a first-order plant
+    steps: np.ndarray
+
+
+class ModelRun(NamedTuple):
+    """The reference model's part of a run."""
+
+    #: a first-order model's ``a_m`` and ``b_m`` (unused otherwise)
+    a: float
+    b: float
+    #: the state at t = 0, ``y_m = x_1`` (updated in place)
+    state: np.ndarray
+    #: the exact steps of a model above first order (its step of one period in it); an
+    #: empty table for a first-order model
+    steps: np.ndarray
+    #: the discrete model's coefficients (``discrete_coefficients``), empty for a
+    #: continuous model
+    discrete: np.ndarray
+
+
+class MracRun(NamedTuple):
+    """The lesson's law's part of a run (unused with the self-tuner)."""
+
+    #: the adaptation settings
+    settings: LawSettings
+    limits: ControlLimits
+    excitation: ExcitationSettings
+    #: ``[k_y, k_r, control]`` at t = 0 (the control is ``safe_control``, published at
+    #: tick 1 before any input arrived); updated in place
+    state: np.ndarray
+    #: the excitation window's ring buffer and running state
+    ring: np.ndarray
+    window: np.ndarray
+
+
+class StrRun(NamedTuple):
+    """The self-tuner's part of a run (unused with the lesson's law)."""
+
+    settings: StrSettings
+    limits: ControlLimits
+    #: its state (updated in place)
+    state: StrState
+    #: ``[its last control]``, ``safe_control`` at t = 0 (updated in place)
+    last: np.ndarray
+    #: False: the estimate stays as it started (the controller's ``adapt``)
+    adapt: bool
+
+
+def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: ModelRun,
+              mrac: MracRun, tuner: StrRun) -> None:
     """
     Run ``out.shape[0]`` ticks of the four nodes' loop; row ``k - 1`` gets tick ``k``.
 
     Each row holds the run's columns (:func:`scenario_columns`): what the nodes published at
-    tick ``k``. A plain function (numba compiles it unchanged): the arguments are numbers,
-    tuples and arrays.
+    tick ``k``. A plain function (numba compiles it unchanged): the arguments are arrays and
+    named tuples of numbers, tuples and arrays, which :func:`simulate` builds.
 
     :param out: the ``(ticks, columns)`` array to fill
-    :param step_ns: the sample period, nanoseconds
-    :param reference: the leading arguments of ``reference_value`` (waveform and shape)
-    :param plant_times: the plant schedule's interval start times
-    :param plant_a: the first-order plant's coefficient of each interval (zeros above)
-    :param plant_b: the first-order plant's input gain of each interval (zeros above)
-    :param plant_state: the plant's state ``[x_1 .. x_n, p, v]`` at t = 0 (``y = x_1``;
-        updated in place)
-    :param plant_extra: ``(actuator wn, damping, input disturbance, output disturbance
-        amplitude, its frequency)``
-    :param noise: the measurement noise of each tick, scaled (zeros for none)
-    :param delayed: the channel's history, ``measurement_delay + 1`` slots (updated in place;
-        see :func:`~direct_str_ros.core.measurement_channel.channel_step`)
-    :param dropped: 1.0 for each tick whose measurement the channel loses, else 0.0
-    :param model_a: a first-order reference model's ``a_m`` (unused above first order)
-    :param model_b: its ``b_m``
-    :param model_state: the model's state at t = 0, ``y_m = x_1`` (updated in place)
-    :param model_steps: the exact steps of a model above first order (its step of one period
-        in it); an empty table for a first-order model
-    :param model_discrete: the discrete model's coefficients (``discrete_coefficients``),
-        empty for a continuous model
-    :param law: the adaptation settings
-    :param limits: the actuator limits
-    :param excitation: the excitation settings
-    :param state: the controller's state ``[k_y, k_r, control]`` at t = 0 (the control is
-        ``safe_control``, published at tick 1 before any input arrived); updated in place
-    :param ring: the excitation window's ring buffer
-    :param window: the excitation window's running state
-    :param memo: the first-order plant's memo of the actuator's steps (``plant_memo()``)
-    :param steps: the exact steps of a plant above first order, every step of the run in it
-        (``ExactSteps.prefill``); an empty table for a first-order plant
-    :param choice: ``(law, same_tick)``: :data:`~direct_str_ros.core.control_law.MRAC` or
-        ``DIRECT_STR``, and 1 if the controller's tick ``k`` uses the samples of tick ``k``
-        (``trigger: input``), 0 if those of tick ``k - 1``
-    :param tuner: the self-tuner's settings (unused with the MRAC)
-    :param tuner_state: its state (updated in place)
-    :param tuner_last: ``[its last control]``, ``safe_control`` at t = 0 (updated in place)
+    :param tick: timing, command and law
+    :param plant: the plant's schedule, state, disturbances, channel and step tables
+    :param model: the reference model's coefficients, state and step tables
+    :param mrac: the lesson's law's settings, limits, state and excitation buffers
+    :param tuner: the self-tuner's settings, limits, state, last control and ``adapt``
     """
-    waveform, offset, amplitude, frequency, step_time = reference
-    natural_frequency, damping, input_disturbance, disturbance, disturbance_frequency = \
-        plant_extra
+    step_ns = tick.step_ns
+    waveform, offset, amplitude, frequency, step_time = tick.reference
     period = seconds(step_ns)
+    model_state, plant_state, delayed = model.state, plant.state, plant.delayed
+    law, state, tuner_state, tuner_last = mrac.settings, mrac.state, tuner.state, tuner.last
     y_m, u = model_state[0], 0.0
     r_prev = m_prev = 0.0
     delay = delayed.shape[0] - 1
     plant_initial = plant_state[0]
     y_good = math.nan  # the last good measurement the controller holds
-    law_index, same_tick = choice[0], choice[1] != 0
+    law_index, same_tick = tick.law, tick.same_tick != 0
     previous_good = False  # whether the plant's sample of the previous tick was good
     estimates = tuner_state.theta.shape[0]
     for k in range(1, out.shape[0] + 1):
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
-        y_m = model_step(model_a, model_b, model_steps, model_discrete, model_state, r_prev,
+        y_m = model_step(model.a, model.b, model.steps, model.discrete, model_state, r_prev,
                          period)
-        plant_state[0] = plant_step(memo, steps, plant_times, plant_a, plant_b,
-                                    natural_frequency, damping, input_disturbance, plant_state,
-                                    u, previous, now)
-        y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
-        y = channel_step(delayed, k, y, delay, plant_initial, dropped[k - 1] > 0.0)
+        plant_state[0] = plant_step(plant.memo, plant.steps, plant.times, plant.a, plant.b,
+                                    plant.natural_frequency, plant.damping,
+                                    plant.input_disturbance, plant_state, u, previous, now)
+        y = measure(plant_state[0], plant.disturbance, plant.disturbance_frequency,
+                    plant.noise[k - 1], now)
+        y = channel_step(delayed, k, y, delay, plant_initial, plant.dropped[k - 1] > 0.0)
         if same_tick and not math.isnan(y):
             y_good = y  # the controller acts on this tick's samples
         r_in, m_in = (r, y_m) if same_tick else (r_prev, m_prev)
@@ -211,11 +264,11 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
             u = state[LAST_CONTROL] if law_index == MRAC else tuner_last[0]
         elif law_index == MRAC:
             u, _, _, _, _ = controller_update(
-                law, limits, excitation, state, ring, window, y_good, r_in, m_in,
-                clamp_integration_step(period, period), law.adapt)
+                law, mrac.limits, mrac.excitation, state, mrac.ring, mrac.window, y_good, r_in,
+                m_in, clamp_integration_step(period, period), law.adapt)
         elif (not math.isnan(y)) if same_tick else previous_good:
-            u = str_update(tuner, limits, tuner_state, tuner_last, y_good, r_in, period,
-                           law.adapt).control
+            u = str_update(tuner.settings, tuner.limits, tuner_state, tuner_last, y_good, r_in,
+                           period, tuner.adapt).control
         else:  # the sample was lost: the self-tuner does not step on the held one
             u = tuner_last[0]
         row = out[k - 1]
@@ -226,14 +279,14 @@ def run_ticks(out: np.ndarray, step_ns: int, reference: tuple[int, float, float,
         else:
             for i in range(estimates):
                 row[6 + i] = tuner_state.theta[i]
-            row[6 + estimates] = tuner.t0
+            row[6 + estimates] = tuner.settings.t0
         r_prev, m_prev = r, y_m
         previous_good = not math.isnan(y)
         if not same_tick and previous_good:
             y_good = y
 
 
-#: ``loop(out, ...)``: :func:`run_ticks` itself or a compiled copy of it.
+#: ``loop(out, tick, plant, model, mrac, tuner)``: :func:`run_ticks` or a compiled copy of it.
 TickLoop = Callable[..., None]
 
 
@@ -253,11 +306,11 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     columns = scenario_columns(scenario)
     out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(columns)))
     plant, model, law = scenario.plant, scenario.model, scenario.law
-    schedule = plant_schedule(plant)
+    times, a, b = plant_schedule(plant)
     if loop is not run_ticks:  # compiled: numba takes arrays, not tuples of any length
-        schedule = tuple(np.array(values, dtype=float) for values in schedule)
-    state = np.append(law.initial_theta(), float(scenario.safe_control))
+        times, a, b = (np.array(values, dtype=float) for values in (times, a, b))
     scenario.limits.bounds(scenario.safe_control)
+    limits = scenario.limits.limits()
     ring, window = excitation_buffers(scenario.excitation.window_ticks(seconds(step_ns)))
     ticks = out.shape[0]
     noise = np.zeros(ticks)
@@ -268,10 +321,6 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     if plant.measurement_dropout > 0.0:
         dropped[:] = [dropout_draw(plant.noise_seed, k) < plant.measurement_dropout
                       for k in range(1, ticks + 1)]
-    delayed = np.zeros(plant.measurement_delay + 1)
-    extra = (plant.actuator_natural_frequency, plant.actuator_damping_ratio,
-             plant.input_disturbance, plant.output_disturbance_amplitude,
-             plant.output_disturbance_frequency)
     exact = plant_steps(plant)
     steps = empty_table() if exact is None else \
         exact.prefill(plant.schedule_times, step_ns, ticks)
@@ -282,18 +331,23 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     if model_exact is not None:
         model_exact.add(0, seconds(step_ns))
         model_table = model_exact.table
+    tick = TickSettings(step_ns, scenario.reference.arguments(), scenario.control_law.index,
+                        int(scenario.control_law.same_tick))
+    plant_run = PlantRun(
+        times, a, b, initial_state(plant), plant.actuator_natural_frequency,
+        plant.actuator_damping_ratio, plant.input_disturbance,
+        plant.output_disturbance_amplitude, plant.output_disturbance_frequency, noise, dropped,
+        np.zeros(plant.measurement_delay + 1), plant_memo(), steps)
+    model_run = ModelRun(model_a, model_b, model_initial_state(model), model_table,
+                         discrete_coefficients(model))
+    mrac = MracRun(law.settings(), limits, scenario.excitation.settings(),
+                   np.append(law.initial_theta(), float(scenario.safe_control)), ring, window)
+    tuner = StrRun(scenario.tuner.settings(), limits, str_state(scenario.tuner),
+                   np.array([float(scenario.safe_control)]), mrac.settings.adapt)
     # A diverging run overflows to inf and NaN, which its columns show; NumPy's warnings
     # about every such operation would only repeat it.
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
-        loop(out, step_ns, scenario.reference.arguments(), *schedule,
-             initial_state(plant), extra, noise, delayed, dropped,
-             model_a, model_b, model_initial_state(model), model_table,
-             discrete_coefficients(model), law.settings(),
-             scenario.limits.limits(), scenario.excitation.settings(), state, ring, window,
-             plant_memo(), steps,
-             (scenario.control_law.index, int(scenario.control_law.same_tick)),
-             scenario.tuner.settings(), str_state(scenario.tuner),
-             np.array([float(scenario.safe_control)]))
+        loop(out, tick, plant_run, model_run, mrac, tuner)
     return {name: out[:, index] for index, name in enumerate(columns)}
 
 
