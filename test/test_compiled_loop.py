@@ -59,18 +59,23 @@ def test_every_waveform_compiles_to_the_same_command(waveform):
                           simulate(scenario)['reference'])
 
 
-@pytest.mark.parametrize('edited', ['advance_output', 'measure'])
-def test_the_cache_is_keyed_by_the_source_of_every_compiled_function(monkeypatch, edited):
+@pytest.mark.parametrize('module, edited', [
+    ('direct_str_ros.core.plant', 'advance_output'), ('direct_str_ros.core.plant', 'measure'),
+    ('direct_str_ros.offline.compiled_loop', '_uncounted_value'),
+    ('direct_str_ros.offline.compiled_loop', '_uncounted_typing')])
+def test_the_cache_is_keyed_by_the_source_of_every_compiled_function(monkeypatch, module,
+                                                                     edited):
+    import importlib
     import inspect
 
-    from direct_str_ros.core import plant
     from direct_str_ros.offline import compiled_loop
     key = compiled_loop.source_key()
     assert compiled_loop.cache_directory().name == key
-    # a change in a core function the loop inlines (advance_output) or calls (measure)
-    # changes the key: nothing stale is loaded
+    # a change in a core function the loop inlines (advance_output) or calls (measure), or
+    # in the code generation of the views it runs on, changes the key: nothing stale is
+    # loaded
     real = inspect.getsource
-    target = getattr(plant, edited)
+    target = getattr(importlib.import_module(module), edited)
 
     def getsource(function):
         return real(function) + ('    # edited\n' if function is target else '')

@@ -116,6 +116,12 @@ def _uncounted_value(context, builder, value_type, value):
     An array whose meminfo is null is one numba takes and drops no reference count of (what
     ``numba.carray`` makes of a pointer); the rest of the array (data, shape, strides) is
     the same, so it is a view of the same memory. The code generation of ``_uncounted``.
+
+    :param context: numba's target context
+    :param builder: the LLVM IR builder
+    :param value_type: ``value``'s numba type
+    :param value: the LLVM value
+    :return: the LLVM value of the same type
     """
     if isinstance(value_type, types.Array):
         array = context.make_array(value_type)(context, builder, value)
@@ -127,6 +133,8 @@ def _uncounted_value(context, builder, value_type, value):
                                     builder.extract_value(value, index))
                    for index, member in enumerate(value_type.types)]
         return context.make_tuple(builder, value_type, members)
+    # anything else as it is; returned as a new reference, as every returned value is
+    context.nrt.incref(builder, value_type, value)
     return value
 
 
