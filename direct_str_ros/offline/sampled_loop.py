@@ -6,10 +6,12 @@ at tick ``k`` (time ``k * period``) every node uses the samples its inputs publi
 ``k - 1``, and at tick 1, before anything was published, the plant holds ``u = 0``, the
 reference model holds ``r = 0`` and the controller publishes ``safe_control`` without adapting.
 
-:func:`run_ticks` is the one tick loop: a plain function over numbers and arrays that calls
-the core's plain functions, the same ones the nodes call. :func:`simulate` runs it in pure
-Python; :mod:`~direct_str_ros.offline.compiled_loop` compiles the very same function with
-numba for long or many runs. It is the reference the node suite is tested against, and the
+:func:`run_ticks` is the one tick loop: a plain function over arrays and a few named tuples
+(each part of a run: :class:`TickSettings`, :class:`PlantRun`, :class:`ModelRun`,
+:class:`MracRun`, :class:`StrRun`) that calls the core's plain functions, the same ones the
+nodes call. :func:`simulate` builds them and runs it in pure Python;
+:mod:`~direct_str_ros.offline.compiled_loop` compiles the very same function with numba for
+long or many runs. It is the reference the node suite is tested against, and the
 fast way to run a scenario without ROS.
 """
 
