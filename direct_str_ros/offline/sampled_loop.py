@@ -246,18 +246,25 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
     law_index, same_tick = tick.law, tick.same_tick != 0
     previous_good = False  # whether the plant's sample of the previous tick was good
     estimates = tuner_state.theta.shape[0]
+    # (the fields read every tick, as locals: the pure-Python loop reads them fastest so)
+    model_a, model_b, model_steps, model_discrete = model.a, model.b, model.steps, model.discrete
+    memo, steps, times, plant_a, plant_b = plant.memo, plant.steps, plant.times, plant.a, plant.b
+    frequency_n, damping, input_disturbance = (
+        plant.natural_frequency, plant.damping, plant.input_disturbance)
+    disturbance, disturbance_frequency = plant.disturbance, plant.disturbance_frequency
+    noise, dropped = plant.noise, plant.dropped
+    limits, excitation, ring, window = mrac.limits, mrac.excitation, mrac.ring, mrac.window
+    str_settings, str_limits, adapt = tuner.settings, tuner.limits, law.adapt
     for k in range(1, out.shape[0] + 1):
         now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
         r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
         # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
-        y_m = model_step(model.a, model.b, model.steps, model.discrete, model_state, r_prev,
+        y_m = model_step(model_a, model_b, model_steps, model_discrete, model_state, r_prev,
                          period)
-        plant_state[0] = plant_step(plant.memo, plant.steps, plant.times, plant.a, plant.b,
-                                    plant.natural_frequency, plant.damping,
-                                    plant.input_disturbance, plant_state, u, previous, now)
-        y = measure(plant_state[0], plant.disturbance, plant.disturbance_frequency,
-                    plant.noise[k - 1], now)
-        y = channel_step(delayed, k, y, delay, plant_initial, plant.dropped[k - 1] > 0.0)
+        plant_state[0] = plant_step(memo, steps, times, plant_a, plant_b, frequency_n, damping,
+                                    input_disturbance, plant_state, u, previous, now)
+        y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
+        y = channel_step(delayed, k, y, delay, plant_initial, dropped[k - 1] > 0.0)
         if same_tick and not math.isnan(y):
             y_good = y  # the controller acts on this tick's samples
         r_in, m_in = (r, y_m) if same_tick else (r_prev, m_prev)
@@ -266,10 +273,10 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
             u = state[LAST_CONTROL] if law_index == MRAC else tuner_last[0]
         elif law_index == MRAC:
             u, _, _, _, _ = controller_update(
-                law, mrac.limits, mrac.excitation, state, mrac.ring, mrac.window, y_good, r_in,
-                m_in, clamp_integration_step(period, period), law.adapt)
+                law, limits, excitation, state, ring, window, y_good, r_in, m_in,
+                clamp_integration_step(period, period), adapt)
         elif (not math.isnan(y)) if same_tick else previous_good:
-            u = str_update(tuner.settings, tuner.limits, tuner_state, tuner_last, y_good, r_in,
+            u = str_update(str_settings, str_limits, tuner_state, tuner_last, y_good, r_in,
                            period, tuner.adapt).control
         else:  # the sample was lost: the self-tuner does not step on the held one
             u = tuner_last[0]
@@ -281,7 +288,7 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
         else:
             for i in range(estimates):
                 row[6 + i] = tuner_state.theta[i]
-            row[6 + estimates] = tuner.settings.t0
+            row[6 + estimates] = str_settings.t0
         r_prev, m_prev = r, y_m
         previous_good = not math.isnan(y)
         if not same_tick and previous_good:
