@@ -13,10 +13,7 @@ level of :data:`OK`, :data:`WARN` or :data:`ERROR`), which the node turns into i
 ``/diagnostics`` status. No rclpy here.
 """
 
-from typing import Any, Callable, NamedTuple, Protocol, Sequence, TYPE_CHECKING
-
-if TYPE_CHECKING:  # (the laws' files import this one)
-    from direct_str_ros.core.controller import ControllerConfig
+from typing import Any, Callable, NamedTuple, Protocol, Sequence
 
 #: A health check's level: diagnostic_msgs' OK, WARN and ERROR.
 OK, WARN, ERROR = 0, 1, 2
@@ -57,13 +54,14 @@ class LawController(Protocol):
     A law's controller as the node runs it; :data:`~.control_law.CONTROL_LAWS` builds it.
 
     ``common`` is the part every law is configured with (the actuator limits,
-    ``safe_control``, ``adapt``); ``last_control`` the control last published; ``gains`` the
+    ``safe_control``, ``adapt``: a :class:`~.controller.ControllerConfig`, not imported here,
+    since the laws' files import this one); ``last_control`` the control last published; ``gains`` the
     lesson's ``(k_y, k_r)`` (NaN for a law without them); ``excitation`` the excitation
     window's level (NaN if not computed); ``prediction_error`` that of the last tick (NaN if
     none).
     """
 
-    common: 'ControllerConfig'
+    common: Any
     last_control: float
     gains: tuple[float, float]
     excitation: float
