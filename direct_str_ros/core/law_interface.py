@@ -55,10 +55,10 @@ class LawController(Protocol):
 
     ``common`` is the part every law is configured with (the actuator limits,
     ``safe_control``, ``adapt``: a :class:`~.controller.ControllerConfig`, not imported here,
-    since the laws' files import this one); ``last_control`` the control last published; ``gains`` the
-    lesson's ``(k_y, k_r)`` (NaN for a law without them); ``excitation`` the excitation
-    window's level (NaN if not computed); ``prediction_error`` that of the last tick (NaN if
-    none).
+    since the laws' files import this one); ``last_control`` the control last published;
+    ``gains`` the lesson's ``(k_y, k_r)`` (NaN for a law without them); ``excitation`` the
+    excitation window's level (NaN if not computed); ``prediction_error`` that of the last
+    tick (NaN if none).
     """
 
     common: Any
