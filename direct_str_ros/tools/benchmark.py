@@ -19,6 +19,11 @@ Sections (each can be chosen with ``--sections``):
   plant sample (``trigger``): achieved rate of ``control``, tick-period error, missed ticks,
   sensor-to-actuation latency and CPU time per node, from the nodes' own timing logs
   (``timing_log``);
+- ``fleet``: N complete loops, each in its namespace (``/loop_1`` ...), on wall-clock time at
+  one rate (``--fleet-rate``, 500 Hz), all in one process (each executor) and one process per
+  loop, for each N of ``--fleet-sizes``: missed ticks, p99 period error and
+  sensor-to-actuation latency, each loop from its own timing logs, and the largest N under
+  :data:`FLEET_MISSED_LIMIT_PCT` % missed ticks;
 - ``profile``: where the time of a lockstep run goes (cProfile, top functions);
 - ``sweep``: the ``sweep`` command as a user starts it, 10,000 runs of the study;
 - ``soak`` (only when asked for: ten minutes): the four nodes as processes at 500 Hz,
@@ -401,7 +406,8 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
     :param logs: each node's log (see :mod:`~direct_str_ros.tick_log`)
     :param window: ``(start, end)`` monotonic nanoseconds
     :param rate: the nominal rate, Hz
-    :return: achieved rate, period error percentiles, missed ticks, latency percentiles
+    :return: achieved rate, period error percentiles, missed ticks (percent, and the count
+        ``missed_ticks`` beside the controller's ``ticks`` in the window), latency percentiles
     """
     period_ns = 1e9 / rate
     start, end = window
@@ -421,6 +427,7 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
         'period_error_max_pct': 100 * float(error.max()) / period_ns,
         'missed_ticks_pct': 100 * float(missed) / (controller.size + missed),
         'worst_node_missed_ticks_pct': 0.0,
+        'ticks': int(controller.size), 'missed_ticks': float(missed),
     }
     for name in logs:
         node_gaps = np.diff(ticks_of(name)).astype(float)
@@ -473,6 +480,121 @@ def values_of(runs: list[dict[str, Any]]) -> dict[str, list[float]]:
             if not isinstance(runs[0][key], dict)}
 
 
+def timing_path(directory: Path, namespace: str, name: str) -> Path:
+    """
+    Return the timing log file of one node of a loop.
+
+    :param directory: where the logs go
+    :param namespace: the loop's namespace (``'/'`` for the root)
+    :param name: the node's name
+    :return: ``NAME.npz`` in the root namespace, ``LOOP.NAME.npz`` in a loop's
+    """
+    prefix = namespace.strip('/').replace('/', '.')
+    return directory / (f'{prefix}.{name}.npz' if prefix else f'{name}.npz')
+
+
+def create_loop(context: Any, namespace: str, rate: float, directory: Path,
+                trigger: str = 'timer', realtime: int = 0,
+                nodes: Optional[dict[str, Any]] = None) -> dict[str, Any]:
+    """
+    Create one loop's four nodes in a namespace, phased, each keeping a timing log.
+
+    :param context: the rclpy context the nodes run in
+    :param namespace: the loop's namespace (``'/'`` for the root)
+    :param rate: sample rate, Hz
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :param nodes: filled with the nodes as they are created (so that a caller can close those
+        created before one failed); None: a new dict
+    :return: the nodes by name
+    """
+    from rclpy.parameter import Parameter
+    from direct_str_ros.tools.scenario import NODES
+
+    phase = offsets(rate, trigger)
+    nodes = {} if nodes is None else nodes
+    for name, node_class in NODES.items():
+        extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
+        if realtime:
+            extra += [Parameter('realtime_priority', value=realtime),
+                      Parameter('lock_memory', value=True)]
+        nodes[name] = node_class(context=context, namespace=namespace, parameter_overrides=[
+            Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
+            Parameter('timing_log', value=str(timing_path(directory, namespace, name))),
+            *extra])
+    return nodes
+
+
+def run_loops_one_process(rate: float, duration: float, executor: str, directory: Path,
+                          namespaces: tuple[str, ...] = ('/',), trigger: str = 'timer',
+                          realtime: int = 0) -> dict[str, Any]:
+    """
+    Run complete loops, one per namespace, in this process's one executor on wall-clock time.
+
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param namespaces: one loop in each
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: ``logs`` (by namespace, by node), ``window`` (monotonic ns),
+        ``cpu_process_s_per_s``, ``cpu_callbacks_s_per_s`` (by namespace, by node)
+    """
+    import rclpy
+    from rclpy.context import Context
+    from direct_str_ros.nodes.executors import close_all, create_executor, spin
+    from direct_str_ros.nodes.realtime import normal_scheduling
+    from direct_str_ros.nodes.tick_log import load
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    loops: dict[str, dict[str, Any]] = {}
+    executor_ = None
+    try:
+        for namespace in namespaces:
+            loops[namespace] = {}
+            create_loop(context, namespace, rate, directory, trigger, realtime,
+                        loops[namespace])
+        executor_ = create_executor(executor, context)
+        for nodes in loops.values():
+            for node in nodes.values():
+                executor_.add_node(node)
+        progress = loops[namespaces[0]]['controller'].progress_future
+
+        def spin_for(duration: float) -> None:
+            # As run_node spins: until a controller's progress future, checking between.
+            end = time.monotonic() + duration
+            spin(executor_, context, progress, until=lambda: time.monotonic() >= end)
+
+        def callbacks_cpu() -> dict[str, dict[str, int]]:
+            return {namespace: {name: node.tick_log.callback_cpu_ns
+                                for name, node in nodes.items()}
+                    for namespace, nodes in loops.items()}
+
+        spin_for(1.0)
+        cpu0, callbacks0, window0 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
+        spin_for(duration)
+        cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
+    finally:
+        close_all(context, executor_, [node for nodes in loops.values()
+                                       for node in nodes.values()])
+        if realtime:  # the nodes made every thread of this process real-time: back to normal
+            normal_scheduling()
+    span = (window1 - window0) / 1e9
+    return {
+        'logs': {namespace: {name: load(timing_path(directory, namespace, name))
+                             for name in nodes} for namespace, nodes in loops.items()},
+        'window': (window0, window1), 'cpu_process_s_per_s': (cpu1 - cpu0) / span,
+        # Per node: the thread time of its own callbacks; the executor and DDS are the rest
+        # of the process's time.
+        'cpu_callbacks_s_per_s': {
+            namespace: {name: (callbacks1[namespace][name] - callbacks0[namespace][name])
+                        / 1e9 / span for name in nodes}
+            for namespace, nodes in loops.items()}}
+
+
 def bench_wall_one_process(rate: float, duration: float, executor: str,
                            directory: Path, trigger: str = 'timer',
                            realtime: int = 0) -> dict[str, Any]:
@@ -487,59 +609,42 @@ def bench_wall_one_process(rate: float, duration: float, executor: str,
     :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
     :return: the loop's metrics, CPU per node, offsets used
     """
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.parameter import Parameter
-    from direct_str_ros.nodes.executors import close_all, create_executor, spin
-    from direct_str_ros.nodes.realtime import normal_scheduling
-    from direct_str_ros.tools.scenario import NODES
-
-    phase = offsets(rate, trigger)
-    context = Context()
-    rclpy.init(context=context, args=[])
-    nodes, logs, executor_ = {}, {}, None
-    try:
-        for name, node_class in NODES.items():
-            extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
-            if realtime:
-                extra += [Parameter('realtime_priority', value=realtime),
-                          Parameter('lock_memory', value=True)]
-            nodes[name] = node_class(context=context, parameter_overrides=[
-                Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
-                Parameter('timing_log', value=str(directory / f'{name}.npz')), *extra])
-        executor_ = create_executor(executor, context)
-        for node in nodes.values():
-            executor_.add_node(node)
-
-        def spin_for(duration: float) -> None:
-            # As run_node spins: until the controller's progress future, checking between.
-            end = time.monotonic() + duration
-            spin(executor_, context, nodes['controller'].progress_future,
-                 until=lambda: time.monotonic() >= end)
-
-        def callbacks_cpu() -> dict[str, int]:
-            return {name: node.tick_log.callback_cpu_ns for name, node in nodes.items()}
-
-        spin_for(1.0)
-        cpu0, callbacks0, window0 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
-        spin_for(duration)
-        cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
-    finally:
-        close_all(context, executor_, list(nodes.values()))
-        if realtime:  # the nodes made every thread of this process real-time: back to normal
-            normal_scheduling()
-    from direct_str_ros.nodes.tick_log import load
-    for name in nodes:
-        logs[name] = load(directory / f'{name}.npz')
-    span = (window1 - window0) / 1e9
-    result = loop_metrics(logs, (window0, window1), rate)
-    result['cpu_process_s_per_s'] = (cpu1 - cpu0) / span
-    # Per node: the thread time of its own callbacks; the executor and DDS are the rest of
-    # the process's time.
-    result['cpu_callbacks_s_per_s'] = {
-        name: (callbacks1[name] - callbacks0[name]) / 1e9 / span for name in nodes}
-    result['controller_offset_us'] = phase['controller'] * 1e6
+    run = run_loops_one_process(rate, duration, executor, directory, ('/',), trigger,
+                                realtime)
+    result = loop_metrics(run['logs']['/'], run['window'], rate)
+    result['cpu_process_s_per_s'] = run['cpu_process_s_per_s']
+    result['cpu_callbacks_s_per_s'] = run['cpu_callbacks_s_per_s']['/']
+    result['controller_offset_us'] = offsets(rate, trigger)['controller'] * 1e6
     return result
+
+
+def measure_processes(processes: dict[str, Any], topics: tuple[str, ...],
+                      duration: float) -> tuple[tuple[int, int], dict[str, float]]:
+    """
+    Measure running node processes over a window, then stop them (their timing logs written).
+
+    :param processes: the processes by name
+    :param topics: data topics that must have a sample before the warm-up starts
+    :param duration: measured seconds (after the samples flow and one second of warm-up)
+    :return: the window (monotonic ns) and each process's CPU seconds per second in it
+    :raises RuntimeError: if a process exited, or no sample came in time
+    """
+    try:
+        # start-up (imports, discovery), then one second of warm-up; not measured
+        wait_for_samples(topics, processes, 120.0)
+        time.sleep(1.0)
+        for name, process in processes.items():
+            if process.poll() is not None:
+                raise RuntimeError(f'{name} exited: {process.stdout.read()}')
+        cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+        window0 = time.monotonic_ns()
+        time.sleep(duration)
+        window1 = time.monotonic_ns()
+        cpu1 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+    finally:
+        stop(list(processes.values()))
+    span = (window1 - window0) / 1e9
+    return (window0, window1), {name: (cpu1[name] - cpu0[name]) / span for name in processes}
 
 
 def bench_wall_processes(rate: float, duration: float, executor: str,
@@ -568,25 +673,10 @@ def bench_wall_processes(rate: float, duration: float, executor: str,
         *(('-p', f'realtime_priority:={realtime}', '-p', 'lock_memory:=true') if realtime
           else ()), executor=executor)
         for name in NODES}
-    try:
-        # start-up (imports, discovery), then one second of warm-up; not measured
-        wait_for_samples(('plant_output', 'control'), processes, 120.0)
-        time.sleep(1.0)
-        for name, process in processes.items():
-            if process.poll() is not None:
-                raise RuntimeError(f'{name} exited: {process.stdout.read()}')
-        cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
-        window0 = time.monotonic_ns()
-        time.sleep(duration)
-        window1 = time.monotonic_ns()
-        cpu1 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
-    finally:
-        stop(list(processes.values()))
+    window, cpu = measure_processes(processes, ('plant_output', 'control'), duration)
     logs = {name: load(directory / f'{name}.npz') for name in processes}
-    span = (window1 - window0) / 1e9
-    result = loop_metrics(logs, (window0, window1), rate)
-    result['cpu_process_s_per_s'] = {name: (cpu1[name] - cpu0[name]) / span
-                                     for name in processes}
+    result = loop_metrics(logs, window, rate)
+    result['cpu_process_s_per_s'] = cpu
     result['controller_offset_us'] = phase['controller'] * 1e6
     return result
 
@@ -631,6 +721,347 @@ def wait_for_samples(topics: tuple[str, ...], processes: dict[str, Any],
     if len(seen) < len(topics):
         missing = sorted(set(topics) - seen)
         raise RuntimeError(f'no sample on {missing} within {timeout:g} s of the start')
+
+
+# -- fleets ----------------------------------------------------------------------------------
+
+#: The loop counts the fleet section measures unless ``--fleet-sizes`` names others.
+DEFAULT_FLEET_SIZES = (1, 2, 4, 8, 12, 16)
+#: The most loops ``--fleet-sizes`` takes (four nodes each; one process each in one mode).
+FLEET_MAX_LOOPS = 64
+#: A fleet holds its rate while fewer than this percentage of its controllers' ticks are
+#: missed (issue 16's figure).
+FLEET_MISSED_LIMIT_PCT = 0.1
+#: The program a process of one loop runs: :func:`serve_loop` with its arguments.
+LOOP_PROGRAM = ('import sys; from direct_str_ros.tools.benchmark import serve_loop; '
+                'sys.exit(serve_loop(*sys.argv[1:]))')
+
+
+def fleet_namespaces(loops: int) -> tuple[str, ...]:
+    """
+    Return the namespaces of a fleet's loops, as ``run_scenario``'s loops are named.
+
+    :param loops: how many
+    :return: ``('/loop_1', ..., '/loop_N')``
+    """
+    return tuple(f'/loop_{index}' for index in range(1, loops + 1))
+
+
+def starved_loop(ticks: int, window: tuple[int, int], rate: float) -> dict[str, Any]:
+    """
+    Return the metrics of a loop whose controller ticked fewer than twice in the window.
+
+    :func:`loop_metrics` needs two ticks for a period; such a loop missed every tick of the
+    window but those it ran, and has no period error or latency.
+
+    :param ticks: the controller's ticks in the window (0 or 1)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: the keys of :func:`loop_metrics`
+    """
+    expected = max(ticks, round((window[1] - window[0]) / 1e9 * rate))
+    missed = expected - ticks
+    pct = 100.0 * missed / expected if expected else 0.0
+    return {'achieved_rate_hz': 0.0, 'period_error_p50_pct': math.nan,
+            'period_error_p99_pct': math.nan, 'period_error_max_pct': math.nan,
+            'missed_ticks_pct': pct, 'worst_node_missed_ticks_pct': pct, 'ticks': ticks,
+            'missed_ticks': float(missed), 'latency_p50_us': math.nan,
+            'latency_p99_us': math.nan, 'latency_samples': 0}
+
+
+def fleet_metrics(logs: dict[str, dict[str, dict[str, np.ndarray]]], window: tuple[int, int],
+                  rate: float) -> dict[str, Any]:
+    """
+    Compute a fleet's timing, each loop from its own nodes' timing logs.
+
+    Each loop's :func:`loop_metrics` (``per_loop``), and over the fleet: the missed ticks of
+    all loops' controllers together (``missed_ticks_pct``), the worst loop's missed ticks,
+    the worst node's, the worst loop's p99 period error and p99 latency, the median of the
+    loops' p50 latencies, and how many loops' controllers ticked in the window.
+
+    :param logs: by loop namespace, each node's log (see :mod:`~direct_str_ros.tick_log`)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: the fleet's figures and ``per_loop``
+    """
+    per_loop = {}
+    for namespace, loop_logs in logs.items():
+        started = loop_logs['controller']['started_ns']
+        ticks = int(((started >= window[0]) & (started <= window[1])).sum())
+        per_loop[namespace] = (loop_metrics(loop_logs, window, rate) if ticks >= 2
+                               else starved_loop(ticks, window, rate))
+    loops = list(per_loop.values())
+
+    def finite(key: str) -> list[float]:
+        return [loop[key] for loop in loops if math.isfinite(loop[key])]
+
+    def worst(key: str) -> float:
+        return max(finite(key), default=math.nan)
+
+    missed = sum(loop['missed_ticks'] for loop in loops)
+    expected = missed + sum(loop['ticks'] for loop in loops)
+    p50 = finite('latency_p50_us')
+    return {'loops': len(loops), 'loops_ticked': sum(loop['ticks'] > 0 for loop in loops),
+            'ticks': sum(loop['ticks'] for loop in loops), 'missed_ticks': missed,
+            'missed_ticks_pct': 100.0 * missed / expected if expected else math.nan,
+            'worst_loop_missed_ticks_pct': worst('missed_ticks_pct'),
+            'worst_node_missed_ticks_pct': worst('worst_node_missed_ticks_pct'),
+            'period_error_p99_pct': worst('period_error_p99_pct'),
+            'latency_p50_us': statistics.median(p50) if p50 else math.nan,
+            'latency_p99_us': worst('latency_p99_us'), 'per_loop': per_loop}
+
+
+def largest_fleet(missed_pct: dict[int, float],
+                  limit: float = FLEET_MISSED_LIMIT_PCT) -> int:
+    """
+    Return the largest fleet that holds its rate: every size up to it under ``limit``.
+
+    The sizes are taken in increasing order and the first one at or above the limit (or not
+    measured: NaN) ends the search, so a size that passes by chance after a failing one does
+    not count.
+
+    :param missed_pct: the missed ticks (percent) by number of loops
+    :param limit: the percentage a fleet must stay under
+    :return: the number of loops, 0 if even the smallest fleet missed too many
+    """
+    largest = 0
+    for loops in sorted(missed_pct):
+        if not missed_pct[loops] < limit:
+            break
+        largest = loops
+    return largest
+
+
+def _clear_logs(directory: Path, namespaces: tuple[str, ...]) -> None:
+    """Remove the timing logs of an earlier run, so that a log not written is not read."""
+    from direct_str_ros.tools.scenario import NODES
+    for namespace in namespaces:
+        for name in NODES:
+            timing_path(directory, namespace, name).unlink(missing_ok=True)
+
+
+def bench_fleet_one_process(loops: int, rate: float, duration: float, executor: str,
+                            directory: Path, trigger: str = 'timer',
+                            realtime: int = 0) -> dict[str, Any]:
+    """
+    Run a fleet of complete loops, each in its namespace, in one process and one executor.
+
+    :param loops: the number of loops (namespaces ``/loop_1`` ...)
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controllers' ``trigger``
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: :func:`fleet_metrics`, the process's ``cpu_s_per_s`` and the ``window_ns``
+    """
+    namespaces = fleet_namespaces(loops)
+    _clear_logs(directory, namespaces)
+    run = run_loops_one_process(rate, duration, executor, directory, namespaces, trigger,
+                                realtime)
+    result = fleet_metrics(run['logs'], run['window'], rate)
+    result['cpu_s_per_s'] = run['cpu_process_s_per_s']
+    result['window_ns'] = run['window']
+    return result
+
+
+def serve_loop(namespace: str, rate: str, executor: str, directory: str,
+               trigger: str = 'timer', realtime: str = '0') -> int:
+    """
+    Run one loop's four nodes in this process until Ctrl-C (SIGINT), as ``run_node`` runs one.
+
+    The program of a process of :func:`bench_fleet_processes` (:data:`LOOP_PROGRAM`); the
+    timing logs are written when the nodes are destroyed.
+
+    :param namespace: the loop's namespace
+    :param rate: sample rate, Hz (as text)
+    :param executor: the executor name
+    :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger``
+    :param realtime: the nodes' ``realtime_priority`` (as text); 0: none
+    :return: the exit code, 0
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    from direct_str_ros.nodes.executors import (close_all, create_executor,
+                                                handle_interrupts, quiet_interrupts, spin)
+
+    quiet_interrupts()
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    nodes: dict[str, Any] = {}
+    executor_ = None
+    try:
+        create_loop(context, namespace, float(rate), Path(directory), trigger, int(realtime),
+                    nodes)
+        executor_ = create_executor(executor, context)
+        for node in nodes.values():
+            executor_.add_node(node)
+        handle_interrupts(executor_, context)
+        spin(executor_, context, nodes['controller'].progress_future)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: B902 (only to tell Ctrl-C during the start from a failure)
+        if context.ok():
+            raise
+    finally:
+        close_all(context, executor_, list(nodes.values()))
+    return 0
+
+
+def start_loop(namespace: str, rate: float, executor: str, directory: Path,
+               trigger: str = 'timer', realtime: int = 0) -> subprocess.Popen:
+    """
+    Start one loop's four nodes in a process of their own (:func:`serve_loop`).
+
+    :param namespace: the loop's namespace
+    :param rate: sample rate, Hz
+    :param executor: the executor the process spins with
+    :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger``
+    :param realtime: the nodes' ``realtime_priority``; 0: none
+    :return: the process, its stdout and stderr together as text
+    """
+    return subprocess.Popen(
+        [sys.executable, '-c', LOOP_PROGRAM, namespace, repr(float(rate)), executor,
+         str(directory), trigger, str(realtime)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def bench_fleet_processes(loops: int, rate: float, duration: float, executor: str,
+                          directory: Path, trigger: str = 'timer',
+                          realtime: int = 0) -> dict[str, Any]:
+    """
+    Run a fleet of complete loops, each in its namespace and in a process of its own.
+
+    :param loops: the number of loops (namespaces ``/loop_1`` ...), and of processes
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after every loop's samples flow and one second of
+        warm-up)
+    :param executor: the executor every process spins with
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controllers' ``trigger``
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: :func:`fleet_metrics`, ``cpu_s_per_s`` of the processes together and the
+        ``window_ns``
+    """
+    from direct_str_ros.nodes.tick_log import load
+    from direct_str_ros.tools.scenario import NODES
+
+    namespaces = fleet_namespaces(loops)
+    _clear_logs(directory, namespaces)
+    processes: dict[str, subprocess.Popen] = {}
+    try:
+        for namespace in namespaces:
+            processes[namespace] = start_loop(namespace, rate, executor, directory, trigger,
+                                              realtime)
+    except OSError:  # a process could not be started: stop those that were
+        stop(list(processes.values()))
+        raise
+    topics = tuple(f"{namespace.strip('/')}/{topic}" for namespace in namespaces
+                   for topic in ('plant_output', 'control'))
+    window, cpu = measure_processes(processes, topics, duration)
+    logs = {namespace: {name: load(timing_path(directory, namespace, name)) for name in NODES}
+            for namespace in namespaces}
+    result = fleet_metrics(logs, window, rate)
+    result['cpu_s_per_s'] = sum(cpu.values())
+    result['window_ns'] = window
+    return result
+
+
+#: The fleet section's ways of running N loops: ``(nodes, executor, function)``.
+FLEET_MODES = (('one process', 'events', bench_fleet_one_process),
+               ('one process', 'single', bench_fleet_one_process),
+               ('one per loop', 'events', bench_fleet_processes))
+
+
+def bench_fleet(sizes: list[int], rate: float, duration: float, repeats: int,
+                directory: Path, realtime: int = 0) -> dict[str, Any]:
+    """
+    Measure fleets of each size in every way of :data:`FLEET_MODES`, ``repeats`` times each.
+
+    :param sizes: the numbers of loops, increasing
+    :param rate: sample rate, Hz
+    :param duration: measured seconds of each run
+    :param repeats: runs of each fleet
+    :param directory: where the timing logs go
+    :param realtime: the nodes' ``realtime_priority``; 0: none
+    :return: ``rows`` (one per way and size: medians, ``run_values``, ``per_loop``) and
+        ``largest`` (per way: :func:`largest_fleet` of the medians as ``loops``, of each run
+        as ``runs``, and ``held_by``: the first size that failed, or None)
+    """
+    rows, largest = [], []
+    for mode, executor, function in FLEET_MODES:
+        group = []
+        for loops in sizes:
+            runs = []
+            for index in range(repeats):
+                log(f'fleet, {mode}, {executor}, {loops} loops at {rate:g} Hz: run '
+                    f'{index + 1}/{repeats}')
+                run = function(loops, rate, duration, executor, directory, 'timer', realtime)
+                del run['window_ns']
+                runs.append(run)
+            row = median_of(runs)
+            row.update({'mode': mode, 'executor': executor, 'loops': loops, 'rate_hz': rate,
+                        'runs': len(runs), 'run_values': values_of(runs)})
+            group.append(row)
+        rows += group
+        loops = largest_fleet({row['loops']: row['missed_ticks_pct'] for row in group})
+        failed = next((row for row in group if row['loops'] > loops), None)
+        largest.append({
+            'mode': mode, 'executor': executor, 'loops': loops,
+            'runs': [largest_fleet({row['loops']: row['run_values']['missed_ticks_pct'][run]
+                                    for row in group}) for run in range(repeats)],
+            'largest_measured': loops == max(sizes),
+            'held_by': None if failed is None else {
+                key: failed[key] for key in ('loops', 'missed_ticks_pct', 'cpu_s_per_s')}})
+    return {'rate_hz': rate, 'duration_s': duration, 'sizes': list(sizes), 'trigger': 'timer',
+            'limit_pct': FLEET_MISSED_LIMIT_PCT, 'repeat': repeats, 'rows': rows,
+            'largest': largest}
+
+
+def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
+    """
+    Format the fleet section as a Markdown table and its headline line.
+
+    :param fleet: :func:`bench_fleet`'s result
+    :return: the lines
+    """
+    rate, limit = fleet['rate_hz'], fleet['limit_pct']
+    lines = [f'## Fleets: N loops at {rate:g} Hz on wall-clock time', '',
+             'Each loop its four nodes in its namespace (`/loop_1`, ...), the controller '
+             '`tick_offset` after the plant; all loops in one process and one executor, or '
+             f"one process per loop; {fleet['duration_s']:g} s measured per run. Missed "
+             "ticks: all loops' controllers together, median (min-max) of "
+             f"{fleet['repeat']} runs, and the worst loop's; period error p99: the worst "
+             "loop's (% of the period); latency (plant published y to controller published "
+             "u): the median loop's p50 and the worst loop's p99; CPU: seconds per second of "
+             'the process, or of all loop processes together.', '',
+             '| nodes | executor | loops | missed % | worst loop missed % | period error p99 '
+             '% | latency p50 / p99 us | CPU s/s |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- |']
+    for row in fleet['rows']:
+        missed = _cell(spread(row['run_values']['missed_ticks_pct']), 2)
+        lines.append(
+            f"| {row['mode']} | {row['executor']} | {row['loops']} | {missed} | "
+            f"{row['worst_loop_missed_ticks_pct']:.2f} | {row['period_error_p99_pct']:.1f} | "
+            f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
+            f"{row['cpu_s_per_s']:.2f} |")
+    parts = []
+    for best in fleet['largest']:
+        text = (f"{best['mode']}, {best['executor']}: {best['loops']} "
+                f"loop{'' if best['loops'] == 1 else 's'}")
+        held = best['held_by']
+        if best['largest_measured']:
+            text += ' (the largest measured)'
+        elif held is not None:
+            text += (f" (at {held['loops']}: {held['missed_ticks_pct']:.2f}% missed, CPU "
+                     f"{held['cpu_s_per_s']:.2f} s/s)")
+        parts.append(text)
+    lines += ['', f'**The largest fleet under {limit:g}% missed ticks at {rate:g} Hz** (every '
+              'fleet up to it under the limit, medians): ' + '; '.join(parts) + '.', '']
+    return lines
 
 
 # -- sweep and soak --------------------------------------------------------------------------
@@ -895,6 +1326,9 @@ def bench_hop(hops: int, repeats: int = 1) -> dict[str, Any]:
 WALL_FIGURES = {'achieved_rate_hz': 'higher', 'period_error_p99_pct': 'lower',
                 'missed_ticks_pct': 'lower', 'latency_p50_us': 'lower',
                 'latency_p99_us': 'lower'}
+#: A fleet's figures compared, and which way is better.
+FLEET_FIGURES = {'missed_ticks_pct': 'lower', 'period_error_p99_pct': 'lower',
+                 'latency_p50_us': 'lower', 'latency_p99_us': 'lower'}
 #: Per-tick counts are compared at this resolution (their last digits are the run's edges).
 COUNT_DIGITS = 2
 
@@ -948,6 +1382,15 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
                  f"{row['rate_hz']:g} Hz")
         for key, better in WALL_FIGURES.items():
             section_figure(row, key, f'{where}: {key}', better)
+    fleet = results.get('fleet') or {}
+    for row in fleet.get('rows') or []:
+        where = (f"fleet, {row['mode']}, {row['executor']}, {row['loops']} loops, "
+                 f"{row['rate_hz']:g} Hz")
+        for key, better in FLEET_FIGURES.items():
+            section_figure(row, key, f'{where}: {key}', better)
+    for best in fleet.get('largest') or []:
+        add(f"fleet, {best['mode']}, {best['executor']}, {fleet['rate_hz']:g} Hz: the "
+            f"largest N under {fleet['limit_pct']:g}% missed ticks", best['runs'], 'higher')
     sweep = results.get('sweep') or {}
     for key in ('command_wall_s', 'runs_wall_s', 'one_run_one_core_ms'):
         if sweep.get('run_values'):
@@ -1179,6 +1622,9 @@ def markdown(results: dict[str, Any]) -> str:
                 f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
                 f"{row['controller_offset_us']:.0f} | {cpu_text} |")
         lines.append('')
+    fleet = results.get('fleet')
+    if fleet:
+        lines += fleet_markdown(fleet)
     commands = results.get('commands')
     if commands:
         lines += ["## `run_scenario` as a user starts it, against the lesson's program", '',
@@ -1288,9 +1734,25 @@ def _rates(text: str) -> list[float]:
     return rates
 
 
-SECTIONS = ('core', 'lockstep', 'budget', 'commands', 'wall', 'profile', 'sweep', 'soak')
+SECTIONS = ('core', 'lockstep', 'budget', 'commands', 'wall', 'fleet', 'profile', 'sweep',
+            'soak')
 #: The sections run unless --sections names others (the soak takes ten minutes).
-DEFAULT_SECTIONS = ('core', 'lockstep', 'budget', 'commands', 'wall', 'profile', 'sweep')
+DEFAULT_SECTIONS = ('core', 'lockstep', 'budget', 'commands', 'wall', 'fleet', 'profile',
+                    'sweep')
+
+
+def _fleet_sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(part) for part in text.split(',') if part]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a comma-separated list of whole '
+                                         'numbers') from None
+    if not sizes or any(not 1 <= size <= FLEET_MAX_LOOPS for size in sizes):
+        raise argparse.ArgumentTypeError(
+            f'{text!r}: every fleet size must be in 1..{FLEET_MAX_LOOPS} loops')
+    if any(later <= earlier for earlier, later in zip(sizes, sizes[1:])):
+        raise argparse.ArgumentTypeError(f'{text!r}: the fleet sizes must increase')
+    return sizes
 
 
 def _sections(text: str) -> list[str]:
@@ -1323,8 +1785,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--rates', type=_rates, default=list(DEFAULT_RATES),
                         help='wall-clock rates, Hz (default 100,250,500,1000)')
     parser.add_argument('--realtime', type=whole(0, at_most=98), default=0, metavar='PRIORITY',
-                        help='wall section: run every node SCHED_FIFO at this priority with '
-                             'its memory locked (default 0: normal scheduling)')
+                        help='wall and fleet sections: run every node SCHED_FIFO at this '
+                             'priority with its memory locked (default 0: normal scheduling)')
     parser.add_argument('--wall-duration', type=real(above=0.0), default=5.0,
                         help='measured seconds of each wall-clock run (default 5)')
     parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
@@ -1333,6 +1795,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--budget-rate', type=real(above=0.0, at_most=10000.0), default=500.0,
                         metavar='HZ',
                         help="sample rate of the budget section's runs (default 500)")
+    parser.add_argument('--fleet-sizes', type=_fleet_sizes, default=list(DEFAULT_FLEET_SIZES),
+                        metavar='N,N,...',
+                        help='numbers of loops of the fleet section, increasing (default '
+                             f"{','.join(map(str, DEFAULT_FLEET_SIZES))})")
+    parser.add_argument('--fleet-rate', type=real(above=0.0, at_most=10000.0), default=500.0,
+                        metavar='HZ', help="sample rate of the fleet section's loops "
+                                           '(default 500)')
+    parser.add_argument('--fleet-duration', type=real(above=0.0), default=5.0,
+                        help='measured seconds of each fleet run (default 5)')
     parser.add_argument('--output', type=Path,
                         help='JSON results (default benchmark.json; none with --load)')
     parser.add_argument('--markdown', type=Path,
@@ -1507,6 +1978,11 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
                                 'run_values': values_of(runs)})
                     rows.append(row)
         results['wall'] = rows
+    if 'fleet' in sections:
+        with tempfile.TemporaryDirectory(prefix='direct_str_ros_fleet_') as directory:
+            results['fleet'] = bench_fleet(options.fleet_sizes, options.fleet_rate,
+                                           options.fleet_duration, options.repeat,
+                                           Path(directory), options.realtime)
     if 'profile' in sections:
         log('profile: 4 s lockstep run')
         results['profile'] = bench_profile(4.0)
