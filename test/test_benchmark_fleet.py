@@ -49,7 +49,7 @@ def log_of(started, published, output, used=None, inputs=()):
 
 
 def synthetic_loop(skipped, controller_lag_ns, ticks=10):
-    """A 1 kHz loop: the plant publishes y = k at k ms; the controller misses ``skipped``."""
+    """Return a 1 kHz loop: the plant publishes y = k at k ms; the controller skips ``skipped``."""
     plant = log_of([k * MS for k in range(ticks)], [k * MS + 30_000 for k in range(ticks)],
                    [float(k) for k in range(ticks)])
     started = [k * MS + controller_lag_ns for k in range(ticks) if k not in skipped]
