@@ -45,6 +45,7 @@ import string
 import typing
 from typing import Any, Iterable, Mapping, Optional, Union
 
+from direct_str_ros.nodes.strict_yaml import load_strict
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -261,7 +262,7 @@ def load_schema(node: Union[str, Path],
     except (OSError, UnicodeDecodeError) as error:
         raise SchemaError(path, '', f'cannot be read: {error}') from None
     try:
-        document = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader
+        document = load_strict(text)
     except yaml.YAMLError as error:
         raise SchemaError(path, '', f'is not valid YAML: {error}') from None
     if not isinstance(document, dict) or not document:
@@ -306,25 +307,6 @@ def _check_fields(path: Path, section: Section, sections: list[Section]) -> None
             raise SchemaError(path, section.name, f'{config.__name__}.{field.name} has '
                               f'{shown}, the parameter {spec.section}.{spec.name} '
                               f'{spec.default!r}: a shared field needs one default')
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A SafeLoader that refuses a key given twice in a mapping (YAML keeps the last)."""
-
-
-def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
-    keys = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in keys:
-            raise yaml.constructor.ConstructorError(
-                None, None, f'duplicate key {key!r}', key_node.start_mark)
-        keys.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(
-    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
 
 
 def _section(path: Path, name: str, body: Any, constants: Mapping[str, Any]) -> Section:

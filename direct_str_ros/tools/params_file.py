@@ -25,6 +25,7 @@ import subprocess
 import sys
 from typing import Any, Sequence, Union
 
+from direct_str_ros.nodes.strict_yaml import load_strict
 import rclpy
 from rclpy.context import Context
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -37,20 +38,6 @@ WILDCARD = '/**'
 
 class ParametersFileError(ValueError):
     """A parameter file is missing, unreadable, or not in the ROS 2 format."""
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A YAML loader that refuses a key given twice in one mapping (YAML keeps the last)."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f'duplicate key {key!r}', key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep)
 
 
 def _flatten(prefix: str, values: dict, out: dict[str, Any]) -> None:
@@ -80,7 +67,7 @@ def check_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
         raise ParametersFileError(
             f'{path}: cannot read parameter file: {error.strerror}') from None
     try:
-        document = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a safe loader)
+        document = load_strict(text)
     except yaml.YAMLError as error:
         raise ParametersFileError(f'{path}: not valid YAML: {error}'.replace('\n', ' ')) \
             from None
