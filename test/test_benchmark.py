@@ -4,7 +4,9 @@ import json
 from pathlib import Path
 import sys
 
-from direct_str_ros.tools.benchmark import loop_metrics, main, median_of
+from direct_str_ros.tools.benchmark import main
+from direct_str_ros.tools.benchmark_runs import median_of
+from direct_str_ros.tools.benchmark_wall import loop_metrics
 import numpy as np
 import pytest
 

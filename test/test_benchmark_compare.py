@@ -11,7 +11,8 @@ from pathlib import Path
 import statistics
 
 from direct_str_ros.nodes.tick_log import PARTS
-from direct_str_ros.tools.benchmark import compare, figures, main, verdict_line, WORSE
+from direct_str_ros.tools.benchmark import main
+from direct_str_ros.tools.benchmark_compare import compare, figures, verdict_line, WORSE
 import pytest
 
 STORED = Path(__file__).resolve().parents[1] / 'docs' / 'benchmark.json'

@@ -3,9 +3,10 @@
 import json
 import math
 
-from direct_str_ros.tools.benchmark import (bench_fleet_one_process, bench_fleet_processes,
-                                            compare, fleet_metrics, largest_fleet, main,
-                                            starved_loop)
+from direct_str_ros.tools.benchmark import main
+from direct_str_ros.tools.benchmark_compare import compare
+from direct_str_ros.tools.benchmark_fleet import (bench_fleet_one_process, bench_fleet_processes,
+                                                  fleet_metrics, largest_fleet, starved_loop)
 import numpy as np
 import pytest
 

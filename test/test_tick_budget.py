@@ -14,7 +14,8 @@ from time import monotonic_ns
 
 from direct_str_ros.nodes.tick_log import (
     CLOCK, COUNTS, GATE, load, PARTS, PUBLISH, RECEIVE, SHELL, TickLog, UPDATE)
-from direct_str_ros.tools.benchmark import main, tick_budget
+from direct_str_ros.tools.benchmark import main
+from direct_str_ros.tools.benchmark_budget import tick_budget
 import numpy as np
 import pytest
 

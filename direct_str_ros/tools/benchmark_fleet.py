@@ -1,0 +1,360 @@
+"""
+The benchmark's ``fleet`` section: N complete loops, each in its namespace, on wall-clock time.
+
+All in one process (each executor) or one process per loop (:data:`LOOP_PROGRAM`, which runs
+:func:`serve_loop`), for each N of ``--fleet-sizes``: missed ticks, p99 period error and
+sensor-to-actuation latency, each loop from its own timing logs (:func:`fleet_metrics`), and
+the largest N under :data:`FLEET_MISSED_LIMIT_PCT` % missed ticks (:func:`largest_fleet`).
+"""
+
+import math
+from pathlib import Path
+import statistics
+import subprocess
+import sys
+from typing import Any
+
+from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
+from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, measure_processes,
+                                                 run_loops_one_process, timing_path)
+from direct_str_ros.tools.processes import stop
+import numpy as np
+
+
+#: The loop counts the fleet section measures unless ``--fleet-sizes`` names others.
+DEFAULT_FLEET_SIZES = (1, 2, 4, 8, 12, 16)
+#: The most loops ``--fleet-sizes`` takes (four nodes each; one process each in one mode).
+FLEET_MAX_LOOPS = 64
+#: A fleet holds its rate while fewer than this percentage of its controllers' ticks are
+#: missed (issue 16's figure).
+FLEET_MISSED_LIMIT_PCT = 0.1
+#: The program a process of one loop runs: :func:`serve_loop` with its arguments.
+LOOP_PROGRAM = ('import sys; from direct_str_ros.tools.benchmark_fleet import serve_loop; '
+                'sys.exit(serve_loop(*sys.argv[1:]))')
+
+
+def fleet_namespaces(loops: int) -> tuple[str, ...]:
+    """
+    Return the namespaces of a fleet's loops, as ``run_scenario``'s loops are named.
+
+    :param loops: how many
+    :return: ``('/loop_1', ..., '/loop_N')``
+    """
+    return tuple(f'/loop_{index}' for index in range(1, loops + 1))
+
+
+def starved_loop(ticks: int, window: tuple[int, int], rate: float) -> dict[str, Any]:
+    """
+    Return the metrics of a loop whose controller ticked fewer than twice in the window.
+
+    :func:`loop_metrics` needs two ticks for a period; such a loop missed every tick of the
+    window but those it ran, and has no period error or latency.
+
+    :param ticks: the controller's ticks in the window (0 or 1)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: the keys of :func:`loop_metrics`
+    """
+    expected = max(ticks, round((window[1] - window[0]) / 1e9 * rate))
+    missed = expected - ticks
+    pct = 100.0 * missed / expected if expected else 0.0
+    return {'achieved_rate_hz': 0.0, 'period_error_p50_pct': math.nan,
+            'period_error_p99_pct': math.nan, 'period_error_max_pct': math.nan,
+            'missed_ticks_pct': pct, 'worst_node_missed_ticks_pct': pct, 'ticks': ticks,
+            'missed_ticks': float(missed), 'latency_p50_us': math.nan,
+            'latency_p99_us': math.nan, 'latency_samples': 0}
+
+
+def fleet_metrics(logs: dict[str, dict[str, dict[str, np.ndarray]]], window: tuple[int, int],
+                  rate: float) -> dict[str, Any]:
+    """
+    Compute a fleet's timing, each loop from its own nodes' timing logs.
+
+    Each loop's :func:`loop_metrics` (``per_loop``), and over the fleet: the missed ticks of
+    all loops' controllers together (``missed_ticks_pct``), the worst loop's missed ticks,
+    the worst node's, the worst loop's p99 period error and p99 latency, the median of the
+    loops' p50 latencies, and how many loops' controllers ticked in the window.
+
+    :param logs: by loop namespace, each node's log (see :mod:`~direct_str_ros.tick_log`)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: the fleet's figures and ``per_loop``
+    """
+    per_loop = {}
+    for namespace, loop_logs in logs.items():
+        started = loop_logs['controller']['started_ns']
+        ticks = int(((started >= window[0]) & (started <= window[1])).sum())
+        per_loop[namespace] = (loop_metrics(loop_logs, window, rate) if ticks >= 2
+                               else starved_loop(ticks, window, rate))
+    loops = list(per_loop.values())
+
+    def finite(key: str) -> list[float]:
+        return [loop[key] for loop in loops if math.isfinite(loop[key])]
+
+    def worst(key: str) -> float:
+        return max(finite(key), default=math.nan)
+
+    missed = sum(loop['missed_ticks'] for loop in loops)
+    expected = missed + sum(loop['ticks'] for loop in loops)
+    p50 = finite('latency_p50_us')
+    return {'loops': len(loops), 'loops_ticked': sum(loop['ticks'] > 0 for loop in loops),
+            'ticks': sum(loop['ticks'] for loop in loops), 'missed_ticks': missed,
+            'missed_ticks_pct': 100.0 * missed / expected if expected else math.nan,
+            'worst_loop_missed_ticks_pct': worst('missed_ticks_pct'),
+            'worst_node_missed_ticks_pct': worst('worst_node_missed_ticks_pct'),
+            'period_error_p99_pct': worst('period_error_p99_pct'),
+            'latency_p50_us': statistics.median(p50) if p50 else math.nan,
+            'latency_p99_us': worst('latency_p99_us'), 'per_loop': per_loop}
+
+
+def largest_fleet(missed_pct: dict[int, float],
+                  limit: float = FLEET_MISSED_LIMIT_PCT) -> int:
+    """
+    Return the largest fleet that holds its rate: every size up to it under ``limit``.
+
+    The sizes are taken in increasing order and the first one at or above the limit (or not
+    measured: NaN) ends the search, so a size that passes by chance after a failing one does
+    not count.
+
+    :param missed_pct: the missed ticks (percent) by number of loops
+    :param limit: the percentage a fleet must stay under
+    :return: the number of loops, 0 if even the smallest fleet missed too many
+    """
+    largest = 0
+    for loops in sorted(missed_pct):
+        if not missed_pct[loops] < limit:
+            break
+        largest = loops
+    return largest
+
+
+def _clear_logs(directory: Path, namespaces: tuple[str, ...]) -> None:
+    """Remove the timing logs of an earlier run, so that a log not written is not read."""
+    from direct_str_ros.tools.scenario import NODES
+    for namespace in namespaces:
+        for name in NODES:
+            timing_path(directory, namespace, name).unlink(missing_ok=True)
+
+
+def bench_fleet_one_process(loops: int, rate: float, duration: float, executor: str,
+                            directory: Path, trigger: str = 'timer',
+                            realtime: int = 0) -> dict[str, Any]:
+    """
+    Run a fleet of complete loops, each in its namespace, in one process and one executor.
+
+    :param loops: the number of loops (namespaces ``/loop_1`` ...)
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controllers' ``trigger``
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: :func:`fleet_metrics`, the process's ``cpu_s_per_s`` and the ``window_ns``
+    """
+    namespaces = fleet_namespaces(loops)
+    _clear_logs(directory, namespaces)
+    run = run_loops_one_process(rate, duration, executor, directory, namespaces, trigger,
+                                realtime)
+    result = fleet_metrics(run['logs'], run['window'], rate)
+    result['cpu_s_per_s'] = run['cpu_process_s_per_s']
+    result['window_ns'] = run['window']
+    return result
+
+
+def serve_loop(namespace: str, rate: str, executor: str, directory: str,
+               trigger: str = 'timer', realtime: str = '0') -> int:
+    """
+    Run one loop's four nodes in this process until Ctrl-C (SIGINT), as ``run_node`` runs one.
+
+    The program of a process of :func:`bench_fleet_processes` (:data:`LOOP_PROGRAM`); the
+    timing logs are written when the nodes are destroyed.
+
+    :param namespace: the loop's namespace
+    :param rate: sample rate, Hz (as text)
+    :param executor: the executor name
+    :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger``
+    :param realtime: the nodes' ``realtime_priority`` (as text); 0: none
+    :return: the exit code, 0
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    from direct_str_ros.nodes.executors import (close_all, create_executor,
+                                                handle_interrupts, quiet_interrupts, spin)
+
+    quiet_interrupts()
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    nodes: dict[str, Any] = {}
+    executor_ = None
+    try:
+        create_loop(context, namespace, float(rate), Path(directory), trigger, int(realtime),
+                    nodes)
+        executor_ = create_executor(executor, context)
+        for node in nodes.values():
+            executor_.add_node(node)
+        handle_interrupts(executor_, context)
+        spin(executor_, context, nodes['controller'].progress_future)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: B902 (only to tell Ctrl-C during the start from a failure)
+        if context.ok():
+            raise
+    finally:
+        close_all(context, executor_, list(nodes.values()))
+    return 0
+
+
+def start_loop(namespace: str, rate: float, executor: str, directory: Path,
+               trigger: str = 'timer', realtime: int = 0) -> subprocess.Popen:
+    """
+    Start one loop's four nodes in a process of their own (:func:`serve_loop`).
+
+    :param namespace: the loop's namespace
+    :param rate: sample rate, Hz
+    :param executor: the executor the process spins with
+    :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger``
+    :param realtime: the nodes' ``realtime_priority``; 0: none
+    :return: the process, its stdout and stderr together as text
+    """
+    return subprocess.Popen(
+        [sys.executable, '-c', LOOP_PROGRAM, namespace, repr(float(rate)), executor,
+         str(directory), trigger, str(realtime)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def bench_fleet_processes(loops: int, rate: float, duration: float, executor: str,
+                          directory: Path, trigger: str = 'timer',
+                          realtime: int = 0) -> dict[str, Any]:
+    """
+    Run a fleet of complete loops, each in its namespace and in a process of its own.
+
+    :param loops: the number of loops (namespaces ``/loop_1`` ...), and of processes
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after every loop's samples flow and one second of
+        warm-up)
+    :param executor: the executor every process spins with
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controllers' ``trigger``
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: :func:`fleet_metrics`, ``cpu_s_per_s`` of the processes together and the
+        ``window_ns``
+    """
+    from direct_str_ros.nodes.tick_log import load
+    from direct_str_ros.tools.scenario import NODES
+
+    namespaces = fleet_namespaces(loops)
+    _clear_logs(directory, namespaces)
+    processes: dict[str, subprocess.Popen] = {}
+    try:
+        for namespace in namespaces:
+            processes[namespace] = start_loop(namespace, rate, executor, directory, trigger,
+                                              realtime)
+    except OSError:  # a process could not be started: stop those that were
+        stop(list(processes.values()))
+        raise
+    topics = tuple(f"{namespace.strip('/')}/{topic}" for namespace in namespaces
+                   for topic in ('plant_output', 'control'))
+    window, cpu = measure_processes(processes, topics, duration)
+    logs = {namespace: {name: load(timing_path(directory, namespace, name)) for name in NODES}
+            for namespace in namespaces}
+    result = fleet_metrics(logs, window, rate)
+    result['cpu_s_per_s'] = sum(cpu.values())
+    result['window_ns'] = window
+    return result
+
+
+#: The fleet section's ways of running N loops: ``(nodes, executor, function)``.
+FLEET_MODES = (('one process', 'events', bench_fleet_one_process),
+               ('one process', 'single', bench_fleet_one_process),
+               ('one per loop', 'events', bench_fleet_processes))
+
+
+def bench_fleet(sizes: list[int], rate: float, duration: float, repeats: int,
+                directory: Path, realtime: int = 0) -> dict[str, Any]:
+    """
+    Measure fleets of each size in every way of :data:`FLEET_MODES`, ``repeats`` times each.
+
+    :param sizes: the numbers of loops, increasing
+    :param rate: sample rate, Hz
+    :param duration: measured seconds of each run
+    :param repeats: runs of each fleet
+    :param directory: where the timing logs go
+    :param realtime: the nodes' ``realtime_priority``; 0: none
+    :return: ``rows`` (one per way and size: medians, ``run_values``, ``per_loop``) and
+        ``largest`` (per way: :func:`largest_fleet` of the medians as ``loops``, of each run
+        as ``runs``, and ``held_by``: the first size that failed, or None)
+    """
+    rows, largest = [], []
+    for mode, executor, function in FLEET_MODES:
+        group = []
+        for loops in sizes:
+            runs = []
+            for index in range(repeats):
+                log(f'fleet, {mode}, {executor}, {loops} loops at {rate:g} Hz: run '
+                    f'{index + 1}/{repeats}')
+                run = function(loops, rate, duration, executor, directory, 'timer', realtime)
+                del run['window_ns']
+                runs.append(run)
+            row = median_of(runs)
+            row.update({'mode': mode, 'executor': executor, 'loops': loops, 'rate_hz': rate,
+                        'runs': len(runs), 'run_values': values_of(runs)})
+            group.append(row)
+        rows += group
+        loops = largest_fleet({row['loops']: row['missed_ticks_pct'] for row in group})
+        failed = next((row for row in group if row['loops'] > loops), None)
+        largest.append({
+            'mode': mode, 'executor': executor, 'loops': loops,
+            'runs': [largest_fleet({row['loops']: row['run_values']['missed_ticks_pct'][run]
+                                    for row in group}) for run in range(repeats)],
+            'largest_measured': loops == max(sizes),
+            'held_by': None if failed is None else {
+                key: failed[key] for key in ('loops', 'missed_ticks_pct', 'cpu_s_per_s')}})
+    return {'rate_hz': rate, 'duration_s': duration, 'sizes': list(sizes), 'trigger': 'timer',
+            'limit_pct': FLEET_MISSED_LIMIT_PCT, 'repeat': repeats, 'rows': rows,
+            'largest': largest}
+
+
+def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
+    """
+    Format the fleet section as a Markdown table and its headline line.
+
+    :param fleet: :func:`bench_fleet`'s result
+    :return: the lines
+    """
+    rate, limit = fleet['rate_hz'], fleet['limit_pct']
+    lines = [f'## Fleets: N loops at {rate:g} Hz on wall-clock time', '',
+             'Each loop its four nodes in its namespace (`/loop_1`, ...), the controller '
+             '`tick_offset` after the plant; all loops in one process and one executor, or '
+             f"one process per loop; {fleet['duration_s']:g} s measured per run. Missed "
+             "ticks: all loops' controllers together, median (min-max) of "
+             f"{fleet['repeat']} runs, and the worst loop's; period error p99: the worst "
+             "loop's (% of the period); latency (plant published y to controller published "
+             "u): the median loop's p50 and the worst loop's p99; CPU: seconds per second of "
+             'the process, or of all loop processes together.', '',
+             '| nodes | executor | loops | missed % | worst loop missed % | period error p99 '
+             '% | latency p50 / p99 us | CPU s/s |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- |']
+    for row in fleet['rows']:
+        missed = spread_cell(spread(row['run_values']['missed_ticks_pct']), 2)
+        lines.append(
+            f"| {row['mode']} | {row['executor']} | {row['loops']} | {missed} | "
+            f"{row['worst_loop_missed_ticks_pct']:.2f} | {row['period_error_p99_pct']:.1f} | "
+            f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
+            f"{row['cpu_s_per_s']:.2f} |")
+    parts = []
+    for best in fleet['largest']:
+        text = (f"{best['mode']}, {best['executor']}: {best['loops']} "
+                f"loop{'' if best['loops'] == 1 else 's'}")
+        held = best['held_by']
+        if best['largest_measured']:
+            text += ' (the largest measured)'
+        elif held is not None:
+            text += (f" (at {held['loops']}: {held['missed_ticks_pct']:.2f}% missed, CPU "
+                     f"{held['cpu_s_per_s']:.2f} s/s)")
+        parts.append(text)
+    lines += ['', f'**The largest fleet under {limit:g}% missed ticks at {rate:g} Hz** (every '
+              'fleet up to it under the limit, medians): ' + '; '.join(parts) + '.', '']
+    return lines

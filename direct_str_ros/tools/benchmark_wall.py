@@ -1,0 +1,352 @@
+"""
+The benchmark's loops on wall-clock time (the ``wall`` section, and what the fleets build on).
+
+A loop's four nodes, phased (:func:`offsets`) and each keeping a timing log
+(:func:`timing_path`), all in one process (:func:`run_loops_one_process`) or one process per
+node (:func:`measure_processes`); what their logs say (:func:`loop_metrics`: achieved rate,
+tick-period error, missed ticks, sensor-to-actuation latency) and the CPU time per node.
+"""
+
+import math
+import os
+from pathlib import Path
+import time
+from typing import Any, Optional
+
+from direct_str_ros.tools.processes import start_node, stop
+import numpy as np
+
+
+#: The wall-clock rates measured by default, Hz.
+DEFAULT_RATES = (100.0, 250.0, 500.0, 1000.0)
+#: The controller ticks this fraction of a period after the plant: late enough that the
+#: plant's sample has arrived despite timer jitter (measured: p99 of several percent of the
+#: period, hundreds of microseconds), so it is used in the same period.
+CONTROLLER_LAG = 0.25
+
+
+def offsets(rate: float, trigger: str = 'timer') -> dict[str, float]:
+    """
+    Return the tick phase of each node: the controller just after the plant.
+
+    :param rate: sample rate, Hz
+    :param trigger: the controller's ``trigger``; with ``input`` it ticks on the plant's
+        samples and needs no phase
+    :return: ``tick_offset`` by node name
+    """
+    lag = CONTROLLER_LAG / rate if trigger == 'timer' else 0.0
+    return {'reference_generator': 0.0, 'reference_model': 0.0, 'plant': 0.0,
+            'controller': lag}
+
+
+def process_cpu_seconds(pid: int) -> float:
+    """
+    Return the CPU time (user + system) a process has used.
+
+    :param pid: the process id
+    :return: seconds
+    """
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int],
+                 rate: float) -> dict[str, float]:
+    """
+    Compute the loop's timing from the nodes' timing logs over a window.
+
+    :param logs: each node's log (see :mod:`~direct_str_ros.tick_log`)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: achieved rate, period error percentiles, missed ticks (percent, and the count
+        ``missed_ticks`` beside the controller's ``ticks`` in the window), latency percentiles
+    """
+    period_ns = 1e9 / rate
+    start, end = window
+
+    def ticks_of(name: str) -> np.ndarray:
+        started = logs[name]['started_ns']
+        return started[(started >= start) & (started <= end)]
+
+    controller = ticks_of('controller')
+    gaps = np.diff(controller).astype(float)
+    error = np.abs(gaps - period_ns)
+    missed = np.clip(np.rint(gaps / period_ns) - 1, 0, None).sum()
+    result = {
+        'achieved_rate_hz': (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
+        'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
+        'period_error_p99_pct': 100 * float(np.percentile(error, 99)) / period_ns,
+        'period_error_max_pct': 100 * float(error.max()) / period_ns,
+        'missed_ticks_pct': 100 * float(missed) / (controller.size + missed),
+        'worst_node_missed_ticks_pct': 0.0,
+        'ticks': int(controller.size), 'missed_ticks': float(missed),
+    }
+    for name in logs:
+        node_gaps = np.diff(ticks_of(name)).astype(float)
+        node_missed = np.clip(np.rint(node_gaps / period_ns) - 1, 0, None).sum()
+        result['worst_node_missed_ticks_pct'] = max(
+            result['worst_node_missed_ticks_pct'],
+            100 * float(node_missed) / (node_gaps.size + 1 + node_missed))
+    # Sensor-to-actuation: from the plant having published y to the controller having
+    # published the control computed from that y (matched by value).
+    plant, ctrl = logs['plant'], logs['controller']
+    published: dict[float, list[int]] = {}
+    for value, at in zip(plant['output'], plant['published_ns']):
+        published.setdefault(float(value), []).append(int(at))
+    column = list(ctrl['inputs']).index('plant_output')
+    latencies = []
+    for used, started, done in zip(ctrl['used'][:, column], ctrl['started_ns'],
+                                   ctrl['published_ns']):
+        if not start <= started <= end or math.isnan(used):
+            continue
+        times = [t for t in published.get(float(used), ()) if t <= done]
+        if times:
+            latencies.append(done - max(times))
+    lat = np.array(latencies, dtype=float) / 1e3
+    result['latency_p50_us'] = float(np.percentile(lat, 50)) if lat.size else math.nan
+    result['latency_p99_us'] = float(np.percentile(lat, 99)) if lat.size else math.nan
+    result['latency_samples'] = int(lat.size)
+    return result
+
+
+def timing_path(directory: Path, namespace: str, name: str) -> Path:
+    """
+    Return the timing log file of one node of a loop.
+
+    :param directory: where the logs go
+    :param namespace: the loop's namespace (``'/'`` for the root)
+    :param name: the node's name
+    :return: ``NAME.npz`` in the root namespace, ``LOOP.NAME.npz`` in a loop's
+    """
+    prefix = namespace.strip('/').replace('/', '.')
+    return directory / (f'{prefix}.{name}.npz' if prefix else f'{name}.npz')
+
+
+def create_loop(context: Any, namespace: str, rate: float, directory: Path,
+                trigger: str = 'timer', realtime: int = 0,
+                nodes: Optional[dict[str, Any]] = None) -> dict[str, Any]:
+    """
+    Create one loop's four nodes in a namespace, phased, each keeping a timing log.
+
+    :param context: the rclpy context the nodes run in
+    :param namespace: the loop's namespace (``'/'`` for the root)
+    :param rate: sample rate, Hz
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :param nodes: filled with the nodes as they are created (so that a caller can close those
+        created before one failed); None: a new dict
+    :return: the nodes by name
+    """
+    from rclpy.parameter import Parameter
+    from direct_str_ros.tools.scenario import NODES
+
+    phase = offsets(rate, trigger)
+    nodes = {} if nodes is None else nodes
+    for name, node_class in NODES.items():
+        extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
+        if realtime:
+            extra += [Parameter('realtime_priority', value=realtime),
+                      Parameter('lock_memory', value=True)]
+        nodes[name] = node_class(context=context, namespace=namespace, parameter_overrides=[
+            Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
+            Parameter('timing_log', value=str(timing_path(directory, namespace, name))),
+            *extra])
+    return nodes
+
+
+def run_loops_one_process(rate: float, duration: float, executor: str, directory: Path,
+                          namespaces: tuple[str, ...] = ('/',), trigger: str = 'timer',
+                          realtime: int = 0) -> dict[str, Any]:
+    """
+    Run complete loops, one per namespace, in this process's one executor on wall-clock time.
+
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param namespaces: one loop in each
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: ``logs`` (by namespace, by node), ``window`` (monotonic ns),
+        ``cpu_process_s_per_s``, ``cpu_callbacks_s_per_s`` (by namespace, by node)
+    """
+    import rclpy
+    from rclpy.context import Context
+    from direct_str_ros.nodes.executors import close_all, create_executor, spin
+    from direct_str_ros.nodes.realtime import normal_scheduling
+    from direct_str_ros.nodes.tick_log import load
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    loops: dict[str, dict[str, Any]] = {}
+    executor_ = None
+    try:
+        for namespace in namespaces:
+            loops[namespace] = {}
+            create_loop(context, namespace, rate, directory, trigger, realtime,
+                        loops[namespace])
+        executor_ = create_executor(executor, context)
+        for nodes in loops.values():
+            for node in nodes.values():
+                executor_.add_node(node)
+        progress = loops[namespaces[0]]['controller'].progress_future
+
+        def spin_for(duration: float) -> None:
+            # As run_node spins: until a controller's progress future, checking between.
+            end = time.monotonic() + duration
+            spin(executor_, context, progress, until=lambda: time.monotonic() >= end)
+
+        def callbacks_cpu() -> dict[str, dict[str, int]]:
+            return {namespace: {name: node.tick_log.callback_cpu_ns
+                                for name, node in nodes.items()}
+                    for namespace, nodes in loops.items()}
+
+        spin_for(1.0)
+        cpu0, callbacks0, window0 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
+        spin_for(duration)
+        cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
+    finally:
+        close_all(context, executor_, [node for nodes in loops.values()
+                                       for node in nodes.values()])
+        if realtime:  # the nodes made every thread of this process real-time: back to normal
+            normal_scheduling()
+    span = (window1 - window0) / 1e9
+    return {
+        'logs': {namespace: {name: load(timing_path(directory, namespace, name))
+                             for name in nodes} for namespace, nodes in loops.items()},
+        'window': (window0, window1), 'cpu_process_s_per_s': (cpu1 - cpu0) / span,
+        # Per node: the thread time of its own callbacks; the executor and DDS are the rest
+        # of the process's time.
+        'cpu_callbacks_s_per_s': {
+            namespace: {name: (callbacks1[namespace][name] - callbacks0[namespace][name])
+                        / 1e9 / span for name in nodes}
+            for namespace, nodes in loops.items()}}
+
+
+def bench_wall_one_process(rate: float, duration: float, executor: str,
+                           directory: Path, trigger: str = 'timer',
+                           realtime: int = 0) -> dict[str, Any]:
+    """
+    Run the four nodes in one process on wall-clock time and measure the loop.
+
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: the loop's metrics, CPU per node, offsets used
+    """
+    run = run_loops_one_process(rate, duration, executor, directory, ('/',), trigger,
+                                realtime)
+    result = loop_metrics(run['logs']['/'], run['window'], rate)
+    result['cpu_process_s_per_s'] = run['cpu_process_s_per_s']
+    result['cpu_callbacks_s_per_s'] = run['cpu_callbacks_s_per_s']['/']
+    result['controller_offset_us'] = offsets(rate, trigger)['controller'] * 1e6
+    return result
+
+
+def measure_processes(processes: dict[str, Any], topics: tuple[str, ...],
+                      duration: float) -> tuple[tuple[int, int], dict[str, float]]:
+    """
+    Measure running node processes over a window, then stop them (their timing logs written).
+
+    :param processes: the processes by name
+    :param topics: data topics that must have a sample before the warm-up starts
+    :param duration: measured seconds (after the samples flow and one second of warm-up)
+    :return: the window (monotonic ns) and each process's CPU seconds per second in it
+    :raises RuntimeError: if a process exited, or no sample came in time
+    """
+    try:
+        # start-up (imports, discovery), then one second of warm-up; not measured
+        wait_for_samples(topics, processes, 120.0)
+        time.sleep(1.0)
+        for name, process in processes.items():
+            if process.poll() is not None:
+                raise RuntimeError(f'{name} exited: {process.stdout.read()}')
+        cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+        window0 = time.monotonic_ns()
+        time.sleep(duration)
+        window1 = time.monotonic_ns()
+        cpu1 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+    finally:
+        stop(list(processes.values()))
+    span = (window1 - window0) / 1e9
+    return (window0, window1), {name: (cpu1[name] - cpu0[name]) / span for name in processes}
+
+
+def bench_wall_processes(rate: float, duration: float, executor: str,
+                         directory: Path, trigger: str = 'timer',
+                         realtime: int = 0) -> dict[str, Any]:
+    """
+    Run one process per node on wall-clock time and measure the loop.
+
+    :param rate: sample rate, Hz
+    :param duration: measured seconds (after the nodes run and one second of warm-up)
+    :param executor: the executor every process spins with
+    :param directory: where the timing logs go
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: the loop's metrics, CPU per process, offsets used
+    """
+    from direct_str_ros.nodes.tick_log import load
+
+    from direct_str_ros.tools.scenario import NODES
+
+    phase = offsets(rate, trigger)
+    processes = {name: start_node(
+        name, '-p', f'rate_hz:={rate}', '-p', f'tick_offset:={phase[name]}',
+        '-p', f'timing_log:={directory / (name + ".npz")}',
+        *(('-p', f'trigger:={trigger}') if name == 'controller' else ()),
+        *(('-p', f'realtime_priority:={realtime}', '-p', 'lock_memory:=true') if realtime
+          else ()), executor=executor)
+        for name in NODES}
+    window, cpu = measure_processes(processes, ('plant_output', 'control'), duration)
+    logs = {name: load(directory / f'{name}.npz') for name in processes}
+    result = loop_metrics(logs, window, rate)
+    result['cpu_process_s_per_s'] = cpu
+    result['controller_offset_us'] = phase['controller'] * 1e6
+    return result
+
+
+def wait_for_samples(topics: tuple[str, ...], processes: dict[str, Any],
+                     timeout: float) -> None:
+    """
+    Wait until a listener of its own has received a sample on every topic (nodes started).
+
+    :param topics: the data topics
+    :param processes: the node processes, by name (one that exits ends the wait)
+    :param timeout: wall seconds at most
+    :raises RuntimeError: if a process exited, or a topic had no sample in time
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    from direct_str_ros.nodes.executors import close_all
+    from direct_str_ros.nodes.qos import data_qos
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    node = executor = None
+    seen: set[str] = set()
+    try:
+        node = Node('benchmark_start_watch', context=context)
+        for topic in topics:
+            node.create_subscription(Float64, topic, lambda _, topic=topic: seen.add(topic),
+                                     data_qos(False, publisher=False))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        while len(seen) < len(topics) and time.monotonic() < deadline:
+            for name, process in processes.items():
+                if process.poll() is not None:
+                    raise RuntimeError(f'{name} exited: {process.stdout.read()}')
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        close_all(context, executor, [node] if node is not None else [])
+    if len(seen) < len(topics):
+        missing = sorted(set(topics) - seen)
+        raise RuntimeError(f'no sample on {missing} within {timeout:g} s of the start')
