@@ -151,7 +151,7 @@ def run_wall_clock(directory: Path, duration: float, rate: float, domain: int,
     :return: ``{'rms', 'latency_p50_us', 'latency_p99_us', ...}`` from the timing logs
     """
     from direct_str_ros.nodes.tick_log import load
-    from direct_str_ros.tools.benchmark import loop_metrics, offsets
+    from direct_str_ros.tools.benchmark_wall import loop_metrics, offsets
 
     phase = offsets(rate)
     processes = []
