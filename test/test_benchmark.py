@@ -88,6 +88,12 @@ def test_core_section_writes_json_and_markdown(tmp_path, capsys):
     (['--repeat', '0'], "'0' must be >= 1"),
     (['--wall-duration', '-1'], "'-1' must be a finite number > 0"),
     (['--budget-rate', '50,100'], "'50,100' is not a number"),
+    (['--fleet-sizes', '2,1'], "'2,1': the fleet sizes must increase"),
+    (['--fleet-sizes', '1,1'], "'1,1': the fleet sizes must increase"),
+    (['--fleet-sizes', '0,4'], "'0,4': every fleet size must be in 1..64 loops"),
+    (['--fleet-sizes', '1,x'], "'1,x' is not a comma-separated list of whole numbers"),
+    (['--fleet-rate', '0'], "'0' must be a finite number > 0"),
+    (['--fleet-duration', 'nan'], "'nan' must be a finite number"),
 ])
 def test_bad_options_are_refused(args, message, capsys):
     with pytest.raises(SystemExit) as caught:

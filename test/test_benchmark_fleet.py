@@ -192,18 +192,3 @@ def test_the_fleet_section_reports_every_way_and_size(tmp_path, capsys):
     names = [row['figure'] for row in compare(result, result)]
     assert 'fleet, one process, events, 2 loops, 50 Hz: missed_ticks_pct' in names
     assert 'fleet, one per loop, events, 50 Hz: the largest N under 0.1% missed ticks' in names
-
-
-@pytest.mark.parametrize('args, message', [
-    (['--fleet-sizes', '2,1'], "'2,1': the fleet sizes must increase"),
-    (['--fleet-sizes', '1,1'], "'1,1': the fleet sizes must increase"),
-    (['--fleet-sizes', '0,4'], "'0,4': every fleet size must be in 1..64 loops"),
-    (['--fleet-sizes', '1,x'], "'1,x' is not a comma-separated list of whole numbers"),
-    (['--fleet-rate', '0'], "'0' must be a finite number > 0"),
-    (['--fleet-duration', 'nan'], "'nan' must be a finite number"),
-])
-def test_bad_fleet_options_are_refused(args, message, capsys):
-    with pytest.raises(SystemExit) as caught:
-        main(args)
-    assert caught.value.code == 2
-    assert message in capsys.readouterr().err
