@@ -225,18 +225,20 @@ def test_inputs_and_outputs_by_name_and_the_logged_output(ros, tmp_path):
 
 
 def test_on_wall_clock_a_sample_nobody_subscribes_to_is_not_published(ros):
-    from direct_str_ros.nodes.qos import WALL_PUBLISHER_QOS, WALL_SUBSCRIPTION_QOS
+    from direct_str_ros.nodes.qos import (
+        LOCKSTEP_QOS, WALL_PUBLISHER_QOS, WALL_SUBSCRIPTION_QOS)
     from direct_str_ros.nodes.sampled_node import Float64Output
     from helpers import spin_until
     from rclpy.node import Node
     from std_msgs.msg import Float64
     node = ros.node(Node('shell_outputs', context=ros.context))
     wall = Float64Output(node.create_publisher(Float64, 'wall', WALL_PUBLISHER_QOS),
-                         ros.context, always=False)
-    lockstep = Float64Output(node.create_publisher(Float64, 'kept', WALL_PUBLISHER_QOS),
+                         ros.context)
+    lockstep = Float64Output(node.create_publisher(Float64, 'kept', LOCKSTEP_QOS),
                              ros.context)
     assert wall.publish(1.0) is False  # nobody listens: nothing serialized, nothing sent
-    assert lockstep.publish(1.0) is True  # (lockstep: every sample, subscribed or not)
+    # transient local (lockstep, or a QoS override): every sample, for a late peer's history
+    assert lockstep.publish(1.0) is True
     received = []
     node.create_subscription(Float64, 'wall', lambda m: received.append(m.data),
                              WALL_SUBSCRIPTION_QOS)

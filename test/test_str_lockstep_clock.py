@@ -39,3 +39,16 @@ def test_an_unknown_results_law_is_refused_with_the_rule(tmp_path):
     assert code != 0
     assert 'results_law' in output and "'pid'" in output and 'mrac' in output, output
     assert not list(tmp_path.iterdir())
+
+
+def test_a_refused_clock_leaves_no_results_file_behind(ros, tmp_path):
+    import pytest
+    from direct_str_ros.core.validation import ParameterError
+    from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
+    from rclpy.parameter import Parameter
+    results = tmp_path / 'r.csv'
+    with pytest.raises(ParameterError, match='timing_log'):
+        LockstepClock(context=ros.context, parameter_overrides=[
+            Parameter('results_file', value=str(results)),
+            Parameter('timing_log', value=str(tmp_path / 'missing' / 't.npz'))])
+    assert not list(tmp_path.iterdir())  # neither the file nor its .partial

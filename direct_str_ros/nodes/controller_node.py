@@ -60,6 +60,7 @@ from direct_str_ros.core.law_interface import DISCARDED, LawController
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
 from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
+from direct_str_ros.nodes.estimate_message import estimate_message
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.gain_store import MAX_STORE_BYTES, StoreSettings
 from direct_str_ros.nodes.parameter_schema import config_from, load_schema
@@ -69,7 +70,7 @@ from direct_str_ros.nodes.sampled_node import SampledNode
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 #: Input topics, in the order :meth:`ControllerNode.update` receives them.
@@ -373,10 +374,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             return
         law, message = self._law, self._estimate_message
         if message is None:  # the layout is fixed at start (the law is read-only)
-            names = law.estimate_names
-            message = self._estimate_message = Float64MultiArray()
-            message.layout.dim = [MultiArrayDimension(label=','.join(names), size=len(names),
-                                                      stride=len(names))]
+            message = self._estimate_message = estimate_message(law.estimate_names)
         message.data = law.estimate_values()
         publish(self._parameters_output, message, self.context)
         self._prediction_message.data = law.prediction_error

@@ -17,9 +17,11 @@ publishers of ``/clock`` (one that publishes nothing is only logged). While it w
 every ``report_period`` wall seconds, which topics it waits for and who publishes them, and
 reports on ``/diagnostics`` (wall-clock timed); after ``stall_timeout`` wall seconds without a
 tick it gives up (the executable exits with 1). With ``results_file`` it writes the run as
-``run_scenario``'s results.csv, byte for byte; a run that failed keeps the rows computed so
-far as ``results_file`` + ``.partial`` (and says so), and a results file that cannot be
-written (a full disk) stops the run, is removed, and makes the executable exit with 3.
+``run_scenario``'s results.csv, byte for byte (with ``results_law: direct_str`` the
+self-tuner's columns, named by its estimate's layout); a run that failed keeps the rows
+computed so far as ``results_file`` + ``.partial`` (and says so), and a results file that
+cannot be written (a full disk) stops the run, is removed, and makes the executable exit
+with 3. With ``timing_log`` it keeps its per-tick timings for the benchmark.
 """
 
 from collections import deque
@@ -158,7 +160,10 @@ class LockstepClock(Node):
         self._results_path = path = get('results_file').value
         #: a self-tuner's samples that came before its first estimate (which names columns)
         self._early: Optional[list[tuple[str, int, Any]]] = None
-        if path:
+        timing_log = get('timing_log').value
+        if timing_log and not Path(timing_log).parent.is_dir():
+            raise ParameterError('timing_log', timing_log, 'its directory must exist')
+        if path:  # (the last check: nothing after it may leave the file open)
             from direct_str_ros.offline.results_file import (
                 law_row_topics, PARAMETERS_TOPIC, ResultsStream)
             try:
@@ -174,9 +179,6 @@ class LockstepClock(Node):
                 self._start_rows(self._results.columns)
             topics += [topic for topic in row if topic not in topics]
         self._counts = dict.fromkeys(topics, 0)
-        timing_log = get('timing_log').value
-        if timing_log and not Path(timing_log).parent.is_dir():
-            raise ParameterError('timing_log', timing_log, 'its directory must exist')
         if timing_log:
             self._tick_log = TickLog((), output='/clock')
 
@@ -290,7 +292,10 @@ class LockstepClock(Node):
         if results is None:
             return
         if self._early is not None:  # no estimate came, so no row: nothing to keep
+            from direct_str_ros.offline.results_file import PARAMETERS_TOPIC
             results.discard()
+            self.get_logger().warning(f'no estimate arrived on {PARAMETERS_TOPIC}: no row, '
+                                      f'{results.path} not written')
             return
         try:
             if self.finished:
@@ -350,15 +355,18 @@ class LockstepClock(Node):
     def _offer(self, topic: str, index: int, data: Any, message: Any) -> None:
         """Give a sample to the rows; a self-tuner's wait for its estimate's names."""
         if self._rows is None:
+            from direct_str_ros.offline.results_file import PARAMETERS_TOPIC, ResultsStream
             self._early.append((topic, index, data))
-            if not isinstance(message, Float64MultiArray):
+            if topic != PARAMETERS_TOPIC:
                 return
-            from direct_str_ros.offline.results_file import ResultsStream
             from direct_str_ros.offline.sampled_loop import BASE_COLUMNS
             try:
                 names = estimate_names(message)
             except ValueError as error:
-                self._fail(f'lockstep run stopped at t = {self.time:g} s: {topic}: {error}')
+                self._results.discard()
+                self._results = self._early = None
+                self._fail(f'lockstep run stopped at t = {self.time:g} s: {topic}: {error}; '
+                           'no results file written')
                 return
             self._results.discard()  # reopened with the columns the estimate names
             self._results = ResultsStream(self._results_path, rms_from=0.0,

@@ -56,6 +56,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
@@ -68,21 +69,22 @@ class Float64Output:
     A Float64 publisher that reuses one message for every sample.
 
     ``publish`` serializes the message at once, so reusing it is safe, and it saves building
-    a message object per topic per tick on the hot path. On wall-clock time (a volatile
-    publisher: nobody could receive the sample later) a sample that no subscription would
-    receive is not published at all; in lockstep every sample is (a peer that matches late
-    still gets it from the transient-local history, and the protocol counts each one).
+    a message object per topic per tick on the hot path. A volatile publisher (wall-clock
+    time: nobody could receive the sample later) does not publish a sample no subscription
+    would receive; any other publishes every sample (lockstep's transient-local one: a peer
+    that matches late still gets it from the history, and the protocol counts each one; or a
+    wall-clock one made transient local by a QoS override).
 
     :param publisher: the rclpy publisher
     :param context: the publisher's context
-    :param always: publish every sample, subscribed or not (lockstep)
     """
 
-    def __init__(self, publisher: Publisher, context: Context, always: bool = True) -> None:
+    def __init__(self, publisher: Publisher, context: Context) -> None:
         self.publisher = publisher
         self._context = context
         self._message = Float64()
-        self._always = always
+        # (what the publisher was given, QoS overrides included, decides)
+        self._always = publisher.qos_profile.durability != DurabilityPolicy.VOLATILE
 
     def publish(self, value: float) -> bool:
         """
@@ -253,8 +255,7 @@ class SampledNode(Node):
                 data_qos(self.lockstep, publisher=False), qos_overriding_options=OVERRIDES)
         self._outputs = [Float64Output(self.create_publisher(
             Float64, name, data_qos(self.lockstep, publisher=True),
-            qos_overriding_options=OVERRIDES), self.context, always=self.lockstep)
-            for name in self._output_names]
+            qos_overriding_options=OVERRIDES), self.context) for name in self._output_names]
         self._outputs_by_name = dict(zip(self._output_names, self._outputs))
         logged = self.logged_output or next(iter(self._output_names), '')
         if logged:

@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
+from direct_str_ros.core.control_law import CONTROL_LAWS
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.tracking_metrics import rms_after, rms_of_squares
 from direct_str_ros.offline.sampled_loop import BASE_COLUMNS, COLUMNS
@@ -45,12 +46,13 @@ def law_row_topics(law: str) -> list[str]:
     """
     Return the topics whose samples make a row of a run of a control law.
 
-    :param law: ``'mrac'`` (the gains on two topics) or ``'direct_str'`` (the estimate array)
+    :param law: a name of :data:`~direct_str_ros.core.control_law.CONTROL_LAWS`: a law that
+        publishes an estimate gives it on one array, the lesson's law its gains on two topics
     :return: the topics; :data:`PARAMETERS_TOPIC` carries an array
     """
-    if law == 'mrac':
-        return list(ROW_TOPICS)
-    return [*STR_ROW_TOPICS, PARAMETERS_TOPIC]
+    if CONTROL_LAWS[law].publishes_estimate:
+        return [*STR_ROW_TOPICS, PARAMETERS_TOPIC]
+    return list(ROW_TOPICS)
 
 
 def row_topics(columns: Sequence[str]) -> list[str]:

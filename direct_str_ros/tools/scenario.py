@@ -669,7 +669,8 @@ def _write_results(streams: dict[str, ResultsStream], runs: dict[str, ScenarioRu
         print(report(summary), flush=True)
         if not options.no_plot:
             where = '' if namespace == '/' else f', loop {namespace}'
-            name, what = TITLES[run.parameters['controller'].get('law', 'mrac')]
+            law = run.parameters['controller'].get('law', 'mrac')
+            name, what = TITLES.get(law, (f'Adaptive control ({law})', 'no plant model'))
             write_atomically(files['results.png'], functools.partial(
                 plot, columns=stream.plot_columns(),
                 title=f'{name} on ROS 2 nodes (lockstep, {rate:g} Hz{where}): {what}',

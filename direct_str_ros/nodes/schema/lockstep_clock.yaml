@@ -46,9 +46,9 @@ lockstep_clock:
       type: string
       default: ''
       description: >-
-        Write the run to this CSV, as run_scenario's results.csv (the controller's gains
-        are then sync topics too); a run that fails keeps its rows as FILE.partial; empty:
-        none.
+        Write the run to this CSV, as run_scenario's results.csv (the rows' topics are then
+        sync topics too: the controller's gains, or its parameters with results_law
+        direct_str); a run that fails keeps its rows as FILE.partial; empty: none.
       read_only: true
       constraints: its directory must exist
     timing_log:
