@@ -9,6 +9,7 @@ from direct_str_ros.tools.benchmark_fleet import (bench_fleet_one_process, bench
                                                   fleet_metrics, largest_fleet, starved_loop)
 import numpy as np
 import pytest
+from test_benchmark import log_of
 
 MS = 1_000_000
 NODE_NAMES = ('reference_generator', 'reference_model', 'plant', 'controller')
@@ -39,14 +40,6 @@ def latencies_us(plant, controller, window):
         if sent:
             result.append((int(done) - max(sent)) / 1e3)
     return result
-
-
-def log_of(started, published, output, used=None, inputs=()):
-    used = np.full((len(started), len(inputs)), np.nan) if used is None else np.array(used)
-    return {'started_ns': np.array(started, dtype=np.int64),
-            'published_ns': np.array(published, dtype=np.int64),
-            'output': np.array(output, dtype=float), 'used': used,
-            'inputs': np.array(inputs)}
 
 
 def synthetic_loop(skipped, controller_lag_ns, ticks=10):

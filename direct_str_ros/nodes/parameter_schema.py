@@ -309,13 +309,19 @@ def _check_fields(path: Path, section: Section, sections: list[Section]) -> None
                               f'{spec.default!r}: a shared field needs one default')
 
 
-def _section(path: Path, name: str, body: Any, constants: Mapping[str, Any]) -> Section:
+def _check_keys(path: Path, where: str, body: Any, allowed: frozenset, not_mapping: str,
+                what: str) -> None:
+    """Raise a SchemaError unless ``body`` is a mapping with only ``allowed`` keys."""
     if not isinstance(body, dict):
-        raise SchemaError(path, name, 'a section must be a mapping with parameters')
-    unknown = sorted(set(body) - SECTION_KEYS)
+        raise SchemaError(path, where, not_mapping)
+    unknown = sorted(set(body) - allowed)
     if unknown:
-        raise SchemaError(path, name, f'unknown keys {unknown}; a section has '
-                          f'{sorted(SECTION_KEYS)}')
+        raise SchemaError(path, where, f'unknown keys {unknown}; {what} has {sorted(allowed)}')
+
+
+def _section(path: Path, name: str, body: Any, constants: Mapping[str, Any]) -> Section:
+    _check_keys(path, name, body, SECTION_KEYS, 'a section must be a mapping with parameters',
+                'a section')
     config = _config_class(path, name, body['config']) if 'config' in body else None
     entries = body.get('parameters')
     if not isinstance(entries, dict) or not entries:
@@ -371,12 +377,8 @@ def _config_class(path: Path, where: str, dotted: Any) -> type:
 def _entry(path: Path, where: str, section: str, name: str, entry: Any,
            config: Optional[type], config_fields: dict[str, Field],
            constants: Mapping[str, Any]) -> ParameterSpec:
-    if not isinstance(entry, dict):
-        raise SchemaError(path, where, 'an entry must be a mapping (type, description, ...)')
-    unknown = sorted(set(entry) - ENTRY_KEYS)
-    if unknown:
-        raise SchemaError(path, where, f'unknown keys {unknown}; an entry has '
-                          f'{sorted(ENTRY_KEYS)}')
+    _check_keys(path, where, entry, ENTRY_KEYS,
+                'an entry must be a mapping (type, description, ...)', 'an entry')
     kind = entry.get('type')
     if kind not in TYPES:
         raise SchemaError(path, where, f'type {kind!r} must be one of {list(TYPES)}')
