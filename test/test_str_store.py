@@ -66,17 +66,20 @@ class Run:
         # a driver of its own: its transient-local publishers hold no sample of a run before
         self.driver = ros.node(Driver(ros.context, publish_to=INPUTS, listen_to=('control',)))
         self.estimates = []
-        self.driver.create_subscription(
+        listen = [self.driver.create_subscription(
             Float64MultiArray, 'controller/parameters',
             lambda message: self.estimates.append(list(message.data)),
             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE))
+                       durability=DurabilityPolicy.VOLATILE))]
+        listen += [s for s in self.driver.subscriptions if s.topic_name == '/control']
+        assert len(listen) == 2, [s.topic_name for s in self.driver.subscriptions]
         self.executor = ros.executor(self.driver)
         self.tick = 0
+        # matched from both ends: the driver's writers found the process's readers and its
+        # (volatile) readers found the process's writers, which a graph count cannot tell
         spin_until(self.executor, lambda: all(
             self.driver.pubs[t].get_subscription_count() > 0 for t in INPUTS) and
-            self.driver.count_publishers('control') > 0 and
-            self.driver.count_publishers('controller/parameters') > 0, timeout=60.0,
+            all(s.get_publisher_count() > 0 for s in listen), timeout=60.0,
             what='the controller process to match')
 
     def step(self, r, y):
@@ -135,7 +138,7 @@ def stored(store):
 
 
 @pytest.mark.slow
-def test_a_killed_self_tuner_resumes_its_estimate_and_covariance(ros, processes, tmp_path):
+def test_a_killed_self_tuner_resumes_its_estimate_and_covariance(processes, tmp_path):
     store = tmp_path / 'estimate.json'
     motor, u = Motor(), 0.0
     # the first run's driver in a session of its own, closed before the restart: its
@@ -164,6 +167,17 @@ def test_a_killed_self_tuner_resumes_its_estimate_and_covariance(ros, processes,
     assert np.all(np.linalg.eigvalsh(p) > 0.0) and np.trace(p) < 100.0  # it learned
     np.testing.assert_array_equal(load_gains(store, SETTINGS)[1], p)
 
+    # and the second in a session made after the kill: a participant that knew the killed
+    # process keeps its endpoints until their lease ends, and would count them as matches
+    session = RosSession()
+    try:
+        resumed_run(session, processes, store, motor, u, theta, p)
+    finally:
+        session.close()
+
+
+def resumed_run(ros, processes, store, motor, u, theta, p):
+    """Restart the controller on ``store``; check it resumes ``theta`` and ``P`` and learns on."""
     second = Run(ros, processes, store)
     lines = read_until(second.process.stdout, lambda line: 'resumed' in line, timeout=60.0)
     assert 'resumed the estimate r0 = ' in lines[-1] and str(store) in lines[-1]
