@@ -79,7 +79,7 @@ setup(
             'lockstep_clock = direct_str_ros.nodes.lockstep_clock_node:main',
             'run_scenario = direct_str_ros.tools.scenario:main',
             'record = direct_str_ros.tools.record:main',
-            'sweep = direct_str_ros.tools.sweep:main',
+            'sweep = direct_str_ros.tools.sweep:command',
             'benchmark = direct_str_ros.tools.benchmark:main',
         ],
     },

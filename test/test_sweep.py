@@ -11,10 +11,12 @@ import sys
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.plant import PlantConfig
-from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, simulate
+from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.offline.sampled_loop import (
+    COLUMNS, Scenario, scenario_from_parameters, simulate)
 from direct_str_ros.tools import scenario as run_scenario
 from direct_str_ros.tools.results import ResultsStream, summarize_columns
-from direct_str_ros.tools.sweep import main
+from direct_str_ros.tools.sweep import main, run_all
 import numpy as np
 import pytest
 
@@ -37,9 +39,14 @@ def test_each_grid_row_is_the_offline_run_of_its_parameters_with_any_number_of_j
             '--duration', '3', '--rate', '100', '--rms-from', '1', '--quiet']
     assert main(args + ['--jobs', '2', '--output-dir', str(tmp_path / 'two')]) == 0
     assert main(args + ['--jobs', '1', '--output-dir', str(tmp_path / 'one'), '--no-plot']) == 0
+    # the command in a process of its own forks its workers (main() here spawns them)
+    subprocess.run([str(Path(sys.executable).parent / 'sweep'), *args, '--jobs', '2',
+                    '--output-dir', str(tmp_path / 'forked'), '--no-plot'],
+                   check=True, capture_output=True, timeout=300)
     rows = read_rows(tmp_path / 'two')
-    assert (tmp_path / 'two' / 'sweep.csv').read_bytes() == \
-        (tmp_path / 'one' / 'sweep.csv').read_bytes()
+    for other in ('one', 'forked'):
+        assert (tmp_path / 'two' / 'sweep.csv').read_bytes() == \
+            (tmp_path / other / 'sweep.csv').read_bytes()
     assert [(row['controller.gamma_y'], row['measurement_delay']) for row in rows] == [
         ('1.0', '0'), ('1.0', '10'), ('1.0', '60'), ('2.0', '0'), ('2.0', '10'), ('2.0', '60')]
     for row in rows:
@@ -202,3 +209,25 @@ def test_ctrl_c_stops_every_worker_and_writes_nothing(tmp_path):
             os.killpg(process.pid, signal.SIGKILL)
     assert 'sweep: interrupted; no results written' in process.stdout.read()
     assert not list(tmp_path.iterdir())
+
+
+def test_runs_share_the_parts_no_axis_changes_and_each_is_still_checked():
+    built = {}
+    table = {'plant': {'schedule_a': [1.0, 2.0], 'schedule_times': [0.0, 10.0]},
+             'controller': {'gamma_y': 2.0}}
+    first, _ = scenario_from_parameters(table, 3.0, 100.0, built)
+    again, _ = scenario_from_parameters({**table, 'controller': {'gamma_y': 3.0}}, 3.0, 100.0,
+                                        built)
+    fresh, _ = scenario_from_parameters(table, 3.0, 100.0)
+    assert first == fresh and again.law.gamma_y == 3.0 and first.law.gamma_y == 2.0
+    assert again.plant is first.plant  # made once for both runs
+    assert again.law is not first.law
+    bad = {**table, 'controller': {'gamma_y': -1.0}}
+    for _ in range(2):  # a refused part is never kept: refused again
+        with pytest.raises(ParameterError, match='gamma_y'):
+            scenario_from_parameters(bad, 3.0, 100.0, built)
+
+
+def test_workers_start_only_by_a_known_method():
+    with pytest.raises(ValueError, match="start_method 'forkserver' is not one of"):
+        run_all([Scenario(duration=0.01)], 0.0, 2, start_method='forkserver')

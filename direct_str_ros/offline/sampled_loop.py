@@ -17,7 +17,7 @@ fast way to run a scenario without ROS.
 
 from dataclasses import dataclass, fields, replace
 import math
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, LawSettings, require_stable_leakage)
@@ -91,14 +91,44 @@ def offline_parameters(node: str) -> dict[str, Any]:
     return names
 
 
+#: each configuration's field names, and each node's offline parameters (read once)
+_FIELD_NAMES: dict[type, frozenset] = {}
+_KNOWN: dict[str, frozenset] = {}
+
+
+def _frozen(value: Any) -> Any:
+    """Return ``value`` with every list in it a tuple: a key for :func:`_built`."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(item) for item in value)
+    return value
+
+
+def _built(config: type, values: Mapping[str, Any], built: Optional[dict]) -> Any:
+    """Return ``config(**values)``, made once for the same values when ``built`` is given."""
+    if built is None:
+        return config(**values)
+    key = (config, _frozen(tuple(sorted(values.items()))))
+    try:
+        hash(key)
+    except TypeError:  # a value that cannot be a key (none that the parameters take)
+        return config(**values)
+    if key not in built:
+        built[key] = config(**values)
+    return built[key]
+
+
 def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: float,
-                             rate_hz: float) -> tuple[Scenario, dict[str, list[str]]]:
+                             rate_hz: float, built: Optional[dict] = None
+                             ) -> tuple[Scenario, dict[str, list[str]]]:
     """
     Return the scenario the nodes would run with these parameters, and what it leaves out.
 
     :param table: parameter values by node name (any subset; the rest keep their defaults)
     :param duration: the run's length, seconds
     :param rate_hz: the sample rate of every node
+    :param built: configurations made by earlier calls, by their values (a sweep passes one
+        dict to all its runs, so that a part no axis changes is made and checked once; the
+        configurations are frozen, so runs can share them); None: every part made anew
     :return: ``(scenario, unused)``: ``unused`` names, by node, the parameters that only the
         nodes have (``rate_hz`` aside: timing, diagnostics, QoS, stores)
     :raises ParameterError: naming the first value that breaks a rule
@@ -111,10 +141,11 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
         for part, config in configs.items():
             if part == 'tuner' and values.get('law', ControlLawConfig.law) != 'direct_str':
                 continue  # the self-tuner's parameters mean nothing to the lesson's law
-            names = {field.name for field in fields(config)}
-            parts[part] = config(**{name: value for name, value in values.items()
-                                    if name in names})
-        known = set(offline_parameters(node))
+            names = _FIELD_NAMES.get(config) or \
+                _FIELD_NAMES.setdefault(config, frozenset(f.name for f in fields(config)))
+            parts[part] = _built(config, {name: value for name, value in values.items()
+                                          if name in names}, built)
+        known = _KNOWN.get(node) or _KNOWN.setdefault(node, frozenset(offline_parameters(node)))
         if node == 'controller' and 'safe_control' in values:
             parts['safe_control'] = values['safe_control']
         extra = sorted(set(values) - known - {'rate_hz'})

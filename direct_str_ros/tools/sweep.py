@@ -312,8 +312,17 @@ def _run_range(bounds: tuple[int, int], work: Optional[tuple] = None) -> list[tu
     return [run_summary(scenarios[index], rms_from) for index in range(*bounds)]
 
 
+#: How workers start: ``spawn`` (a fresh interpreter each) wherever the caller may have run
+#: DDS, since a fork of a process with DDS's threads can deadlock (it did); ``fork`` only
+#: for the ``sweep`` command's own process (:func:`command`), which starts no participant.
+#: A forked worker inherits the loaded loop and the runs: no import, no cache load, no
+#: pickled runs (2.4 s of the 14 s of 10,000 runs on two cores, docs/performance.md).
+START_METHODS = ('spawn', 'fork')
+
+
 def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
-            progress: Optional[Callable[[int, int, float], None]] = None) -> list[tuple]:
+            progress: Optional[Callable[[int, int, float], None]] = None,
+            start_method: str = 'spawn') -> list[tuple]:
     """
     Run every scenario, ``jobs`` at a time, and return their summaries in order.
 
@@ -322,8 +331,15 @@ def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
     :param jobs: worker processes (1: in this process)
     :param progress: called with ``(runs done, runs, wall seconds since the loop was
         ready)`` as chunks complete
+    :param start_method: one of :data:`START_METHODS` (``fork`` falls back to ``spawn``
+        where the platform cannot fork)
     :return: one :data:`RESULT_COLUMNS` tuple per scenario
+    :raises ValueError: for another start method
     """
+    if start_method not in START_METHODS:
+        raise ValueError(f'start_method {start_method!r} is not one of {START_METHODS}')
+    if start_method not in multiprocessing.get_all_start_methods():
+        start_method = 'spawn'
     if compiled_loop.available():  # compiled (or loaded from the cache) once, for all workers
         simulate(Scenario(duration=0.01), compiled_loop.compiled_tick_loop())
     size = max(1, min(200, len(scenarios) // (8 * jobs) or 1))
@@ -337,10 +353,9 @@ def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
             if progress:
                 progress(len(results), len(scenarios), time.monotonic() - start)
         return results
-    # Spawned, not forked: a fork of a process with threads (DDS, after rclpy) can deadlock.
-    # The runs go to each worker once, at its start, and the tasks are index ranges, so a
-    # pool stopped by Ctrl-C has no large task stuck in its pipe.
-    with multiprocessing.get_context('spawn').Pool(
+    # The runs go to each worker once, at its start (inherited by a forked one), and the
+    # tasks are index ranges, so a pool stopped by Ctrl-C has no large task stuck in its pipe.
+    with multiprocessing.get_context(start_method).Pool(
             jobs, initializer=_worker_start, initargs=(list(scenarios), rms_from)) as pool:
         start = time.monotonic()
         for part in pool.imap(_run_range, chunks):
@@ -426,10 +441,11 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
         points = list(grid(axes))
     scenarios = []
     unused: dict[str, list[str]] = {}
+    built: dict = {}  # a part that no axis changes is made (and checked) once
     for values in points:
         run_table, run_rate = apply_values(table, rate, axes, values)
         try:
-            scenario, unused = scenario_from_parameters(run_table, duration, run_rate)
+            scenario, unused = scenario_from_parameters(run_table, duration, run_rate, built)
             tick_count(duration, run_rate)  # the rate's and the duration's rules
         except ParameterError as error:
             where = ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, values))
@@ -585,11 +601,22 @@ def _edges(values: Sequence[float]) -> np.ndarray:
                            [2 * centres[-1] - middles[-1]]])
 
 
-def main(args: Optional[list[str]] = None) -> int:
+def command() -> int:
+    """
+    Run the ``sweep`` command: :func:`main` in a process of its own, its workers forked.
+
+    :return: the exit code of :func:`main`
+    """
+    return main(start_method='fork')
+
+
+def main(args: Optional[list[str]] = None, start_method: str = 'spawn') -> int:
     """
     Run a sweep from the command line.
 
     :param args: command-line arguments (``sys.argv[1:]`` when None)
+    :param start_method: how workers start (:data:`START_METHODS`; ``fork`` only in a process
+        that has run no DDS participant)
     :return: the exit code: 0, 2 for a sweep that cannot run (nothing run, nothing written),
         3 if the runs completed but an output could not be written (one line each; the others
         are written, the CSV first), 130 if interrupted
@@ -617,7 +644,7 @@ def main(args: Optional[list[str]] = None) -> int:
     bar = None if options.quiet else ProgressLine(sys.stderr)
     try:
         results = run_all(scenarios, options.rms_from, min(options.jobs, len(scenarios)),
-                          bar.update if bar else None)
+                          bar.update if bar else None, start_method)
     except KeyboardInterrupt:
         print('\nsweep: interrupted; no results written', file=sys.stderr)
         return 130
@@ -714,4 +741,4 @@ class ProgressLine:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(command())
