@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 import sys
 
-from direct_str_ros.tools.benchmark import main
+from direct_str_ros.tools.benchmark import bench_sweep, main, markdown
 from direct_str_ros.tools.benchmark_runs import median_of
 from direct_str_ros.tools.benchmark_wall import loop_metrics
 import numpy as np
@@ -150,11 +150,31 @@ def test_every_section_runs_on_the_real_nodes(tmp_path):
     assert results['sweep']['run_values']['command_wall_s'] == [
         results['sweep']['command_wall_s']]
     assert results['sweep']['runs'] == 9 and results['sweep']['runs_wall_s'] > 0
+    assert 'ratio' not in results['sweep']  # no reference program given
     soak = results['soak']
     assert len(soak['times_s']) >= 2
     assert all(len(series) == len(soak['times_s']) for series in soak['rss_mib'].values())
     assert all(soak['achieved_rate_hz'][name] for name in soak['rss_mib'])
     assert '## Soak' in (tmp_path / 'b.md').read_text()
+
+
+@pytest.mark.slow
+def test_the_sweep_is_timed_side_by_side_with_the_reference_program(tmp_path):
+    # a stand-in for the lesson's program: it must run in its own directory, once per sweep
+    program = tmp_path / 'program.py'
+    program.write_text("from pathlib import Path\nPath('ran').write_text('yes')\n")
+    result = bench_sweep(2, tmp_path / 'sweep', 2, [sys.executable, str(program)])
+    values = result['run_values']
+    assert len(values['lesson_program_s']) == 2 and len(values['runs_wall_s']) == 2
+    assert sorted((tmp_path / 'sweep').glob('lesson_*/0/ran')) == [
+        tmp_path / 'sweep' / f'lesson_{index}' / '0' / 'ran' for index in range(2)]
+    assert result['lesson_program_s'] == float(np.median(values['lesson_program_s']))
+    assert result['ratio'] == result['runs_wall_s'] / result['lesson_program_s']
+    assert values['ratio'] == [runs / program for runs, program in zip(
+        values['runs_wall_s'], values['lesson_program_s'])]
+    machine = dict.fromkeys(('date', 'cpu', 'cores', 'system', 'python', 'rclpy', 'rmw'), '-')
+    report = markdown({'machine': machine, 'repeat': 2, 'sweep': result})
+    assert f"| {result['lesson_program_s']:.2f} | {result['ratio']:.1f} |" in report
 
 
 def test_median_of_runs_is_taken_per_measurement():

@@ -261,15 +261,18 @@ def bench_lockstep_processes(executor: str, duration: float, rate: float) -> flo
 
 # -- sweep and soak -------------------------------------------------------------------------------
 
-def bench_sweep(runs_per_axis: int, directory: Path, repeats: int = 1) -> dict[str, Any]:
+def bench_sweep(runs_per_axis: int, directory: Path, repeats: int = 1,
+                reference_command: Optional[list[str]] = None) -> dict[str, Any]:
     """
     Time the ``sweep`` command as a user starts it: the lesson's study over a gamma grid.
 
     :param runs_per_axis: values of gamma_y and of gamma_r (runs: its square)
     :param directory: where the sweep writes
     :param repeats: how many times the command runs (medians; every run in ``run_values``)
-    :return: runs, workers, the command's wall time, the time of the runs alone, and one
-        compiled run on one core
+    :param reference_command: the lesson's program, timed as often between the sweeps (the
+        issue's target: the runs in at most 10 times one run of it)
+    :return: runs, workers, the command's wall time, the time of the runs alone, one
+        compiled run on one core, and with a reference the program's time and the ratio
     """
     from direct_str_ros.offline import compiled_loop
     from direct_str_ros.offline.sampled_loop import Scenario
@@ -281,21 +284,49 @@ def bench_sweep(runs_per_axis: int, directory: Path, repeats: int = 1) -> dict[s
     subprocess.run(command[:3] + ['--vary', 'controller.gamma_r=1', '--output-dir',
                                   str(directory), '--quiet', '--no-plot'],
                    check=True, capture_output=True, timeout=600)  # compiled into the cache
-    walls, runs_walls = [], []
-    for _ in range(repeats):
+    walls, runs_walls, lesson = [], [], []
+    for index in range(repeats):
         start = time.monotonic()
         subprocess.run(command, check=True, capture_output=True, timeout=1800)
         walls.append(time.monotonic() - start)
         summary = json.loads((directory / 'sweep.json').read_text())
         runs_walls.append(summary['wall_seconds'])
+        if reference_command is not None:  # side by side: the same minutes of the machine
+            lesson += command_times(reference_command, 1, directory / f'lesson_{index}')
     ones = [seconds * 1e3 for seconds in run_times(lambda: run_summary(Scenario(), 25.0), 20)] \
         if compiled_loop.available() else [math.nan]
-    return {'runs': summary['runs'], 'jobs': summary['jobs'],
-            'command_wall_s': statistics.median(walls),
-            'runs_wall_s': statistics.median(runs_walls),
-            'one_run_one_core_ms': statistics.median(ones),
-            'run_values': {'command_wall_s': walls, 'runs_wall_s': runs_walls,
-                           'one_run_one_core_ms': ones}}
+    result = {'runs': summary['runs'], 'jobs': summary['jobs'],
+              'command_wall_s': statistics.median(walls),
+              'runs_wall_s': statistics.median(runs_walls),
+              'one_run_one_core_ms': statistics.median(ones),
+              'run_values': {'command_wall_s': walls, 'runs_wall_s': runs_walls,
+                             'one_run_one_core_ms': ones}}
+    if lesson:
+        result['lesson_program_s'] = statistics.median(lesson)
+        result['ratio'] = result['runs_wall_s'] / result['lesson_program_s']
+        result['run_values'].update(lesson_program_s=lesson, ratio=[
+            runs / program for runs, program in zip(runs_walls, lesson)])
+    return result
+
+
+def command_times(line: list[str], repeats: int, directory: Path) -> list[float]:
+    """
+    Return the wall times of ``repeats`` runs of a command, each in a fresh directory.
+
+    :param line: the command
+    :param repeats: how many runs
+    :param directory: the runs' directories go in it (``0``, ``1``, ...; created)
+    :return: seconds of each run
+    """
+    times = []
+    for index in range(repeats):
+        where = directory / str(index)
+        where.mkdir(parents=True)
+        start = time.monotonic()
+        subprocess.run(line, cwd=where, check=True, capture_output=True, timeout=600,
+                       env=dict(os.environ, MPLBACKEND='Agg'))
+        times.append(time.monotonic() - start)
+    return times
 
 
 def bench_commands(command: list[str], repeats: int, directory: Path) -> dict[str, Any]:
@@ -310,19 +341,9 @@ def bench_commands(command: list[str], repeats: int, directory: Path) -> dict[st
     :param directory: where they run
     :return: both best times and their ratio
     """
-    def best(line: list[str], name: str) -> list[float]:
-        times = []
-        for index in range(repeats):
-            where = directory / f'{name}_{index}'
-            where.mkdir()
-            start = time.monotonic()
-            subprocess.run(line, cwd=where, check=True, capture_output=True, timeout=600,
-                           env=dict(os.environ, MPLBACKEND='Agg'))
-            times.append(time.monotonic() - start)
-        return times
-    scenario = best([str(Path(sys.executable).parent / 'run_scenario'), '--quiet'],
-                    'run_scenario')
-    lesson = best(command, 'lesson')
+    scenario = command_times([str(Path(sys.executable).parent / 'run_scenario'), '--quiet'],
+                             repeats, directory / 'run_scenario')
+    lesson = command_times(command, repeats, directory / 'lesson')
     return {'run_scenario_s': min(scenario), 'lesson_program_s': min(lesson),
             'ratio': min(scenario) / min(lesson),
             'run_values': {'run_scenario_s': scenario, 'lesson_program_s': lesson,
@@ -603,11 +624,17 @@ def markdown(results: dict[str, Any]) -> str:
                   f"{commands['ratio']:.1f} |", '']
     sweep = results.get('sweep')
     if sweep:
+        lesson = sweep.get('lesson_program_s')
         lines += ['## Sweep (`sweep`, the study over a grid of adaptation gains)', '',
-                  '| runs | workers | command wall s | runs alone s | one run on one core ms |',
-                  '| --- | --- | --- | --- | --- |',
+                  "The lesson's program as a command is timed after each sweep; the ratio is "
+                  "the runs' median over its median (target: at most 10).", '',
+                  '| runs | workers | command wall s | runs alone s | one run on one core ms | '
+                  "lesson's program s | ratio |",
+                  '| --- | --- | --- | --- | --- | --- | --- |',
                   f"| {sweep['runs']} | {sweep['jobs']} | {sweep['command_wall_s']:.1f} | "
-                  f"{sweep['runs_wall_s']:.1f} | {sweep['one_run_one_core_ms']:.2f} |", '']
+                  f"{sweep['runs_wall_s']:.1f} | {sweep['one_run_one_core_ms']:.2f} | "
+                  + ('- | - |' if lesson is None else
+                     f"{lesson:.2f} | {sweep['ratio']:.1f} |"), '']
     soak = results.get('soak')
     if soak:
         lines += [f"## Soak: the four nodes as processes at {soak['rate_hz']:g} Hz for "
@@ -923,7 +950,7 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
         log(f'sweep: {options.sweep_grid ** 2} runs of the study')
         with tempfile.TemporaryDirectory(prefix='direct_str_ros_sweep_') as directory:
             results['sweep'] = bench_sweep(options.sweep_grid, Path(directory),
-                                           options.repeat)
+                                           options.repeat, reference_command)
     if 'soak' in sections:
         log(f'soak: the four nodes at 500 Hz for {options.soak_duration:g} s')
         results['soak'] = bench_soak(options.soak_duration, 500.0)

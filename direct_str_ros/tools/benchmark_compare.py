@@ -84,7 +84,10 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         add(f"fleet, {best['mode']}, {best['executor']}, {fleet['rate_hz']:g} Hz: the "
             f"largest N under {fleet['limit_pct']:g}% missed ticks", best['runs'], 'higher')
     sweep = results.get('sweep') or {}
-    for key in ('command_wall_s', 'runs_wall_s', 'one_run_one_core_ms'):
+    for key in ('command_wall_s', 'runs_wall_s', 'one_run_one_core_ms', 'lesson_program_s',
+                'ratio'):
+        if key not in sweep:
+            continue
         if sweep.get('run_values'):
             section_figure(sweep, key, f'sweep: {key}')
         elif sweep.get(key) is not None:  # measured once
