@@ -344,7 +344,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     """
     step_ns = period_ns(scenario.rate_hz)
     columns = scenario_columns(scenario)
-    out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(columns)))
+    out = np.empty((tick_count(scenario.duration, scenario.rate_hz), len(columns)), order='F')
     plant, model, law = scenario.plant, scenario.model, scenario.law
     times, a, b = plant_schedule(plant)
     if loop is not run_ticks:  # compiled: numba takes arrays, not tuples of any length
