@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import time
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
@@ -50,21 +51,29 @@ class Outsider:
         self.clock = self.node.create_publisher(Clock, '/clock', 10)
         self.executor = ros.executor(self.node)
 
-    def intrude(self, subscribers: int) -> None:
+    def intrude(self, subscribers: int, run: subprocess.Popen) -> None:
         """
         Wait until the run is under way and ``subscribers`` listen on /clock, then publish.
 
+        The times go out again every 0.1 s until ``run`` has exited (60 s at most): this
+        writer has matched the run's readers, but a reader may not have matched this writer
+        yet (discovery is asynchronous), and a volatile sample sent before that is lost.
+
         :param subscribers: the /clock subscriptions of the run (its nodes and its clock)
+        :param run: the process that must stop
         """
         spin_until(self.executor, lambda: len(self.references) >= 30, timeout=90.0,
                    what='the run to be under way')
         spin_until(self.executor, lambda: self.clock.get_subscription_count() >= subscribers,
                    timeout=30.0, what=f'{subscribers} subscriptions on /clock (the nodes and '
                    'the lockstep clock)')
-        for seconds in INTRUDER_TIMES:
-            message = Clock()
-            message.clock.sec, message.clock.nanosec = divmod(int(seconds * 1e9), 10**9)
-            self.clock.publish(message)
+        deadline = time.monotonic() + 60.0
+        while run.poll() is None and time.monotonic() < deadline:
+            for seconds in INTRUDER_TIMES:
+                message = Clock()
+                message.clock.sec, message.clock.nanosec = divmod(int(seconds * 1e9), 10**9)
+                self.clock.publish(message)
+            self.executor.spin_once(timeout_sec=0.1)
 
 
 def wait_for(process: subprocess.Popen, timeout: float) -> tuple[int, str]:
@@ -97,7 +106,7 @@ def test_an_outsiders_clock_stops_a_lockstep_run_of_processes_at_once_and_keeps_
     clock = start_node('lockstep_clock', '-p', 'rate_hz:=100.0', '-p', 'duration:=1000.0',
                        '-p', f'results_file:={results}', '-p', 'stall_timeout:=20.0')
     processes.append(clock)
-    Outsider(ros).intrude(subscribers=5)
+    Outsider(ros).intrude(subscribers=5, run=clock)
     code, output = wait_for(clock, timeout=60.0)
     assert code == 1, output
     assert 'lockstep run stopped' in output and '/clock' in output, output
@@ -119,7 +128,7 @@ def test_an_outsiders_clock_in_its_domain_stops_run_scenario_at_once_and_keeps_i
          '20', '--domain-id', os.environ['ROS_DOMAIN_ID']],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     processes.append(run)
-    Outsider(ros).intrude(subscribers=5)
+    Outsider(ros).intrude(subscribers=5, run=run)
     code, output = wait_for(run, timeout=60.0)
     assert code == 1, output
     error = [line for line in output.splitlines() if line.startswith('run_scenario: error:')]
