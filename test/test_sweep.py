@@ -222,6 +222,10 @@ def test_runs_share_the_parts_no_axis_changes_and_each_is_still_checked():
     assert first == fresh and again.law.gamma_y == 3.0 and first.law.gamma_y == 2.0
     assert again.plant is first.plant  # made once for both runs
     assert again.law is not first.law
+    # 2 == 2.0 with the same hash, but a configuration may tell them apart: not shared
+    whole, _ = scenario_from_parameters({**table, 'controller': {'gamma_y': 2}}, 3.0, 100.0,
+                                        built)
+    assert whole.plant is first.plant and whole.law is not first.law
     bad = {**table, 'controller': {'gamma_y': -1.0}}
     for _ in range(2):  # a refused part is never kept: refused again
         with pytest.raises(ParameterError, match='gamma_y'):

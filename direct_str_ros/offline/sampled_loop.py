@@ -97,17 +97,22 @@ _KNOWN: dict[str, frozenset] = {}
 
 
 def _frozen(value: Any) -> Any:
-    """Return ``value`` with every list in it a tuple: a key for :func:`_built`."""
+    """
+    Return a key for ``value`` in :func:`_built`: lists as tuples, each value with its type.
+
+    The type is part of the key because ``1 == 1.0 == True`` (with the same hash), while a
+    configuration may take one and refuse another.
+    """
     if isinstance(value, (list, tuple)):
-        return tuple(_frozen(item) for item in value)
-    return value
+        return type(value), tuple(_frozen(item) for item in value)
+    return type(value), value
 
 
 def _built(config: type, values: Mapping[str, Any], built: Optional[dict]) -> Any:
     """Return ``config(**values)``, made once for the same values when ``built`` is given."""
     if built is None:
         return config(**values)
-    key = (config, _frozen(tuple(sorted(values.items()))))
+    key = (config, tuple((name, _frozen(value)) for name, value in sorted(values.items())))
     try:
         hash(key)
     except TypeError:  # a value that cannot be a key (none that the parameters take)
