@@ -178,6 +178,54 @@ def close_all(context: Context, executor: Optional[Executor] = None,
     context.try_shutdown()
 
 
+def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], Node],
+                until: Optional[Callable[[Any], bool]] = None,
+                outcome: Optional[Callable[[Any], int]] = None,
+                errors: tuple[type, ...] = ()) -> int:
+    """
+    Build nodes on ``context``, spin them until done, stop on Ctrl-C or shutdown, clean up.
+
+    The one way an executable spins its nodes (:func:`run_node` one node, the benchmark's
+    fleet a loop of four). ``rclpy.init`` has run with ``SignalHandlerOptions.NO`` after
+    :func:`quiet_interrupts` (see :func:`handle_interrupts`).
+
+    :param context: the initialized context
+    :param executor_name: one of :data:`EXECUTORS`
+    :param build: makes the nodes, putting each in the dict it is given as soon as it exists
+        (a failure halfway closes those made), and returns the node whose
+        ``progress_future`` paces the spin (:func:`spin`)
+    :param until: stop spinning once this returns True for that node (None: until shutdown)
+    :param outcome: the exit code for that node once it stopped (None: 0)
+    :param errors: exceptions that always propagate (after the clean-up), even during a
+        Ctrl-C; any other exception propagates only if the context is still up (Ctrl-C while
+        the nodes were being built makes whatever they were creating fail: an interruption,
+        not an error)
+    :return: 0, or ``outcome``; 0 if interrupted
+    """
+    nodes: dict[str, Node] = {}
+    executor = None
+    code = 0
+    try:
+        node = build(nodes)
+        executor = create_executor(executor_name, context)
+        for each in nodes.values():
+            executor.add_node(each)
+        handle_interrupts(executor, context)
+        spin(executor, context, node.progress_future,
+             None if until is None else lambda: until(node))
+        code = 0 if outcome is None else outcome(node)
+    except errors:
+        raise
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: B902 (only to tell Ctrl-C during the start from a failure)
+        if context.ok():
+            raise
+    finally:
+        close_all(context, executor, list(nodes.values()))
+    return code
+
+
 def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
              until: Optional[Callable[[Any], bool]] = None,
              outcome: Optional[Callable[[Any], int]] = None) -> int:
@@ -203,27 +251,14 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
     quiet_interrupts()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
-    node = executor = None
-    code = 0
-    try:
-        node = node_class(context=context)
+
+    def build(nodes: dict) -> Node:
+        node = nodes['node'] = node_class(context=context)
         warn_overridden(node, command_line_parameters(argv[1:], node.get_name()))
-        executor = create_executor(options.executor, context)
-        executor.add_node(node)
-        handle_interrupts(executor, context)
-        spin(executor, context, node.progress_future,
-             None if until is None else lambda: until(node))
-        code = 0 if outcome is None else outcome(node)
-    except (ParameterError, ParameterException) as error:
+        return node
+    refused = (ParameterError, ParameterException)
+    try:
+        return serve_nodes(context, options.executor, build, until, outcome, refused)
+    except refused as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:  # noqa: B902 (only to tell Ctrl-C during the start from a failure)
-        if context.ok():
-            raise
-        # Ctrl-C while the node was being built: rclpy shut the context down under it, and
-        # whatever it was creating failed. That is an interruption, not an error.
-    finally:
-        close_all(context, executor, [node] if node is not None else [])
-    return code

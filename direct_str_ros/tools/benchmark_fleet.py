@@ -178,32 +178,17 @@ def serve_loop(namespace: str, rate: str, executor: str, directory: str,
     :return: the exit code, 0
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
-    from direct_str_ros.nodes.executors import (close_all, create_executor,
-                                                handle_interrupts, quiet_interrupts, spin)
-
+    from direct_str_ros.nodes.executors import quiet_interrupts, serve_nodes
     quiet_interrupts()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
-    nodes: dict[str, Any] = {}
-    executor_ = None
-    try:
+
+    def build(nodes: dict) -> Any:
         create_loop(context, namespace, float(rate), Path(directory), trigger, int(realtime),
                     nodes)
-        executor_ = create_executor(executor, context)
-        for node in nodes.values():
-            executor_.add_node(node)
-        handle_interrupts(executor_, context)
-        spin(executor_, context, nodes['controller'].progress_future)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:  # noqa: B902 (only to tell Ctrl-C during the start from a failure)
-        if context.ok():
-            raise
-    finally:
-        close_all(context, executor_, list(nodes.values()))
-    return 0
+        return nodes['controller']
+    return serve_nodes(context, executor, build)
 
 
 def start_loop(namespace: str, rate: float, executor: str, directory: Path,
