@@ -235,3 +235,18 @@ def test_runs_share_the_parts_no_axis_changes_and_each_is_still_checked():
 def test_workers_start_only_by_a_known_method():
     with pytest.raises(ValueError, match="start_method 'forkserver' is not one of"):
         run_all([Scenario(duration=0.01)], 0.0, 2, start_method='forkserver')
+
+
+def test_only_the_command_forks_its_workers(tmp_path, monkeypatch):
+    import direct_str_ros.tools.sweep as sweep
+    asked = []
+
+    def recorded(scenarios, rms_from, jobs, progress=None, start_method='spawn'):
+        asked.append(start_method)
+        return [(0.1, 1.0, 1.0, True, None, 0)] * len(scenarios)
+    monkeypatch.setattr(sweep, 'run_all', recorded)
+    args = ['sweep', '--vary', 'gamma_r=1,2', '--duration', '1', '--quiet', '--no-plot']
+    monkeypatch.setattr(sys, 'argv', args + ['--output-dir', str(tmp_path / 'command')])
+    assert sweep.command() == 0
+    assert sweep.main(args[1:] + ['--output-dir', str(tmp_path / 'main')]) == 0
+    assert asked == ['fork', 'spawn']  # the command's own process, then a library call
