@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 #: Wall seconds any single wait may take before a test fails (a hang is a failure).
 WAIT = 20.0
@@ -140,6 +140,83 @@ class Driver(Node):
         :param value: the sample
         """
         self.pubs[topic].publish(Float64(data=value))
+
+
+class LockstepController:
+    """
+    A controller process in lockstep (``trigger: input``), fed and clocked by the test.
+
+    The test publishes each tick's ``reference``, ``plant_output`` and ``model_output``, then
+    the tick's simulated time until every output it listens to has one more sample.
+
+    :param ros: the :class:`RosSession` whose context the driver lives in (a session made
+        after any earlier controller process was killed: a participant that knew it keeps its
+        endpoints until their lease ends, and would count them as matches)
+    :param processes: the ``processes`` fixture's list, which stops the process afterwards
+    :param period_ns: the controller's sample period, nanoseconds
+    :param arguments: the controller's command-line arguments (``-p``, ``--params-file``)
+    :param listen_to: the ``Float64`` outputs to record (``control`` and more)
+    :param arrays: the ``Float64MultiArray`` outputs to record, in :attr:`arrays`
+    """
+
+    INPUTS = ('reference', 'plant_output', 'model_output')
+
+    def __init__(self, ros, processes, period_ns: int, arguments=(), listen_to=('control',),
+                 arrays=()) -> None:
+        from direct_str_ros.tools.processes import start_node
+        self.process = start_node('controller', *arguments, '-p', 'use_sim_time:=true',
+                                  '-p', 'lockstep:=true')
+        processes.append(self.process)
+        self.period_ns = period_ns
+        # a driver of its own: its transient-local publishers hold no sample of a run before
+        self.driver = ros.node(Driver(ros.context, publish_to=self.INPUTS,
+                                      listen_to=listen_to))
+        self.received = self.driver.received
+        self.arrays: dict[str, list[list[float]]] = {topic: [] for topic in arrays}
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        for topic in arrays:
+            self.driver.create_subscription(
+                Float64MultiArray, topic,
+                lambda message, t=topic: self.arrays[t].append(list(message.data)), qos)
+        self.executor = ros.executor(self.driver)
+        self.tick = 0
+        # matched from both ends: the driver's writers found the process's readers and its
+        # (volatile) readers found the process's writers, which a graph count cannot tell
+        spin_until(self.executor, lambda: all(
+            self.driver.pubs[t].get_subscription_count() > 0 for t in self.INPUTS) and all(
+            s.get_publisher_count() > 0 for s in self.driver.subscriptions
+            if s.topic_name != '/clock'), timeout=60.0, what='the controller process to match')
+
+    def _counts(self) -> list[int]:
+        return [len(v) for v in self.received.values()] + [len(v) for v in self.arrays.values()]
+
+    def step(self, r: float, y: float, y_m: float = 0.0) -> float:
+        """
+        Publish this tick's samples and time; return the control the controller computed.
+
+        :param r: the reference
+        :param y: the plant output
+        :param y_m: the reference-model output
+        :return: the control published at this tick
+        """
+        before = self._counts()
+        for topic, value in zip(self.INPUTS, (r, y, y_m)):
+            self.driver.publish(topic, value)
+        self.tick += 1
+        deadline = time.monotonic() + WAIT
+
+        def done() -> bool:
+            return all(now > then for now, then in zip(self._counts(), before))
+        while not done():
+            assert time.monotonic() < deadline, f'no outputs at tick {self.tick}'
+            self.driver.publish_time(self.tick * self.period_ns)
+            for _ in range(10):
+                self.executor.spin_once(timeout_sec=0.01)
+                if done():
+                    break
+        assert self._counts() == [n + 1 for n in before], 'more than one sample per output'
+        return self.received['control'][-1]
 
 
 def advance_clock(executor, driver: Driver, node, nanoseconds: int) -> None:

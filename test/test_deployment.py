@@ -11,12 +11,15 @@ import signal
 
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
-from direct_str_ros.tools.processes import read_until, start_node, stop
-from helpers import advance_all, advance_clock, Driver, four_nodes, sim_params, spin_until
+from direct_str_ros.tools.processes import read_until, stop
+from helpers import (
+    advance_all, advance_clock, Driver, four_nodes, LockstepController, RosSession, sim_params,
+    spin_until)
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
+import scipy.signal
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
 
@@ -185,38 +188,101 @@ def test_gain_store_round_trip_and_refusals(tmp_path):
         load_gains(path, settings)
 
 
+class SampledFirstOrder:
+    """``dx/dt = a x + b w`` sampled with a zero-order hold at 10 ms (scipy's c2d)."""
+
+    def __init__(self, a, b):
+        self.a, self.b, _, _, _ = scipy.signal.cont2discrete(
+            tuple(np.array([[v]]) for v in (a, b, 1.0, 0.0)), 0.01, 'zoh')
+        self.x = 0.0
+
+    def step(self, w):
+        """Hold ``w`` over one period; return the state at its end."""
+        self.x = float(self.a[0, 0] * self.x + self.b[0, 0] * w)
+        return self.x
+
+
+def lesson_gains(gains, y, r, y_m, h=0.01, gamma=1.5):
+    """Return the lesson's gains after one Euler step: ``k - Gamma h phi e``, ``sgn(b) = 1``."""
+    e = y - y_m
+    return gains[0] - gamma * h * y * e, gains[1] - gamma * h * r * e
+
+
+def lockstep_controller(ros, processes, store):
+    """
+    Start the lesson's controller on ``store``, in lockstep at 100 Hz.
+
+    ``trigger: input``: tick ``k`` acts on the samples of tick ``k`` (the ones the test
+    published before the tick's time), not on those of tick ``k - 1``.
+    """
+    return LockstepController(ros, processes, 10_000_000, (
+        '-p', 'trigger:=input', '-p', f'gain_store:={store}', '-p', 'gain_store_period:=0.05'),
+        listen_to=('control', 'controller/gain_y', 'controller/gain_r'))
+
+
+def closed_loop(run, plant, model, ticks, first):
+    """Run ``ticks`` ticks from tick ``first``; return ``(y, r, y_m, u)`` of each."""
+    rows = []
+    for k in range(first, first + ticks):
+        r = 1.0 + 0.35 * math.sin(0.6 * k * 0.01)
+        y, y_m = plant.x, model.x
+        u = run.step(r, y, y_m)
+        rows.append((y, r, y_m, u))
+        plant.step(u)
+        model.step(r)
+    return rows
+
+
 @pytest.mark.slow
-def test_a_killed_controller_resumes_the_gains_it_had(ros, processes, tmp_path):
+def test_a_killed_controller_resumes_the_gains_it_had(processes, tmp_path):
+    """
+    A real controller process, SIGKILLed once its store holds its last gains, resumes them.
+
+    In lockstep, the test plays clock, command, reference model and plant (the lesson's
+    first-order plant and model sampled by scipy): the store must hold exactly the gains
+    published at the last tick, and the restarted process must compute its first control
+    from them and adapt on from them as the lesson's Euler step written here does.
+    """
     store = tmp_path / 'gains.json'
-    for name in ('reference_generator', 'reference_model', 'plant'):
-        processes.append(start_node(name))
-    controller_args = ('-p', f'gain_store:={store}', '-p', 'gain_store_period:=0.2')
-    controller = start_node('controller', *controller_args)
-    processes.append(controller)
-    driver = ros.node(Driver(ros.context, listen_to=('controller/gain_r',)))
-    executor = ros.executor(driver)
-    # 300 ticks of adaptation (not of waiting: discovery on a loaded machine can take seconds)
-    spin_until(executor, lambda: store.exists() and sum(
-        gain != 0.0 for gain in driver.received['controller/gain_r']) > 300, timeout=60.0,
-        what='adaptation and a first save')
-    controller.send_signal(signal.SIGKILL)
-    controller.wait(timeout=10)
-    published = list(driver.received['controller/gain_r'])
-    settings = GainSettings(1, 1.5, 1.5, '')
+    plant, model = SampledFirstOrder(-0.6, 2.0), SampledFirstOrder(-1.5, 1.5)
+    session = RosSession()  # the first run's driver, closed before the restart
+    try:
+        first = lockstep_controller(session, processes, store)
+        rows = closed_loop(first, plant, model, 300, 0)
+        published = list(zip(first.received['controller/gain_y'],
+                             first.received['controller/gain_r']))
+        # the clock stands still: wait for a periodic save of the last tick's gains
+        settings = GainSettings(1, 1.5, 1.5, '')
+        spin_until(first.executor, lambda: store.exists() and
+                   load_gains(store, settings) == published[-1], what='a save of the last gains')
+        first.process.send_signal(signal.SIGKILL)
+        first.process.wait(timeout=10)
+    finally:
+        session.close()
+    gains = (0.0, 0.0)
+    for (y, r, y_m, u), sent in zip(rows, published):  # the oracle: the lesson's Euler step
+        assert u == pytest.approx(gains[0] * y + gains[1] * r, rel=1e-12, abs=1e-15)
+        gains = lesson_gains(gains, y, r, y_m, h=0.01)
+        assert sent == pytest.approx(gains, rel=1e-12, abs=1e-15)
     stored_y, stored_r = load_gains(store, settings)
-    # The store holds the gains of at most one store period (0.2 s, 20 ticks at 100 Hz)
-    # before the kill: within what the gain moved over the last ticks seen (50, for
-    # scheduling delays and for samples that were still in flight when it was killed).
-    moved = float(np.abs(np.diff(published[-51:])).sum())
-    assert abs(stored_r - published[-1]) <= moved + 1e-12
-    assert moved < 0.5 * abs(published[-1])  # and that is close: the gain moves slowly
-    restarted = start_node('controller', *controller_args)
-    processes.append(restarted)
-    lines = read_until(restarted.stdout, lambda line: 'resumed' in line, timeout=60.0)
-    assert f'resumed k_y = {stored_y:.9g}, k_r = {stored_r:.9g}' in lines[-1]
-    assert stop([restarted]) == [0]
-    # stopped cleanly, it saved once more at shutdown: a valid store of the same settings
-    assert all(math.isfinite(gain) for gain in load_gains(store, settings))
+    assert abs(stored_r) > 0.1  # it learned something to resume
+    session = RosSession()  # made after the kill: it knows none of the killed endpoints
+    try:
+        second = lockstep_controller(session, processes, store)
+        lines = read_until(second.process.stdout, lambda line: 'resumed' in line, timeout=60.0)
+        assert f'resumed k_y = {stored_y:.9g}, k_r = {stored_r:.9g}' in lines[-1]
+        rows = closed_loop(second, plant, model, 20, 300)
+        gains = (stored_y, stored_r)
+        for (y, r, y_m, u), sent in zip(rows, zip(second.received['controller/gain_y'],
+                                                  second.received['controller/gain_r'])):
+            assert u == pytest.approx(gains[0] * y + gains[1] * r, rel=1e-12, abs=1e-15)
+            gains = lesson_gains(gains, y, r, y_m, h=0.01)
+            assert sent == pytest.approx(gains, rel=1e-12, abs=1e-15)
+        assert stop([second.process]) == [0]
+    finally:
+        session.close()
+    # stopped cleanly, it saved once more at shutdown: the gains of its last tick
+    assert load_gains(store, settings) == pytest.approx(gains, rel=1e-12, abs=1e-15)
 
 
 def test_a_mismatched_store_is_reported_and_ignored(ros, tmp_path):

@@ -16,21 +16,17 @@ import json
 import math
 from pathlib import Path
 import signal
-import time
 
 from direct_str_ros.nodes.gain_store import (
     EstimateSettings, GainSettings, GainStoreError, load_gains, save_estimate, save_gains)
-from direct_str_ros.tools.processes import read_until, start_node
-from helpers import Driver, observer_form, RosSession, spin_until, WAIT
+from direct_str_ros.tools.processes import read_until
+from helpers import LockstepController, observer_form, RosSession, spin_until
 import numpy as np
 import pytest
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 import scipy.signal
-from std_msgs.msg import Float64MultiArray
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'astrom_wittenmark_3_7.yaml'
 H = 0.5
-INPUTS = ('reference', 'plant_output', 'model_output')
 A_M = np.array([1.0, -1.3205, 0.4966])  # the configuration's model_denominator_q
 SETTINGS = EstimateSettings(1, 2, 1, (-1.3205, 0.4966), (), '')
 
@@ -54,51 +50,12 @@ class Motor:
         return float((self.c @ self.x)[0, 0])
 
 
-class Run:
-    """One controller process in lockstep, fed and clocked by the test."""
-
-    def __init__(self, ros, processes, store):
-        self.process = start_node(
-            'controller', '--params-file', str(CONFIG), '-p', 'use_sim_time:=true',
-            '-p', 'lockstep:=true', '-p', f'gain_store:={store}',
-            '-p', 'gain_store_period:=0.05')
-        processes.append(self.process)
-        # a driver of its own: its transient-local publishers hold no sample of a run before
-        self.driver = ros.node(Driver(ros.context, publish_to=INPUTS, listen_to=('control',)))
-        self.estimates = []
-        listen = [self.driver.create_subscription(
-            Float64MultiArray, 'controller/parameters',
-            lambda message: self.estimates.append(list(message.data)),
-            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE))]
-        listen += [s for s in self.driver.subscriptions if s.topic_name == '/control']
-        assert len(listen) == 2, [s.topic_name for s in self.driver.subscriptions]
-        self.executor = ros.executor(self.driver)
-        self.tick = 0
-        # matched from both ends: the driver's writers found the process's readers and its
-        # (volatile) readers found the process's writers, which a graph count cannot tell
-        spin_until(self.executor, lambda: all(
-            self.driver.pubs[t].get_subscription_count() > 0 for t in INPUTS) and
-            all(s.get_publisher_count() > 0 for s in listen), timeout=60.0,
-            what='the controller process to match')
-
-    def step(self, r, y):
-        """Publish this tick's samples and time; return the control the controller computed."""
-        controls = self.driver.received['control']
-        before, estimated = len(controls), len(self.estimates)
-        for topic, value in zip(INPUTS, (r, y, 0.0)):
-            self.driver.publish(topic, value)
-        self.tick += 1
-        deadline = time.monotonic() + WAIT
-        while len(controls) == before or len(self.estimates) == estimated:
-            assert time.monotonic() < deadline, f'no control at tick {self.tick}'
-            self.driver.publish_time(self.tick * 500_000_000)
-            for _ in range(10):
-                self.executor.spin_once(timeout_sec=0.01)
-                if len(controls) > before and len(self.estimates) > estimated:
-                    break
-        assert len(controls) == before + 1
-        return controls[-1]
+def run(ros, processes, store):
+    """Start a controller process on the configuration and ``store``, in lockstep."""
+    return LockstepController(
+        ros, processes, int(H * 1e9),
+        ('--params-file', str(CONFIG), '-p', f'gain_store:={store}',
+         '-p', 'gain_store_period:=0.05'), arrays=('controller/parameters',))
 
 
 def plain_rls(theta, p, controls, outputs, first, floor=1e-3):
@@ -145,14 +102,14 @@ def test_a_killed_self_tuner_resumes_its_estimate_and_covariance(processes, tmp_
     # transient-local publishers must not hand the new process samples of the first run
     session = RosSession()
     try:
-        first = Run(session, processes, store)
+        first = run(session, processes, store)
         ys, us = [], []
         for k in range(1, 61):  # 30 s: the first step and the estimate well under way
             y = motor.step(u)
             u = first.step(square(k), y)
             ys.append(y)
             us.append(u)
-        last = first.estimates[-1][:4]
+        last = first.arrays['controller/parameters'][-1][:4]
         # the clock stands still: wait for a periodic save of the last tick's estimate
         spin_until(first.executor, lambda: store.exists() and
                    list(stored(store)[0]) == last, what='a save of the last estimate')
@@ -178,7 +135,7 @@ def test_a_killed_self_tuner_resumes_its_estimate_and_covariance(processes, tmp_
 
 def resumed_run(ros, processes, store, motor, u, theta, p):
     """Restart the controller on ``store``; check it resumes ``theta`` and ``P`` and learns on."""
-    second = Run(ros, processes, store)
+    second = run(ros, processes, store)
     lines = read_until(second.process.stdout, lambda line: 'resumed' in line, timeout=60.0)
     assert 'resumed the estimate r0 = ' in lines[-1] and str(store) in lines[-1]
     ys2, us2 = [], []
@@ -190,7 +147,7 @@ def resumed_run(ros, processes, store, motor, u, theta, p):
     # two ticks re-fill the signal history (n + d0 - 1 + deg A_o), the estimate held; the
     # first keeps the control held (safe_control 0); then the RLS from the stored theta and P
     assert us2[0] == 0.0
-    estimates = np.array(second.estimates)[:, :4]
+    estimates = np.array(second.arrays['controller/parameters'])[:, :4]
     np.testing.assert_array_equal(estimates[:2], [theta, theta])
     resumed = plain_rls(theta, p, us2, ys2, 2)
     np.testing.assert_allclose(estimates, [t for t, _ in resumed], rtol=1e-9, atol=1e-12)
@@ -201,7 +158,7 @@ def resumed_run(ros, processes, store, motor, u, theta, p):
     # a fresh start (P = 100 I) from the same estimate would not have done the same
     fresh = plain_rls(theta, 100.0 * np.eye(4), us2, ys2, 2)
     assert not np.allclose(fresh[-1][0], estimates[-1], rtol=1e-6, atol=0.0)
-    assert math.isfinite(second.estimates[-1][4])
+    assert math.isfinite(second.arrays['controller/parameters'][-1][4])
 
 
 def test_a_store_of_another_law_or_structure_or_shape_is_refused_with_the_reason(tmp_path):
