@@ -1,13 +1,18 @@
 """The compiled offline loop: the same tick loop as the pure-Python one, so the same bits."""
 
+from dataclasses import replace
+
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.plant import PlantConfig
+from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig, WAVEFORMS
-from direct_str_ros.offline.compiled_loop import available, simulate_compiled
-from direct_str_ros.offline.sampled_loop import Scenario, simulate
+from direct_str_ros.offline.compiled_loop import available, compiled_tick_loop, simulate_compiled
+from direct_str_ros.offline.sampled_loop import (
+    COMMAND_COLUMNS, CommandCache, run_ticks, Scenario, scenario_columns, simulate)
 import numpy as np
 import pytest
+from test_str_loops import example_3_7
 
 pytestmark = pytest.mark.skipif(not available(), reason='numba is not installed')
 
@@ -49,6 +54,55 @@ def test_compiled_loop_is_bit_identical_to_the_pure_python_loop(name):
             scenario.plant.measurement_dropout > 0.0
         assert lossy or np.all(np.isfinite(values)), column
         assert np.array_equal(compiled[column], values, equal_nan=lossy), column
+
+
+def assert_same_run(run, fresh):
+    assert set(run) == set(fresh)
+    for column, values in fresh.items():
+        assert np.array_equal(run[column], values, equal_nan=True), column
+
+
+@pytest.mark.parametrize('compiled', [False, True], ids=['pure Python', 'compiled'])
+def test_runs_that_share_their_command_columns_compute_the_bits_of_runs_that_do_not(compiled):
+    loop = compiled_tick_loop() if compiled else run_ticks
+    lesson = Scenario(duration=4.0)
+    tuner = example_3_7(duration=60.0)
+    cache = CommandCache()
+    # the first run of each command fills the cache; the others of the same command,
+    # model and ticks take it (the law, the plant and the limits change nothing in it)
+    runs = [lesson, replace(lesson, law=AdaptiveLawConfig(gamma_y=4.0, gamma_r=0.2)),
+            replace(lesson, plant=SCENARIOS['changes inside ticks, negative b, square wave']
+                    .plant),
+            replace(lesson, limits=ControlLimitsConfig(control_max=0.8)),
+            tuner, replace(tuner, tuner=replace(tuner.tuner, covariance_initial=3.0)),
+            # each of these has commands of its own
+            replace(lesson, model=ReferenceModelConfig(a_m=-3.0, b_m=3.0)),
+            replace(lesson, model=ReferenceModelConfig(initial_output=0.25)),
+            replace(lesson, reference=ReferenceSignalConfig(amplitude=0.5)),
+            replace(lesson, rate_hz=250.0), replace(lesson, duration=3.0)]
+    for scenario in runs:
+        assert_same_run(simulate(scenario, loop, cache), simulate(scenario, loop))
+
+
+def test_a_run_given_command_columns_uses_them_and_the_cache_keeps_the_last_ones():
+    lesson = Scenario(duration=1.0)
+    cache = CommandCache(size=2)
+    fresh = simulate(lesson, run_ticks, cache)
+    key = CommandCache.key(lesson, 2_000_000, 500)
+    stored = cache.get(key)
+    names = scenario_columns(lesson)
+    for row, column in enumerate(COMMAND_COLUMNS):
+        assert np.array_equal(stored[row], fresh[names[column]])
+    # a run given other columns acts on them: the loop does not compute them again
+    cache.put(key, stored + np.array([[0.0], [0.5], [0.0]]))
+    given = simulate(replace(lesson, law=AdaptiveLawConfig(gamma_y=2.0)), run_ticks, cache)
+    assert np.array_equal(given['reference'], fresh['reference'] + 0.5)
+    # the least recently used commands go first
+    for rate in (250.0, 100.0):
+        simulate(replace(lesson, rate_hz=rate), run_ticks, cache)
+    assert cache.get(key) is None
+    assert cache.get(CommandCache.key(replace(lesson, rate_hz=250.0), 4_000_000, 250)) \
+        is not None
 
 
 @pytest.mark.parametrize('waveform', WAVEFORMS)

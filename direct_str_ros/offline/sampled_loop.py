@@ -15,6 +15,7 @@ long or many runs. It is the reference the node suite is tested against, and the
 fast way to run a scenario without ROS.
 """
 
+from collections import OrderedDict
 from dataclasses import dataclass, fields, replace
 import math
 from typing import Any, Callable, Mapping, NamedTuple, Optional, Sequence
@@ -175,6 +176,10 @@ class TickSettings(NamedTuple):
     #: 1 if the controller's tick ``k`` uses the samples of tick ``k`` (``trigger: input``),
     #: 0 if those of tick ``k - 1``
     same_tick: int
+    #: 1 if ``out``'s time, reference and model-output columns already hold the run's
+    #: commands (another run of the same command, model and ticks computed them: they do not
+    #: depend on the plant or the controller), 0 if the loop computes them first
+    commands_given: int
 
 
 class PlantRun(NamedTuple):
@@ -260,7 +265,10 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
 
     Each row holds the run's columns (:func:`scenario_columns`): what the nodes published at
     tick ``k``. A plain function (numba compiles it unchanged): the arguments are arrays and
-    named tuples of numbers, tuples and arrays, which :func:`simulate` builds.
+    named tuples of numbers, tuples and arrays, which :func:`simulate` builds. The command
+    and the model's output depend on nothing downstream: a first pass computes them into
+    ``out`` (or another run of a sweep did: ``tick.commands_given``), then the loop runs the
+    plant and the controller on them.
 
     :param out: the ``(ticks, columns)`` array to fill
     :param tick: timing, command and law
@@ -291,12 +299,21 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
     noise, dropped = plant.noise, plant.dropped
     limits, excitation, ring, window = mrac.limits, mrac.excitation, mrac.ring, mrac.window
     str_settings, str_limits, adapt = tuner.settings, tuner.limits, law.adapt
+    if tick.commands_given == 0:
+        # The command and the model's output first: they depend on nothing downstream.
+        for k in range(1, out.shape[0] + 1):
+            now = seconds(k * step_ns)
+            r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
+            # The model holds r = 0 until the first command arrives (r_prev 0.0 at tick 1).
+            y_m = model_step(model_a, model_b, model_steps, model_discrete, model_state,
+                             r_prev, period)
+            row = out[k - 1]
+            row[0], row[1], row[3] = now, r, y_m
+            r_prev = r
+        r_prev = 0.0
     for k in range(1, out.shape[0] + 1):
-        now, previous = seconds(k * step_ns), seconds((k - 1) * step_ns)
-        r = reference_value(waveform, offset, amplitude, frequency, step_time, now)
-        # The model holds r = 0 until the first command arrives (r_prev is 0.0 at tick 1).
-        y_m = model_step(model_a, model_b, model_steps, model_discrete, model_state, r_prev,
-                         period)
+        row = out[k - 1]
+        now, previous, r, y_m = row[0], seconds((k - 1) * step_ns), row[1], row[3]
         plant_state[0] = plant_step(memo, steps, times, plant_a, plant_b, frequency_n, damping,
                                     input_disturbance, plant_state, u, previous, now)
         y = measure(plant_state[0], disturbance, disturbance_frequency, noise[k - 1], now)
@@ -316,9 +333,7 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
                            period, tuner.adapt).control
         else:  # the sample was lost: the self-tuner does not step on the held one
             u = tuner_last[0]
-        row = out[k - 1]
-        row[0], row[1], row[2], row[3] = now, r, y, y_m
-        row[4], row[5] = y - y_m, u
+        row[2], row[4], row[5] = y, y - y_m, u
         if law_index == MRAC:
             row[6], row[7] = state[0], state[1]
         else:
@@ -334,8 +349,67 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
 #: ``loop(out, tick, plant, model, mrac, tuner)``: :func:`run_ticks` or a compiled copy of it.
 TickLoop = Callable[..., None]
 
+#: The columns of a run that depend on the command, the model and the ticks alone: time,
+#: reference, model_output (:data:`BASE_COLUMNS`).
+COMMAND_COLUMNS = (0, 1, 3)
 
-def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.ndarray]:
+
+class CommandCache:
+    """
+    The command columns of the last runs, for runs of the same command, model and ticks.
+
+    A sweep over the plant or the controller runs the same command and reference model
+    every time: the loop computes them once (:data:`COMMAND_COLUMNS`, the same bits as
+    computed anew) and later runs copy them. Keyed by the ``repr`` of the reference and
+    model configurations, the period and the tick count (``repr`` tells ``1`` from ``1.0``
+    and ``0.0`` from ``-0.0``, and gives every float exactly).
+
+    :param size: how many distinct commands it keeps (the least recently used go first)
+    """
+
+    def __init__(self, size: int = 8) -> None:
+        self._size = size
+        self._columns: OrderedDict[str, np.ndarray] = OrderedDict()
+
+    @staticmethod
+    def key(scenario: Scenario, step_ns: int, ticks: int) -> str:
+        """
+        Return the key of a run's commands.
+
+        :param scenario: the run
+        :param step_ns: its period, nanoseconds
+        :param ticks: its tick count
+        :return: the key
+        """
+        return repr((scenario.reference, scenario.model, step_ns, ticks))
+
+    def get(self, key: str) -> Optional[np.ndarray]:
+        """
+        Return the command columns stored under ``key``, or None.
+
+        :param key: from :meth:`key`
+        :return: a ``(3, ticks)`` array, not to be written to
+        """
+        columns = self._columns.get(key)
+        if columns is not None:
+            self._columns.move_to_end(key)
+        return columns
+
+    def put(self, key: str, columns: np.ndarray) -> None:
+        """
+        Store a run's command columns.
+
+        :param key: from :meth:`key`
+        :param columns: ``(3, ticks)``, a copy the cache owns
+        """
+        self._columns[key] = columns
+        self._columns.move_to_end(key)
+        while len(self._columns) > self._size:
+            self._columns.popitem(last=False)
+
+
+def simulate(scenario: Scenario, loop: TickLoop = run_ticks,
+             commands: Optional[CommandCache] = None) -> dict[str, np.ndarray]:
     """
     Run the sampled-data loop of the node suite offline.
 
@@ -345,6 +419,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
 
     :param scenario: the configurations and timing
     :param loop: the tick loop to run (the compiled loop passes its compiled copy)
+    :param commands: where runs of a sweep share their command columns (None: computed)
     :return: one array per column of the run (:func:`scenario_columns`)
     """
     step_ns = period_ns(scenario.rate_hz)
@@ -376,8 +451,15 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     if model_exact is not None:
         model_exact.add(0, seconds(step_ns))
         model_table = model_exact.table
+    key = cached = None
+    if commands is not None:
+        key = commands.key(scenario, step_ns, ticks)
+        cached = commands.get(key)
+        if cached is not None:
+            for row, column in enumerate(COMMAND_COLUMNS):
+                out[:, column] = cached[row]
     tick = TickSettings(step_ns, scenario.reference.arguments(), scenario.control_law.index,
-                        int(scenario.control_law.same_tick))
+                        int(scenario.control_law.same_tick), int(cached is not None))
     plant_run = PlantRun(
         times, a, b, initial_state(plant), plant.actuator_natural_frequency,
         plant.actuator_damping_ratio, plant.input_disturbance,
@@ -393,6 +475,8 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks) -> dict[str, np.nda
     # about every such operation would only repeat it.
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
         loop(out, tick, plant_run, model_run, mrac, tuner)
+    if commands is not None and cached is None:
+        commands.put(key, np.array([out[:, column] for column in COMMAND_COLUMNS]))
     return {name: out[:, index] for index, name in enumerate(columns)}
 
 

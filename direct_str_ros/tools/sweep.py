@@ -39,7 +39,8 @@ from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.offline import compiled_loop
 from direct_str_ros.offline.results_file import summarize_columns
 from direct_str_ros.offline.sampled_loop import (
-    NODE_CONFIGS, offline_parameters, Scenario, scenario_from_parameters, simulate)
+    CommandCache, NODE_CONFIGS, offline_parameters, run_ticks, Scenario, scenario_from_parameters,
+    simulate)
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.output_files import directory_problem, partial_path, write_atomically
 from direct_str_ros.tools.params_file import ParametersFileError
@@ -276,16 +277,18 @@ def apply_values(table: dict[str, dict[str, Any]], rate_hz: float, axes: Sequenc
     return run, rate_hz
 
 
-def run_summary(scenario: Scenario, rms_from: float) -> tuple:
+def run_summary(scenario: Scenario, rms_from: float,
+                commands: Optional[CommandCache] = None) -> tuple:
     """
     Run one scenario with the compiled loop (pure Python without numba) and summarize it.
 
     :param scenario: the run
     :param rms_from: the RMS covers t >= this
+    :param commands: the command columns runs of the sweep share (None: computed)
     :return: the values of :data:`RESULT_COLUMNS`
     """
-    loop = compiled_loop.compiled_tick_loop() if compiled_loop.available() else None
-    columns = simulate(scenario, loop) if loop is not None else simulate(scenario)
+    loop = compiled_loop.compiled_tick_loop() if compiled_loop.available() else run_ticks
+    columns = simulate(scenario, loop, commands)
     summary = summarize_columns(columns, rms_from)
     # (the self-tuner has no gains: its runs leave these two columns empty)
     return (summary['rms_tracking_error'], summary.get('final_gain_y'),
@@ -307,9 +310,15 @@ def _worker_start(scenarios: Sequence[Scenario], rms_from: float) -> None:
         compiled_loop.compiled_tick_loop()  # loads what the parent compiled into the cache
 
 
-def _run_range(bounds: tuple[int, int], work: Optional[tuple] = None) -> list[tuple]:
+#: A worker's command columns, shared by its runs of the same command and model.
+_COMMANDS = CommandCache()
+
+
+def _run_range(bounds: tuple[int, int], work: Optional[tuple] = None,
+               commands: Optional[CommandCache] = None) -> list[tuple]:
     scenarios, rms_from = work or _WORK
-    return [run_summary(scenarios[index], rms_from) for index in range(*bounds)]
+    commands = _COMMANDS if commands is None else commands
+    return [run_summary(scenarios[index], rms_from, commands) for index in range(*bounds)]
 
 
 #: How workers start: ``spawn`` (a fresh interpreter each) wherever the caller may have run
@@ -347,9 +356,9 @@ def run_all(scenarios: Sequence[Scenario], rms_from: float, jobs: int,
               for start in range(0, len(scenarios), size)]
     results: list[tuple] = []
     if jobs == 1:
-        start = time.monotonic()
+        start, commands = time.monotonic(), CommandCache()
         for bounds in chunks:
-            results += _run_range(bounds, (scenarios, rms_from))
+            results += _run_range(bounds, (scenarios, rms_from), commands)
             if progress:
                 progress(len(results), len(scenarios), time.monotonic() - start)
         return results
