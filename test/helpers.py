@@ -89,6 +89,37 @@ def spin_until(executor, condition: Callable[[], bool], timeout: float = WAIT,
         executor.spin_once(timeout_sec=0.05)
 
 
+def answered_call(executor, client, request, what: str, timeout: float = 60.0,
+                  attempt: float = 2.0):
+    """
+    Call a service of another process until a response arrives; return the response.
+
+    For a request a retry cannot harm (it changes nothing, or is refused either way): a
+    server drops a response when it has not matched the client's response reader within
+    100 ms (rmw_fastrtps), which discovery on a loaded machine can exceed, so an answered
+    call also proves the response path of that service.
+
+    :param executor: spins the client's node
+    :param client: the service client
+    :param request: the request
+    :param what: what is asked, for the failure message
+    :param timeout: wall seconds for all attempts
+    :param attempt: wall seconds one attempt waits
+    :return: the response
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        future = client.call_async(request)
+        end = min(deadline, time.monotonic() + attempt)
+        while not future.done() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        if future.done():
+            return future.result()
+        client.remove_pending_request(future)
+        if time.monotonic() >= deadline:
+            raise AssertionError(f'no response to {what} in {timeout:g} s')
+
+
 def sim_params(**values) -> list[Parameter]:
     """
     Return parameter overrides: simulated time plus ``values``.

@@ -10,7 +10,7 @@ from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.gain_store import (
     EstimateSettings, GainSettings, load_gains, save_estimate, save_gains)
 from direct_str_ros.tools.processes import start_node, stop
-from helpers import advance_clock, Driver, sim_params, spin_until
+from helpers import advance_clock, answered_call, Driver, sim_params, spin_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import numpy as np
@@ -101,6 +101,27 @@ def test_every_transition_through_the_lifecycle_services(ros):
     assert loop.advance() == 0
 
 
+def test_a_transition_the_state_does_not_have_is_refused_and_the_node_goes_on(ros):
+    # rclpy's own change_state raises out of the executor on one (the process died of it)
+    loop = Managed(ros, autostart=False)
+
+    def refused(**transition):
+        future = loop.change.call_async(ChangeState.Request(transition=Transition(**transition)))
+        spin_until(loop.executor, future.done, what='change_state')
+        return not future.result().success
+
+    assert refused(id=Transition.TRANSITION_ACTIVATE)  # unconfigured: configure only
+    assert refused(label='activate') and refused(id=250) and refused(label='no such')
+    assert loop.state() == State.PRIMARY_STATE_UNCONFIGURED
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert refused(id=Transition.TRANSITION_CONFIGURE)  # inactive: not again
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    assert refused(label='cleanup')  # active: deactivate first
+    assert loop.state() == State.PRIMARY_STATE_ACTIVE and loop.advance() == 1
+    assert not refused(label='deactivate')  # and a label it has is taken
+    assert loop.state() == State.PRIMARY_STATE_INACTIVE
+
+
 def test_a_bad_parameter_fails_the_configure_transition_and_it_stays_unconfigured(ros):
     loop = Managed(ros, autostart=False, gamma_y=-1.0)  # read at configure, not before
     assert not loop.transition(Transition.TRANSITION_CONFIGURE)
@@ -118,13 +139,21 @@ def test_a_managed_controller_process_waits_unconfigured_and_follows_the_service
     get = driver.create_client(GetState, '/managed/controller/get_state')
     spin_until(executor, lambda: change.service_is_ready() and get.service_is_ready(),
                timeout=60.0, what='the lifecycle services of the process')
+    # a transition it refuses first (activate while unconfigured: nothing changes), until
+    # answered, so that the transitions' responses are not lost to discovery
+    refused = answered_call(executor, change, ChangeState.Request(
+        transition=Transition(id=Transition.TRANSITION_ACTIVATE)), 'an invalid transition')
+    assert not refused.success
     for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
         future = change.call_async(ChangeState.Request(transition=Transition(id=transition)))
         spin_until(executor, future.done, what='the transition')
         assert future.result().success
     spin_until(executor, lambda: len(driver.received['/managed/control']) > 10,
                timeout=60.0, what='the active controller to publish')
-    assert stop([process]) == [0], process.stdout.read()
+    assert stop([process]) == [0]
+    output = process.stdout.read()
+    assert 'refused transition 3: the controller is unconfigured, whose transitions are ' \
+        'configure (1)' in output, output
 
 
 # -- the services and parameters in every lifecycle state --------------------------------------
@@ -299,16 +328,14 @@ def test_an_unconfigured_controller_process_survives_every_service_call(ros, pro
     spin_until(executor, lambda: get.service_is_ready() and all(
         client.service_is_ready() for client, _ in clients), timeout=60.0,
         what='the services of the process')
-    for client, request in clients:
-        future = client.call_async(request)
-        spin_until(executor, future.done, what=f'the response of {client.srv_name}')
-        assert not future.result().success
-        assert future.result().message.startswith(
+    for client, request in clients:  # each refused: asking again changes nothing
+        response = answered_call(executor, client, request, client.srv_name)
+        assert not response.success
+        assert response.message.startswith(
             'refused: the controller is unconfigured (configure it first: ros2 lifecycle set '
-            '/idle/controller configure)'), future.result().message
-    future = get.call_async(GetState.Request())
-    spin_until(executor, future.done, what='get_state after the calls')
-    assert future.result().current_state.id == State.PRIMARY_STATE_UNCONFIGURED
+            '/idle/controller configure)'), response.message
+    state = answered_call(executor, get, GetState.Request(), 'get_state after the calls')
+    assert state.current_state.id == State.PRIMARY_STATE_UNCONFIGURED
     assert process.poll() is None
     assert stop([process]) == [0], process.stdout.read()
 

@@ -50,7 +50,7 @@ lifecycle state (``lifecycle_state``) and is WARN while the controller is not ac
 import math
 from pathlib import Path
 import sys
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, MAX_STEP_PERIODS)
@@ -67,6 +67,7 @@ from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.parameters import parameter_values
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.sampled_node import SampledNode
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -135,6 +136,11 @@ class ControllerNode(SampledNode, LifecycleNode):
         self.create_service(Trigger, '~/reset', self._reset)
         self.create_service(SetBool, '~/set_adaptation', self._set_adaptation)
         self.create_service(Trigger, '~/save_gains', self._save_gains)
+        # rclpy's change_state raises out of the executor on a transition the current state
+        # does not have (a raw service call; the process died of it): refused with the reason
+        (change_state,) = [service for service in self.services
+                           if service.srv_type is ChangeState]
+        change_state.callback = self._checked_transition(change_state.callback)
         self._configured_at_start = False
         if self.get_parameter('autostart').value:
             self._configure()  # a ParameterError here stops the node, as for every node
@@ -428,6 +434,24 @@ class ControllerNode(SampledNode, LifecycleNode):
         if refusal is not None:
             response.success, response.message = False, refusal
         return refusal is not None
+
+    def _checked_transition(self, change_state: Callable[[Any, Any], Any]) -> Callable:
+        """Return the change_state callback that refuses a transition the state does not have."""
+        def callback(request: ChangeState.Request,
+                     response: ChangeState.Response) -> ChangeState.Response:
+            available = self._state_machine.available_transitions
+            transition = request.transition
+            wanted = transition.label or str(transition.id)
+            if not any(transition.label == label if transition.label else transition.id == id_
+                       for id_, label, *_ in available):
+                names = ', '.join(f'{label} ({id_})' for id_, label, *_ in available)
+                self.get_logger().warning(
+                    f'refused transition {wanted}: the controller is {self.lifecycle_state}, '
+                    f'whose transitions are {names or "none"}')
+                response.success = False
+                return response
+            return change_state(request, response)
+        return callback
 
     def _refuse_when_finalized(self, parameters: list) -> SetParametersResult:
         if self.lifecycle_state == 'finalized':
