@@ -232,20 +232,22 @@ def test_5_a_missing_node_is_named_and_the_clock_gives_up(ros, processes, tmp_pa
 # -- 6. Injection on wall-clock time is seen ------------------------------------------------
 
 def test_6_a_second_fast_publisher_on_an_input_is_reported(ros):
-    controller = ros.node(ControllerNode(context=ros.context, parameter_overrides=[
-        Parameter('rate_hz', value=100.0), Parameter('diagnostics_period', value=0.2)]))
-    driver = ros.node(Driver(ros.context, publish_to=('plant_output', 'reference',
-                                                      'model_output')))
-    intruder_node = ros.node(Driver(ros.context, publish_to=()))
+    # On simulated time: four samples of the intruder and one of the plant per tick are
+    # 500 Hz of node time against a 100 Hz node, however fast the machine runs the test.
+    controller, executor, reports, tick = controller_loop(ros, diagnostics_period=0.2)
+    intruder_node = ros.node(Driver(ros.context))
     intruder = intruder_node.create_publisher(Float64, 'plant_output', 10)
-    reports = Reports(driver)
-    executor = ros.executor(controller, driver, intruder_node)
+    executor.add_node(intruder_node)
+    spin_until(executor, lambda: intruder.get_subscription_count() > 0, what='the intruder')
 
     def flood():
-        for _ in range(20):
+        target = controller.inputs[1].received + 4
+        deadline = time.monotonic() + WAIT
+        while controller.inputs[1].received < target:  # (a lost sample is sent again)
+            assert time.monotonic() < deadline, 'the controller does not receive the intruder'
             intruder.publish(Float64(data=0.5))
-        for topic in driver.pubs:
-            driver.publish(topic, 1.0)
+            executor.spin_once(timeout_sec=0.01)
+        tick()
 
     status = reports.wait(executor, 'controller: adaptive control',
                           lambda s: "2 publishers on 'plant_output'" in s.message and

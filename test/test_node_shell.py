@@ -91,27 +91,31 @@ def test_sampling_settings_and_their_rules():
 
 
 def test_every_node_reports_the_tick_rate_it_runs_at(ros):
-    # On simulated time, stepped one tick at a time while the (wall-clock) reports come: the
-    # ticks per second of node time are what the node runs at, within one tick a report.
-    import time
-
+    # On simulated time, stepped one tick at a time, each report made after a whole number of
+    # ticks (its timer is wall-clock timed: an hour here, so the test makes them): 50 ticks
+    # in 0.5 s of node time are the node's 100 Hz exactly, however fast the machine runs.
     from direct_str_ros.tools.scenario import NODES
-    from helpers import advance_all, four_nodes, WAIT
+    from helpers import advance_all, four_nodes, spin_until
 
-    nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, diagnostics_period=0.2)
+    nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0,
+                                                  diagnostics_period=3600.0)
 
     def rated(name):
-        return [s for s in reports if s.name == f'{name}: tick rate' and
-                float({p.key: p.value for p in s.values}['achieved_rate_hz']) > 0.0]
+        return [s for s in reports if s.name == f'{name}: tick rate']
 
-    deadline, k = time.monotonic() + WAIT, 0
-    while not all(len(rated(name)) >= 3 for name in NODES):
-        assert time.monotonic() < deadline, 'no tick-rate reports while ticking'
-        k += 1
-        advance_all(executor, driver, nodes, k * 10_000_000)
+    k = 0
+    for report in range(3):  # the first report's window began at the start
+        for _ in range(50):
+            k += 1
+            advance_all(executor, driver, nodes, k * 10_000_000)
+        for node in nodes:
+            node._publish_diagnostics()
+        spin_until(executor, lambda: all(len(rated(name)) > report for name in NODES),
+                   what='the reports')
     for name in NODES:
-        for status in rated(name)[1:]:  # the first report's window began at the start
-            assert status.message == 'desired tick rate met', (name, status.message)
+        for status in rated(name)[1:]:
+            achieved = float({p.key: p.value for p in status.values}['achieved_rate_hz'])
+            assert (status.message, achieved) == ('desired tick rate met', 100.0), name
 
 
 class CountingNode(SampledNode):

@@ -94,12 +94,14 @@ def test_nodes_started_apart_wait_for_one_start_time_and_count_from_it(ros, term
                timeout=30.0, what='the controller to adapt')
     assert stop(processes) == [0, 0, 0, 0], [p.stdout.read() for p in processes]
     # Nothing before start_time (the nodes were started about 15 s before it), and the
-    # generator's time counts from it: its first command is r(t) at t just above 0.
+    # generator's time counts from it: its first command is r(t) at a t between 0 and the
+    # sample's arrival after start_time (which leaves the arcsine one branch: a quarter
+    # period of the command is 2.6 s; the generator's first tick within 2 s of the start).
     (received, command), config = arrivals[0], ReferenceSignalConfig()
-    assert received >= start
+    assert start <= received < start + 2.0
     since_start = math.asin((command - config.offset) / config.amplitude) / \
         config.angular_frequency
-    assert 0.0 <= since_start < 0.5, since_start
+    assert 0.0 <= since_start <= received - start, (since_start, received - start)
 
 
 def test_a_namespaced_loop_runs_as_separate_processes_from_the_shared_file(

@@ -74,6 +74,8 @@ import numpy as np
 
 #: The result compared with unless ``--compare`` names another (when it exists).
 DEFAULT_COMPARE = Path('docs') / 'benchmark.json'
+#: Wall seconds the soak waits for every node's first tick-rate report before its time counts.
+SOAK_START_TIMEOUT = 60.0
 #: In a ``--markdown`` file that has this line, the report replaces what follows it only.
 REPORT_MARKER = '<!-- the report: written by benchmark --markdown, everything below -->'
 
@@ -369,7 +371,8 @@ def bench_soak(duration: float, rate: float, sample_every: float = 10.0) -> dict
 
     Resident memory of each process every ``sample_every`` seconds, and each node's achieved
     tick rate from its ``tick rate`` status on /diagnostics (once a second), so nothing the
-    benchmark adds to the nodes (a timing log) grows with the run.
+    benchmark adds to the nodes (a timing log) grows with the run. ``duration`` counts from
+    the first such report of every node (start-up and discovery left out).
 
     :param duration: seconds
     :param rate: sample rate, Hz
@@ -409,11 +412,26 @@ def bench_soak(duration: float, rate: float, sample_every: float = 10.0) -> dict
         node.create_subscription(DiagnosticArray, '/diagnostics', keep, 100)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        next_sample = start
-        while time.monotonic() - start < duration:
+
+        def check_running() -> None:
             for name, process in processes.items():
                 if process.poll() is not None:
                     raise RuntimeError(f'{name} exited during the soak: {process.stdout.read()}')
+        # The soak's time counts from the first tick-rate report of every node (started,
+        # ticking and seen here), not from the processes' start.
+        while not all(rates.values()):
+            check_running()
+            if time.monotonic() - start > SOAK_START_TIMEOUT:
+                missing = sorted(name for name, series in rates.items() if not series)
+                raise RuntimeError(f'no tick-rate report from {missing} within '
+                                   f'{SOAK_START_TIMEOUT:g} s of their start')
+            executor.spin_once(timeout_sec=0.1)
+        for series in rates.values():
+            series.clear()
+        start = time.monotonic()
+        next_sample = start
+        while time.monotonic() - start < duration:
+            check_running()
             if time.monotonic() >= next_sample:
                 times.append(time.monotonic() - start)
                 for name, process in processes.items():
