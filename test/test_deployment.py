@@ -151,10 +151,11 @@ def test_every_node_survives_a_clock_jump_and_counts_it(ros, jump_to):
     nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, diagnostics_period=0.1)
     for k in range(1, 60):  # 0.59 s, so that the backward jump goes below where they were
         advance_all(executor, driver, nodes, k * 10_000_000)
-    # The jump itself: a forward one fires the timer, a backward one re-arms it a period on.
-    for _ in range(20):
-        driver.publish_time(jump_to)
-        executor.spin_once(timeout_sec=0.01)
+    # The jump itself: a forward one fires the timer, a backward one re-arms it a period on;
+    # every node's clock at the jump's time before the next (a /clock is best effort)
+    spin_until(executor, lambda: driver.publish_time(jump_to) or all(
+        node.get_clock().now().nanoseconds == jump_to for node in nodes),
+        what='every clock at the jump')
     for k in range(1, 6):
         advance_all(executor, driver, nodes, jump_to + k * 10_000_000)
 
