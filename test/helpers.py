@@ -200,12 +200,18 @@ class LockstepController:
         processes.append(self.process)
         self.period_ns = period_ns
         # a driver of its own: its transient-local publishers hold no sample of a run before
-        self.driver = ros.node(Driver(ros.context, publish_to=self.INPUTS,
-                                      listen_to=listen_to))
-        self.received = self.driver.received
+        self.driver = ros.node(Driver(ros.context, publish_to=self.INPUTS))
+        self.received: dict[str, list[float]] = {topic: [] for topic in listen_to}
         self.arrays: dict[str, list[list[float]]] = {topic: [] for topic in arrays}
+        # Transient local, as the process's lockstep writers are: a reader matched from its
+        # side but not yet from the writer's still gets the samples from the writer's history
+        # once that side matches (a volatile one lost the first control of a restarted run).
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        for topic in listen_to:
+            self.driver.create_subscription(
+                Float64, topic, lambda message, t=topic: self.received[t].append(message.data),
+                qos)
         for topic in arrays:
             self.driver.create_subscription(
                 Float64MultiArray, topic,
