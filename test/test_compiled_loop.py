@@ -78,6 +78,12 @@ def test_runs_that_share_their_command_columns_compute_the_bits_of_runs_that_do_
             # each of these has commands of its own
             replace(lesson, model=ReferenceModelConfig(a_m=-3.0, b_m=3.0)),
             replace(lesson, model=ReferenceModelConfig(initial_output=0.25)),
+            # (given as arrays, told apart in the 13th digit)
+            replace(lesson, model=ReferenceModelConfig(
+                order=2, numerator=np.array([0.0, 2.25]), denominator=np.array([3.0, 2.25]))),
+            replace(lesson, model=ReferenceModelConfig(
+                order=2, numerator=np.array([0.0, 2.25]),
+                denominator=np.array([3.0, 2.25 + 1e-12]))),
             replace(lesson, reference=ReferenceSignalConfig(amplitude=0.5)),
             replace(lesson, rate_hz=250.0), replace(lesson, duration=3.0)]
     for scenario in runs:

@@ -361,8 +361,9 @@ class CommandCache:
     A sweep over the plant or the controller runs the same command and reference model
     every time: the loop computes them once (:data:`COMMAND_COLUMNS`, the same bits as
     computed anew) and later runs copy them. Keyed by the ``repr`` of the reference and
-    model configurations, the period and the tick count (``repr`` tells ``1`` from ``1.0``
-    and ``0.0`` from ``-0.0``, and gives every float exactly).
+    model configurations, the period and the tick count (their fields are numbers, strings
+    and tuples of floats, whatever they were given as: ``repr`` tells ``1`` from ``1.0`` and
+    ``0.0`` from ``-0.0``, and gives every float exactly).
 
     :param size: how many distinct commands it keeps (the least recently used go first)
     """
