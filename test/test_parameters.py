@@ -47,6 +47,24 @@ def test_invalid_value_at_start_stops_the_node_with_the_rule(ros, node_class, va
     assert message in str(caught.value)
 
 
+@pytest.mark.parametrize('node_class, values, message', BAD_AT_START[:1] + BAD_AT_START[-2:])
+def test_a_node_refused_at_start_is_destroyed_at_once(ros, node_class, values, message):
+    # not left to the garbage collector, which may finalize it after its context is shut
+    # down (a hang inside DDS seen in CI): the half-built node in the traceback is gone
+    import traceback
+
+    from rclpy.exceptions import InvalidHandle
+    from rclpy.node import Node
+    overrides = [Parameter(name, value=value) for name, value in values.items()]
+    with pytest.raises((ParameterError, ParameterException)) as caught:
+        node_class(context=ros.context, parameter_overrides=overrides)
+    (node,) = {id(frame.f_locals['self']): frame.f_locals['self'] for frame, _ in
+               traceback.walk_tb(caught.tb) if isinstance(frame.f_locals.get('self'), Node)
+               }.values()
+    with pytest.raises(InvalidHandle):
+        node.get_name()
+
+
 def test_wrong_type_at_start_is_refused(ros):
     with pytest.raises(ParameterException, match='gamma_y'):
         ros.node(ControllerNode(context=ros.context,

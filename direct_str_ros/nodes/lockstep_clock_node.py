@@ -38,6 +38,7 @@ from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from direct_str_ros.nodes.estimate_message import estimate_names
 from direct_str_ros.nodes.executors import publish, run_node
+from direct_str_ros.nodes.failed_construction import destroyed_on_failure
 from direct_str_ros.nodes.parameter_schema import load_schema
 from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
 from direct_str_ros.nodes.tick_log import DIAGNOSTICS, GATE, PUBLISH, RECEIVE, TickLog, UPDATE
@@ -84,6 +85,7 @@ class LockstepClock(Node):
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
 
+    @destroyed_on_failure
     def __init__(self, on_sample: Optional[SampleCallback] = None, **kwargs: Any) -> None:
         super().__init__('lockstep_clock', **kwargs)
         SCHEMA.declare(self)

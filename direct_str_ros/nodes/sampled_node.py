@@ -38,6 +38,7 @@ from direct_str_ros.core.sample_period import seconds
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.diagnostics import DiagnosticsPublisher
 from direct_str_ros.nodes.executors import publish
+from direct_str_ros.nodes.failed_construction import destroyed_on_failure
 from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import (
     declare_sampling_parameters, parameter_values, sampling_settings, SamplingSettings,
@@ -142,6 +143,13 @@ class SampledNode(Node):
     #: the output whose value the timing log records each tick (None: the first output)
     logged_output: Optional[str] = None
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Make a subclass's ``__init__`` destroy the node if it raises (see below)."""
+        super().__init_subclass__(**kwargs)
+        if '__init__' in cls.__dict__:
+            cls.__init__ = destroyed_on_failure(cls.__dict__['__init__'])
+
+    @destroyed_on_failure
     def __init__(self, node_name: str, task: str, inputs: Sequence[str],
                  outputs: Sequence[str], **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
