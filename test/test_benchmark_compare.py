@@ -212,5 +212,10 @@ def test_the_sweep_and_the_hop_are_judged_by_their_runs():
     verdicts = {row['figure']: row['verdict'] for row in compare(old, new)}
     assert verdicts['sweep: command_wall_s'] == 'worse'
     assert verdicts['hop: hop_us'] == 'within spread'
-    stored = json.loads(STORED.read_text())  # measured once there
-    assert figures(stored)['sweep: command_wall_s']['runs'] == [stored['sweep']['command_wall_s']]
+    # the stored result's runs when it kept them, its one value when it did not
+    stored = json.loads(STORED.read_text())
+    sweep = stored['sweep']
+    assert figures(stored)['sweep: command_wall_s']['runs'] == sweep['run_values'][
+        'command_wall_s']
+    del sweep['run_values']
+    assert figures(stored)['sweep: command_wall_s']['runs'] == [sweep['command_wall_s']]
