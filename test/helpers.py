@@ -95,9 +95,9 @@ def answered_call(executor, client, request, what: str, timeout: float = 60.0,
     Call a service of another process until a response arrives; return the response.
 
     For a request a retry cannot harm (it changes nothing, or is refused either way): a
-    server drops a response when it has not matched the client's response reader within
-    100 ms (rmw_fastrtps), which discovery on a loaded machine can exceed, so an answered
-    call also proves the response path of that service.
+    server may drop a response when it has not yet matched the client's response reader
+    (rmw_fastrtps waits only a short while for it), which discovery on a loaded machine can
+    exceed, so an answered call also proves the response path of that service.
 
     :param executor: spins the client's node
     :param client: the service client
