@@ -140,15 +140,17 @@ class Driver(Node):
     :param listen_to: topics it records
     """
 
-    def __init__(self, context: Context, publish_to=(), listen_to=()) -> None:
+    def __init__(self, context: Context, publish_to=(), listen_to=(),
+                 listen_durability=DurabilityPolicy.VOLATILE) -> None:
         super().__init__('test_driver', context=context)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
         self.pubs = {topic: self.create_publisher(Float64, topic, DATA_QOS)
                      for topic in publish_to}
         self.received: dict[str, list[float]] = {topic: [] for topic in listen_to}
-        # Reliable and volatile: matches the nodes' publishers in both modes, loses nothing.
+        # Reliable and volatile: matches the nodes' publishers in both modes, loses nothing
+        # (transient local: lockstep publishers only, and gets what they sent before a match).
         listen = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.VOLATILE)
+                            durability=listen_durability)
         for topic in listen_to:
             self.create_subscription(
                 Float64, topic, lambda msg, t=topic: self.received[t].append(msg.data), listen)
@@ -199,19 +201,18 @@ class LockstepController:
                                   '-p', 'lockstep:=true')
         processes.append(self.process)
         self.period_ns = period_ns
-        # a driver of its own: its transient-local publishers hold no sample of a run before
-        self.driver = ros.node(Driver(ros.context, publish_to=self.INPUTS))
-        self.received: dict[str, list[float]] = {topic: [] for topic in listen_to}
+        # A driver of its own: its transient-local publishers hold no sample of a run before.
+        # It listens transient local, as the process's lockstep writers publish: a reader
+        # matched from its side but not yet from the writer's still gets the samples from the
+        # writer's history once that side matches (a volatile one lost the first control of a
+        # restarted run).
+        durability = DurabilityPolicy.TRANSIENT_LOCAL
+        self.driver = ros.node(Driver(ros.context, publish_to=self.INPUTS, listen_to=listen_to,
+                                      listen_durability=durability))
+        self.received = self.driver.received
         self.arrays: dict[str, list[list[float]]] = {topic: [] for topic in arrays}
-        # Transient local, as the process's lockstep writers are: a reader matched from its
-        # side but not yet from the writer's still gets the samples from the writer's history
-        # once that side matches (a volatile one lost the first control of a restarted run).
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        for topic in listen_to:
-            self.driver.create_subscription(
-                Float64, topic, lambda message, t=topic: self.received[t].append(message.data),
-                qos)
+                         durability=durability)
         for topic in arrays:
             self.driver.create_subscription(
                 Float64MultiArray, topic,
