@@ -1,5 +1,7 @@
 """Tick phase (``tick_offset``) and the per-tick timing log used by the benchmark."""
 
+import resource
+
 from direct_str_ros.core.reference_signal import ReferenceSignal, ReferenceSignalConfig
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.plant_node import PlantNode
@@ -66,6 +68,21 @@ def test_tick_log_counts_ticks_beyond_its_capacity():
     for k in range(3):
         log.record(k, k + 1, 0.5, [None])
     assert (log.count, log.dropped) == (2, 1)
+
+
+def test_recording_ticks_maps_no_new_memory():
+    # The log's pages are mapped when it is made: a tick that first wrote to a page took a
+    # page fault, which on a VM stalled the process for tens of milliseconds (issue 16).
+    ticks = 100_000  # without the write-through: about 1200 new pages (8 + 8 + 8 + 24 B)
+    log = TickLog(['a', 'b', 'c'], capacity=ticks)
+    used = [0.25, None, 1.5]
+    log.record(0, 1, 0.5, used)  # (the interpreter's first-call allocations)
+    before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    for k in range(1, ticks):
+        log.record(k, k + 1, 0.5, used)
+    faults = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before
+    assert log.count == ticks
+    assert faults < 100, f'{faults} page faults while recording {ticks} ticks'
 
 
 def test_rate_change_keeps_the_phase_rule(ros):

@@ -15,6 +15,13 @@ samples and repeated ``/clock`` times apart), and the node's own publishers and
 subscriptions; :meth:`TickLog.mark_window` takes the snapshot from which a run's steady
 ticks are counted. Recording costs a few hundred nanoseconds a tick and is off unless a
 node's ``timing_log`` parameter names a file.
+
+The arrays are written through once when the log is made (about 10 ms and 8 MB of resident
+memory per column at the default capacity): ``np.zeros`` only reserves the pages, and the
+kernel would then map each one at the tick that first writes to it. On this project's VM
+such a fault now and then stalled the whole process for 25 to 40 ms, every 1.05 s at
+500 Hz (a new page of ``used`` every 170 ticks), and made the benchmark measure its own
+log: missed ticks in every wall-clock row (issue 16).
 """
 
 from pathlib import Path
@@ -51,6 +58,8 @@ class TickLog:
         self.published_ns = np.zeros(capacity, dtype=np.int64)
         self.output = np.zeros(capacity)
         self.used = np.zeros((capacity, len(self.inputs)))
+        for column in (self.started_ns, self.published_ns, self.output, self.used):
+            column.fill(0)  # map every page now, not at the tick that first writes to it
         self.count = 0
         self.dropped = 0
         #: CPU time spent in the node's callbacks (thread time), nanoseconds
