@@ -6,7 +6,7 @@ import sys
 
 from direct_str_ros.tools.benchmark import bench_sweep, main, markdown
 from direct_str_ros.tools.benchmark_runs import median_of
-from direct_str_ros.tools.benchmark_wall import loop_metrics
+from direct_str_ros.tools.benchmark_wall import loop_metrics, skipped_ticks
 import numpy as np
 import pytest
 
@@ -47,6 +47,52 @@ def test_loop_metrics_from_known_timings():
     assert metrics['latency_samples'] == 7
     assert metrics['latency_p50_us'] == pytest.approx(270.0)  # 300 + 20 - 50
     assert metrics['latency_p99_us'] == pytest.approx(np.percentile([270.0] * 6 + [370.0], 99))
+
+
+@pytest.mark.parametrize('late_periods, stall_periods, missed', [
+    (0.7, 0.0, 0),  # late by 0.7 of a period: the next tick is on the grid, none missed
+    (0.4, 0.0, 0),
+    (0.0, 2.3, 2),  # a stall of 2.3 periods: rcl skips the two ticks it was late for
+    (0.6, 3.8, 3),
+])
+def test_a_late_tick_is_not_a_missed_tick(late_periods, stall_periods, missed):
+    # 1 kHz, 20 ticks due at k ms; tick 5 runs late_periods late; from tick 10 on, the
+    # executor was held for stall_periods: the ticks due in the stall that rcl skips do not
+    # run, the first after it runs late by the stall's fraction of a period.
+    started = []
+    for k in range(20):
+        at = k * MS + (late_periods * MS if k == 5 else 0)
+        if k >= 10 and stall_periods:
+            stalled_until = 10 * MS + stall_periods * MS
+            if at < stalled_until - MS:
+                continue  # due during the stall and already overdue at its end: skipped
+            at = max(at, stalled_until)
+        started.append(int(at))
+    ticks = np.array(started, dtype=np.int64)
+    assert skipped_ticks(ticks, MS) == missed == 20 - len(started)
+    log = log_of(started, [t + 20_000 for t in started], [0.0] * len(started),
+                 used=[[0.0, 0.0, 0.0]] * len(started),
+                 inputs=('reference', 'plant_output', 'model_output'))
+    other = log_of([k * MS for k in range(20)], [k * MS for k in range(20)], [0.0] * 20)
+    metrics = loop_metrics({'plant': other, 'controller': log, 'reference_generator': other,
+                            'reference_model': other}, (0, 20 * MS), 1000.0)
+    assert metrics['missed_ticks'] == missed
+    assert metrics['missed_ticks_pct'] == pytest.approx(100 * missed / 20)
+
+
+def test_a_node_that_ticked_once_in_the_window_missed_the_rest():
+    every = log_of([k * MS for k in range(10)], [k * MS + 10_000 for k in range(10)],
+                   [float(k) for k in range(10)])
+    controller = log_of([k * MS + 300_000 for k in range(10)],
+                        [k * MS + 310_000 for k in range(10)], [0.0] * 10,
+                        used=[[0.0, float(k), 0.0] for k in range(10)],
+                        inputs=('reference', 'plant_output', 'model_output'))
+    once = log_of([4 * MS], [4 * MS], [0.0])
+    metrics = loop_metrics({'plant': every, 'controller': controller,
+                            'reference_generator': once, 'reference_model': every},
+                           (0, 10 * MS), 1000.0)
+    assert metrics['missed_ticks'] == 0
+    assert metrics['worst_node_missed_ticks_pct'] == pytest.approx(100 * 9 / 10)
 
 
 def test_lesson_program_is_loaded_from_the_lesson_text(tmp_path):

@@ -18,13 +18,12 @@ NODE_NAMES = ('reference_generator', 'reference_model', 'plant', 'controller')
 # -- oracles: the definitions, written out plainly -----------------------------------------
 
 def missed_and_ticks(started, window, period_ns):
-    """Count the controller's ticks in the window and the periods it skipped between them."""
+    """Count the controller's ticks in the window and the ticks due there that did not run."""
     ticks = [int(t) for t in started if window[0] <= t <= window[1]]
-    missed = 0
-    for earlier, later in zip(ticks, ticks[1:]):
-        periods = round((later - earlier) / period_ns)
-        missed += max(periods - 1, 0)
-    return missed, len(ticks)
+    if len(ticks) < 2:
+        return 0, len(ticks)
+    due = round((ticks[-1] - ticks[0]) / period_ns) + 1  # one per period, first to last
+    return max(due - len(ticks), 0), len(ticks)
 
 
 def latencies_us(plant, controller, window):

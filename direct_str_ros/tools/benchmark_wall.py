@@ -50,6 +50,28 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def skipped_ticks(started_ns: np.ndarray, period_ns: float) -> int:
+    """
+    Count the ticks of a timer grid that did not run between a node's first and last tick.
+
+    A tick is due at every period of the grid, and rcl runs each at most once: a callback
+    that is late by more than a period skips the ticks it was late for, and one that is
+    late by less still runs, and the next falls on the grid again. So the ticks missed are
+    those due from the first tick to the last, ``round(span / period) + 1``, less those
+    that ran; a tick late by half a period or more is late, not missed (the period error
+    says how late), where counting each gap of ``k`` periods as ``k - 1`` misses counted it
+    as missed.
+
+    :param started_ns: the monotonic times at which the node's ticks started, ascending
+    :param period_ns: the nominal period, nanoseconds
+    :return: the ticks due that did not run (0 with fewer than two ticks)
+    """
+    if started_ns.size < 2:
+        return 0
+    due = int(np.rint((int(started_ns[-1]) - int(started_ns[0])) / period_ns)) + 1
+    return max(due - int(started_ns.size), 0)
+
+
 def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int],
                  rate: float) -> dict[str, float]:
     """
@@ -71,7 +93,7 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
     controller = ticks_of('controller')
     gaps = np.diff(controller).astype(float)
     error = np.abs(gaps - period_ns)
-    missed = np.clip(np.rint(gaps / period_ns) - 1, 0, None).sum()
+    missed = skipped_ticks(controller, period_ns)
     result = {
         'achieved_rate_hz': (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
         'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
@@ -82,11 +104,15 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
         'ticks': int(controller.size), 'missed_ticks': float(missed),
     }
     for name in logs:
-        node_gaps = np.diff(ticks_of(name)).astype(float)
-        node_missed = np.clip(np.rint(node_gaps / period_ns) - 1, 0, None).sum()
+        node_ticks = ticks_of(name)
+        if node_ticks.size < 2:  # starved in the window: it missed every tick but those it ran
+            due = max(round((end - start) / period_ns), node_ticks.size, 1)
+            node_missed, node_due = due - node_ticks.size, due
+        else:
+            node_missed = skipped_ticks(node_ticks, period_ns)
+            node_due = node_ticks.size + node_missed
         result['worst_node_missed_ticks_pct'] = max(
-            result['worst_node_missed_ticks_pct'],
-            100 * float(node_missed) / (node_gaps.size + 1 + node_missed))
+            result['worst_node_missed_ticks_pct'], 100 * float(node_missed) / node_due)
     # Sensor-to-actuation: from the plant having published y to the controller having
     # published the control computed from that y (matched by value).
     plant, ctrl = logs['plant'], logs['controller']
