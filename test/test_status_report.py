@@ -134,6 +134,28 @@ def test_a_second_publisher_on_an_input(lockstep, level):
     assert dict(task.values)['lockstep'] == str(lockstep).lower()
 
 
+@pytest.mark.parametrize('counted, listed, reported', [
+    (1, None, '1'),  # one publisher counted: never listed
+    (2, ['plant', 'intruder'], '2'),
+    (2, ['plant'], '1'),  # one left between the count and the list
+])
+def test_publishers_are_listed_only_when_counted_more_than_one(counted, listed, reported):
+    inputs = [SampledInput('plant_output', False)]
+    asked = []
+
+    def publishers(name):
+        asked.append(name)
+        return [Endpoint('/', node) for node in listed]
+
+    reporter = StatusReporter('adaptive control', 'adapting', inputs, False, [], Logger(),
+                              publishers, lambda: ({}, []), lambda: {}, 0,
+                              publisher_count=lambda name: counted)
+    task, _ = reporter.report(SECOND, ShellCounts(0, 100, 100.0, 0, 0, 0))
+    assert asked == ([] if listed is None else ['plant_output'])
+    assert dict(task.values)['plant_output.publishers'] == reported
+    assert (task.level == WARN) == (reported == '2')
+
+
 def test_an_input_faster_than_the_node_ticks():
     fixture = Fixture(start_ns=9 * SECOND // 10)
     for k in range(475):  # in 0.1 s: 4750 Hz

@@ -174,6 +174,7 @@ class SampledNode(Node):
         self._jumped = False
         self._tick_clock_s = 0.0
         self._realtime: list[str] = []
+        self._resolved_topics: dict[str, str] = {}
 
     # -- what a subclass provides ------------------------------------------------------------
 
@@ -273,7 +274,7 @@ class SampledNode(Node):
         self._status = StatusReporter(
             self._task, self.ok_message, self._inputs, self.lockstep, self._realtime,
             self.get_logger(), self._publishers_of, self.faults, self.counters,
-            self._start_ns)
+            self._start_ns, publisher_count=self._publisher_count_of)
         # Wall-clock timed: a stalled simulated clock (a lockstep run waiting for a node that
         # is not there) must not silence the reports.
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -610,7 +611,16 @@ class SampledNode(Node):
             log.close(DIAGNOSTICS, started, accounted)
 
     def _publishers_of(self, name: str) -> list:
-        return self.get_publishers_info_by_topic(self.resolve_topic_name(name))
+        return self.get_publishers_info_by_topic(self._resolved_topic(name))
+
+    def _publisher_count_of(self, name: str) -> int:
+        return self.count_publishers(self._resolved_topic(name))
+
+    def _resolved_topic(self, name: str) -> str:
+        resolved = self._resolved_topics.get(name)
+        if resolved is None:  # (the node's name and namespace are fixed: resolve once)
+            resolved = self._resolved_topics[name] = self.resolve_topic_name(name)
+        return resolved
 
 
 def _named(items: dict[str, Any], name: str, kind: str, names: Sequence[str]) -> Any:

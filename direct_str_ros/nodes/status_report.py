@@ -88,18 +88,24 @@ class StatusReporter:
     :param faults: the node's own faults and key-values (called once per report)
     :param counters: the node's cumulative counts by name (called once per report)
     :param start_ns: the node clock time the first report period begins at, nanoseconds
+    :param publisher_count: the number of publishers on an input, by the input's name, as
+        rclpy's ``count_publishers`` (a tenth of the cost of listing them): ``publishers``
+        is then asked only when there is more than one, for their names (None: the length
+        of ``publishers``)
     """
 
     def __init__(self, task: str, ok_message: str, inputs: Sequence[SampledInput],
                  lockstep: bool, realtime: Sequence[str], logger: Any,
                  publishers: Callable[[str], Sequence[Any]], faults: Callable[[], Faults],
-                 counters: Callable[[], Mapping[str, int]], start_ns: int) -> None:
+                 counters: Callable[[], Mapping[str, int]], start_ns: int,
+                 publisher_count: Optional[Callable[[str], int]] = None) -> None:
         self._task = task
         self._ok_message = ok_message
         self._inputs = tuple(inputs)
         self._lockstep = lockstep
         self._realtime = ', '.join(realtime) or 'off'
         self._publishers = publishers
+        self._publisher_count = publisher_count or (lambda name: len(publishers(name)))
         self._faults = faults
         self._counters = counters
         self._episodes = Episodes(logger)
@@ -203,13 +209,16 @@ class StatusReporter:
             arrived = sampled_input.received - before
             input_rate = arrived / window if window > 0.0 else 0.0
             name = sampled_input.name
-            publishers = self._publishers(name)
-            if len(publishers) > 1:
+            count = self._publisher_count(name)
+            if count > 1:  # (the list decides: one may have left since the count)
+                publishers = self._publishers(name)
+                count = len(publishers)
+            if count > 1:
                 nodes = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}'
                                          for p in publishers))
                 causes[f'publishers.{name}'] = (
                     ERROR if self._lockstep else WARN,
-                    f"{len(publishers)} publishers on '{name}' ({nodes}): samples of "
+                    f"{count} publishers on '{name}' ({nodes}): samples of "
                     'different sources are mixed')
             if ticks > 0 and input_rate > rate_hz * (1.0 + RATE_TOLERANCE) and \
                     arrived > ticks + 1:
@@ -221,7 +230,7 @@ class StatusReporter:
                 (f'{name}.rejected', str(sampled_input.rejected)),
                 (f'{name}.age_s', f'{sampled_input.age(now):.6f}'),
                 (f'{name}.rate_hz', f'{input_rate:.1f}'),
-                (f'{name}.publishers', str(len(publishers))),
+                (f'{name}.publishers', str(count)),
             ]
         self._episodes.update(causes)
         level, message = worst(list(causes.values()), self._ok_message)
