@@ -1,6 +1,7 @@
 """Tick phase (``tick_offset``) and the per-tick timing log used by the benchmark."""
 
-import resource
+import subprocess
+import sys
 
 from direct_str_ros.core.reference_signal import ReferenceSignal, ReferenceSignalConfig
 from direct_str_ros.core.validation import ParameterError
@@ -70,19 +71,46 @@ def test_tick_log_counts_ticks_beyond_its_capacity():
     assert (log.count, log.dropped) == (2, 1)
 
 
+#: Records 100,000 ticks into a log, and the same into np.zeros columns of its sizes, and
+#: prints the page faults each took; in a fresh interpreter, whose allocator maps such
+#: columns anew (one that reuses freed memory would map their pages itself, at allocation).
+FAULTS_PROGRAM = """
+import resource
+import numpy as np
+from direct_str_ros.nodes.tick_log import TickLog
+
+def faults():
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+
+ticks, used = 100_000, [0.25, None, 1.5]
+log = TickLog(['a', 'b', 'c'], capacity=ticks)
+log.record(0, 1, 0.5, used)  # (the interpreter's first-call allocations)
+before = faults()
+for k in range(1, ticks):
+    log.record(k, k + 1, 0.5, used)
+logged = faults() - before
+columns = [np.zeros(ticks, dtype=np.int64), np.zeros(ticks, dtype=np.int64),
+           np.zeros(ticks), np.zeros((ticks, 3))]
+before = faults()
+for k in range(ticks):
+    columns[0][k], columns[1][k], columns[2][k] = k, k + 1, 0.5
+    for column, value in enumerate(used):
+        columns[3][k, column] = np.nan if value is None else value
+print(log.count, logged, faults() - before)
+"""
+
+
 def test_recording_ticks_maps_no_new_memory():
     # The log's pages are mapped when it is made: a tick that first wrote to a page took a
     # page fault, which on a VM stalled the process for tens of milliseconds (issue 16).
-    ticks = 100_000  # without the write-through: about 1200 new pages (8 + 8 + 8 + 24 B)
-    log = TickLog(['a', 'b', 'c'], capacity=ticks)
-    used = [0.25, None, 1.5]
-    log.record(0, 1, 0.5, used)  # (the interpreter's first-call allocations)
-    before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
-    for k in range(1, ticks):
-        log.record(k, k + 1, 0.5, used)
-    faults = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before
-    assert log.count == ticks
-    assert faults < 100, f'{faults} page faults while recording {ticks} ticks'
+    result = subprocess.run([sys.executable, '-c', FAULTS_PROGRAM], capture_output=True,
+                            text=True, timeout=120, check=True)
+    count, logged, unmapped = (int(word) for word in result.stdout.split())
+    assert count == 100_000
+    # the control: columns written the same way without being mapped first fault once a
+    # page (48 bytes a tick: about 1170 pages), so this interpreter can show the difference
+    assert unmapped > 1000, result.stdout
+    assert logged < 100, f'{logged} page faults while recording {count} ticks'
 
 
 def test_rate_change_keeps_the_phase_rule(ros):

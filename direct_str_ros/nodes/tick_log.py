@@ -16,12 +16,15 @@ subscriptions; :meth:`TickLog.mark_window` takes the snapshot from which a run's
 ticks are counted. Recording costs a few hundred nanoseconds a tick and is off unless a
 node's ``timing_log`` parameter names a file.
 
-The arrays are written through once when the log is made (about 10 ms and 8 MB of resident
-memory per column at the default capacity): ``np.zeros`` only reserves the pages, and the
-kernel would then map each one at the tick that first writes to it. On this project's VM
-such a fault now and then stalled the whole process for 25 to 40 ms, every 1.05 s at
-500 Hz (a new page of ``used`` every 170 ticks), and made the benchmark measure its own
-log: missed ticks in every wall-clock row (issue 16).
+The arrays are written through once when the log is made: ``np.zeros`` only reserves the
+pages, and the kernel would then map each one at the tick that first writes to it. On this
+project's VM such a fault now and then stalled the whole process for 25 to 40 ms, about
+every second at 500 Hz (a new page of each 8-byte column every 512 ticks), and made the
+benchmark measure its own log: missed ticks in every wall-clock row (issue 16). Mapping a
+page costs about 60 us there, so the default capacity, :data:`CAPACITY` ticks, is what the
+benchmark's longest logged run needs with room to spare, 2 MiB a column (a controller's log
+about 12 MiB, mapped in about 0.2 s when the node starts); later ticks are counted as
+``dropped``.
 """
 
 from pathlib import Path
@@ -37,6 +40,9 @@ import numpy as np
 #: counters, this log).
 PARTS = ('receive', 'gate', 'update', 'publish', 'clock', 'diagnostics', 'shell')
 RECEIVE, GATE, UPDATE, PUBLISH, CLOCK, DIAGNOSTICS, SHELL = range(len(PARTS))
+#: Ticks a log stores by default: 8.7 minutes at 500 Hz (the benchmark's longest logged run,
+#: the budget's, is 20,000 ticks).
+CAPACITY = 1 << 18
 #: The counts kept beside the parts.
 COUNTS = ('ticks', 'publications', 'deliveries', 'repeated_deliveries')
 
@@ -50,7 +56,7 @@ class TickLog:
     :param output: the name of the output topic recorded, saved with the log
     """
 
-    def __init__(self, inputs: Sequence[str], capacity: int = 1 << 20,
+    def __init__(self, inputs: Sequence[str], capacity: int = CAPACITY,
                  output: str = '') -> None:
         self.inputs = tuple(inputs)
         self.output_name = output
