@@ -80,6 +80,26 @@ def test_a_late_tick_is_not_a_missed_tick(late_periods, stall_periods, missed):
     assert metrics['missed_ticks_pct'] == pytest.approx(100 * missed / 20)
 
 
+def ticks_at(times_ms):
+    """Return tick start times, given in milliseconds, as the log's nanoseconds."""
+    return np.array([round(t * MS) for t in times_ms], dtype=np.int64)
+
+
+@pytest.mark.parametrize('times_ms, window_ms, missed', [
+    # 1 kHz, ticks 50 us after the grid instant at k ms, k = 0..9, unless said
+    ([k + 0.05 for k in range(9)] + [9.75], None, 0),  # the last one 0.7 of a period late
+    ([0.75] + [k + 0.05 for k in range(1, 10) if k != 4], None, 1),  # the first late, 4 skipped
+    ([k + 0.05 for k in range(10) if k != 6] + [7.6], None, 1),  # 6 skipped, two in 7's period
+    ([k + 0.05 for k in range(5)], (0, 10), 5),  # stopped after 4 ms of a 10 ms window
+    ([k + 0.05 for k in range(3, 10)], (0, 10), 3),  # started 3 ms into the window
+    ([k + 0.05 for k in range(10)], (0, 10), 0),
+    ([], (0, 10), 10),
+])
+def test_missed_ticks_are_the_periods_of_the_grid_without_a_tick(times_ms, window_ms, missed):
+    window = None if window_ms is None else (window_ms[0] * MS, window_ms[1] * MS)
+    assert skipped_ticks(ticks_at(sorted(times_ms)), MS, window) == missed
+
+
 def test_a_node_that_ticked_once_in_the_window_missed_the_rest():
     every = log_of([k * MS for k in range(10)], [k * MS + 10_000 for k in range(10)],
                    [float(k) for k in range(10)])

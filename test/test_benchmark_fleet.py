@@ -20,10 +20,19 @@ NODE_NAMES = ('reference_generator', 'reference_model', 'plant', 'controller')
 def missed_and_ticks(started, window, period_ns):
     """Count the controller's ticks in the window and the ticks due there that did not run."""
     ticks = [int(t) for t in started if window[0] <= t <= window[1]]
-    if len(ticks) < 2:
-        return 0, len(ticks)
-    due = round((ticks[-1] - ticks[0]) / period_ns) + 1  # one per period, first to last
-    return max(due - len(ticks), 0), len(ticks)
+    if not ticks:
+        return int((window[1] - window[0]) // period_ns), 0
+    # the grid: the median phase of the ticks (the ticks are never early, rarely late)
+    centred = sorted((t - ticks[0] + period_ns / 2) % period_ns - period_ns / 2 for t in ticks)
+    grid = ticks[0] + centred[len(centred) // 2]
+    grid -= period_ns * math.ceil((grid - window[0]) / period_ns)  # back before the window
+    missed = 0
+    while grid <= window[1] - period_ns / 2:  # each instant due in the window
+        if grid >= window[0] and not any(
+                grid - period_ns / 20 <= t < grid + 19 * period_ns / 20 for t in ticks):
+            missed += 1  # no tick in its period
+        grid += period_ns
+    return missed, len(ticks)
 
 
 def latencies_us(plant, controller, window):

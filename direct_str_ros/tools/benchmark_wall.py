@@ -50,26 +50,61 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def skipped_ticks(started_ns: np.ndarray, period_ns: float) -> int:
-    """
-    Count the ticks of a timer grid that did not run between a node's first and last tick.
+#: Bins of the period in which :func:`skipped_ticks` finds where most ticks start.
+PHASE_BINS = 64
+#: The share of a node's ticks below which :func:`skipped_ticks` puts the grid's instants
+#: (the bulk's earliest starts; a tick is never early, a few are late).
+GRID_QUANTILE = 0.005
+#: How much of a period before those instants a period of the grid begins (start jitter).
+GRID_MARGIN = 0.02
+#: How far before the bulk's phase a tick's start counts as early, in periods: a tick later
+#: than the rest of the period (0.9 of a period) is taken for an early one of the next.
+EARLIEST = 0.1
 
-    A tick is due at every period of the grid, and rcl runs each at most once: a callback
-    that is late by more than a period skips the ticks it was late for, and one that is
-    late by less still runs, and the next falls on the grid again. So the ticks missed are
-    those due from the first tick to the last, ``round(span / period) + 1``, less those
-    that ran; a tick late by half a period or more is late, not missed (the period error
-    says how late), where counting each gap of ``k`` periods as ``k - 1`` misses counted it
-    as missed.
+
+def skipped_ticks(started_ns: np.ndarray, period_ns: float,
+                  window: Optional[tuple[int, int]] = None) -> int:
+    """
+    Count the ticks of a node's timer grid that did not run.
+
+    A tick is due once a period, and rcl runs each at most once and never early: a callback
+    late by more than a period skips the ticks it was late for, one late by less still runs
+    and the next falls on the grid again. So each tick is put in the period of the grid it
+    started in, and the missed ticks are the periods without one: a tick late by half a
+    period is late (the period error says how late), not missed, and two ticks in one
+    period (a ``trigger: input`` controller catching up on queued samples) do not make up
+    for a period without any. The grid is not logged; its instants are taken at the bulk's
+    earliest starts: the phase where most ticks start (the mode of :data:`PHASE_BINS` bins),
+    less the spread of the earliest :data:`GRID_QUANTILE` of the ticks around it (counted
+    from :data:`EARLIEST` of a period before it, so that a tick late by up to 0.9 of a
+    period is not taken for an early one), and a period begins :data:`GRID_MARGIN` of a
+    period before its instant.
 
     :param started_ns: the monotonic times at which the node's ticks started, ascending
     :param period_ns: the nominal period, nanoseconds
-    :return: the ticks due that did not run (0 with fewer than two ticks)
+    :param window: ``(start, end)`` monotonic nanoseconds of the measurement: the instants
+        between its start and the first tick and between the last tick and its end count
+        too (a node that stopped ticking; half a period of tolerance at the end, for a tick
+        due that has not started yet); None: from the first tick to the last only
+    :return: the ticks due that did not run
     """
-    if started_ns.size < 2:
-        return 0
-    due = int(np.rint((int(started_ns[-1]) - int(started_ns[0])) / period_ns)) + 1
-    return max(due - int(started_ns.size), 0)
+    if started_ns.size == 0:
+        return 0 if window is None else max(int((window[1] - window[0]) // period_ns), 0)
+    first = int(started_ns[0])
+    times = (started_ns.astype(np.int64) - first).astype(float) / period_ns  # in periods
+    phases = np.mod(times, 1.0)
+    counts, _ = np.histogram(phases, bins=PHASE_BINS, range=(0.0, 1.0))
+    bulk = (int(np.argmax(counts)) + 0.5) / PHASE_BINS
+    around = np.mod(phases - bulk + EARLIEST, 1.0) - EARLIEST  # a start from the bulk's
+    instant = bulk + float(np.quantile(around, GRID_QUANTILE))  # the grid's, from the first
+    periods = np.floor(times - instant + GRID_MARGIN).astype(np.int64)
+    missed = int(periods[-1] - periods[0] + 1) - int(np.unique(periods).size)
+    if window is not None:
+        first_instant = first + (instant + int(periods[0])) * period_ns
+        last_instant = first + (instant + int(periods[-1])) * period_ns
+        missed += max(math.floor((first_instant - window[0]) / period_ns), 0)
+        missed += max(math.floor((window[1] - last_instant) / period_ns - 0.5), 0)
+    return missed
 
 
 def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int],
@@ -93,7 +128,7 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
     controller = ticks_of('controller')
     gaps = np.diff(controller).astype(float)
     error = np.abs(gaps - period_ns)
-    missed = skipped_ticks(controller, period_ns)
+    missed = skipped_ticks(controller, period_ns, window)
     result = {
         'achieved_rate_hz': (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
         'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
@@ -105,12 +140,8 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
     }
     for name in logs:
         node_ticks = ticks_of(name)
-        if node_ticks.size < 2:  # starved in the window: it missed every tick but those it ran
-            due = max(round((end - start) / period_ns), node_ticks.size, 1)
-            node_missed, node_due = due - node_ticks.size, due
-        else:
-            node_missed = skipped_ticks(node_ticks, period_ns)
-            node_due = node_ticks.size + node_missed
+        node_missed = skipped_ticks(node_ticks, period_ns, window)
+        node_due = max(node_ticks.size + node_missed, 1)
         result['worst_node_missed_ticks_pct'] = max(
             result['worst_node_missed_ticks_pct'], 100 * float(node_missed) / node_due)
     # Sensor-to-actuation: from the plant having published y to the controller having
