@@ -12,7 +12,8 @@ import statistics
 
 from direct_str_ros.nodes.tick_log import PARTS
 from direct_str_ros.tools.benchmark import main
-from direct_str_ros.tools.benchmark_compare import compare, figures, verdict_line, WORSE
+from direct_str_ros.tools.benchmark_compare import (
+    compare, figures, MISSED_TICKS_COUNT, verdict_line, WORSE)
 import pytest
 
 STORED = Path(__file__).resolve().parents[1] / 'docs' / 'benchmark.json'
@@ -153,6 +154,25 @@ def test_the_stored_result_compares_by_what_it_holds(tmp_path):
     assert verdicts[name] == expected_verdict(stored['lockstep'][0]['runs'], row['runs'])
     assert main(['--load', write(tmp_path / 'new.json', slower), '--compare',
                  str(STORED)]) == (WORSE if verdicts[name] == 'worse' else 0)
+
+
+def test_missed_ticks_counted_another_way_are_not_compared():
+    def with_missed(runs, counted):
+        data = copy.deepcopy(OLD)
+        data['wall'][0]['run_values']['missed_ticks_pct'] = runs
+        if counted:
+            data['missed_ticks_count'] = MISSED_TICKS_COUNT
+        return data
+
+    name = 'wall, one process, events, timer, 500 Hz: missed_ticks_pct'
+    now = with_missed([0.5, 0.6, 0.7], counted=True)
+    rows = {row['figure']: row['verdict'] for row in compare(
+        with_missed([0.1, 0.2, 0.3], counted=True), now)}
+    assert rows[name] == 'worse'  # the same count: judged
+    rows = {row['figure'] for row in compare(with_missed([0.1, 0.2, 0.3], counted=False), now)}
+    assert name not in rows  # counted per gap (no key): another figure
+    assert 'wall, one process, events, timer, 500 Hz: achieved_rate_hz' in rows
+    assert name + ' (missed ticks counted per gap)' in figures(with_missed([0.1], False))
 
 
 def test_the_default_is_docs_benchmark_json_when_it_exists(tmp_path, monkeypatch, capsys):

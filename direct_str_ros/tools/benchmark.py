@@ -61,8 +61,8 @@ import timeit
 from typing import Any, Callable, Optional
 
 from direct_str_ros.tools.benchmark_budget import bench_budget, budget_markdown, budget_spread
-from direct_str_ros.tools.benchmark_compare import (compare, comparison_markdown, verdict_line,
-                                                    WORSE)
+from direct_str_ros.tools.benchmark_compare import (
+    compare, comparison_markdown, MISSED_TICKS_COUNT, verdict_line, WORSE)
 from direct_str_ros.tools.benchmark_fleet import (bench_fleet, DEFAULT_FLEET_SIZES,
                                                   fleet_markdown, FLEET_MAX_LOOPS)
 from direct_str_ros.tools.benchmark_runs import log, median_of, values_of
@@ -892,7 +892,8 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
     :return: the results, by section
     """
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    results: dict[str, Any] = {'machine': machine(), 'repeat': options.repeat}
+    results: dict[str, Any] = {'machine': machine(), 'repeat': options.repeat,
+                               'missed_ticks_count': MISSED_TICKS_COUNT}
     sections = options.sections
     if 'core' in sections:
         log('core: controller tick')

@@ -23,6 +23,11 @@ FLEET_FIGURES = {'missed_ticks_pct': 'lower', 'period_error_p99_pct': 'lower',
                  'latency_p50_us': 'lower', 'latency_p99_us': 'lower'}
 #: Per-tick counts are compared at this resolution (their last digits are the run's edges).
 COUNT_DIGITS = 2
+#: How a result counted missed ticks (its ``missed_ticks_count``): the periods of the grid
+#: without a tick (``benchmark_wall.skipped_ticks``). A result without the key counted each
+#: gap of k periods as k - 1 misses; its missed-tick figures are named apart, so that they
+#: are not compared with this count.
+MISSED_TICKS_COUNT = 'periods without a tick'
 
 
 def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -38,6 +43,8 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         ``'higher'``), ``summary_only``
     """
     found: dict[str, dict[str, Any]] = {}
+    counted = '' if results.get('missed_ticks_count') == MISSED_TICKS_COUNT else \
+        ' (missed ticks counted per gap)'
 
     def add(name: str, values: Any, better: str = 'lower', summary_only: bool = False,
             digits: Optional[int] = None) -> None:
@@ -73,16 +80,19 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         where = (f"wall, {row['mode']}, {row['executor']}, {row.get('trigger', 'timer')}, "
                  f"{row['rate_hz']:g} Hz")
         for key, better in WALL_FIGURES.items():
-            section_figure(row, key, f'{where}: {key}', better)
+            section_figure(row, key, f'{where}: {key}' + (counted if 'missed' in key else ''),
+                           better)
     fleet = results.get('fleet') or {}
     for row in fleet.get('rows') or []:
         where = (f"fleet, {row['mode']}, {row['executor']}, {row['loops']} loops, "
                  f"{row['rate_hz']:g} Hz")
         for key, better in FLEET_FIGURES.items():
-            section_figure(row, key, f'{where}: {key}', better)
+            section_figure(row, key, f'{where}: {key}' + (counted if 'missed' in key else ''),
+                           better)
     for best in fleet.get('largest') or []:
         add(f"fleet, {best['mode']}, {best['executor']}, {fleet['rate_hz']:g} Hz: the "
-            f"largest N under {fleet['limit_pct']:g}% missed ticks", best['runs'], 'higher')
+            f"largest N under {fleet['limit_pct']:g}% missed ticks{counted}", best['runs'],
+            'higher')
     sweep = results.get('sweep') or {}
     for key in ('command_wall_s', 'runs_wall_s', 'one_run_one_core_ms', 'lesson_program_s',
                 'ratio'):
