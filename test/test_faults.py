@@ -28,6 +28,7 @@ from direct_str_ros.tools.scenario import main, NODES
 from helpers import advance_clock, Driver, sim_params, spin_until, WAIT
 import numpy as np
 import pytest
+import rclpy
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64
@@ -254,6 +255,26 @@ def test_6_a_second_fast_publisher_on_an_input_is_reported(ros):
                           'arrives at' in s.message, 'naming both faults', step=flood)
     assert status.level == WARN
     assert int(values(status)['plant_output.publishers']) == 2
+
+
+def test_6_an_input_s_publishers_are_counted_on_its_remapped_topic(ros):
+    # The report counts publishers on the topic the input really subscribes to: remapped,
+    # /elsewhere/control has two; /control, the name before the remap, has one (not counted).
+    plant = ros.node(PlantNode(context=ros.context, cli_args=[
+        '--ros-args', '-r', 'control:=/elsewhere/control'],
+        parameter_overrides=[Parameter('diagnostics_period', value=0.2)]))
+    listener = ros.node(rclpy.create_node('report_listener', context=ros.context))
+    reports = Reports(listener)
+    for name, topic in (('remapped_a', '/elsewhere/control'),
+                        ('remapped_b', '/elsewhere/control'), ('unremapped', '/control')):
+        ros.node(rclpy.create_node(name, context=ros.context)).create_publisher(
+            Float64, topic, 10)
+    executor = ros.executor(plant, listener)
+    status = reports.wait(executor, 'plant: plant simulation',
+                          lambda s: values(s).get('control.publishers') == '2',
+                          'counting the two publishers of /elsewhere/control')
+    assert status.level == WARN
+    assert "2 publishers on 'control' (/remapped_a, /remapped_b)" in status.message
 
 
 # -- 7. run_scenario keeps to itself --------------------------------------------------------

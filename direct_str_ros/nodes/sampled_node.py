@@ -174,7 +174,6 @@ class SampledNode(Node):
         self._jumped = False
         self._tick_clock_s = 0.0
         self._realtime: list[str] = []
-        self._resolved_topics: dict[str, str] = {}
 
     # -- what a subclass provides ------------------------------------------------------------
 
@@ -611,16 +610,11 @@ class SampledNode(Node):
             log.close(DIAGNOSTICS, started, accounted)
 
     def _publishers_of(self, name: str) -> list:
-        return self.get_publishers_info_by_topic(self._resolved_topic(name))
+        return self.get_publishers_info_by_topic(self.resolve_topic_name(name))
 
     def _publisher_count_of(self, name: str) -> int:
-        return self.count_publishers(self._resolved_topic(name))
-
-    def _resolved_topic(self, name: str) -> str:
-        resolved = self._resolved_topics.get(name)
-        if resolved is None:  # (the node's name and namespace are fixed: resolve once)
-            resolved = self._resolved_topics[name] = self.resolve_topic_name(name)
-        return resolved
+        # (rclpy's count does not remap: the name the input subscribes to, resolved)
+        return self.count_publishers(self.resolve_topic_name(name))
 
 
 def _named(items: dict[str, Any], name: str, kind: str, names: Sequence[str]) -> Any:

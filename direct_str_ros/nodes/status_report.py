@@ -210,16 +210,16 @@ class StatusReporter:
             input_rate = arrived / window if window > 0.0 else 0.0
             name = sampled_input.name
             count = self._publisher_count(name)
-            if count > 1:  # (the list decides: one may have left since the count)
+            if count > 1:  # their names; the list decides (one may have left since the count)
                 publishers = self._publishers(name)
                 count = len(publishers)
-            if count > 1:
-                nodes = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}'
-                                         for p in publishers))
-                causes[f'publishers.{name}'] = (
-                    ERROR if self._lockstep else WARN,
-                    f"{count} publishers on '{name}' ({nodes}): samples of "
-                    'different sources are mixed')
+                if count > 1:
+                    nodes = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}'
+                                             for p in publishers))
+                    causes[f'publishers.{name}'] = (
+                        ERROR if self._lockstep else WARN,
+                        f"{count} publishers on '{name}' ({nodes}): samples of different "
+                        'sources are mixed')
             if ticks > 0 and input_rate > rate_hz * (1.0 + RATE_TOLERANCE) and \
                     arrived > ticks + 1:
                 causes[f'rate.{name}'] = (
