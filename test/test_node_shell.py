@@ -12,8 +12,13 @@ from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import sampling_settings
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.sampled_node import SampledNode
-from direct_str_ros.nodes.tick_scheduler import align_tolerance_ns, grid_wait_ns, lateness_ns
+from direct_str_ros.nodes.tick_scheduler import (
+    align_tolerance_ns, grid_wait_ns, lateness_ns, next_due_ns, TickScheduler)
 import pytest
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.time import Time
 
 SAMPLING = {'rate_hz': 100.0, 'lockstep': True, 'use_sim_time': True,
             'diagnostics_period': 1.0, 'tick_offset': 0.0, 'timing_log': '', 'start_time': 0.0,
@@ -56,6 +61,51 @@ def test_grid_arithmetic(now, offset, period, wait, late):
     assert grid_wait_ns(now, offset, period) == wait
     assert lateness_ns(now, offset, period) == late
     assert (now + wait - offset) % period == 0
+
+
+@pytest.mark.parametrize('due, now, period', [
+    (10, 10, 10), (10, 19, 10), (10, 20, 10), (10, 55, 10), (10, 60, 10), (7, 1_000_003, 4),
+])
+def test_the_next_due_instant_skips_what_a_jump_carried_past(due, now, period):
+    expected = due + period  # the first instant of the grid after the tick that ran
+    while expected <= now:
+        expected += period
+    assert next_due_ns(due, now, period) == expected
+
+
+def test_lockstep_ticks_follow_the_clock_s_advances_as_a_timer_would(ros):
+    # the ticks of follow() run inside the clock's update: set the time, count them at once
+    node = ros.node(Node('follower', context=ros.context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)]))
+    clock = node.get_clock()
+    ticks = []
+    scheduler = TickScheduler(node, clock, lambda: ticks.append(clock.now().nanoseconds))
+
+    def at(milliseconds: float) -> list[int]:
+        clock.set_ros_time_override(Time(nanoseconds=round(milliseconds * 1e6),
+                                         clock_type=ClockType.ROS_TIME))
+        return [tick // 10**6 for tick in ticks]
+
+    at(100)
+    scheduler.follow(10 * 10**6)  # a period of 10 ms from t = 100 ms: first due at 110
+    assert scheduler.started
+    assert at(105) == []
+    assert at(110) == [110]
+    assert at(110) == [110]  # the same time published again: no second tick
+    assert at(120) == [110, 120]
+    assert at(155) == [110, 120, 155]  # 130, 140, 150 jumped over: one tick, none late
+    assert at(159) == [110, 120, 155]
+    assert at(160) == [110, 120, 155, 160]
+    assert at(130) == [110, 120, 155, 160]  # back before the last tick: a period from here
+    assert at(135) == [110, 120, 155, 160]
+    assert at(140) == [110, 120, 155, 160, 140]
+    scheduler.stop()
+    assert not scheduler.started
+    assert at(200) == [110, 120, 155, 160, 140]  # stopped: no tick
+    scheduler.follow(10 * 10**6)  # again, a period from now
+    assert at(205) == [110, 120, 155, 160, 140]
+    assert at(210) == [110, 120, 155, 160, 140, 210]
+    scheduler.stop()
 
 
 def test_align_tolerance_is_one_percent_of_the_period_at_least_50_us():

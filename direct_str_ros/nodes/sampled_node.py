@@ -18,10 +18,10 @@ name (:meth:`SampledNode.input_topic`, :meth:`SampledNode.output_topic`).
 In lockstep mode (``lockstep:=true`` with ``use_sim_time:=true`` and the ``lockstep_clock``)
 tick ``k`` uses exactly the inputs of tick ``k - 1`` and waits for them if they are still in
 flight, so the result does not depend on callback order; the clock only advances once every
-node has published tick ``k``. Tick ``k``'s time is ``k * period``, from the tick count, and
-a timer event that is not later than the previous one is ignored: rclpy's EventsExecutor
-now and then runs a simulated-time timer twice at the same time, which would otherwise make
-a node run a tick of length zero (seen across processes; counted as
+node has published tick ``k``. Tick ``k``'s time is ``k * period``, from the tick count. A
+lockstep tick runs in the clock's own update (:meth:`.TickScheduler.follow`), not from a
+timer, and a tick at a time that is not later than the previous one is ignored (a timer of
+rclpy's EventsExecutor ran twice at the same time now and then; counted as
 ``duplicate_timer_events``).
 
 Faults that leave the loop wrong are reported on ``/diagnostics`` (wall-clock timed, so a
@@ -166,6 +166,7 @@ class SampledNode(Node):
         self._tick_log: Optional[TickLog] = None
         self._checkpoint: Optional[tuple[int, Future]] = None
         self._settings: Optional[SamplingSettings] = None
+        self._scheduler: Optional[TickScheduler] = None
         self._tick = 0
         self._last_tick_ns: Optional[int] = None
         self._last_armed_ns = -1
@@ -282,21 +283,25 @@ class SampledNode(Node):
         if settings.timing_log:
             self._tick_log = TickLog(self._input_names, output=logged)
             self._tick_log.time_clock(self)  # rclpy's /clock callback: clock handling
-        self._scheduler = TickScheduler(self, self._clock, self._on_timer)
-        if ticking:
-            self.resume_ticks()
         # Backward jumps, a switch of use_sim_time, and forward jumps of more than a second
-        # (at least 10 periods): a simulator reset, a looping bag.
+        # (at least 10 periods): a simulator reset, a looping bag. (Made before the ticks: a
+        # lockstep tick runs from the clock's update too, and a jump is handled before it.)
         self._jump_handle = self._clock.create_jump_callback(JumpThreshold(
             min_forward=Duration(nanoseconds=max(10**9, 10 * settings.period_ns)),
             min_backward=Duration(nanoseconds=-1), on_clock_change=True),
             post_callback=self._on_clock_jump)
+        self._scheduler = TickScheduler(self, self._clock, self._on_timer)
+        if ticking:
+            self.resume_ticks()
         watch_parameters(self, self._check_parameters, self._apply_parameters)
 
     def resume_ticks(self) -> None:
-        """Start (or restart) the ticks on the grid."""
-        self._scheduler.start(self._settings.period_ns, self._settings.offset_ns,
-                              align=not self.lockstep)
+        """Start (or restart) the ticks on the grid (in lockstep: on the clock's advances)."""
+        if self.lockstep:
+            self._scheduler.follow(self._settings.period_ns)
+        else:
+            self._scheduler.start(self._settings.period_ns, self._settings.offset_ns,
+                                  align=True)
 
     def pause_ticks(self) -> None:
         """Stop the ticks; the node keeps its state and its topics."""
@@ -406,7 +411,9 @@ class SampledNode(Node):
         return future
 
     def destroy_node(self) -> None:
-        """Write the timing log, if one is kept, then destroy the node."""
+        """Stop the ticks, write the timing log if one is kept, then destroy the node."""
+        if self._scheduler is not None:  # (a lockstep node's ticks are a clock callback)
+            self._scheduler.stop()
         if self._tick_log is not None:
             self._tick_log.describe_node(self)
             self._tick_log.save(

@@ -1,7 +1,7 @@
 """
 Per-tick wall-clock timings of a node, kept in preallocated arrays for the benchmark.
 
-Each tick records the monotonic time at which the tick's timer callback started, the time
+Each tick records the monotonic time at which the tick's callback started, the time
 at which it had published, the value of one output it published (by default the node's
 first: the plant's ``plant_output``, the controller's ``control``) and the input values it
 used.
@@ -35,9 +35,9 @@ import numpy as np
 
 #: The parts of a tick, in the order of the benchmark's table: the subscription callbacks
 #: of its inputs, the lockstep gate, the node's core call (the clock: the run's rows),
-#: publishing, clock handling (``/clock`` and the timer), diagnostics bookkeeping (the
-#: periodic report), and the rest of the shell's tick (taking the inputs, the tick's times,
-#: counters, this log).
+#: publishing, clock handling (``/clock``, and the tick's timer or, in lockstep, its clock
+#: callback), diagnostics bookkeeping (the periodic report), and the rest of the shell's
+#: tick (taking the inputs, the tick's times, counters, this log).
 PARTS = ('receive', 'gate', 'update', 'publish', 'clock', 'diagnostics', 'shell')
 RECEIVE, GATE, UPDATE, PUBLISH, CLOCK, DIAGNOSTICS, SHELL = range(len(PARTS))
 #: Ticks a log stores by default: 8.7 minutes at 500 Hz (the benchmark's longest logged run,

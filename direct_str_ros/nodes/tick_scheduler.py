@@ -4,15 +4,22 @@ Ticks on a grid: ``k * period + tick_offset`` of the node clock, re-aimed when a
 Outside lockstep a node's first tick waits for the next grid point, so nodes in separate
 processes tick at the same instants (and a controller can be phased just after the plant).
 A start that fires later than :func:`align_tolerance_ns` is re-aimed at the next grid point,
-up to :data:`MAX_ALIGN_ATTEMPTS` times, rather than fixing a wrong phase for good. In lockstep
-the clock itself is the grid, and the timer starts at once. The arithmetic is in plain
-functions, unit-tested without ROS.
+up to :data:`MAX_ALIGN_ATTEMPTS` times, rather than fixing a wrong phase for good.
+
+In lockstep the clock itself is the grid (:meth:`TickScheduler.follow`): the tick runs in the
+clock's own update, from a jump callback on every advance of simulated time, where a timer
+would make rcl's timer machinery wake, queue an event and dispatch it once per tick and node
+(a quarter of a lockstep tick's cost, measured for issue 16). It keeps a timer's rule
+(:func:`next_due_ns`): one tick when the time reaches the next due instant, none for a time
+published again, the instants a jump skipped not run. The arithmetic is in plain functions,
+unit-tested without ROS.
 """
 
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import seconds
-from rclpy.clock import Clock
+from rclpy.clock import Clock, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 #: A node's first tick may come this late after its grid point (1% of the period, at least
@@ -20,6 +27,9 @@ from rclpy.node import Node
 ALIGN_TOLERANCE_NS = 50_000
 ALIGN_TOLERANCE = 0.01
 MAX_ALIGN_ATTEMPTS = 10
+#: What a lockstep node's clock calls it for: every change of its time, forward or back.
+ADVANCES = JumpThreshold(min_forward=Duration(nanoseconds=1),
+                         min_backward=Duration(nanoseconds=-1), on_clock_change=False)
 
 
 def grid_wait_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
@@ -46,6 +56,22 @@ def lateness_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
     return (now_ns - offset_ns) % period_ns
 
 
+def next_due_ns(due_ns: int, now_ns: int, period_ns: int) -> int:
+    """
+    Return the next due instant of a periodic tick that ran at ``now_ns``.
+
+    The tick was due at ``due_ns <= now_ns``; the next is a period later, and the instants a
+    jump of the clock carried it past are skipped, not run late (as rcl moves a timer's next
+    call past them).
+
+    :param due_ns: the instant the tick that ran was due
+    :param now_ns: when it ran
+    :param period_ns: the period
+    :return: the first instant ``due_ns + k * period_ns`` after ``now_ns``
+    """
+    return due_ns + period_ns * ((now_ns - due_ns) // period_ns + 1)
+
+
 def align_tolerance_ns(period_ns: int) -> float:
     """
     Return how late a first tick may be and still count as on the grid.
@@ -70,14 +96,16 @@ class TickScheduler:
         self._clock = clock
         self._on_tick = on_tick
         self._timer = None
+        self._advances: Any = None  # the jump callback of follow()
         self._period_ns = 0
         self._offset_ns = 0
+        self._due_ns = self._last_ns = 0
         self._attempts = 0
 
     @property
     def started(self) -> bool:
-        """Return True once :meth:`start` has been called."""
-        return self._timer is not None
+        """Return True once :meth:`start` or :meth:`follow` has been called (until stopped)."""
+        return self._timer is not None or self._advances is not None
 
     def start(self, period_ns: int, offset_ns: int, align: bool) -> None:
         """
@@ -95,9 +123,37 @@ class TickScheduler:
         else:
             self._timer = self._node.create_timer(seconds(wait_ns), self._on_aligned)
 
-    def stop(self) -> None:
-        """Stop the ticks (:meth:`start` starts them again)."""
+    def follow(self, period_ns: int) -> None:
+        """
+        (Re)start the ticks on the clock's own advances (lockstep), every period from now.
+
+        ``on_tick`` runs inside the clock's update (rclpy's ``/clock`` callback) whenever the
+        time reaches the next due instant, as a timer made now would fire, one event sooner.
+        A time that goes back before the last tick (only a foreign ``/clock`` can do that in
+        lockstep) starts the period again from it, as rcl does with a timer.
+
+        :param period_ns: the period
+        """
         self._cancel()
+        self._period_ns = period_ns
+        self._last_ns = self._now()
+        self._due_ns = self._last_ns + period_ns
+        self._advances = self._clock.create_jump_callback(ADVANCES,
+                                                          post_callback=self._on_advance)
+
+    def stop(self) -> None:
+        """Stop the ticks (:meth:`start` or :meth:`follow` starts them again)."""
+        self._cancel()
+
+    def _on_advance(self, jump: Any) -> None:
+        now_ns = self._now()
+        if now_ns < self._due_ns:
+            if now_ns < self._last_ns:  # back before the last tick: a period from here
+                self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
+            return
+        self._last_ns = now_ns
+        self._due_ns = next_due_ns(self._due_ns, now_ns, self._period_ns)
+        self._on_tick()
 
     def _on_aligned(self) -> None:
         self._cancel()
@@ -120,3 +176,6 @@ class TickScheduler:
         if timer is not None:
             self._node.destroy_timer(timer)
             self._timer = None
+        if self._advances is not None:
+            self._advances.unregister()
+            self._advances = None
