@@ -78,12 +78,15 @@ def test_lockstep_ticks_follow_the_clock_s_advances_as_a_timer_would(ros):
     node = ros.node(Node('follower', context=ros.context,
                          parameter_overrides=[Parameter('use_sim_time', value=True)]))
     clock = node.get_clock()
-    ticks = []
-    scheduler = TickScheduler(node, clock, lambda: ticks.append(clock.now().nanoseconds))
+    ticks, read = [], []
+    scheduler = TickScheduler(node, clock, lambda now_ns: (
+        ticks.append(now_ns), read.append(clock.now().nanoseconds)))
 
     def at(milliseconds: float) -> list[int]:
         clock.set_ros_time_override(Time(nanoseconds=round(milliseconds * 1e6),
                                          clock_type=ClockType.ROS_TIME))
+        assert ticks == read  # each tick is given the clock's time
+        assert scheduler.now_ns() == clock.now().nanoseconds  # followed without a read
         return [tick // 10**6 for tick in ticks]
 
     at(100)

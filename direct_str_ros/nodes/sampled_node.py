@@ -252,6 +252,7 @@ class SampledNode(Node):
             self.get_logger().info('real-time: ' + ', '.join(self._realtime))
         self.lockstep = settings.lockstep
         self._clock = self.get_clock()
+        self._scheduler = TickScheduler(self, self._clock, self._on_timer)
         self._start_ns = settings.start_ns or self._clock.now().nanoseconds
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
         self._inputs_by_name = {sampled.name: sampled for sampled in self._inputs}
@@ -290,7 +291,6 @@ class SampledNode(Node):
             min_forward=Duration(nanoseconds=max(10**9, 10 * settings.period_ns)),
             min_backward=Duration(nanoseconds=-1), on_clock_change=True),
             post_callback=self._on_clock_jump)
-        self._scheduler = TickScheduler(self, self._clock, self._on_timer)
         if ticking:
             self.resume_ticks()
         watch_parameters(self, self._check_parameters, self._apply_parameters)
@@ -455,12 +455,12 @@ class SampledNode(Node):
             f'the clock jumped by {delta / 1e9:g} s ({jump.clock_change.name}): time '
             're-anchored, nothing adapted across the jump')
 
-    def _on_timer(self) -> None:
+    def _on_timer(self, now_ns: int) -> None:
         log = self._tick_log
         if log is not None:
             started, accounted, cpu = monotonic_ns(), log.accounted_ns, thread_time_ns()
         try:
-            self._timer_tick()
+            self._timer_tick(now_ns)
         except Exception as error:  # noqa: B902 (a failed tick must not end the node)
             self._fail_tick(error)
         if log is not None:
@@ -476,8 +476,7 @@ class SampledNode(Node):
             for output, value in zip(self._outputs, outputs):
                 output.publish(value)
 
-    def _timer_tick(self) -> None:
-        now_ns = self._clock.now().nanoseconds
+    def _timer_tick(self, now_ns: int) -> None:
         if not self.lockstep:
             if now_ns >= self._start_ns and self._trigger_overdue(now_ns):
                 self._run_tick(now_ns, consume=False)  # (nothing before start_time)
@@ -561,7 +560,7 @@ class SampledNode(Node):
             if log is not None:
                 cpu, started, accounted = thread_time_ns(), monotonic_ns(), log.accounted_ns
                 log.deliveries += 1
-            now = seconds(self._clock.now().nanoseconds)
+            now = seconds(self._scheduler.now_ns())
             if not sampled_input.offer(message.data, now):
                 self.get_logger().warning(
                     f"discarded non-finite sample {message.data!r} on '{sampled_input.name}' "

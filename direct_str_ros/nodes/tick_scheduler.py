@@ -84,14 +84,14 @@ def align_tolerance_ns(period_ns: int) -> float:
 
 class TickScheduler:
     """
-    Owns a node's tick timer and calls ``on_tick`` at every grid point.
+    Owns a node's ticks and calls ``on_tick(now_ns)`` at every grid point, with the time.
 
     :param node: the node whose timers it creates
     :param clock: the node clock the grid is on
-    :param on_tick: called at each tick, with no arguments
+    :param on_tick: called at each tick with the clock's time then, nanoseconds
     """
 
-    def __init__(self, node: Node, clock: Clock, on_tick: Callable[[], None]) -> None:
+    def __init__(self, node: Node, clock: Clock, on_tick: Callable[[int], None]) -> None:
         self._node = node
         self._clock = clock
         self._on_tick = on_tick
@@ -99,13 +99,28 @@ class TickScheduler:
         self._advances: Any = None  # the jump callback of follow()
         self._period_ns = 0
         self._offset_ns = 0
-        self._due_ns = self._last_ns = 0
+        self._due_ns = self._last_ns = self._time_ns = 0
         self._attempts = 0
 
     @property
     def started(self) -> bool:
         """Return True once :meth:`start` or :meth:`follow` has been called (until stopped)."""
         return self._timer is not None or self._advances is not None
+
+    def now_ns(self) -> int:
+        """
+        Return the clock's time, nanoseconds.
+
+        While it follows the clock (:meth:`follow`) every change of the time comes through
+        its callback, so it returns the time it last saw there and reads nothing (a read
+        builds an rclpy ``Time``: a few microseconds, several times a tick); otherwise it
+        reads the clock.
+
+        :return: the time
+        """
+        if self._advances is not None:
+            return self._time_ns
+        return self._clock.now().nanoseconds
 
     def start(self, period_ns: int, offset_ns: int, align: bool) -> None:
         """
@@ -117,9 +132,9 @@ class TickScheduler:
         """
         self._cancel()
         self._period_ns, self._offset_ns, self._attempts = period_ns, offset_ns, 0
-        wait_ns = grid_wait_ns(self._now(), offset_ns, period_ns) if align else 0
+        wait_ns = grid_wait_ns(self._read(), offset_ns, period_ns) if align else 0
         if wait_ns == 0:
-            self._timer = self._node.create_timer(seconds(period_ns), self._on_tick)
+            self._timer = self._node.create_timer(seconds(period_ns), self._on_timer)
         else:
             self._timer = self._node.create_timer(seconds(wait_ns), self._on_aligned)
 
@@ -136,8 +151,9 @@ class TickScheduler:
         """
         self._cancel()
         self._period_ns = period_ns
-        self._last_ns = self._now()
+        self._time_ns = self._last_ns = self._read()
         self._due_ns = self._last_ns + period_ns
+        # (a jump callback sees every change of a ROS clock's time: ADVANCES' thresholds)
         self._advances = self._clock.create_jump_callback(ADVANCES,
                                                           post_callback=self._on_advance)
 
@@ -146,18 +162,22 @@ class TickScheduler:
         self._cancel()
 
     def _on_advance(self, jump: Any) -> None:
-        now_ns = self._now()
+        self._time_ns = now_ns = self._read()
         if now_ns < self._due_ns:
             if now_ns < self._last_ns:  # back before the last tick: a period from here
                 self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
             return
         self._last_ns = now_ns
         self._due_ns = next_due_ns(self._due_ns, now_ns, self._period_ns)
-        self._on_tick()
+        self._on_tick(now_ns)
+
+    def _on_timer(self) -> None:
+        self._on_tick(self._read())
 
     def _on_aligned(self) -> None:
         self._cancel()
-        late_ns = lateness_ns(self._now(), self._offset_ns, self._period_ns)
+        now_ns = self._read()
+        late_ns = lateness_ns(now_ns, self._offset_ns, self._period_ns)
         self._attempts += 1
         if late_ns > align_tolerance_ns(self._period_ns) and \
                 self._attempts < MAX_ALIGN_ATTEMPTS:
@@ -165,10 +185,10 @@ class TickScheduler:
                 seconds(self._period_ns - late_ns), self._on_aligned)
             return
         # On the grid: tick now, and every period from now on.
-        self._timer = self._node.create_timer(seconds(self._period_ns), self._on_tick)
-        self._on_tick()
+        self._timer = self._node.create_timer(seconds(self._period_ns), self._on_timer)
+        self._on_tick(now_ns)
 
-    def _now(self) -> int:
+    def _read(self) -> int:
         return self._clock.now().nanoseconds
 
     def _cancel(self) -> None:
