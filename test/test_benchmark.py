@@ -198,10 +198,12 @@ def test_every_section_runs_on_the_real_nodes(tmp_path):
                  str(output), '--markdown', str(tmp_path / 'b.md')]) == 0
     results = json.loads(output.read_text())
     assert results['budget']['ticks'] == 249 and results['budget']['rate_hz'] == 500.0
-    assert [(row['mode'], row['executor']) for row in results['lockstep']] == [
-        ('one process', 'events'), ('one process', 'single'), ('one per node', 'events'),
-        ('one per node', 'single')]
+    assert [(row['mode'], row['executor'], row.get('law')) for row in results['lockstep']] == [
+        ('one process', 'events', None), ('one process', 'single', None),
+        ('one per node', 'events', None), ('one per node', 'single', None),
+        ('one process', 'events', 'direct_str')]  # Example 3.7 (config/), the study's ticks
     assert all(row['wall_s'] > 0 for row in results['lockstep'])
+    assert (results['lockstep'][-1]['rate_hz'], results['lockstep'][-1]['ticks']) == (2.0, 250)
     assert [(row['mode'], row['trigger']) for row in results['wall']] == [
         ('one process', 'timer'), ('one process', 'input'), ('one process', 'timer'),
         ('one per node', 'timer'), ('one per node', 'input')]

@@ -239,3 +239,20 @@ def test_the_sweep_and_the_hop_are_judged_by_their_runs():
         'command_wall_s']
     del sweep['run_values']
     assert figures(stored)['sweep: command_wall_s']['runs'] == [sweep['command_wall_s']]
+
+
+def test_the_self_tuner_s_lockstep_row_is_a_figure_of_its_own():
+    study = {'mode': 'one process', 'executor': 'events', 'wall_s': 6.0,
+             'runs': [5.9, 6.0, 6.1]}
+    tuner = {**study, 'law': 'direct_str', 'wall_s': 9.0, 'runs': [8.9, 9.0, 9.1]}
+    old, new = copy.deepcopy(OLD), copy.deepcopy(OLD)
+    old['lockstep'] = [study]  # stored before the self-tuner had a row
+    new['lockstep'] = [study, {**tuner, 'runs': [9.5, 9.6, 9.7]}]
+    verdicts = {row['figure']: row['verdict'] for row in compare(old, new)}
+    # its 9 s are not the study's 6 s got worse: a new figure, with nothing to compare
+    assert verdicts['lockstep, one process, events: wall s'] == 'within spread'
+    assert 'lockstep, one process, events, direct_str: wall s' not in verdicts
+    old['lockstep'] = [study, tuner]
+    verdicts = {row['figure']: row['verdict'] for row in compare(old, new)}
+    assert verdicts['lockstep, one process, events, direct_str: wall s'] == expected_verdict(
+        tuner['runs'], [9.5, 9.6, 9.7])  # worse: every new run above every stored one

@@ -74,6 +74,9 @@ import numpy as np
 
 #: The result compared with unless ``--compare`` names another (when it exists).
 DEFAULT_COMPARE = Path('docs') / 'benchmark.json'
+#: The direct self-tuner's lockstep row runs this configuration unless ``--str-params``
+#: names another (when it exists): the book's Example 3.7, as ``run_scenario`` runs it.
+DEFAULT_STR_PARAMS = Path('config') / 'astrom_wittenmark_3_7.yaml'
 #: Wall seconds the soak waits for every node's first tick-rate report before its time counts.
 SOAK_START_TIMEOUT = 60.0
 #: In a ``--markdown`` file that has this line, the report replaces what follows it only.
@@ -220,6 +223,30 @@ def bench_lockstep_one_process(executor: str, duration: float, rate: float) -> f
     """
     from direct_str_ros.tools.scenario import run_nodes
     return run_nodes({}, duration, rate, executor=executor).wall_seconds
+
+
+def bench_lockstep_str(path: Path, ticks: int, executor: str = 'events') -> dict[str, Any]:
+    """
+    Run a direct self-tuner's configuration on the nodes in one process, for ``ticks`` ticks.
+
+    The configuration's own rate (Example 3.7: 2 Hz), run for as many ticks as the study, so
+    its wall time is the self-tuner's per-tick cost beside the lesson's law.
+
+    :param path: a ``run_scenario`` parameter file whose controller runs ``law: direct_str``
+    :param ticks: ticks to run
+    :param executor: the executor name
+    :return: ``wall_s`` (from tick 1 to the end), ``rate_hz``, ``ticks``
+    :raises ValueError: if the file's controller runs another law
+    """
+    from direct_str_ros.tools.scenario import CLOCK, read_loops, run_nodes, scenario_rate
+    loops, clock_table, shared = read_loops([path])
+    table = loops['/']
+    law = table.get('controller', {}).get('law')
+    if law != 'direct_str':
+        raise ValueError(f'{path}: the controller runs law {law!r}, not direct_str')
+    rate = scenario_rate({**table, CLOCK: clock_table}, None)
+    wall = run_nodes(table, ticks / rate, rate, executor=executor, shared=shared).wall_seconds
+    return {'wall_s': wall, 'rate_hz': rate, 'ticks': ticks}
 
 
 def bench_lockstep_processes(executor: str, duration: float, rate: float) -> float:
@@ -588,10 +615,15 @@ def markdown(results: dict[str, Any]) -> str:
     lockstep = results.get('lockstep')
     if lockstep:
         lines += ['## Lockstep on simulated time (the study: 40 s at 500 Hz)', '',
-                  '| nodes | executor | wall s | simulated s per wall s |',
-                  '| --- | --- | --- | --- |']
+                  "The lesson's law on the study; the direct self-tuner's row runs its "
+                  "configuration at its own rate for the study's number of ticks.", '',
+                  '| nodes | executor | law | wall s | simulated s per wall s |',
+                  '| --- | --- | --- | --- | --- |']
         for row in lockstep:
-            lines.append(f"| {row['mode']} | {row['executor']} | {row['wall_s']:.2f} | "
+            law = row.get('law', 'mrac')
+            if 'params' in row:
+                law += f" ({row['params']}, {row['ticks']} ticks at {row['rate_hz']:g} Hz)"
+            lines.append(f"| {row['mode']} | {row['executor']} | {law} | {row['wall_s']:.2f} | "
                          f"{row['real_time_factor']:.2f} |")
         lines.append('')
     budget = results.get('budget')
@@ -768,6 +800,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--lockstep-duration', type=real(above=0.0), default=40.0,
                         help="simulated seconds of each lockstep run, the budget's too "
                              '(default 40)')
+    parser.add_argument('--str-params', type=Path, metavar='FILE',
+                        help="lockstep section: the direct self-tuner's configuration, run for "
+                             "the study's ticks (default "
+                             f'{DEFAULT_STR_PARAMS} when it exists)')
     parser.add_argument('--budget-rate', type=real(above=0.0, at_most=10000.0), default=500.0,
                         metavar='HZ',
                         help="sample rate of the budget section's runs (default 500)")
@@ -912,6 +948,24 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
             wall = statistics.median(walls)
             rows.append({'mode': mode, 'executor': executor, 'wall_s': wall,
                          'runs': walls, 'real_time_factor': duration / wall})
+        str_params = options.str_params
+        if str_params is None and DEFAULT_STR_PARAMS.is_file():
+            str_params = DEFAULT_STR_PARAMS
+        if str_params is None:
+            log(f'lockstep, direct_str: skipped (no --str-params, no {DEFAULT_STR_PARAMS} '
+                'here)')
+        else:
+            runs = []
+            for index in range(options.repeat):
+                log(f'lockstep, one process, events, direct_str ({str_params}): run '
+                    f'{index + 1}/{options.repeat}')
+                runs.append(bench_lockstep_str(str_params, round(duration * 500.0)))
+            wall = statistics.median(run['wall_s'] for run in runs)
+            rows.append({'mode': 'one process', 'executor': 'events', 'law': 'direct_str',
+                         'params': str(str_params), 'rate_hz': runs[0]['rate_hz'],
+                         'ticks': runs[0]['ticks'], 'wall_s': wall,
+                         'runs': [run['wall_s'] for run in runs],
+                         'real_time_factor': runs[0]['ticks'] / runs[0]['rate_hz'] / wall})
         results['lockstep'] = rows
     if 'budget' in sections:
         runs, rate = [], options.budget_rate

@@ -69,7 +69,8 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
                        ('lesson_run_s', "the lesson's program, s (the machine's speed)")):
         section_figure(core, key, f'core: {label}')
     for row in results.get('lockstep') or []:
-        add(f"lockstep, {row['mode']}, {row['executor']}: wall s",
+        law = '' if row.get('law', 'mrac') == 'mrac' else f", {row['law']}"  # (the study's)
+        add(f"lockstep, {row['mode']}, {row['executor']}{law}: wall s",
             row.get('runs') or [row['wall_s']], summary_only=not row.get('runs'))
     commands = results.get('commands') or {}
     for key, label in (('run_scenario_s', 'run_scenario s'),
