@@ -108,6 +108,12 @@ def test_lockstep_ticks_follow_the_clock_s_advances_as_a_timer_would(ros):
     scheduler.follow(10 * 10**6)  # again, a period from now
     assert at(205) == [110, 120, 155, 160, 140]
     assert at(210) == [110, 120, 155, 160, 140, 210]
+    # ROS time switched off (use_sim_time false): the time is the system's, read anew
+    node.set_parameters([Parameter('use_sim_time', value=False)])
+    assert not clock.ros_time_is_active
+    assert scheduler.now_ns() > 10**18  # (the system clock's epoch), not 210 ms
+    # the jump to it was one more tick, at the system's time then (read again just after)
+    assert len(ticks) == 7 and ticks[-1] > 10**18 and 0 <= read[-1] - ticks[-1] < 10**9
     scheduler.stop()
 
 

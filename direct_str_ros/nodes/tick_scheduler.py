@@ -18,7 +18,7 @@ unit-tested without ROS.
 from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import seconds
-from rclpy.clock import Clock, JumpThreshold
+from rclpy.clock import Clock, ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 
@@ -27,9 +27,10 @@ from rclpy.node import Node
 ALIGN_TOLERANCE_NS = 50_000
 ALIGN_TOLERANCE = 0.01
 MAX_ALIGN_ATTEMPTS = 10
-#: What a lockstep node's clock calls it for: every change of its time, forward or back.
+#: What a lockstep node's clock calls it for: every change of its time, forward or back,
+#: and ROS time switched on or off.
 ADVANCES = JumpThreshold(min_forward=Duration(nanoseconds=1),
-                         min_backward=Duration(nanoseconds=-1), on_clock_change=False)
+                         min_backward=Duration(nanoseconds=-1), on_clock_change=True)
 
 
 def grid_wait_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
@@ -112,9 +113,9 @@ class TickScheduler:
         Return the clock's time, nanoseconds.
 
         While it follows the clock (:meth:`follow`) every change of the time comes through
-        its callback, so it returns the time it last saw there and reads nothing (a read
-        builds an rclpy ``Time``: a few microseconds, several times a tick); otherwise it
-        reads the clock.
+        its callback, with the change, so it returns the time it keeps from them and reads
+        nothing (a read builds an rclpy ``Time``: a few microseconds, several times a tick);
+        otherwise it reads the clock.
 
         :return: the time
         """
@@ -162,7 +163,11 @@ class TickScheduler:
         self._cancel()
 
     def _on_advance(self, jump: Any) -> None:
-        self._time_ns = now_ns = self._read()
+        if jump.clock_change == ClockChange.ROS_TIME_NO_CHANGE:  # the time moved by delta
+            now_ns = self._time_ns + jump.delta.nanoseconds
+        else:  # ROS time switched on or off: another source's time
+            now_ns = self._read()
+        self._time_ns = now_ns
         if now_ns < self._due_ns:
             if now_ns < self._last_ns:  # back before the last tick: a period from here
                 self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
