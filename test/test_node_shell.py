@@ -108,12 +108,17 @@ def test_lockstep_ticks_follow_the_clock_s_advances_as_a_timer_would(ros):
     scheduler.follow(10 * 10**6)  # again, a period from now
     assert at(205) == [110, 120, 155, 160, 140]
     assert at(210) == [110, 120, 155, 160, 140, 210]
-    # ROS time switched off (use_sim_time false): the time is the system's, read anew
+    # ROS time switched off (use_sim_time false): no tick, the time is the system's
     node.set_parameters([Parameter('use_sim_time', value=False)])
     assert not clock.ros_time_is_active
-    assert scheduler.now_ns() > 10**18  # (the system clock's epoch), not 210 ms
-    # the jump to it was one more tick, at the system's time then (read again just after)
-    assert len(ticks) == 7 and ticks[-1] > 10**18 and 0 <= read[-1] - ticks[-1] < 10**9
+    assert len(ticks) == 6
+    first, second = scheduler.now_ns(), scheduler.now_ns()
+    assert 10**18 < first <= second  # (the system clock's epoch, read each time), not 210 ms
+    clock.set_ros_time_override(Time(nanoseconds=300 * 10**6, clock_type=ClockType.ROS_TIME))
+    node.set_parameters([Parameter('use_sim_time', value=True)])  # on again: at 300 ms
+    assert scheduler.now_ns() == clock.now().nanoseconds == 300 * 10**6
+    assert at(305) == [110, 120, 155, 160, 140, 210]  # the period begins again at the switch
+    assert at(310) == [110, 120, 155, 160, 140, 210, 310]
     scheduler.stop()
 
 

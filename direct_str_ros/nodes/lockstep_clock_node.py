@@ -7,7 +7,7 @@ exactly once and a run goes as fast as the machine allows. The nodes it drives r
 ``use_sim_time:=true`` and ``lockstep:=true``; the clock itself runs on wall time and, while
 no tick completes, re-publishes the current time every ``retry_period`` wall seconds (a node
 that matched ``/clock`` late, or a best-effort ``/clock`` sample that was dropped, then still
-gets it; re-publishing the same time fires no timer twice).
+gets it; re-publishing the same time runs no tick twice).
 
 Nothing wrong goes unseen: samples carry no stamp, so a second publisher on a sync topic
 would desynchronize the run; the clock stops with an error naming the topic and the

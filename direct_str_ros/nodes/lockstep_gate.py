@@ -1,10 +1,10 @@
 """
-When a lockstep tick may run: the timer has fired and every input has delivered its sample.
+When a lockstep tick may run: its time has come and every input has delivered its sample.
 
-In lockstep mode the tick timer of tick ``k`` only *arms* the gate; the tick runs once every
+In lockstep mode tick ``k``'s time coming only *arms* the gate; the tick runs once every
 input has the producer's tick ``k - 1`` sample queued (:meth:`SampledInput.ready`), which may
 be at once or at a later sample's arrival. So the value used at tick ``k`` never depends on
-the order in which an executor runs timers and subscriptions. No rclpy here: the gate is
+the order in which an executor runs callbacks. No rclpy here: the gate is
 plain logic, unit-tested on its own.
 """
 
@@ -33,7 +33,7 @@ class LockstepGate:
 
     def arm(self, now_ns: int) -> bool:
         """
-        Arm the tick at ``now_ns`` (its timer fired).
+        Arm the tick at ``now_ns`` (its time has come).
 
         :param now_ns: the tick's time, node clock nanoseconds
         :return: True if the previous tick was still waiting (an overrun: it is replaced)

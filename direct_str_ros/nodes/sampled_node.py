@@ -300,8 +300,7 @@ class SampledNode(Node):
         if self.lockstep:
             self._scheduler.follow(self._settings.period_ns)
         else:
-            self._scheduler.start(self._settings.period_ns, self._settings.offset_ns,
-                                  align=True)
+            self._scheduler.start(self._settings.period_ns, self._settings.offset_ns)
 
     def pause_ticks(self) -> None:
         """Stop the ticks; the node keeps its state and its topics."""

@@ -39,7 +39,8 @@ class ShellCounts(NamedTuple):
     rate_hz: float
     #: lockstep ticks armed while the previous one still waited for inputs
     lockstep_overruns: int
-    #: simulated-time timer events ignored for not being later than the previous one
+    #: ticks ignored for not being later than the previous one (in lockstep: after the
+    #: clock went back; a simulated-time timer of rclpy's EventsExecutor also ran twice)
     duplicate_timer_events: int
     #: clock jumps seen
     clock_jumps: int

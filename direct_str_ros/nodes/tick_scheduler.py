@@ -11,8 +11,9 @@ clock's own update, from a jump callback on every advance of simulated time, whe
 would make rcl's timer machinery wake, queue an event and dispatch it once per tick and node
 (a quarter of a lockstep tick's cost, measured for issue 16). It keeps a timer's rule
 (:func:`next_due_ns`): one tick when the time reaches the next due instant, none for a time
-published again, the instants a jump skipped not run. The arithmetic is in plain functions,
-unit-tested without ROS.
+published again, the instants a jump skipped not run. It follows ROS time only: while ROS
+time is off (``use_sim_time`` false, which lockstep refuses) no tick runs. The arithmetic is
+in plain functions, unit-tested without ROS.
 """
 
 from typing import Any, Callable, Optional
@@ -27,8 +28,8 @@ from rclpy.node import Node
 ALIGN_TOLERANCE_NS = 50_000
 ALIGN_TOLERANCE = 0.01
 MAX_ALIGN_ATTEMPTS = 10
-#: What a lockstep node's clock calls it for: every change of its time, forward or back,
-#: and ROS time switched on or off.
+#: What a lockstep node's clock calls it for: every change of its time while ROS time is on,
+#: forward or back, and ROS time switched on or off.
 ADVANCES = JumpThreshold(min_forward=Duration(nanoseconds=1),
                          min_backward=Duration(nanoseconds=-1), on_clock_change=True)
 
@@ -62,8 +63,9 @@ def next_due_ns(due_ns: int, now_ns: int, period_ns: int) -> int:
     Return the next due instant of a periodic tick that ran at ``now_ns``.
 
     The tick was due at ``due_ns <= now_ns``; the next is a period later, and the instants a
-    jump of the clock carried it past are skipped, not run late (as rcl moves a timer's next
-    call past them).
+    jump of the clock carried it past are skipped, not run late. (rcl moves a timer's next
+    call to the first instant at or after ``now_ns``, so a jump that lands on one runs the
+    timer twice at one time; this rule runs it once.)
 
     :param due_ns: the instant the tick that ran was due
     :param now_ns: when it ran
@@ -112,28 +114,27 @@ class TickScheduler:
         """
         Return the clock's time, nanoseconds.
 
-        While it follows the clock (:meth:`follow`) every change of the time comes through
-        its callback, with the change, so it returns the time it keeps from them and reads
+        While it follows the clock (:meth:`follow`) and ROS time is on, every change of the
+        time comes through its callback, which reads it, so this returns that time and reads
         nothing (a read builds an rclpy ``Time``: a few microseconds, several times a tick);
         otherwise it reads the clock.
 
         :return: the time
         """
-        if self._advances is not None:
+        if self._advances is not None and self._clock.ros_time_is_active:
             return self._time_ns
         return self._clock.now().nanoseconds
 
-    def start(self, period_ns: int, offset_ns: int, align: bool) -> None:
+    def start(self, period_ns: int, offset_ns: int) -> None:
         """
-        (Re)start the ticks with a period and phase.
+        (Re)start the ticks with a period and phase, from the next point of the grid.
 
         :param period_ns: the period
         :param offset_ns: the phase of the grid
-        :param align: wait for the grid (wall-clock mode); False starts the period at once
         """
         self._cancel()
         self._period_ns, self._offset_ns, self._attempts = period_ns, offset_ns, 0
-        wait_ns = grid_wait_ns(self._read(), offset_ns, period_ns) if align else 0
+        wait_ns = grid_wait_ns(self._read(), offset_ns, period_ns)
         if wait_ns == 0:
             self._timer = self._node.create_timer(seconds(period_ns), self._on_timer)
         else:
@@ -146,7 +147,8 @@ class TickScheduler:
         ``on_tick`` runs inside the clock's update (rclpy's ``/clock`` callback) whenever the
         time reaches the next due instant, as a timer made now would fire, one event sooner.
         A time that goes back before the last tick (only a foreign ``/clock`` can do that in
-        lockstep) starts the period again from it, as rcl does with a timer.
+        lockstep) starts the period again from it, as rcl does with a timer; so does ROS time
+        switched on or off (then no tick runs until it is on again).
 
         :param period_ns: the period
         """
@@ -163,11 +165,10 @@ class TickScheduler:
         self._cancel()
 
     def _on_advance(self, jump: Any) -> None:
-        if jump.clock_change == ClockChange.ROS_TIME_NO_CHANGE:  # the time moved by delta
-            now_ns = self._time_ns + jump.delta.nanoseconds
-        else:  # ROS time switched on or off: another source's time
-            now_ns = self._read()
-        self._time_ns = now_ns
+        self._time_ns = now_ns = self._read()
+        if jump.clock_change != ClockChange.ROS_TIME_NO_CHANGE:  # switched on or off
+            self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
+            return
         if now_ns < self._due_ns:
             if now_ns < self._last_ns:  # back before the last tick: a period from here
                 self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
