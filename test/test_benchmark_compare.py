@@ -139,8 +139,9 @@ def test_the_stored_result_compares_by_what_it_holds(tmp_path):
     stored = json.loads(STORED.read_text())
     found = figures(stored)
     # what the stored result holds: the lockstep rows with their runs, the rest as summaries
-    for row in stored['lockstep']:
-        figure = found[f"lockstep, {row['mode']}, {row['executor']}: wall s"]
+    for row in stored['lockstep']:  # (a law other than the lesson's is named: its own row)
+        law = f", {row['law']}" if row.get('law', 'mrac') != 'mrac' else ''
+        figure = found[f"lockstep, {row['mode']}, {row['executor']}{law}: wall s"]
         assert figure['runs'] == (row.get('runs') or [row['wall_s']])
     assert all(figure['summary_only'] for name, figure in found.items()
                if name.startswith('core: ') and 'run_values' not in stored['core'])
