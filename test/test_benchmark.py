@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 import sys
 
-from direct_str_ros.tools.benchmark import bench_sweep, main, markdown
+from direct_str_ros.tools.benchmark import bench_sweep, main, markdown, str_configuration
 from direct_str_ros.tools.benchmark_runs import median_of
 from direct_str_ros.tools.benchmark_wall import loop_metrics, skipped_ticks
 import numpy as np
@@ -249,3 +249,29 @@ def test_median_of_runs_is_taken_per_measurement():
     runs = [{'a': 1.0, 'cpu': {'x': 3.0}}, {'a': 5.0, 'cpu': {'x': 1.0}},
             {'a': 2.0, 'cpu': {'x': 2.0}}]
     assert median_of(runs) == {'a': 2.0, 'cpu': {'x': 2.0}}
+
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+
+
+def test_the_self_tuner_s_configuration_is_read_as_run_scenario_reads_it():
+    import yaml
+    book = yaml.safe_load((CONFIG / 'astrom_wittenmark_3_7.yaml').read_text())
+    table, shared, rate = str_configuration(CONFIG / 'astrom_wittenmark_3_7.yaml')
+    assert rate == book['/**']['ros__parameters']['rate_hz'] == 2.0
+    assert table['controller']['law'] == 'direct_str' and 'rate_hz' in shared
+
+
+@pytest.mark.parametrize('name, message', [
+    ('missing.yaml', 'cannot read parameter file'),
+    ('lesson_study.yaml', 'does not set law: direct_str')])
+def test_a_bad_self_tuner_configuration_is_refused_before_measuring(tmp_path, capsys, name,
+                                                                    message):
+    path = CONFIG / name if (CONFIG / name).is_file() else tmp_path / name
+    with pytest.raises(SystemExit) as caught:
+        main(['--sections', 'lockstep', '--str-params', str(path), '--no-compare',
+              '--output', str(tmp_path / 'b.json')])
+    assert caught.value.code == 2
+    error = capsys.readouterr().err
+    assert f'--str-params {path}: ' in error and message in error
+    assert not (tmp_path / 'b.json').exists()  # nothing measured, nothing written

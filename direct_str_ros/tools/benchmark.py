@@ -225,6 +225,30 @@ def bench_lockstep_one_process(executor: str, duration: float, rate: float) -> f
     return run_nodes({}, duration, rate, executor=executor).wall_seconds
 
 
+def str_configuration(path: Path) -> tuple[dict[str, dict[str, Any]], set[str], float]:
+    """
+    Read a direct self-tuner's ``run_scenario`` parameter file for the lockstep section.
+
+    :param path: the file: one loop, whose controller runs ``law: direct_str``
+    :return: the loop's parameters by node, the ``/**`` parameters, the run's rate in Hz
+    :raises ValueError: naming the file and the rule it breaks (unreadable, not YAML of
+        parameters, several loops, another law, rates that differ)
+    """
+    from direct_str_ros.tools.scenario import CLOCK, read_loops, scenario_rate, ScenarioError
+    try:
+        loops, clock_table, shared = read_loops([path])
+        if set(loops) != {'/'}:
+            raise ValueError(f'it describes the loops {sorted(loops)}: give one loop')
+        table = loops['/']
+        law = table.get('controller', {}).get('law')
+        if law != 'direct_str':
+            raise ValueError(f'its controller does not set law: direct_str (law {law!r})')
+        rate = scenario_rate({**table, CLOCK: clock_table}, None)
+    except (OSError, ValueError, ScenarioError) as error:
+        raise ValueError(f'--str-params {path}: {error}') from None
+    return table, shared, rate
+
+
 def bench_lockstep_str(path: Path, ticks: int, executor: str = 'events') -> dict[str, Any]:
     """
     Run a direct self-tuner's configuration on the nodes in one process, for ``ticks`` ticks.
@@ -232,19 +256,14 @@ def bench_lockstep_str(path: Path, ticks: int, executor: str = 'events') -> dict
     The configuration's own rate (Example 3.7: 2 Hz), run for as many ticks as the study, so
     its wall time is the self-tuner's per-tick cost beside the lesson's law.
 
-    :param path: a ``run_scenario`` parameter file whose controller runs ``law: direct_str``
+    :param path: a ``run_scenario`` parameter file (see :func:`str_configuration`)
     :param ticks: ticks to run
     :param executor: the executor name
     :return: ``wall_s`` (from tick 1 to the end), ``rate_hz``, ``ticks``
-    :raises ValueError: if the file's controller runs another law
+    :raises ValueError: if the file is not such a configuration
     """
-    from direct_str_ros.tools.scenario import CLOCK, read_loops, run_nodes, scenario_rate
-    loops, clock_table, shared = read_loops([path])
-    table = loops['/']
-    law = table.get('controller', {}).get('law')
-    if law != 'direct_str':
-        raise ValueError(f'{path}: the controller runs law {law!r}, not direct_str')
-    rate = scenario_rate({**table, CLOCK: clock_table}, None)
+    from direct_str_ros.tools.scenario import run_nodes
+    table, shared, rate = str_configuration(path)
     wall = run_nodes(table, ticks / rate, rate, executor=executor, shared=shared).wall_seconds
     return {'wall_s': wall, 'rate_hz': rate, 'ticks': ticks}
 
@@ -870,9 +889,14 @@ def main(args: Optional[list[str]] = None,
     compare_with = None if options.no_compare else options.compare
     if compare_with is None and not options.no_compare and DEFAULT_COMPARE.is_file():
         compare_with = DEFAULT_COMPARE
-    try:  # both read before anything is measured (or written over: --output may be it)
+    if options.str_params is None and DEFAULT_STR_PARAMS.is_file():
+        options.str_params = DEFAULT_STR_PARAMS
+    try:  # read before anything is measured (or written over: --output may be it)
         stored = read_result(compare_with) if compare_with is not None else None
         results = read_result(options.load) if options.load is not None else None
+        if results is None and 'lockstep' in options.sections and \
+                options.str_params is not None:
+            str_configuration(options.str_params)
     except ValueError as error:
         parser.error(str(error))
     if results is None:
@@ -949,8 +973,6 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
             rows.append({'mode': mode, 'executor': executor, 'wall_s': wall,
                          'runs': walls, 'real_time_factor': duration / wall})
         str_params = options.str_params
-        if str_params is None and DEFAULT_STR_PARAMS.is_file():
-            str_params = DEFAULT_STR_PARAMS
         if str_params is None:
             log(f'lockstep, direct_str: skipped (no --str-params, no {DEFAULT_STR_PARAMS} '
                 'here)')
