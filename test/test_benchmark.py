@@ -270,7 +270,7 @@ def test_a_bad_self_tuner_configuration_is_refused_before_measuring(tmp_path, ca
     path = CONFIG / name if (CONFIG / name).is_file() else tmp_path / name
     with pytest.raises(SystemExit) as caught:
         main(['--sections', 'lockstep', '--str-params', str(path), '--no-compare',
-              '--output', str(tmp_path / 'b.json')])
+              '--lockstep-duration', '0.1', '--output', str(tmp_path / 'b.json')])
     assert caught.value.code == 2
     error = capsys.readouterr().err
     assert f'--str-params {path}: ' in error and message in error

@@ -154,8 +154,8 @@ class TickScheduler:
         """
         self._cancel()
         self._period_ns = period_ns
-        self._time_ns = self._last_ns = self._read()
-        self._due_ns = self._last_ns + period_ns
+        self._time_ns = now_ns = self._read()
+        self._begin_period(now_ns)
         # (a jump callback sees every change of a ROS clock's time: ADVANCES' thresholds)
         self._advances = self._clock.create_jump_callback(ADVANCES,
                                                           post_callback=self._on_advance)
@@ -167,15 +167,19 @@ class TickScheduler:
     def _on_advance(self, jump: Any) -> None:
         self._time_ns = now_ns = self._read()
         if jump.clock_change != ClockChange.ROS_TIME_NO_CHANGE:  # switched on or off
-            self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
+            self._begin_period(now_ns)
             return
         if now_ns < self._due_ns:
             if now_ns < self._last_ns:  # back before the last tick: a period from here
-                self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
+                self._begin_period(now_ns)
             return
         self._last_ns = now_ns
         self._due_ns = next_due_ns(self._due_ns, now_ns, self._period_ns)
         self._on_tick(now_ns)
+
+    def _begin_period(self, now_ns: int) -> None:
+        """Count a period from ``now_ns``: the next tick is due a period later."""
+        self._last_ns, self._due_ns = now_ns, now_ns + self._period_ns
 
     def _on_timer(self) -> None:
         self._on_tick(self._read())

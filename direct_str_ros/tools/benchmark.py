@@ -959,7 +959,7 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
         log('core: controller tick')
         results['core'] = bench_core(options.repeat, reference or lesson_method())
     if 'lockstep' in sections:
-        rows, duration = [], options.lockstep_duration
+        rows, duration, rate = [], options.lockstep_duration, 500.0  # the study's rate
         for mode, executor, repeats, function in (
                 ('one process', 'events', options.repeat, bench_lockstep_one_process),
                 ('one process', 'single', 1, bench_lockstep_one_process),
@@ -968,7 +968,7 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
             walls = []
             for index in range(repeats):
                 log(f'lockstep, {mode}, {executor}: run {index + 1}/{repeats}')
-                walls.append(function(executor, duration, 500.0))
+                walls.append(function(executor, duration, rate))
             wall = statistics.median(walls)
             rows.append({'mode': mode, 'executor': executor, 'wall_s': wall,
                          'runs': walls, 'real_time_factor': duration / wall})
@@ -981,7 +981,7 @@ def measure(options: argparse.Namespace, reference: Optional[ReferenceProgram],
             for index in range(options.repeat):
                 log(f'lockstep, one process, events, direct_str ({str_params}): run '
                     f'{index + 1}/{options.repeat}')
-                runs.append(bench_lockstep_str(str_params, round(duration * 500.0)))
+                runs.append(bench_lockstep_str(str_params, round(duration * rate)))
             wall = statistics.median(run['wall_s'] for run in runs)
             rows.append({'mode': 'one process', 'executor': 'events', 'law': 'direct_str',
                          'params': str(str_params), 'rate_hz': runs[0]['rate_hz'],
