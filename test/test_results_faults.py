@@ -299,8 +299,30 @@ def test_a_node_warns_when_a_params_file_overrides_a_command_line_value(
     processes.append(started)
     lines = read_until(started.stdout, lambda line: f'{name}:={given}' in line, timeout=60.0)
     assert 'WARN' in lines[-1] and f'{name} = {in_file} is in force' in lines[-1], lines
+    assert f'give -p {node}:{name}:={given} after --params-file' in lines[-1], lines
     codes = stop([started])
     assert codes == [0], (codes, lines, started.stdout.read())  # what it said on the way out
+
+
+def test_a_plain_p_after_a_file_with_the_node_s_section_and_a_wildcard_is_not_in_force(
+        processes, tmp_path):
+    # rclpy applies the overrides by node name in the order the names first appeared: the
+    # file's /** comes first, a plain -p joins it, the node's own section comes after them
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    retry_period: 0.05\n'
+                      'lockstep_clock:\n  ros__parameters:\n    duration: 40.0\n')
+    plain = start_node('lockstep_clock', '--params-file', str(params), '-p', 'duration:=8.0')
+    processes.append(plain)
+    lines = read_until(plain.stdout, lambda line: 'duration:=8.0' in line, timeout=60.0)
+    assert 'duration = 40.0 is in force' in lines[-1], lines
+    assert stop([plain]) == [0]
+    # what the warning says to give instead is in force: no warning, the run ends at 0.3 s
+    advised = start_node('lockstep_clock', '--params-file', str(params), '-p',
+                         'lockstep_clock:duration:=0.3', '-p', 'stall_timeout:=2.0')
+    processes.append(advised)
+    code, output = wait_for(advised, timeout=60.0)  # no nodes: it gives up after 2 s
+    assert code == 1 and 'stalled' in output, output
+    assert 'not in force' not in output, output
 
 
 def test_the_lockstep_clock_says_nothing_when_the_command_line_value_is_in_force(

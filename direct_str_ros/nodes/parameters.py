@@ -211,8 +211,11 @@ def warn_overridden(node: Node, given: dict[str, str]) -> None:
     """
     Warn about each ``-p name:=value`` of the command line that is not in force.
 
-    rcl applies its arguments in order: a ``--params-file`` after ``-p`` overrides it (with a
-    section for this node or ``/**``), silently.
+    A ``--params-file`` given after ``-p`` overrides it (with a section for this node or
+    ``/**``), silently; so does a file's section for this node given before ``-p`` when the
+    file also has a ``/**`` section: rclpy applies the overrides by node name, in the order
+    the names first appeared, and a plain ``-p`` joins the ``/**`` ones. A ``-p node:name:=``
+    given after the file is in force in every case.
 
     :param node: the node, its parameters declared
     :param given: the ``-p`` values, as text, by parameter name (see
@@ -231,5 +234,6 @@ def warn_overridden(node: Node, given: dict[str, str]) -> None:
         if value != wanted:
             node.get_logger().warning(
                 f'-p {name}:={text} is not in force: {name} = {value!r} is in force, from a '
-                'later argument (rcl applies them in order: a --params-file after -p '
-                'overrides it; give -p after --params-file)')
+                "--params-file (one after the -p, or one with this node's section, which "
+                'outranks a plain -p when the file has a /** section too); give '
+                f'-p {node.get_name()}:{name}:={text} after --params-file')
