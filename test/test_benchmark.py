@@ -1,6 +1,7 @@
 """The benchmark's measurements on synthetic timing logs, its lesson loader and its CLI."""
 
 import json
+import math
 from pathlib import Path
 import sys
 
@@ -18,7 +19,8 @@ MS = 1_000_000
 
 
 def log_of(started, published, output, used=None, inputs=()):
-    used = np.full((len(started), len(inputs)), np.nan) if used is None else np.array(used)
+    used = np.full((len(started), len(inputs)), np.nan) if used is None else \
+        np.array(used, dtype=float).reshape(len(started), len(inputs))  # as TickLog saves it
     return {'started_ns': np.array(started, dtype=np.int64),
             'published_ns': np.array(published, dtype=np.int64),
             'output': np.array(output, dtype=float), 'used': used,
@@ -47,6 +49,35 @@ def test_loop_metrics_from_known_timings():
     assert metrics['latency_samples'] == 7
     assert metrics['latency_p50_us'] == pytest.approx(270.0)  # 300 + 20 - 50
     assert metrics['latency_p99_us'] == pytest.approx(np.percentile([270.0] * 6 + [370.0], 99))
+
+
+@pytest.mark.parametrize('controller_ticks', [(), (3,)], ids=['none', 'one'])
+def test_a_controller_that_ticked_fewer_than_twice_missed_the_rest_of_the_window(
+        controller_ticks):
+    # 1 kHz for 10 ms; the other nodes tick every period, the controller (stalled) not at all
+    # or once, at 3 ms + 300 us: the wall section's loop and a fleet's starved loop alike.
+    inputs = ('reference', 'plant_output', 'model_output')
+    every = [k * MS for k in range(10)]
+    plant = log_of(every, [t + 50_000 for t in every], list(range(10)))
+    ticks = [k * MS + 300_000 for k in controller_ticks]
+    controller = log_of(ticks, [t + 20_000 for t in ticks], [0.0] * len(ticks),
+                        used=[[0.0, k, 0.0] for k in controller_ticks], inputs=inputs)
+    other = log_of(every, every, [0.0] * 10)
+    metrics = loop_metrics({'plant': plant, 'controller': controller,
+                            'reference_generator': other, 'reference_model': other},
+                           (0, 10 * MS), 1000.0)
+    assert metrics['ticks'] == len(ticks)
+    assert metrics['missed_ticks'] == 10 - len(ticks)
+    assert metrics['missed_ticks_pct'] == pytest.approx(100 * (10 - len(ticks)) / 10)
+    assert metrics['worst_node_missed_ticks_pct'] == metrics['missed_ticks_pct']
+    assert metrics['achieved_rate_hz'] == 0.0
+    assert all(math.isnan(metrics[key]) for key in
+               ('period_error_p50_pct', 'period_error_p99_pct', 'period_error_max_pct'))
+    assert metrics['latency_samples'] == len(ticks)  # the one tick's latency, if any
+    if ticks:
+        assert metrics['latency_p50_us'] == pytest.approx(270.0)  # 300 + 20 - 50
+    else:
+        assert math.isnan(metrics['latency_p50_us'])
 
 
 @pytest.mark.parametrize('late_periods, stall_periods, missed', [

@@ -6,7 +6,7 @@ import math
 from direct_str_ros.tools.benchmark import main
 from direct_str_ros.tools.benchmark_compare import compare
 from direct_str_ros.tools.benchmark_fleet import (bench_fleet_one_process, bench_fleet_processes,
-                                                  fleet_metrics, largest_fleet, starved_loop)
+                                                  fleet_metrics, largest_fleet)
 import numpy as np
 import pytest
 from test_benchmark import log_of
@@ -139,7 +139,6 @@ def test_a_loop_that_never_ticked_missed_every_tick_of_the_window():
     assert fleet['loops_ticked'] == 1
     assert fleet['missed_ticks_pct'] == pytest.approx(100 * 10 / 20)
     assert fleet['latency_p99_us'] == pytest.approx(280.0)  # the loop that ran
-    assert starved_loop(np.array([0], dtype=np.int64), (0, 10 * MS), 1000.0)['missed_ticks'] == 9
 
 
 # -- on the real nodes -----------------------------------------------------------------------

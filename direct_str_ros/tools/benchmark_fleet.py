@@ -16,8 +16,7 @@ from typing import Any
 
 from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
 from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, measure_processes,
-                                                 run_loops_one_process, skipped_ticks,
-                                                 timing_path)
+                                                 run_loops_one_process, timing_path)
 from direct_str_ros.tools.processes import stop
 import numpy as np
 
@@ -44,31 +43,6 @@ def fleet_namespaces(loops: int) -> tuple[str, ...]:
     return tuple(f'/loop_{index}' for index in range(1, loops + 1))
 
 
-def starved_loop(started_ns: np.ndarray, window: tuple[int, int],
-                 rate: float) -> dict[str, Any]:
-    """
-    Return the metrics of a loop whose controller ticked fewer than twice in the window.
-
-    :func:`loop_metrics` needs two ticks for a period; such a loop missed every tick of the
-    window but those it ran (:func:`skipped_ticks`, as every other loop's), and has no period
-    error or latency.
-
-    :param started_ns: the controller's ticks in the window (none or one), monotonic ns
-    :param window: ``(start, end)`` monotonic nanoseconds
-    :param rate: the nominal rate, Hz
-    :return: the keys of :func:`loop_metrics`
-    """
-    ticks = int(started_ns.size)
-    missed = skipped_ticks(started_ns, 1e9 / rate, window)
-    expected = ticks + missed
-    pct = 100.0 * missed / expected if expected else 0.0
-    return {'achieved_rate_hz': 0.0, 'period_error_p50_pct': math.nan,
-            'period_error_p99_pct': math.nan, 'period_error_max_pct': math.nan,
-            'missed_ticks_pct': pct, 'worst_node_missed_ticks_pct': pct, 'ticks': ticks,
-            'missed_ticks': float(missed), 'latency_p50_us': math.nan,
-            'latency_p99_us': math.nan, 'latency_samples': 0}
-
-
 def fleet_metrics(logs: dict[str, dict[str, dict[str, np.ndarray]]], window: tuple[int, int],
                   rate: float) -> dict[str, Any]:
     """
@@ -86,10 +60,7 @@ def fleet_metrics(logs: dict[str, dict[str, dict[str, np.ndarray]]], window: tup
     """
     per_loop = {}
     for namespace, loop_logs in logs.items():
-        started = loop_logs['controller']['started_ns']
-        ticked = started[(started >= window[0]) & (started <= window[1])]
-        per_loop[namespace] = (loop_metrics(loop_logs, window, rate) if ticked.size >= 2
-                               else starved_loop(ticked, window, rate))
+        per_loop[namespace] = loop_metrics(loop_logs, window, rate)
     loops = list(per_loop.values())
 
     def finite(key: str) -> list[float]:

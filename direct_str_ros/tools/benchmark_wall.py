@@ -116,7 +116,10 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
     :param window: ``(start, end)`` monotonic nanoseconds
     :param rate: the nominal rate, Hz
     :return: achieved rate, period error percentiles, missed ticks (percent, and the count
-        ``missed_ticks`` beside the controller's ``ticks`` in the window), latency percentiles
+        ``missed_ticks`` beside the controller's ``ticks`` in the window), latency percentiles;
+        a controller that ticked fewer than twice in the window (a starved loop, a stalled
+        node) missed every other tick of it and has an achieved rate of 0 and no period error
+        (NaN), and no latency without a tick
     """
     period_ns = 1e9 / rate
     start, end = window
@@ -126,18 +129,24 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
         return started[(started >= start) & (started <= end)]
 
     controller = ticks_of('controller')
-    gaps = np.diff(controller).astype(float)
-    error = np.abs(gaps - period_ns)
     missed = skipped_ticks(controller, period_ns, window)
+    due = controller.size + missed
     result = {
-        'achieved_rate_hz': (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
-        'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
-        'period_error_p99_pct': 100 * float(np.percentile(error, 99)) / period_ns,
-        'period_error_max_pct': 100 * float(error.max()) / period_ns,
-        'missed_ticks_pct': 100 * float(missed) / (controller.size + missed),
+        'achieved_rate_hz': 0.0, 'period_error_p50_pct': math.nan,
+        'period_error_p99_pct': math.nan, 'period_error_max_pct': math.nan,
+        'missed_ticks_pct': 100 * float(missed) / due if due else 0.0,
         'worst_node_missed_ticks_pct': 0.0,
         'ticks': int(controller.size), 'missed_ticks': float(missed),
     }
+    if controller.size >= 2:  # a period needs two ticks; a starved loop has none
+        error = np.abs(np.diff(controller).astype(float) - period_ns)
+        result.update({
+            'achieved_rate_hz':
+                (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
+            'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
+            'period_error_p99_pct': 100 * float(np.percentile(error, 99)) / period_ns,
+            'period_error_max_pct': 100 * float(error.max()) / period_ns,
+        })
     for name in logs:
         node_ticks = ticks_of(name)
         node_missed = skipped_ticks(node_ticks, period_ns, window)
