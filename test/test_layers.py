@@ -79,6 +79,27 @@ def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
     assert result.stdout.strip() == '[]'
 
 
+def test_the_commands_start_without_the_libraries_only_some_runs_need():
+    # scipy.linalg (0.2 s: the exact step of a plant above first order), rosbags (a bag) and
+    # matplotlib (a figure) are imported where they are used, so that a node, run_scenario
+    # and sweep start without them; each then loads when a run needs it (numba's import
+    # takes the scipy package itself, 10 ms, not its linalg).
+    code = ('import sys\n'
+            'import direct_str_ros.tools.scenario, direct_str_ros.tools.sweep\n'
+            'import direct_str_ros.tools.record\n'
+            'def heavy():\n'
+            "    return sorted({'scipy.linalg', 'rosbags', 'matplotlib'} & set(sys.modules))\n"
+            'print(heavy())\n'
+            'import numpy as np\n'
+            'from direct_str_ros.core.transfer_function import zoh\n'
+            'zoh(np.array([[-1.0, 0.0], [1.0, -2.0]]), np.array([1.0, 0.0]), 0.01)\n'
+            'print(heavy())\n')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split('\n')[:2] == ['[]', "['scipy.linalg']"]
+
+
 def test_the_core_has_each_concept_in_a_file_named_after_it():
     assert CORE_MODULES == ['adaptive_law', 'control_law', 'control_limits', 'controller',
                             'direct_str',

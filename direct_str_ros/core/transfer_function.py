@@ -28,7 +28,6 @@ from typing import Sequence
 
 from direct_str_ros.core.validation import ParameterError, require_finite_sequence
 import numpy as np
-import scipy.linalg
 
 
 @dataclass(frozen=True)
@@ -188,6 +187,8 @@ def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
     """
     if not h >= 0.0:
         raise ValueError(f'the step length h = {h!r} must be >= 0')
+    import scipy.linalg  # here: 0.2 s to import, and a first-order plant never needs it
+
     n = a.shape[0]
     augmented = np.zeros((n + 1, n + 1))
     augmented[:n, :n] = a * h

@@ -21,9 +21,6 @@ from pathlib import Path
 from typing import Any, Optional
 
 from rclpy.serialization import serialize_message
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.storage_mcap import PendingChunk
-from rosbags.typesys import get_typestore, Stores
 
 #: Bytes of messages held in memory before they are written out as one MCAP chunk: what a
 #: full disk (or a crash) can lose at most.
@@ -124,6 +121,11 @@ class BagRecorder:
         self.directory = Path(directory)
         self.label = label
         self.messages = 0
+        # rosbags is imported by a recorder, not with the module: the commands that can
+        # record (run_scenario, record) then start 0.05 s sooner when they do not
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import get_typestore, Stores
+
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
         self._connections: dict[str, Any] = {}
@@ -251,6 +253,8 @@ class BagRecorder:
             (writer.min_timestamp, writer.max_timestamp, storage.message_start_time,
              storage.message_end_time) = written.timestamps
             del storage.chunks[written.chunks:]
+            from rosbags.rosbag2.storage_mcap import PendingChunk
+
             storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
             try:
                 storage.bio = open(self._mcap, 'ab')
