@@ -260,6 +260,34 @@ def test_faults_is_a_query_and_counts_since_the_last_report_are_exact(ros):
         node.since_report('event')
 
 
+def test_a_paused_lockstep_node_runs_no_tick_its_armed_tick_was_waiting_for(ros):
+    # Tick 2's time armed the gate; it waits for the input's sample. The node pauses
+    # (lifecycle deactivate): the sample arriving then runs nothing. Resumed, it ticks again
+    # when its next time comes and its input is ready.
+    from helpers import sim_params
+    from std_msgs.msg import Float64
+
+    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, lockstep=True)))
+    clock = node.get_clock()
+    receive = next(subscription.callback for subscription in node.subscriptions
+                   if subscription.topic_name == '/events_in')
+
+    def at(milliseconds: int) -> int:
+        clock.set_ros_time_override(Time(nanoseconds=milliseconds * 10**6,
+                                         clock_type=ClockType.ROS_TIME))
+        return node.events
+
+    assert at(10) == 1  # the first tick has no inputs to wait for
+    assert at(20) == 1  # armed: waits for the sample of tick 1
+    node.pause_ticks()
+    receive(Float64(data=1.0))
+    assert node.events == 1  # paused: the armed tick does not run
+    node.resume_ticks()
+    assert at(25) == 1
+    assert at(30) == 2  # the next time, with the input ready: it ticks
+
+
 def test_inputs_and_outputs_by_name_and_the_logged_output(ros, tmp_path):
     from helpers import advance_clock, Driver, sim_params
     from direct_str_ros.nodes.tick_log import load

@@ -44,6 +44,10 @@ class LockstepGate:
         self._pending_ns = now_ns
         return overrun
 
+    def disarm(self) -> None:
+        """Drop the armed tick, if any: the node stopped ticking (it runs when next armed)."""
+        self._pending_ns = None
+
     def release(self, first: bool) -> Optional[int]:
         """
         Return the armed tick's time if it may run now, and disarm; else None.

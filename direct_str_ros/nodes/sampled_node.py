@@ -305,6 +305,9 @@ class SampledNode(Node):
     def pause_ticks(self) -> None:
         """Stop the ticks; the node keeps its state and its topics."""
         self._scheduler.stop()
+        # a lockstep tick armed and waiting for an input must not run when the sample
+        # comes: the node has stopped (lifecycle inactive, after its safe outputs)
+        self._gate.disarm()
 
     # -- what the node offers ----------------------------------------------------------------
 
