@@ -188,40 +188,45 @@ def ros_arguments(words: Sequence[str]) -> list[str]:
     return found
 
 
-def command_line_parameters(words: Sequence[str], node: str) -> dict[str, str]:
+def command_line_parameters(words: Sequence[str], node: str) -> dict[str, tuple[str, bool]]:
     """
     Return the ``-p name:=value`` (``--param``) values of a command line's ROS arguments.
 
     :param words: the command line's words
     :param node: the node's name: ``-p other_node:name:=value`` is for another node
-    :return: the values as given (text), by parameter name; a later one replaces an earlier
+    :return: by parameter name, the value as given (text) and whether the ``-p`` named the
+        node (``-p node:name:=value``); a later one replaces an earlier
     """
-    values: dict[str, str] = {}
+    values: dict[str, tuple[str, bool]] = {}
     arguments = iter(ros_arguments(words))
     for word in arguments:
         if word in ('-p', '--param'):
             target, _, value = next(arguments, '').partition(':=')
             prefix, _, name = target.rpartition(':')
-            if name and (not prefix or prefix.split('/')[-1] == node):
-                values[name] = value
+            if name and (not prefix or prefix == node):
+                values[name] = (value, bool(prefix))
     return values
 
 
-def warn_overridden(node: Node, given: dict[str, str]) -> None:
+def warn_overridden(node: Node, given: dict[str, tuple[str, bool]]) -> None:
     """
     Warn about each ``-p name:=value`` of the command line that is not in force.
 
     A ``--params-file`` given after ``-p`` overrides it (with a section for this node or
-    ``/**``), silently; so does a file's section for this node given before ``-p`` when the
-    file also has a ``/**`` section: rclpy applies the overrides by node name, in the order
-    the names first appeared, and a plain ``-p`` joins the ``/**`` ones. A ``-p node:name:=``
-    given after the file is in force in every case.
+    ``/**``), silently; so does a file's section for this node when a ``/**`` section comes
+    before it: rclpy applies the overrides by node name, in the order the names first
+    appeared, and a plain ``-p`` joins the ``/**`` ones. A ``-p node:name:=`` given after the
+    file is in force in every case for a node in the root namespace; rcl takes that node
+    name as a base name only (it refuses ``-p /ns/node:...``) and matches it against the fully
+    qualified name, so no ``-p`` can name a node in a namespace: there the advice is the
+    file's own section for the node, or a later file.
 
     :param node: the node, its parameters declared
-    :param given: the ``-p`` values, as text, by parameter name (see
-        :func:`command_line_parameters`)
+    :param given: what :func:`command_line_parameters` returns
     """
-    for name, text in given.items():
+    root = node.get_namespace() == '/'
+    where = node.get_fully_qualified_name()
+    for name, (text, named) in given.items():
         if not text or not node.has_parameter(name):
             continue
         try:
@@ -231,9 +236,23 @@ def warn_overridden(node: Node, given: dict[str, str]) -> None:
         value = node.get_parameter(name).value
         if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
             value = list(value)
-        if value != wanted:
+        if value == wanted:
+            continue
+        in_a_file = (f'{name} = {value!r} is in force, from a --params-file (one after the '
+                     "-p, or one with this node's section after a /** section, which outranks "
+                     'a plain -p)')
+        in_the_file = (f"set {name} in a --params-file's section for {where} (one given "
+                       'after the others)')
+        if named and not root:
             node.get_logger().warning(
-                f'-p {name}:={text} is not in force: {name} = {value!r} is in force, from a '
-                "--params-file (one after the -p, or one with this node's section, which "
-                'outranks a plain -p when the file has a /** section too); give '
+                f'-p {node.get_name()}:{name}:={text} is not in force: rcl gives a -p that '
+                f'names its node to that node in the root namespace only, and this one is '
+                f'{where}; {name} = {value!r} is in force; {in_the_file}')
+        elif root:
+            node.get_logger().warning(
+                f'-p {name}:={text} is not in force: {in_a_file}; give '
                 f'-p {node.get_name()}:{name}:={text} after --params-file')
+        else:
+            node.get_logger().warning(
+                f'-p {name}:={text} is not in force: {in_a_file}; no -p can name a node in a '
+                f'namespace: {in_the_file}')
