@@ -10,6 +10,7 @@ said so. Real nodes and real DDS on the loopback, every wait bounded by an expli
 
 import csv
 import json
+import math
 import os
 from pathlib import Path
 import subprocess
@@ -228,6 +229,28 @@ def test_the_lockstep_clocks_results_file_on_a_full_disk_ends_the_run_in_one_lin
 
 
 # -- lost measurements are only those the channel lost -------------------------------------
+
+@pytest.mark.parametrize('values, ignored', [
+    ([0.0, 1.0, -2.0], ()),
+    ([0.0, 1e6, -1e6], ()),                       # the limit itself is not divergence
+    ([0.0, 1e6, np.nextafter(-1e6, -np.inf)], ()),
+    ([0.0, np.nan, 1.0], ()),
+    ([0.0, np.nan, 1.0], (1,)),                   # a lost sample is left out
+    ([np.nan, np.inf, 1.0], (0,)),
+    ([1.0, -np.inf], ()),
+    ([np.nan, np.nan], (0, 1)),
+    ([], ()),
+])
+def test_the_first_divergence_is_the_first_value_the_rule_calls_diverged(values, ignored):
+    # the oracle: the rule written out value by value (not finite, or beyond the limit)
+    from direct_str_ros.core.divergence import DIVERGENCE_LIMIT, first_divergence
+    array = np.array(values, dtype=float)
+    ignore = np.array([k in ignored for k in range(len(values))], dtype=bool)
+    expected = next((k for k, x in enumerate(values) if k not in ignored and
+                     not (math.isfinite(x) and abs(x) <= DIVERGENCE_LIMIT)), None)
+    assert first_divergence(array, ignore=ignore if ignored else None) == expected
+    assert first_divergence(array, ignore=ignore) == expected
+
 
 def test_the_nans_of_a_diverged_run_are_not_lost_measurements(tmp_path):
     with np.errstate(all='ignore'):  # it overflows, as it should

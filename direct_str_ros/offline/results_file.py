@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.control_law import CONTROL_LAWS
-from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
+from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT, first_divergence
 from direct_str_ros.core.tracking_metrics import rms_after, rms_of_squares
 from direct_str_ros.offline.sampled_loop import BASE_COLUMNS, COLUMNS
 import numpy as np
@@ -183,9 +183,10 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
     diverged_at = divergence = None
     row = time.size
     watched = ('plant_output', 'control', *law_columns(tuple(columns)))
-    beyond = {name: diverged(columns[name]) for name in watched}
-    beyond['plant_output'] &= ~lost
-    first = {name: int(np.argmax(rows)) for name, rows in beyond.items() if rows.any()}
+    beyond = {name: first_divergence(columns[name],
+                                     ignore=lost if name == 'plant_output' else None)
+              for name in watched}
+    first = {name: row for name, row in beyond.items() if row is not None}
     if first:
         row = min(first.values())
         name = next(name for name in watched if first.get(name) == row)
@@ -205,7 +206,7 @@ def summarize_columns(columns: dict[str, np.ndarray], rms_from: float) -> dict[s
         'divergence': divergence,
         'divergence_limit': DIVERGENCE_LIMIT,
         'samples': int(time.size),
-        'lost_measurements': int(lost[:row].sum()),  # before the divergence
+        'lost_measurements': int(np.count_nonzero(lost[:row])),  # before the divergence
         'duration': finite(time),
     }
 
