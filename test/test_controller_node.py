@@ -319,6 +319,24 @@ def test_sigma_leakage_the_euler_step_makes_unstable_is_refused(ros):
     assert result.successful  # e-modification's step depends on |e|: a WARN at runtime
 
 
+def test_an_excitation_window_longer_than_the_monitor_keeps_is_refused(ros):
+    # the window keeps a regressor per tick: a window of 1e300 s once made np.zeros raise out
+    # of the parameter callback (the executor's spin ended); now a refusal names the rule
+    with pytest.raises(ParameterError, match=r"'excitation_window' = 1e\+300 is invalid: must "
+                                             r'be at most 1000000 ticks long: 10000 s at '
+                                             r'rate_hz = 100'):
+        ControllerNode(context=ros.context, parameter_overrides=sim_params(
+            rate_hz=100.0, excitation_window=1e300))
+    loop = Loop(ros, excitation_window=2000.0)  # 200,000 ticks at 100 Hz
+    (result,) = loop.controller.set_parameters([Parameter('excitation_window', value=1e300)])
+    assert not result.successful and '10000 s at rate_hz = 100' in result.reason
+    assert loop.controller.get_parameter('excitation_window').value == 2000.0
+    (result,) = loop.controller.set_parameters([Parameter('rate_hz', value=1000.0)])
+    assert not result.successful and '1000 s at rate_hz = 1000' in result.reason
+    (result,) = loop.controller.set_parameters([Parameter('excitation_window', value=10000.0)])
+    assert result.successful  # the longest window at 100 Hz
+
+
 def test_e_modification_warns_while_its_euler_step_is_unstable(ros):
     loop = Loop(ros, leakage='e_modification', leakage_gain=1000.0, gain_y_min=-5.0,
                 gain_y_max=5.0, gain_r_min=-5.0, gain_r_max=5.0)  # bounded: no divergence

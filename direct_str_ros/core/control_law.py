@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, NamedTuple
 
 from direct_str_ros.core.adaptive_law import ANTI_WINDUPS, LEAKAGES
-from direct_str_ros.core.controller import AdaptiveController, common_config
+from direct_str_ros.core.controller import (AdaptiveController, common_config,
+                                            MAX_EXCITATION_WINDOW_TICKS)
 from direct_str_ros.core.direct_str import MAX_STR_DELAY, MAX_STR_ORDER
 from direct_str_ros.core.law_interface import ConfigMaker, LawController
 from direct_str_ros.core.self_tuning_controller import self_tuner_config, SelfTunerLaw
@@ -52,7 +53,7 @@ TRIGGERS = ('timer', 'input')
 RULE_CONSTANTS = {
     'LAWS': list(LAWS), 'TRIGGERS': list(TRIGGERS), 'LEAKAGES': list(LEAKAGES),
     'ANTI_WINDUPS': list(ANTI_WINDUPS), 'MAX_STR_ORDER': MAX_STR_ORDER,
-    'MAX_STR_DELAY': MAX_STR_DELAY}
+    'MAX_STR_DELAY': MAX_STR_DELAY, 'MAX_EXCITATION_WINDOW_TICKS': MAX_EXCITATION_WINDOW_TICKS}
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,12 @@ LAST_CONTROL = -1
 #: law interface's codes (core/law_interface.py).
 __all__ = ['ADAPTED', 'AdaptiveController', 'common_config', 'ControllerConfig',
            'controller_tick', 'controller_update', 'DISCARDED', 'ExcitationConfig',
-           'ExcitationSettings', 'FROZEN', 'GainSettings', 'LAST_CONTROL', 'unstable_leakage']
+           'ExcitationSettings', 'FROZEN', 'GainSettings', 'LAST_CONTROL',
+           'MAX_EXCITATION_WINDOW_TICKS', 'require_window_ticks', 'unstable_leakage']
+
+#: The most ticks the excitation window keeps (a regressor per tick: 16 MB for the lesson's
+#: two gains; 2000 s at the study's 500 Hz).
+MAX_EXCITATION_WINDOW_TICKS = 1_000_000
 
 
 class ExcitationSettings(NamedTuple):
@@ -158,6 +163,22 @@ class ControllerConfig:
         self.limits.bounds(self.safe_control)
 
 
+def require_window_ticks(config: 'ExcitationConfig', rate_hz: float) -> None:
+    """
+    Refuse an excitation window of more ticks at ``rate_hz`` than the monitor keeps.
+
+    :param config: the excitation monitor's configuration
+    :param rate_hz: the sample rate
+    :raises ParameterError: naming ``excitation_window`` and the longest window at that rate
+    """
+    if config.window_ticks(1.0 / rate_hz) > MAX_EXCITATION_WINDOW_TICKS:
+        raise ParameterError(
+            'excitation_window', config.excitation_window,
+            f'must be at most {MAX_EXCITATION_WINDOW_TICKS} ticks long: '
+            f'{MAX_EXCITATION_WINDOW_TICKS / rate_hz:g} s at rate_hz = {rate_hz:g} (the window '
+            "keeps every tick's regressor)")
+
+
 def common_config(make: ConfigMaker, values: Mapping[str, Any]) -> ControllerConfig:
     """
     Build the part every law is configured with: the actuator limits, ``safe_control``, ``adapt``.
@@ -173,6 +194,7 @@ def common_config(make: ConfigMaker, values: Mapping[str, Any]) -> ControllerCon
     limits = make(ControlLimitsConfig)
     excitation = make(ExcitationConfig)
     require_stable_leakage(law, values['rate_hz'])
+    require_window_ticks(excitation, values['rate_hz'])
     return make(ControllerConfig, law=law, limits=limits, excitation=excitation)
 
 

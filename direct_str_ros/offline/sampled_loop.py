@@ -25,7 +25,8 @@ from direct_str_ros.core.adaptive_law import (
 from direct_str_ros.core.control_law import ControlLawConfig, MRAC
 from direct_str_ros.core.control_limits import ControlLimits, ControlLimitsConfig
 from direct_str_ros.core.controller import (
-    controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, LAST_CONTROL)
+    controller_update, ControllerConfig, ExcitationConfig, ExcitationSettings, LAST_CONTROL,
+    require_window_ticks)
 from direct_str_ros.core.direct_str import DirectStrConfig, str_state, StrSettings, StrState
 from direct_str_ros.core.exact_steps import empty_table
 from direct_str_ros.core.excitation import excitation_buffers
@@ -160,7 +161,8 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
     scenario = replace(Scenario(), duration=duration, rate_hz=rate_hz, **parts)
     # the controller's rules across its parts (safe_control finite, within the limits)
     ControllerConfig(scenario.law, scenario.limits, scenario.excitation, scenario.safe_control)
-    require_stable_leakage(scenario.law, rate_hz)  # the node's rule, for sweep's runs too
+    require_stable_leakage(scenario.law, rate_hz)  # the node's rules, for sweep's runs too
+    require_window_ticks(scenario.excitation, rate_hz)
     return scenario, unused
 
 

@@ -146,7 +146,7 @@ excitation:
     excitation_window:
       type: double
       description: Seconds over which ~/excitation averages phi*phi^T.
-      constraints: '> 0'
+      constraints: '> 0, at most {MAX_EXCITATION_WINDOW_TICKS} ticks (/ rate_hz s)'
     excitation_threshold:
       type: double
       description: >-
