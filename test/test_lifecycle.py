@@ -282,6 +282,59 @@ def test_deactivate_and_activate_keep_the_held_gains(ros, tmp_path):
     assert loop.node.gains == (0.0, 0.0)  # the operator's reset holds, nothing resumed
 
 
+def test_nothing_saved_between_a_configure_and_the_first_activation(ros, tmp_path):
+    # Between them the law holds the initial gains and the store is resumed at the
+    # activation: a shutdown, a destroy or ~/save_gains then would write the initial gains
+    # over what was learned (they did).
+    store = tmp_path / 'gains.json'
+    save_gains(store, 0.5, 0.5, GainSettings(1, 1.5, 1.5, ''))
+    learned = store.read_bytes()
+    loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=100.0)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    response = call(loop, Trigger, 'save_gains', Trigger.Request())
+    assert not response.success and 'nothing saved: the controller has not been activated ' \
+        'since its configure' in response.message and str(store) in response.message
+    assert store.read_bytes() == learned
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    assert loop.node.gains == (0.5, 0.5)  # resumed, as if nothing had been asked
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)  # saves (0.5, 0.5) again
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.node.gains == (0.0, 0.0)  # the initial gains until the activation
+    assert loop.transition(Transition.TRANSITION_INACTIVE_SHUTDOWN)
+    assert load_gains(store, GainSettings(1, 1.5, 1.5, '')) == (0.5, 0.5)
+    # destroyed while inactive before the first activation: the same
+    other = ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, autostart=False, gain_store=str(store)))
+    try:
+        other.trigger_configure()
+        assert other.lifecycle_state == 'inactive'
+    finally:
+        other.destroy_node()
+    assert load_gains(store, GainSettings(1, 1.5, 1.5, '')) == (0.5, 0.5)
+
+
+def test_a_reset_in_place_of_the_resume_still_saves_over_the_controllers_own_store(
+        ros, tmp_path):
+    # ~/reset before the first activation skips the resume; the saves after it found no
+    # record of the file and refused it as another writer's (what was learned then was lost)
+    store = tmp_path / 'gains.json'
+    save_gains(store, 0.5, 0.5, GainSettings(1, 1.5, 1.5, ''))
+    loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=100.0)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert call(loop, Trigger, 'reset', Trigger.Request()).success
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    assert loop.node.gains == (0.0, 0.0)  # the reset holds
+    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
+    for _ in range(3):
+        loop.advance()
+    learned = loop.node.gains
+    assert learned != (0.0, 0.0)
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)
+    assert load_gains(store, GainSettings(1, 1.5, 1.5, '')) == learned
+    assert loop.node._gain_store.problem is None
+
+
 def lifecycle_status(loop, reports, state, since=0):
     """Wait for the controller's task status naming lifecycle ``state``; return it."""
     def found():

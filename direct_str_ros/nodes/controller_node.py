@@ -245,17 +245,28 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         Save the gains (with a gain store), publish ``safe_control`` and stop ticking.
 
-        Unconfigured there is nothing to stop or save (after a cleanup the gains are the
-        initial ones: saving them would overwrite what was learned).
+        Unconfigured there is nothing to stop or save, nor inactive before the first
+        activation after a configure (:meth:`_learned_is_in_force`): the gains are then the
+        initial ones, and saving them would overwrite what was learned.
 
         :param state: the state transitioned from
         :return: SUCCESS
         """
         if state.label in SERVING_STATES:
             self._halt()
-            if self._gain_store is not None:
+            if self._gain_store is not None and self._learned_is_in_force():
                 self._gain_store.save()
         return TransitionCallbackReturn.SUCCESS
+
+    def _learned_is_in_force(self) -> bool:
+        """
+        Tell whether the law holds what this controller learned or was told to start from.
+
+        Not so between a configure and the first activation: the store is resumed at the
+        activation, and until then the law holds the initial values, unless the operator's
+        ``~/reset`` chose them.
+        """
+        return not self._resume_pending
 
     def _halt(self) -> None:
         self.pause_ticks()
@@ -464,7 +475,11 @@ class ControllerNode(SampledNode, LifecycleNode):
         if self._refused(response):
             return response
         response.message = self._law.reset()
-        self._resume_pending = False  # the operator's reset wins over the stored gains
+        if self._resume_pending and self._gain_store is not None:
+            # the operator's reset wins over the stored gains; the store still learns whose
+            # the file is, so that the saves to come replace a file of ours (none of another)
+            self._gain_store.resume(restore=False)
+        self._resume_pending = False
         response.success = True
         self.get_logger().info(response.message)
         return response
@@ -491,6 +506,13 @@ class ControllerNode(SampledNode, LifecycleNode):
         if self._gain_store is None:
             response.success, response.message = False, 'no gain_store is set'
             return response
+        if not self._learned_is_in_force():
+            response.success, response.message = False, (
+                'nothing saved: the controller has not been activated since its configure, '
+                f'so it holds the initial values, and {self._gain_store.path} is resumed at '
+                'the activation; activate first, or ~/reset to start from the initial values '
+                'and then save them')
+            return response
         return self._gain_store.save_on_request(response)
 
     # what the gain store keeps of the law: its settings, what is learned, how it resumes
@@ -500,7 +522,8 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def destroy_node(self) -> None:
         """Save the gains (with a gain store, while inactive or active), then destroy the node."""
-        if self._gain_store is not None and self.lifecycle_state in SERVING_STATES:
+        if self._gain_store is not None and self.lifecycle_state in SERVING_STATES and \
+                self._learned_is_in_force():
             self._gain_store.save()
         super().destroy_node()
 

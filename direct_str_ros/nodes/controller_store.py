@@ -89,10 +89,13 @@ class ControllerStore:
                                  f'{MAX_STORE_BYTES} bytes, or not exist yet: '
                                  f'{error.reason}') from None
 
-    def resume(self) -> bool:
+    def resume(self, restore: bool = True) -> bool:
         """
         Resume what the store holds if it is for these settings; learn whose the file is.
 
+        :param restore: False: only learn whose the file is (the operator's ``~/reset`` took
+            the place of the resume; the saves then replace a file of this controller's
+            settings, not another's)
         :return: True if something was resumed
         """
         path, logger = self.path, self._node.get_logger()
@@ -114,6 +117,9 @@ class ControllerStore:
             if isinstance(error, StoreFileError):  # it became one since the configure
                 self._foreign = str(error)
             logger.warning(f'gain store not used: {error}; starting from the initial values')
+            return False
+        if not restore:
+            logger.info(f'not resumed from {path}: ~/reset chose the initial values')
             return False
         logger.info(f'resumed {self._restore(values)} from {path}')
         return True
