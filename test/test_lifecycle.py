@@ -335,6 +335,27 @@ def test_a_reset_in_place_of_the_resume_still_saves_over_the_controllers_own_sto
     assert loop.node._gain_store.problem is None
 
 
+def test_a_lost_store_directory_does_not_block_the_operators_changes(ros, tmp_path):
+    # gain_store is read-only: its directory is checked at a configure. Every runtime
+    # change re-checked it, so once it was gone ~/set_adaptation false (the freeze) was
+    # refused with a reason about gain_store, which nobody had changed.
+    import shutil
+    directory = tmp_path / 'store'
+    directory.mkdir()
+    loop = Managed(ros, autostart=False, gain_store=str(directory / 'gains.json'))
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    shutil.rmtree(directory)
+    response = call(loop, SetBool, 'set_adaptation', SetBool.Request(data=False))
+    assert response.success and not loop.node.adapting, response.message
+    assert set_parameter(loop, 'gamma_y', 2.0).successful
+    assert loop.transition(Transition.TRANSITION_DEACTIVATE)  # its save fails, said in the log
+    assert 'cannot save the gain store' in loop.node._gain_store.problem
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    assert not loop.transition(Transition.TRANSITION_CONFIGURE)  # a configure checks it
+    assert loop.state() == State.PRIMARY_STATE_UNCONFIGURED
+
+
 def lifecycle_status(loop, reports, state, since=0):
     """Wait for the controller's task status naming lifecycle ``state``; return it."""
     def found():

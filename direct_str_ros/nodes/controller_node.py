@@ -156,7 +156,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         return self._state_machine.current_state[1]
 
     def _configure(self) -> None:
-        ControllerStore.check_file(self, self.get_parameter('gain_store').value)
+        store = self.get_parameter('gain_store').value
+        check_store_parameters(store, self.get_parameter('gain_store_period').value)
+        ControllerStore.check_file(self, store)
         if not self._configured:
             if self.get_parameter('trigger').value == 'input':
                 self.trigger_input = 'plant_output'  # wall-clock time
@@ -293,7 +295,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             raise ParameterError('magnitude_limit', magnitude,
                                  f'must be <= {MAX_MAGNITUDE_LIMIT:g} (a larger one all but '
                                  'switches off the detection of a diverging loop)')
-        check_store_parameters(values['gain_store'], values['gain_store_period'])
+        if self._gain_store is None:  # read-only: checked until the store is made
+            check_store_parameters(values['gain_store'], values['gain_store_period'])
         return config, magnitude, choice
 
     def apply_config(self, config: tuple) -> None:
