@@ -136,7 +136,7 @@ class ProportionalLaw:
 def proportional(monkeypatch):
     """Register the third law in the core's registry (the node is not touched)."""
     monkeypatch.setitem(CONTROL_LAWS, 'proportional',
-                        ControlLaw(common_config, ProportionalLaw, False))
+                        ControlLaw(common_config, ProportionalLaw, False, False))
     assert control_law.CONTROL_LAWS['proportional'].create is ProportionalLaw
 
 

@@ -195,6 +195,22 @@ def test_the_structure_is_read_only(ros, name, value):
     assert not result.successful
 
 
+def test_the_self_tuners_rate_cannot_change_under_its_estimate(ros):
+    # R, S and T belong to one sample period; the lesson's law integrates at any rate
+    node = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        law='direct_str', rate_hz=100.0)))
+    result = node.set_parameters([Parameter('rate_hz', value=20.0)])[0]
+    assert not result.successful and result.reason.endswith(
+        "'rate_hz' = 20.0 is invalid: cannot change with law direct_str: its estimate is a "
+        'discrete-time model of the sample period it was learned at, 1/100 s; start the node '
+        'with the new rate_hz'), result.reason
+    assert node.get_parameter('rate_hz').value == 100.0
+    assert node.set_parameters([Parameter('rate_hz', value=100.0)])[0].successful  # the same
+    mrac = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0)))
+    assert mrac.set_parameters([Parameter('rate_hz', value=20.0)])[0].successful
+
+
 @pytest.mark.parametrize('values, name', [
     ({'initial_parameters': [1.0, 0.0]}, 'initial_parameters'),
     ({'law': 'indirect'}, 'law'),

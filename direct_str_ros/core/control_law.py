@@ -36,12 +36,15 @@ class ControlLaw(NamedTuple):
     create: Callable[[Any, float], LawController]
     #: whether it publishes an estimate (``~/parameters`` and ``~/prediction_error``)
     publishes_estimate: bool
+    #: whether what it learns is a model of the sample period it was learned at (a
+    #: discrete-time estimate), so that the period cannot change under it
+    learns_at_one_rate: bool
 
 
 #: The laws by name, in the order of ``law``'s options and the loops' indices.
 CONTROL_LAWS = {
-    'mrac': ControlLaw(common_config, AdaptiveController, False),
-    'direct_str': ControlLaw(self_tuner_config, SelfTunerLaw, True),
+    'mrac': ControlLaw(common_config, AdaptiveController, False, False),
+    'direct_str': ControlLaw(self_tuner_config, SelfTunerLaw, True, True),
 }
 #: ``law`` options, and their index in the loops.
 LAWS = tuple(CONTROL_LAWS)

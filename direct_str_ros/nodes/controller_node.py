@@ -299,6 +299,18 @@ class ControllerNode(SampledNode, LifecycleNode):
             check_store_parameters(values['gain_store'], values['gain_store_period'])
         return config, magnitude, choice
 
+    def _check_parameters(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
+        if 'rate_hz' in changed and self._law is not None and \
+                CONTROL_LAWS[self._choice.law].learns_at_one_rate:
+            rate = self.get_parameter('rate_hz').value
+            if changed['rate_hz'] != rate:
+                raise ParameterError(
+                    'rate_hz', changed['rate_hz'],
+                    f'cannot change with law {self._choice.law}: its estimate is a '
+                    f'discrete-time model of the sample period it was learned at, 1/{rate:g} '
+                    's; start the node with the new rate_hz')
+        super()._check_parameters(values, changed)
+
     def apply_config(self, config: tuple) -> None:
         """
         Use new settings; what the law learned (the gains, the estimate) is kept.
