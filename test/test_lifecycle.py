@@ -14,6 +14,7 @@ from helpers import advance_clock, answered_call, Driver, sim_params, spin_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import numpy as np
+import pytest
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
@@ -453,7 +454,7 @@ def test_cleanup_then_configure_starts_from_the_initial_gains_in_force(ros):
 
 def test_a_self_tuners_store_is_saved_at_deactivate_and_resumed_after_cleanup(ros, tmp_path):
     store = tmp_path / 'estimate.json'
-    settings = EstimateSettings(1, 1, 1, (-0.5,), (), '')
+    settings = EstimateSettings(1, 1, 1, (-0.5,), (), '', 0.01)
     loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=100.0,
                    **TUNER)
     run_active(loop)
@@ -476,9 +477,12 @@ def test_a_self_tuners_store_is_saved_at_deactivate_and_resumed_after_cleanup(ro
     assert list(theta) == [1.0, 0.0] and np.array_equal(p, 100.0 * np.eye(2))
 
 
-def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path):
+@pytest.mark.parametrize('other', [
+    EstimateSettings(1, 1, 1, (-0.8,), (), '', 0.01),  # another desired loop
+    EstimateSettings(1, 1, 1, (-0.5,), (), '', 0.05),  # the same, learned at 20 Hz: not 100
+], ids=['model', 'period'])
+def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path, other):
     store = tmp_path / 'estimate.json'
-    other = EstimateSettings(1, 1, 1, (-0.8,), (), '')
     save_estimate(store, [0.3, 0.2], 2.0 * np.eye(2), other)
     before = store.read_bytes()
     loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=0.05,
@@ -494,5 +498,5 @@ def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
     assert store.read_bytes() == before
     assert call(loop, Trigger, 'save_gains', Trigger.Request()).success  # the operator's word
-    assert np.array_equal(load_gains(store, EstimateSettings(1, 1, 1, (-0.5,), (), ''))[0],
+    assert np.array_equal(load_gains(store, EstimateSettings(1, 1, 1, (-0.5,), (), '', 0.01))[0],
                           loop.node.law.parameters)

@@ -28,7 +28,7 @@ import scipy.signal
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'astrom_wittenmark_3_7.yaml'
 H = 0.5
 A_M = np.array([1.0, -1.3205, 0.4966])  # the configuration's model_denominator_q
-SETTINGS = EstimateSettings(1, 2, 1, (-1.3205, 0.4966), (), '')
+SETTINGS = EstimateSettings(1, 2, 1, (-1.3205, 0.4966), (), '', H)  # rate_hz 2
 
 
 def square(k):
@@ -168,11 +168,13 @@ def test_a_store_of_another_law_or_structure_or_shape_is_refused_with_the_reason
     back = load_gains(path, SETTINGS)
     assert np.array_equal(back[0], theta) and np.array_equal(back[1], p)
     for settings, words in [
-            (EstimateSettings(1, 3, 1, (-1.3205, 0.4966, 0.0), (), ''), 'other settings'),
-            (EstimateSettings(1, 2, 2, (-1.3205, 0.4966), (0.2,), ''), 'other settings'),
-            (EstimateSettings(1, 2, 1, (-1.3, 0.4966), (), ''), 'other settings'),
-            (EstimateSettings(-1, 2, 1, (-1.3205, 0.4966), (), ''), 'other settings'),
-            (EstimateSettings(1, 2, 1, (-1.3205, 0.4966), (), 'other key'), 'other settings')]:
+            (EstimateSettings(1, 3, 1, (-1.3205, 0.4966, 0.0), (), '', H), 'other settings'),
+            (EstimateSettings(1, 2, 2, (-1.3205, 0.4966), (0.2,), '', H), 'other settings'),
+            (EstimateSettings(1, 2, 1, (-1.3, 0.4966), (), '', H), 'other settings'),
+            (EstimateSettings(-1, 2, 1, (-1.3205, 0.4966), (), '', H), 'other settings'),
+            (EstimateSettings(1, 2, 1, (-1.3205, 0.4966), (), 'other key', H), 'other settings'),
+            # the same model learned at another sample period is another model
+            (EstimateSettings(1, 2, 1, (-1.3205, 0.4966), (), '', 0.1), 'other settings')]:
         with pytest.raises(GainStoreError, match=words):
             load_gains(path, settings)
     # a store of the lesson's law, read by a self-tuner, and the reverse

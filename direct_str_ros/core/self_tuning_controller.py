@@ -305,7 +305,12 @@ class SelfTuningController:
 
 @dataclass(frozen=True)
 class EstimateSettings:
-    """The settings a self-tuner's estimate belongs to (its structure and desired loop)."""
+    """
+    The settings a self-tuner's estimate belongs to: its structure, desired loop and period.
+
+    The estimate is a discrete-time model (R, S, T for A_m) of one sample period, so the
+    period is one of them: an estimate learned at another rate is not resumed.
+    """
 
     sign_b: int
     str_order: int
@@ -313,13 +318,16 @@ class EstimateSettings:
     model_denominator_q: tuple[float, ...]
     observer_q: tuple[float, ...]
     key: str
+    #: the sample period the estimate was learned at, seconds
+    sample_period: float
 
     def document(self) -> dict[str, Any]:
         """Return the settings as stored (tuples as JSON lists, the law named)."""
         return {'law': LAW, 'sign_b': self.sign_b, 'str_order': self.str_order,
                 'str_delay': self.str_delay,
                 'model_denominator_q': [float(v) for v in self.model_denominator_q],
-                'observer_q': [float(v) for v in self.observer_q], 'key': self.key}
+                'observer_q': [float(v) for v in self.observer_q], 'key': self.key,
+                'sample_period': float(self.sample_period)}
 
 
 class SelfTunerConfig(NamedTuple):
@@ -373,7 +381,8 @@ class SelfTunerLaw:
     The self-tuner as the controller node runs it: the law interface around the self-tuner.
 
     :param config: the configuration
-    :param period: the nominal sample period, seconds (unused: the self-tuner has no window)
+    :param period: the nominal sample period, seconds (the estimate's, kept with it in a gain
+        store)
     """
 
     #: no gains, no excitation window: NaN on the lesson's topics
@@ -385,6 +394,7 @@ class SelfTunerLaw:
         self.tuner = SelfTuningController(config.tuner, config.common.limits.limits(),
                                           config.common.safe_control)
         self.prediction_error = math.nan
+        self._period = period  # what the estimate is a model of (the gain store keeps it)
         #: the estimate and t0 (the layout is fixed at start: str_order is read-only)
         self.estimate_names = (*config.tuner.parameter_names, 't0')
 
@@ -408,9 +418,11 @@ class SelfTunerLaw:
         Use new settings (the estimate, the covariance and the signals' past are kept).
 
         :param config: the new configuration
-        :param period: the nominal sample period, seconds (unused)
+        :param period: the nominal sample period, seconds (the node refuses a new one while
+            the self-tuner runs: ``ControlLaw.learns_at_one_rate``)
         """
         self.common = config.common
+        self._period = period
         self.tuner.reconfigure(config.tuner, config.common.limits.limits())
 
     def tick(self, y: float, r: float, y_m: float, dt: float, fresh: bool,
@@ -493,7 +505,7 @@ class SelfTunerLaw:
 
     def store_settings(self, key: str) -> EstimateSettings:
         """
-        Return the settings the estimate belongs to: its structure and desired loop.
+        Return the settings the estimate belongs to: its structure, desired loop and period.
 
         :param key: the user's ``gain_store_key``
         :return: the settings
@@ -501,7 +513,7 @@ class SelfTunerLaw:
         config = self.tuner.config
         return EstimateSettings(config.sign_b, config.str_order, config.str_delay,
                                 tuple(config.model_denominator_q), tuple(config.observer_q),
-                                key)
+                                key, self._period)
 
     def learned(self) -> tuple[np.ndarray, np.ndarray]:
         """Return what the gain store saves: the estimate and its covariance."""
