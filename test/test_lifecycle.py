@@ -390,6 +390,32 @@ def test_the_status_names_the_lifecycle_state_and_is_not_ok_unless_active(ros):
     assert status.level == DiagnosticStatus.WARN and 'finalized' in status.message
 
 
+def test_before_its_first_configure_the_controller_reports_that_it_is_not_running(ros):
+    # the shell's status reporter starts at the first configure; before it (autostart false)
+    # and after a failed configure the node was silent on /diagnostics
+    loop = Managed(ros, autostart=False, diagnostics_period=0.05, gamma_y=-1.0)
+    reports = []
+    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
+        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    status = lifecycle_status(loop, reports, 'unconfigured')
+    assert status.level == DiagnosticStatus.WARN and 'not ticking' in status.message
+    assert not loop.transition(Transition.TRANSITION_CONFIGURE)  # gamma_y = -1 breaks a rule
+    since = len(reports)
+    spin_until(loop.executor, lambda: any(s.level == DiagnosticStatus.ERROR
+                                          for s in reports[since:]), what='the ERROR status')
+    status = next(s for s in reports[since:] if s.level == DiagnosticStatus.ERROR)
+    assert "unconfigured: configure failed: parameter 'gamma_y' = -1.0 is invalid" in \
+        status.message, status.message
+    assert set_parameter(loop, 'gamma_y', 1.5).successful
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    status = lifecycle_status(loop, reports, 'inactive', since=len(reports))
+    assert status.level == DiagnosticStatus.WARN
+    since = len(reports)
+    for _ in range(5):  # one reporter now: no status of the failure any more
+        lifecycle_status(loop, reports, 'inactive', since=len(reports))
+    assert all(s.level != DiagnosticStatus.ERROR for s in reports[since:])
+
+
 def test_an_unconfigured_controller_process_survives_every_service_call(ros, processes):
     process = start_node('controller', '-p', 'autostart:=false', '-r', '__ns:=/idle')
     processes.append(process)

@@ -59,7 +59,7 @@ from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.law_interface import DISCARDED, LawController
 from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
-from direct_str_ros.nodes.diagnostics import ERROR, OK, WARN
+from direct_str_ros.nodes.diagnostics import DiagnosticsPublisher, ERROR, OK, Report, WARN
 from direct_str_ros.nodes.estimate_message import estimate_message
 from direct_str_ros.nodes.executors import publish, run_node
 from direct_str_ros.nodes.gain_store import MAX_STORE_BYTES, StoreSettings
@@ -69,6 +69,7 @@ from direct_str_ros.nodes.qos import data_qos, OVERRIDES
 from direct_str_ros.nodes.sampled_node import SampledNode
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, Float64MultiArray
@@ -142,6 +143,16 @@ class ControllerNode(SampledNode, LifecycleNode):
                            if service.srv_type is ChangeState]
         change_state.callback = self._checked_transition(change_state.callback)
         self._configured_at_start = False
+        # Until the first configure starts the shell (its status reporter among the rest), a
+        # status of its own says the node is not running its loop, and why not.
+        self._configure_failure: Optional[str] = None
+        self._unstarted: Optional[tuple[DiagnosticsPublisher, Any]] = None
+        if not self.get_parameter('autostart').value:
+            period = self.get_parameter('diagnostics_period').value
+            if not (isinstance(period, float) and 0.0 < period < math.inf):
+                period = 1.0  # (the parameter itself is refused at the configure)
+            self._unstarted = (DiagnosticsPublisher(self), self.create_timer(
+                period, self._report_unstarted, clock=Clock(clock_type=ClockType.STEADY_TIME)))
         if self.get_parameter('autostart').value:
             self._configure()  # a ParameterError here stops the node, as for every node
             self._configured_at_start = True
@@ -172,6 +183,7 @@ class ControllerNode(SampledNode, LifecycleNode):
                 self._prediction_output = self.create_publisher(
                     Float64, '~/prediction_error', qos, qos_overriding_options=OVERRIDES)
             self.start(ticking=False)
+            self._stop_unstarted_reports()  # the shell's status reporter takes over
             self._configured = True
         else:  # again, after a cleanup: the parameters as they are now, and a fresh start
             self.apply_config(self.build_config(parameter_values(self)))
@@ -180,6 +192,27 @@ class ControllerNode(SampledNode, LifecycleNode):
             # any, is resumed at the activation
             self._law.reset()
         self._resume_pending = True
+
+    def _report_unstarted(self) -> None:
+        """Publish the task's status before the first configure: WARN, ERROR if it failed."""
+        if self._unstarted is None:
+            return
+        failure = self._configure_failure
+        values = [('lifecycle_state', self.lifecycle_state)]
+        if failure is None:
+            report = Report(self._task, WARN, NOT_ACTIVE['unconfigured'], values)
+        else:
+            report = Report(self._task, ERROR, f'unconfigured: configure failed: {failure}',
+                            values + [('configure_failure', failure)])
+        publisher = self._unstarted[0]
+        publisher.publisher.publish(publisher.message([report]))
+
+    def _stop_unstarted_reports(self) -> None:
+        if self._unstarted is not None:
+            publisher, timer = self._unstarted
+            self._unstarted = None
+            self.destroy_timer(timer)
+            self.destroy_publisher(publisher.publisher)
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
@@ -195,7 +228,10 @@ class ControllerNode(SampledNode, LifecycleNode):
             self._configure()
         except ParameterError as error:
             self.get_logger().error(f'configure failed: {error}')
+            self._configure_failure = str(error)
+            self._report_unstarted()  # at once, not a report period later
             return TransitionCallbackReturn.FAILURE
+        self._configure_failure = None
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
