@@ -168,10 +168,10 @@ def require_window_ticks(config: 'ExcitationConfig', rate_hz: float) -> None:
     Refuse an excitation window of more ticks at ``rate_hz`` than the monitor keeps.
 
     :param config: the excitation monitor's configuration
-    :param rate_hz: the sample rate
+    :param rate_hz: the sample rate (one that is not > 0 is left to the rate's own rule)
     :raises ParameterError: naming ``excitation_window`` and the longest window at that rate
     """
-    if config.window_ticks(1.0 / rate_hz) > MAX_EXCITATION_WINDOW_TICKS:
+    if rate_hz > 0.0 and config.window_ticks(1.0 / rate_hz) > MAX_EXCITATION_WINDOW_TICKS:
         raise ParameterError(
             'excitation_window', config.excitation_window,
             f'must be at most {MAX_EXCITATION_WINDOW_TICKS} ticks long: '
