@@ -158,6 +158,31 @@ def test_a_bad_sweep_is_refused_before_any_run_naming_the_rule(tmp_path, capsys,
     assert not (tmp_path / 'sweep.csv').exists()
 
 
+@pytest.mark.parametrize('section, name, node', [
+    ('controller', 'gama_y', 'controller'),  # a misspelt gamma_y: the sweep ran the default
+    ('/**', 'bogus', 'reference_generator'),
+])
+def test_a_parameter_no_node_has_is_refused_as_run_scenario_refuses_it(
+        tmp_path, capsys, section, name, node):
+    params = tmp_path / 'p.yaml'
+    params.write_text(f'{section}:\n  ros__parameters:\n    {name}: 50.0\n')
+    assert main(['--params-file', str(params), '--vary', 'gamma_r=1,2', '--duration', '1',
+                 '--output-dir', str(tmp_path / 'out')]) == 2
+    assert capsys.readouterr().err == f"sweep: error: node '{node}' has no parameters " \
+        f"['{name}']\n"
+    assert not (tmp_path / 'out' / 'sweep.csv').exists()
+    if section == '/**':
+        return
+    # what the nodes declare beyond the loop's parameters is named, not refused
+    params.write_text('controller:\n  ros__parameters:\n    diagnostics_period: 2.0\n'
+                      '    qos_overrides./control.publisher.depth: 5\n')
+    assert main(['--params-file', str(params), '--vary', 'gamma_r=1', '--duration', '1',
+                 '--rms-from', '0', '--jobs', '1', '--output-dir', str(tmp_path / 'out'),
+                 '--no-plot', '--quiet']) == 0
+    assert 'diagnostics_period, qos_overrides./control.publisher.depth matter only on the ' \
+        'nodes' in capsys.readouterr().err
+
+
 def test_node_only_parameters_of_the_files_are_named_and_progress_is_shown(tmp_path, capsys):
     assert main(['--params-file', str(REPO / 'config' / 'lesson_study.yaml'),
                  '--vary', 'gamma_r=1,2,3', '--duration', '1', '--jobs', '1', '--rms-from', '0',

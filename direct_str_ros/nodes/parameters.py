@@ -50,6 +50,26 @@ def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
     SAMPLING_SCHEMA.declare(node, ('sampling', 'inputs') if has_inputs else ('sampling',))
 
 
+#: Parameters rclpy itself declares on every node.
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+#: The prefix of rclpy's QoS override parameters (declared with each overridable endpoint).
+QOS_OVERRIDE_PREFIX = 'qos_overrides.'
+
+
+def declares(schema_names: Sequence[str], has_inputs: bool, name: str) -> bool:
+    """
+    Tell whether a sampled-data node with this schema declares a parameter, without a node.
+
+    :param schema_names: the names of the node's own schema
+    :param has_inputs: True if the node subscribes to inputs
+    :param name: the parameter's name
+    :return: True for its own, the sampling ones, rclpy's and QoS overrides
+    """
+    return name in schema_names or name in RCLPY_PARAMETERS or \
+        name.startswith(QOS_OVERRIDE_PREFIX) or \
+        name in SAMPLING_SCHEMA.names(('sampling', 'inputs') if has_inputs else ('sampling',))
+
+
 @dataclass(frozen=True)
 class SamplingSettings:
     """The validated values of the parameters :func:`declare_sampling_parameters` declares."""

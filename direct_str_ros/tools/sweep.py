@@ -460,7 +460,29 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
             where = ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, values))
             raise SweepError(f'the run with {where}: {error}') from None
         scenarios.append(scenario)
+    for node, names in unused.items():  # node-only, or not a parameter of the node at all
+        unknown = [name for name in names if not node_declares(node, name)]
+        if unknown:
+            raise SweepError(f"node '{node}' has no parameters {unknown}")
     return axes, points, scenarios, unused
+
+
+def node_declares(node: str, name: str) -> bool:
+    """
+    Tell whether a node of the loop declares a parameter (as ``run_scenario``'s nodes would).
+
+    :param node: a node of the loop
+    :param name: the parameter
+    :return: True if the node has it
+    """
+    from direct_str_ros.nodes import (controller_node, plant_node, reference_generator_node,
+                                      reference_model_node)
+    from direct_str_ros.nodes.parameters import declares
+    schema, has_inputs = {  # each node's schema, and whether it has inputs
+        'controller': (controller_node.SCHEMA, True), 'plant': (plant_node.SCHEMA, True),
+        'reference_model': (reference_model_node.SCHEMA, True),
+        'reference_generator': (reference_generator_node.SCHEMA, False)}[node]
+    return declares(schema.names(), has_inputs, name)
 
 
 def _cell(value: Any) -> str:
