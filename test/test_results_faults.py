@@ -307,6 +307,32 @@ def test_run_scenario_counts_no_lost_measurements_in_a_diverged_run(tmp_path):
     assert summary['diverged'] is True and summary['lost_measurements'] == 0
 
 
+# -- ROS arguments rcl cannot parse ------------------------------------------------------------
+
+@pytest.mark.parametrize('node', ['plant', 'lockstep_clock'])
+@pytest.mark.parametrize('arguments, problem', [
+    (('--params-file', '{missing}'), "Couldn't parse params file: '--params-file {missing}'. "
+                                     'Error: Error opening YAML file'),
+    (('--params-file', '{bad}'), "Couldn't parse params file: '--params-file {bad}'. Error: "
+                                 'Sequences can only be values and not keys in params. Error '
+                                 'at line 1'),
+    (('--bogus-flag',), "unknown ROS arguments ['--bogus-flag']"),
+    (('-p', 'x'), "Couldn't parse parameter override rule: '-p x'"),
+], ids=['missing file', 'bad yaml', 'unknown flag', 'bad -p'])
+def test_a_node_program_refuses_ros_arguments_rcl_cannot_parse_in_one_line(
+        tmp_path, node, arguments, problem):
+    # rcl's parse errors came out of rclpy.init as a traceback and exit code 1
+    names = {'missing': str(tmp_path / 'missing.yaml'), 'bad': str(tmp_path / 'bad.yaml')}
+    (tmp_path / 'bad.yaml').write_text('a: [\n')
+    started = start_node(node, *(word.format(**names) for word in arguments))
+    code, output = wait_for(started, timeout=60.0)
+    ours = [line for line in output.splitlines() if not line.startswith('[ERROR] [rcl]')]
+    assert code == 2 and len(ours) == 1, output
+    program, _, said = ours[0].partition(': error: ')
+    assert program in (node, f'{node}_node.py') and said.startswith(problem.format(**names))
+    assert 'Traceback' not in output and ', at /' not in ours[0]
+
+
 # -- a -p value that is not in force -------------------------------------------------------
 
 @pytest.mark.parametrize('node, name, in_file, given', [

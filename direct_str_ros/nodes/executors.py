@@ -226,6 +226,22 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
     return code
 
 
+def ros_arguments_problem(error: Exception) -> str:
+    """
+    Return what rcl found wrong in a command line's ROS arguments, in one line.
+
+    :param error: what ``rclpy.init`` raised (rcl's message ends with the C sources' lines)
+    :return: the problem, e.g. ``Couldn't parse params file: '--params-file x.yaml'. Error:
+        Error opening YAML file``
+    """
+    if isinstance(error, _rclpy.UnknownROSArgsError):
+        return f'unknown ROS arguments {error}'
+    text = ' '.join(str(error).split())
+    for prefix in ('failed to initialize rcl: ', 'Failed to parse ROS arguments: '):
+        text = text.removeprefix(prefix)
+    return text.split(' , at /')[0].split(', at /')[0]
+
+
 def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
              until: Optional[Callable[[Any], bool]] = None,
              outcome: Optional[Callable[[Any], int]] = None) -> int:
@@ -246,10 +262,14 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
         prog=Path(argv[0]).name, description='Run the node; ROS arguments follow --ros-args.')
     parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
                         help=f'rclpy executor (default: {DEFAULT_EXECUTOR})')
-    options = parser.parse_args(remove_ros_args(argv)[1:])
-    # rclpy's signal handlers go in once the executor holds the node (handle_interrupts)
-    quiet_interrupts()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:  # rcl parses the ROS arguments (and reads --params-file) in both
+        options = parser.parse_args(remove_ros_args(argv)[1:])
+        # rclpy's signal handlers go in once the executor holds the node (handle_interrupts)
+        quiet_interrupts()
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as error:
+        print(f'{parser.prog}: error: {ros_arguments_problem(error)}', file=sys.stderr)
+        return 2
     context = rclpy.get_default_context()
 
     def build(nodes: dict) -> Node:
