@@ -1,6 +1,7 @@
 """The offline sampled-data loop against the lesson's continuous-time study."""
 
 import math
+import re
 
 from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.offline.continuous_study import simulate_continuous
@@ -64,6 +65,20 @@ def test_tick_count_and_timing(study):
     assert study['time'].size == 20000
     assert study['time'][-1] == 40.0
     assert np.all(np.diff(study['time']) > 0)
+
+
+@pytest.mark.parametrize('duration, rate_hz, name, rule', [
+    (40.0, 1e-300, 'rate_hz', 'must be >= 1e-06 (a period of at most 1e+06 s)'),
+    (1e300, 500.0, 'duration', 'must be <= 1e+09 s'),
+    (40.0, 0.0, 'rate_hz', 'must be > 0'),
+])
+def test_a_period_or_a_run_beyond_what_ros_time_holds_is_refused(duration, rate_hz, name, rule):
+    # round(1e9 / 1e-300) and round(1e300 * 1e9 / period) overflowed to OverflowError
+    from direct_str_ros.core.sample_period import tick_count
+    from direct_str_ros.core.validation import ParameterError
+    with pytest.raises(ParameterError, match=f"'{name}' = .* is invalid: {re.escape(rule)}"):
+        tick_count(duration, rate_hz)
+    assert tick_count(1e9, 1e-6) == 1000  # the bounds themselves
 
 
 def test_rms_of_an_empty_window_is_nan():

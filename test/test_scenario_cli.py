@@ -40,6 +40,9 @@ def test_short_run_writes_csv_plot_and_summary(tmp_path, capsys):
     (['--duration', '0'], "'0' must be a finite number > 0"),
     (['--rms-from', '-1'], "'-1' must be a finite number >= 0"),
     (['--rate', '1e9'], 'must be <= 100000'),
+    # their period in nanoseconds and their tick count overflowed (a traceback)
+    (['--rate', '1e-300'], "'1e-300' must be a finite number >= 1e-06"),
+    (['--duration', '1e300'], "'1e300' must be <= 1e+09"),
 ])
 def test_bad_command_line_is_refused(args, message, capsys):
     with pytest.raises(SystemExit) as caught:

@@ -32,7 +32,8 @@ from time import monotonic_ns
 from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.control_law import LAWS
-from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds, tick_count
+from direct_str_ros.core.sample_period import (
+    MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds, tick_count)
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
@@ -70,7 +71,8 @@ WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
 MAX_STALL_TIMEOUT = 3600.0
 #: The clock's parameters (``nodes/schema/lockstep_clock.yaml``).
 SCHEMA = load_schema('lockstep_clock', {
-    'MAX_RATE_HZ': MAX_RATE_HZ, 'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT,
+    'MAX_RATE_HZ': MAX_RATE_HZ, 'MIN_RATE_HZ': MIN_RATE_HZ, 'MAX_DURATION': MAX_DURATION,
+    'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT,
     'LAWS': ', '.join(LAWS)})
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick (the
 #: default of ``sync_topics``).

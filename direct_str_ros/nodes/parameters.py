@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.core.sample_period import MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.parameter_schema import describe, load_schema  # noqa: F401
 from direct_str_ros.nodes.realtime import MAX_PRIORITY
@@ -36,7 +36,7 @@ MAX_INPUT_TIMEOUT = 10.0
 #: The shell's parameters (``nodes/schema/sampling.yaml``): section ``sampling`` for every
 #: node, ``inputs`` for a node with inputs.
 SAMPLING_SCHEMA = load_schema('sampling', {
-    'MAX_RATE_HZ': MAX_RATE_HZ, 'MAX_PRIORITY': MAX_PRIORITY,
+    'MAX_RATE_HZ': MAX_RATE_HZ, 'MIN_RATE_HZ': MIN_RATE_HZ, 'MAX_PRIORITY': MAX_PRIORITY,
     'MAX_INPUT_TIMEOUT': MAX_INPUT_TIMEOUT})
 
 

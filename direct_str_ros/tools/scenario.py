@@ -32,7 +32,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from direct_str_ros.core.matching import ideal_gains
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
-from direct_str_ros.core.sample_period import MAX_RATE_HZ, period_ns, seconds
+from direct_str_ros.core.sample_period import (
+    MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds)
 from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.estimate_message import estimate_message
@@ -589,10 +590,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help='ROS 2 parameter file (sections per node name with '
                              'ros__parameters), e.g. config/lesson_study.yaml; may be given '
                              'more than once, later files override earlier ones')
-    parser.add_argument('--duration', type=real(above=0.0), metavar='SECONDS',
+    parser.add_argument('--duration', type=real(above=0.0, at_most=MAX_DURATION),
+                        metavar='SECONDS',
                         help='simulated seconds (default: lockstep_clock duration in the '
                              f'file, else {DEFAULT_DURATION:g})')
-    parser.add_argument('--rate', type=real(above=0.0, at_most=MAX_RATE_HZ), metavar='HZ',
+    parser.add_argument('--rate', type=real(above=0.0, at_least=MIN_RATE_HZ, at_most=MAX_RATE_HZ),
+                        metavar='HZ',
                         help=f'sample rate of every node (default: rate_hz in the file, else '
                              f'{DEFAULT_RATE_HZ:g})')
     parser.add_argument('--output-dir', type=Path, default=Path('.'), metavar='DIR',

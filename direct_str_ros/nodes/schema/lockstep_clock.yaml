@@ -8,7 +8,7 @@ lockstep_clock:
       default: 100.0
       description: "Tick rate, Hz of simulated time; must equal the nodes' rate_hz."
       read_only: true
-      constraints: '0 < rate_hz <= {MAX_RATE_HZ:g}'
+      constraints: '{MIN_RATE_HZ:g} <= rate_hz <= {MAX_RATE_HZ:g}'
       range: {from: 0.0, to: MAX_RATE_HZ}
     sync_topics:
       type: string_array
@@ -21,7 +21,7 @@ lockstep_clock:
       default: 0.0
       description: Simulated seconds to run, then stop; 0 runs until shut down.
       read_only: true
-      constraints: '>= 0'
+      constraints: '0 <= duration <= {MAX_DURATION:g}'
     retry_period:
       type: double
       default: 0.1

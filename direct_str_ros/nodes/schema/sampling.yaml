@@ -10,7 +10,7 @@ sampling:
         Tick rate of the node, Hz: a timer on the node clock (simulated time with
         use_sim_time; in lockstep the ticks follow the clock's advances). Can change at
         runtime only outside lockstep.
-      constraints: '0 < rate_hz <= {MAX_RATE_HZ:g}'
+      constraints: '{MIN_RATE_HZ:g} <= rate_hz <= {MAX_RATE_HZ:g}'
       range: {from: 0.0, to: MAX_RATE_HZ}
     lockstep:
       type: bool
