@@ -99,6 +99,27 @@ def test_a_small_sweep_runs_within_the_address_space_limit(tmp_path):
     assert (tmp_path / 'sweep.png').is_file()
 
 
+def test_runs_whose_columns_do_not_fit_in_memory_are_refused_before_any_run(
+        tmp_path, capsys, monkeypatch):
+    # a run holds every tick's columns; --duration 1e9 at 500 Hz once asked NumPy for 29 TiB
+    from direct_str_ros.offline.sampled_loop import scenario_columns, Scenario
+    from direct_str_ros.tools import sweep
+    pages = {'SC_PAGE_SIZE': 4096, 'SC_PHYS_PAGES': 2**18}  # a machine of 1 GiB
+    monkeypatch.setattr(sweep.os, 'sysconf', lambda name: pages[name])
+    columns = len(scenario_columns(Scenario())) + 2
+    ticks = 2**30 * 0.5 // (columns * 8) // 500  # seconds at 500 Hz that half of 1 GiB holds
+    out = tmp_path / 'out'
+    assert sweep.main(['--vary', 'controller.gamma_r=1,2', '--jobs', '1', '--duration',
+                       str(ticks + 1), '--output-dir', str(out)]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f'sweep: error: a run of {ticks + 1:g} s at 500 Hz (') and \
+        'GiB of columns; at most 0.5 GiB each for 1 workers here (half of the 1 GiB of ' \
+        'memory): shorten --duration or lower the rate' in error, error
+    assert not out.exists() or not any(out.iterdir())
+    assert sweep.main(['--vary', 'controller.gamma_r=1', '--jobs', '1', '--duration', '2',
+                       '--output-dir', str(out), '--quiet', '--no-plot']) == 0  # fits
+
+
 @pytest.mark.parametrize('args, message', [
     (['--vary', 'controller.gamma_y=0.5:5:100000000000'],
      'sweep: error: the grid has 100000000000 runs; at most 1000000 (use --random)'),

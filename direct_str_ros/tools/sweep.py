@@ -34,13 +34,14 @@ import sys
 import time
 from typing import Any, Callable, Iterator, Optional, Sequence
 
-from direct_str_ros.core.sample_period import tick_count
+from direct_str_ros.core.sample_period import (
+    MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, tick_count)
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.offline import compiled_loop
 from direct_str_ros.offline.results_file import summarize_columns
 from direct_str_ros.offline.sampled_loop import (
-    CommandCache, NODE_CONFIGS, offline_parameters, run_ticks, Scenario, scenario_from_parameters,
-    simulate)
+    CommandCache, NODE_CONFIGS, offline_parameters, run_ticks, Scenario, scenario_columns,
+    scenario_from_parameters, simulate)
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.output_files import directory_problem, partial_path, write_atomically
 from direct_str_ros.tools.params_file import ParametersFileError
@@ -392,9 +393,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help='N runs at random points of the ranges instead of the grid')
     parser.add_argument('--seed', type=whole(0), default=0,
                         help='seed of --random (default 0)')
-    parser.add_argument('--duration', type=real(above=0.0), metavar='SECONDS',
+    parser.add_argument('--duration', type=real(above=0.0, at_most=MAX_DURATION),
+                        metavar='SECONDS',
                         help='simulated seconds of each run (default: as run_scenario)')
-    parser.add_argument('--rate', type=real(above=0.0), metavar='HZ',
+    parser.add_argument('--rate', type=real(above=0.0, at_least=MIN_RATE_HZ, at_most=MAX_RATE_HZ),
+                        metavar='HZ',
                         help='sample rate (default: as run_scenario)')
     parser.add_argument('--rms-from', type=real(at_least=0.0), default=DEFAULT_RMS_FROM,
                         metavar='SECONDS', help='RMS error over t >= this (default 25)')
@@ -464,7 +467,38 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
         unknown = [name for name in names if not node_declares(node, name)]
         if unknown:
             raise SweepError(f"node '{node}' has no parameters {unknown}")
+    check_run_memory(scenarios, min(options.jobs, len(scenarios)))
     return axes, points, scenarios, unused
+
+
+#: The share of the machine's memory the workers' runs may hold at once.
+MEMORY_SHARE = 0.5
+
+
+def check_run_memory(scenarios: Sequence[Scenario], jobs: int) -> None:
+    """
+    Refuse runs whose columns would not fit in memory, ``jobs`` of them at once.
+
+    A run holds every tick's columns (8 bytes each, and two more for its noise draws) until
+    it is summarized; a long run at a high rate (``--duration 1e9``) once failed in the
+    workers, asking NumPy for terabytes.
+
+    :param scenarios: the runs
+    :param jobs: the workers that hold a run each
+    :raises SweepError: naming the longest run, what it holds and the limit
+    """
+    longest = max(scenarios, key=lambda scenario: tick_count(scenario.duration,
+                                                             scenario.rate_hz))
+    ticks = tick_count(longest.duration, longest.rate_hz)
+    needed = ticks * (len(scenario_columns(longest)) + 2) * 8
+    memory = os.sysconf('SC_PAGE_SIZE') * os.sysconf('SC_PHYS_PAGES')
+    limit = MEMORY_SHARE * memory / max(jobs, 1)
+    if needed > limit:
+        raise SweepError(
+            f'a run of {longest.duration:g} s at {longest.rate_hz:g} Hz ({ticks} ticks) holds '
+            f'{needed / 2**30:.3g} GiB of columns; at most {limit / 2**30:.3g} GiB each for '
+            f'{jobs} workers here (half of the {memory / 2**30:.3g} GiB of memory): shorten '
+            '--duration or lower the rate')
 
 
 def node_declares(node: str, name: str) -> bool:
