@@ -51,6 +51,24 @@ def test_bad_command_line_is_refused(args, message, capsys):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('section, text, message', [
+    ('lockstep_clock', 'duration: -1.0',
+     "node 'lockstep_clock': parameter 'duration' = -1.0 is invalid: must be >= 0 (0 = no end)"),
+    ('lockstep_clock', 'duration: 1.0e+300', "'duration' = 1e+300 is invalid: must be <= 1e+09"),
+    ('/**', 'rate_hz: 1.0e-300', "'rate_hz' = 1e-300 is invalid: must be >= 1e-06"),
+])
+def test_a_files_clock_duration_or_rate_is_held_to_the_clocks_rules(
+        tmp_path, capsys, section, text, message):
+    # a negative duration was replaced by the default (a 40 s run, exit 0), the others
+    # overflowed after a partial results file was made
+    params = tmp_path / 'p.yaml'
+    params.write_text(f'{section}:\n  ros__parameters:\n    {text}\n')
+    assert main(['--params-file', str(params), '--output-dir', str(tmp_path / 'out')]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith('run_scenario: error: node ') and message in error, error
+    assert not (tmp_path / 'out').exists() or not any((tmp_path / 'out').iterdir())
+
+
 @pytest.mark.parametrize('text, message', [
     ('plant:\n  ros__parameters:\n    schedule_b: [1.0, 0.0]\n', "'schedule_b'"),
     ('plant: [\n', 'not valid YAML'),

@@ -79,6 +79,23 @@ SCHEMA = load_schema('lockstep_clock', {
 DEFAULT_SYNC_TOPICS = SCHEMA['sync_topics'].default
 
 
+def last_tick(duration: float, rate_hz: float) -> Optional[int]:
+    """
+    Return the tick a run of ``duration`` seconds ends at (the clock's ``duration``'s rule).
+
+    :param duration: simulated seconds, >= 0 (0: no end)
+    :param rate_hz: the sample rate
+    :return: the tick count, None for no end
+    :raises ParameterError: for a duration that is negative, not finite or too long, or a bad
+        rate
+    """
+    duration = require_finite('duration', duration)
+    if duration < 0.0:
+        raise ParameterError('duration', duration, 'must be >= 0 (0 = no end)')
+    period_ns(rate_hz)  # the rate's rule, for no end too
+    return tick_count(duration, rate_hz) if duration > 0.0 else None
+
+
 class LockstepClock(Node):
     """
     Publishes simulated time one tick at a time, gated on the nodes' outputs.
@@ -140,10 +157,7 @@ class LockstepClock(Node):
             raise ParameterError('sync_topics', topics, 'must list at least one topic name')
         if len(set(topics)) != len(topics):
             raise ParameterError('sync_topics', topics, 'must not list a topic twice')
-        duration = require_finite('duration', get('duration').value)
-        if duration < 0.0:
-            raise ParameterError('duration', duration, 'must be >= 0 (0 = no end)')
-        self._last_tick = tick_count(duration, rate) if duration > 0.0 else None
+        self._last_tick = last_tick(get('duration').value, rate)
         self._stall_timeout = require_positive('stall_timeout', get('stall_timeout').value)
         if self._stall_timeout > MAX_STALL_TIMEOUT:
             raise ParameterError('stall_timeout', self._stall_timeout,

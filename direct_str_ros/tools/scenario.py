@@ -34,13 +34,13 @@ from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.sample_period import (
     MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds)
-from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.core.validation import ParameterError, require_positive
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.estimate_message import estimate_message
 from direct_str_ros.nodes.executors import (
     close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, handle_interrupts, quiet_interrupts,
     spin)
-from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
+from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, last_tick, LockstepClock
 from direct_str_ros.nodes.parameters import ros_arguments
 from direct_str_ros.nodes.plant_node import PlantNode
 from direct_str_ros.nodes.reference_generator_node import ReferenceGeneratorNode
@@ -133,6 +133,7 @@ def scenario_rate(table: dict[str, dict[str, Any]], rate_hz: Optional[float]) ->
         if 'rate_hz' in table.get(name, {}):
             try:
                 rates[name] = require_positive('rate_hz', table[name]['rate_hz'])
+                period_ns(rates[name])  # its bounds
             except ParameterError as error:
                 raise ScenarioError(f"node '{name}': {error}") from None
     if len(set(rates.values())) > 1:
@@ -712,12 +713,13 @@ def main(args: Optional[list[str]] = None) -> int:
             rate = loop_rate
         duration = options.duration
         clock_table = dict(clock_table)
+        try:  # the clock's rules for its duration and rate (a bad one is not replaced)
+            given = clock_table.get('duration', 0.0) if duration is None else duration
+            last_tick(given, rate)
+        except ParameterError as error:
+            raise ScenarioError(f"node '{CLOCK}': {error}") from None
         if duration is None:
-            try:
-                duration = require_finite('duration', clock_table.get('duration', 0.0))
-            except ParameterError as error:
-                raise ScenarioError(f"node '{CLOCK}': {error}") from None
-            duration = duration if duration > 0.0 else DEFAULT_DURATION
+            duration = given if given > 0.0 else DEFAULT_DURATION
         clock_table.pop('duration', None)
         clock_table.pop('rate_hz', None)
         # one loop: results in the output directory; several: a directory per loop
