@@ -183,6 +183,24 @@ def test_a_parameter_no_node_has_is_refused_as_run_scenario_refuses_it(
         'nodes' in capsys.readouterr().err
 
 
+def test_a_figure_of_an_earlier_sweep_is_not_left_beside_new_results(tmp_path, capsys):
+    # a sweep that draws no figure (--no-plot, or one value of one parameter) left the last
+    # sweep's sweep.png next to its own CSV, as if it were of these runs
+    common = ['--duration', '1', '--rms-from', '0', '--jobs', '1', '--quiet',
+              '--output-dir', str(tmp_path)]
+    assert main(['--vary', 'gamma_r=1,2'] + common) == 0
+    assert (tmp_path / 'sweep.png').is_file()
+    for extra in (['--no-plot'], []):
+        if extra:
+            assert main(['--vary', 'gamma_r=1,3'] + extra + common) == 0
+        else:  # a single value draws nothing
+            assert main(['--vary', 'gamma_r=1,2'] + common) == 0
+            assert main(['--vary', 'gamma_r=1'] + common) == 0
+        assert not (tmp_path / 'sweep.png').exists()
+        assert f'sweep: removed {tmp_path / "sweep.png"} of an earlier sweep' in \
+            capsys.readouterr().err
+
+
 def test_node_only_parameters_of_the_files_are_named_and_progress_is_shown(tmp_path, capsys):
     assert main(['--params-file', str(REPO / 'config' / 'lesson_study.yaml'),
                  '--vary', 'gamma_r=1,2,3', '--duration', '1', '--jobs', '1', '--rms-from', '0',

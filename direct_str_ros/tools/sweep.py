@@ -752,6 +752,12 @@ def main(args: Optional[list[str]] = None, start_method: str = 'spawn') -> int:
                     path.unlink()
                     kept += f' (the {path.name} of an earlier sweep removed)'
             print(f'sweep: error: cannot write {path}: {_reason(error)}{kept}', file=sys.stderr)
+    figure = options.output_dir / 'sweep.png'
+    if figure not in written and figure.is_file():  # an earlier sweep's, beside these results
+        with contextlib.suppress(OSError):
+            figure.unlink()
+            print(f'sweep: removed {figure} of an earlier sweep (no figure of these runs)',
+                  file=sys.stderr)
     print(f'{summary["bounded"]} of {len(results)} runs bounded; smallest RMS '
           f'{results[best][0]!r} at run {best} ('
           + ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, points[best]))
