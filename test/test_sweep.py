@@ -159,8 +159,8 @@ def test_a_bad_sweep_is_refused_before_any_run_naming_the_rule(tmp_path, capsys,
 
 
 @pytest.mark.parametrize('section, name, node', [
-    ('controller', 'gama_y', 'controller'),  # a misspelt gamma_y: the sweep ran the default
-    ('/**', 'bogus', 'reference_generator'),
+    ('controller', 'gama_y', "node 'controller' has no"),  # a misspelt gamma_y: ran the default
+    ('/**', 'bogus', 'no node has the /**'),
 ])
 def test_a_parameter_no_node_has_is_refused_as_run_scenario_refuses_it(
         tmp_path, capsys, section, name, node):
@@ -168,8 +168,7 @@ def test_a_parameter_no_node_has_is_refused_as_run_scenario_refuses_it(
     params.write_text(f'{section}:\n  ros__parameters:\n    {name}: 50.0\n')
     assert main(['--params-file', str(params), '--vary', 'gamma_r=1,2', '--duration', '1',
                  '--output-dir', str(tmp_path / 'out')]) == 2
-    assert capsys.readouterr().err == f"sweep: error: node '{node}' has no parameters " \
-        f"['{name}']\n"
+    assert capsys.readouterr().err == f"sweep: error: {node} parameters ['{name}']\n"
     assert not (tmp_path / 'out' / 'sweep.csv').exists()
     if section == '/**':
         return

@@ -425,9 +425,9 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
         CLOCK, DEFAULT_DURATION, read_loops, scenario_rate, ScenarioError)
     try:
         if options.params_file:
-            loops, clock, _ = read_loops(options.params_file)
+            loops, clock, shared = read_loops(options.params_file)
         else:
-            loops, clock = {'/': {}}, {}
+            loops, clock, shared = {'/': {}}, {}, set()
         if len(loops) != 1:
             raise SweepError(f'the files describe {len(loops)} loops ({", ".join(sorted(loops))}'
                              '); a sweep runs one')
@@ -463,10 +463,17 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
             where = ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, values))
             raise SweepError(f'the run with {where}: {error}') from None
         scenarios.append(scenario)
+    # as run_scenario's nodes refuse them: a name a node does not have (one of /** need not
+    # be every node's, but some node's)
     for node, names in unused.items():  # node-only, or not a parameter of the node at all
-        unknown = [name for name in names if not node_declares(node, name)]
+        unknown = [name for name in names if not node_declares(node, name) and
+                   name not in shared]
         if unknown:
             raise SweepError(f"node '{node}' has no parameters {unknown}")
+    nobody = sorted(name for name in shared if not any(
+        node_declares(node, name) for node in (*NODE_CONFIGS, CLOCK)))
+    if nobody:
+        raise SweepError(f'no node has the /** parameters {nobody}')
     check_run_memory(scenarios, min(options.jobs, len(scenarios)))
     return axes, points, scenarios, unused
 
@@ -509,11 +516,12 @@ def node_declares(node: str, name: str) -> bool:
     :param name: the parameter
     :return: True if the node has it
     """
-    from direct_str_ros.nodes import (controller_node, plant_node, reference_generator_node,
-                                      reference_model_node)
+    from direct_str_ros.nodes import (controller_node, lockstep_clock_node, plant_node,
+                                      reference_generator_node, reference_model_node)
     from direct_str_ros.nodes.parameters import declares
     schema, has_inputs = {  # each node's schema, and whether it has inputs
         'controller': (controller_node.SCHEMA, True), 'plant': (plant_node.SCHEMA, True),
+        'lockstep_clock': (lockstep_clock_node.SCHEMA, False),
         'reference_model': (reference_model_node.SCHEMA, True),
         'reference_generator': (reference_generator_node.SCHEMA, False)}[node]
     return declares(schema.names(), has_inputs, name)
