@@ -199,6 +199,26 @@ def test_bad_options_are_refused(args, message, capsys):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('option, where, problem', [
+    ('--output', 'missing/b.json', 'its directory {tmp}/missing does not exist'),
+    ('--output', 'dir', 'is a directory'),
+    ('--markdown', 'file/b.md', 'its directory {tmp}/file is not a directory'),
+])
+def test_an_output_that_cannot_be_written_is_refused_before_measuring(
+        tmp_path, capsys, monkeypatch, option, where, problem):
+    # it was found after the sections ran, their figures lost to a traceback
+    from direct_str_ros.tools import benchmark
+    monkeypatch.setattr(benchmark, 'measure', lambda *args: pytest.fail('measured'))
+    (tmp_path / 'dir').mkdir()
+    (tmp_path / 'file').write_text('')
+    path = tmp_path / where
+    with pytest.raises(SystemExit) as caught:
+        main(['--sections', 'core', '--no-compare', option, str(path)] +
+             (['--output', str(tmp_path / 'ok.json')] if option != '--output' else []))
+    assert caught.value.code == 2
+    assert f'{option} {path}: {problem.format(tmp=tmp_path)}' in capsys.readouterr().err
+
+
 def test_missing_lesson_file_is_refused(tmp_path, capsys):
     assert lesson_program.main(['--sections', 'core', '--lesson',
                                 str(tmp_path / 'none.txt')]) == 2

@@ -69,6 +69,7 @@ from direct_str_ros.tools.benchmark_runs import log, median_of, values_of
 from direct_str_ros.tools.benchmark_wall import (bench_wall_one_process, bench_wall_processes,
                                                  DEFAULT_RATES)
 from direct_str_ros.tools.command_line import real, whole
+from direct_str_ros.tools.output_files import file_problem
 from direct_str_ros.tools.processes import start_node, stop
 import numpy as np
 
@@ -892,6 +893,12 @@ def main(args: Optional[list[str]] = None,
     if options.str_params is None and DEFAULT_STR_PARAMS.is_file():
         options.str_params = DEFAULT_STR_PARAMS
     try:  # read before anything is measured (or written over: --output may be it)
+        output = options.output or (None if options.load is not None else
+                                    Path('benchmark.json'))
+        for path, label in ((output, '--output'), (options.markdown, '--markdown')):
+            problem = None if path is None else file_problem(path, label)
+            if problem is not None:  # found now, not after an hour of measuring
+                raise ValueError(problem)
         stored = read_result(compare_with) if compare_with is not None else None
         results = read_result(options.load) if options.load is not None else None
         if results is None and 'lockstep' in options.sections and \
@@ -908,7 +915,6 @@ def main(args: Optional[list[str]] = None,
         report += '\n' + comparison_markdown(rows, stored, results, compare_with)
     print(report)
     written = []
-    output = options.output or (None if options.load is not None else Path('benchmark.json'))
     if output is not None:
         output.write_text(
             json.dumps(_plain(results), indent=2, allow_nan=False) + '\n', encoding='utf-8')

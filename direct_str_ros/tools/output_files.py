@@ -15,7 +15,7 @@ from typing import Callable, Optional
 # One home for the partial file's name: the results file the nodes also write uses it.
 from direct_str_ros.offline.results_file import partial_path
 
-__all__ = ['directory_problem', 'partial_path', 'write_atomically']
+__all__ = ['directory_problem', 'file_problem', 'partial_path', 'write_atomically']
 
 
 def directory_problem(directory: Path) -> Optional[str]:
@@ -33,6 +33,26 @@ def directory_problem(directory: Path) -> Optional[str]:
         return f'--output-dir {directory}: cannot create it: {error.strerror}'
     if not os.access(directory, os.W_OK | os.X_OK):
         return f'--output-dir {directory}: not writable'
+    return None
+
+
+def file_problem(path: Path, label: str) -> Optional[str]:
+    """
+    Say why a file cannot be written where it is named, if it cannot (nothing is created).
+
+    :param path: the file
+    :param label: what names it on the command line, e.g. ``--output``
+    :return: a one-line reason naming ``label`` and the path, or None if it can be written
+    """
+    parent = path.parent
+    if path.is_dir():
+        return f'{label} {path}: is a directory'
+    if not parent.is_dir():
+        what = 'is not a directory' if parent.exists() else 'does not exist'
+        return f'{label} {path}: its directory {parent} {what}'
+    if not os.access(parent, os.W_OK | os.X_OK) or \
+            (path.exists() and not os.access(path, os.W_OK)):
+        return f'{label} {path}: not writable'
     return None
 
 
