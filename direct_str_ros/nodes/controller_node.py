@@ -331,8 +331,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             raise ParameterError('magnitude_limit', magnitude,
                                  f'must be <= {MAX_MAGNITUDE_LIMIT:g} (a larger one all but '
                                  'switches off the detection of a diverging loop)')
-        if self._gain_store is None:  # read-only: checked until the store is made
-            check_store_parameters(values['gain_store'], values['gain_store_period'])
+        # (gain_store and gain_store_period are read-only: checked at every configure)
         return config, magnitude, choice
 
     def _check_parameters(self, values: dict[str, Any], changed: dict[str, Any]) -> None:

@@ -239,7 +239,7 @@ def ros_arguments_problem(error: Exception) -> str:
     text = ' '.join(str(error).split())
     for prefix in ('failed to initialize rcl: ', 'Failed to parse ROS arguments: '):
         text = text.removeprefix(prefix)
-    return text.split(' , at /')[0].split(', at /')[0]
+    return text.split(', at /')[0].rstrip()
 
 
 def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,

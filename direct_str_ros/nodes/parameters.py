@@ -264,15 +264,13 @@ def warn_overridden(node: Node, given: dict[str, tuple[str, bool]]) -> None:
         in_the_file = (f"set {name} in a --params-file's section for {where} (one given "
                        'after the others)')
         if named and not root:
-            node.get_logger().warning(
-                f'-p {node.get_name()}:{name}:={text} is not in force: rcl gives a -p that '
-                f'names its node to that node in the root namespace only, and this one is '
-                f'{where}; {name} = {value!r} is in force; {in_the_file}')
+            said = (f'-p {node.get_name()}:{name}:={text} is not in force: rcl gives a -p that '
+                    f'names its node to that node in the root namespace only, and this one is '
+                    f'{where}; {name} = {value!r} is in force; {in_the_file}')
         elif root:
-            node.get_logger().warning(
-                f'-p {name}:={text} is not in force: {in_a_file}; give '
-                f'-p {node.get_name()}:{name}:={text} after --params-file')
+            said = (f'-p {name}:={text} is not in force: {in_a_file}; give '
+                    f'-p {node.get_name()}:{name}:={text} after --params-file')
         else:
-            node.get_logger().warning(
-                f'-p {name}:={text} is not in force: {in_a_file}; no -p can name a node in a '
-                f'namespace: {in_the_file}')
+            said = (f'-p {name}:={text} is not in force: {in_a_file}; no -p can name a node '
+                    f'in a namespace: {in_the_file}')
+        node.get_logger().warning(said)
