@@ -61,6 +61,14 @@ def test_an_import_in_a_function_or_of_a_layers_package_is_seen(tmp_path):
     assert 'direct_str_ros.offline.results_file' in clock  # (imported in a method)
 
 
+def in_a_fresh_interpreter(code: str) -> str:
+    """Run ``code`` in a new Python (what importing really pulls in); return what it printed."""
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
 def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
     # A fresh interpreter: what importing them really pulls in, whatever they import.
     code = ('import sys\n'
@@ -73,10 +81,7 @@ def test_importing_the_core_and_the_offline_loop_loads_no_rclpy():
             'import direct_str_ros.offline.results_file\n'
             "loaded = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'numba')]\n"
             'print(loaded)\n')
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            timeout=60)
-    assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == '[]'
+    assert in_a_fresh_interpreter(code).strip() == '[]'
 
 
 def test_the_commands_start_without_the_libraries_only_some_runs_need():
@@ -94,10 +99,7 @@ def test_the_commands_start_without_the_libraries_only_some_runs_need():
             'from direct_str_ros.core.transfer_function import zoh\n'
             'zoh(np.array([[-1.0, 0.0], [1.0, -2.0]]), np.array([1.0, 0.0]), 0.01)\n'
             'print(heavy())\n')
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            timeout=60)
-    assert result.returncode == 0, result.stderr
-    assert result.stdout.split('\n')[:2] == ['[]', "['scipy.linalg']"]
+    assert in_a_fresh_interpreter(code).split('\n')[:2] == ['[]', "['scipy.linalg']"]
 
 
 def test_the_core_has_each_concept_in_a_file_named_after_it():

@@ -81,9 +81,7 @@ def test_every_transition_through_the_lifecycle_services(ros):
     assert loop.advance() == 0  # configured, not active: no ticks
     assert loop.transition(Transition.TRANSITION_ACTIVATE)
     assert loop.state() == State.PRIMARY_STATE_ACTIVE
-    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
-    for _ in range(3):
-        loop.advance()
+    tick_while_active(loop, 3)
     adapted = loop.node.gains
     assert adapted != (0.0, 0.0)
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
@@ -208,9 +206,7 @@ def test_every_service_and_parameter_in_every_lifecycle_state(ros, tmp_path):
     assert set_parameter(loop, 'gamma_y', 1.5).successful
     # active
     assert loop.transition(Transition.TRANSITION_ACTIVATE)
-    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
-    for _ in range(3):
-        loop.advance()
+    tick_while_active(loop, 3)
     assert loop.node.gains != (0.0, 0.0)
     responses = services(loop)
     assert all(response.success for response in responses), responses
@@ -253,9 +249,7 @@ def test_the_operators_freeze_survives_deactivate_and_activate(ros):
     loop = Managed(ros, autostart=False)
     assert loop.transition(Transition.TRANSITION_CONFIGURE)
     assert loop.transition(Transition.TRANSITION_ACTIVATE)
-    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
-    for _ in range(3):
-        loop.advance()
+    tick_while_active(loop, 3)
     assert call(loop, SetBool, 'set_adaptation', SetBool.Request(data=False)).success
     frozen = loop.node.gains
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
@@ -326,9 +320,7 @@ def test_a_reset_in_place_of_the_resume_still_saves_over_the_controllers_own_sto
     assert call(loop, Trigger, 'reset', Trigger.Request()).success
     assert loop.transition(Transition.TRANSITION_ACTIVATE)
     assert loop.node.gains == (0.0, 0.0)  # the reset holds
-    spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
-    for _ in range(3):
-        loop.advance()
+    tick_while_active(loop, 3)
     learned = loop.node.gains
     assert learned != (0.0, 0.0)
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
@@ -357,6 +349,14 @@ def test_a_lost_store_directory_does_not_block_the_operators_changes(ros, tmp_pa
     assert loop.state() == State.PRIMARY_STATE_UNCONFIGURED
 
 
+def task_reports(loop):
+    """Return the list the controller's task statuses on /diagnostics are collected into."""
+    reports = []
+    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
+        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    return reports
+
+
 def lifecycle_status(loop, reports, state, since=0):
     """Wait for the controller's task status naming lifecycle ``state``; return it."""
     def found():
@@ -369,9 +369,7 @@ def lifecycle_status(loop, reports, state, since=0):
 
 def test_the_status_names_the_lifecycle_state_and_is_not_ok_unless_active(ros):
     loop = Managed(ros, autostart=False, diagnostics_period=0.05)
-    reports = []
-    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
-        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    reports = task_reports(loop)
     assert loop.transition(Transition.TRANSITION_CONFIGURE)
     status = lifecycle_status(loop, reports, 'inactive')
     assert status.level == DiagnosticStatus.WARN and 'inactive' in status.message
@@ -394,9 +392,7 @@ def test_before_its_first_configure_the_controller_reports_that_it_is_not_runnin
     # the shell's status reporter starts at the first configure; before it (autostart false)
     # and after a failed configure the node was silent on /diagnostics
     loop = Managed(ros, autostart=False, diagnostics_period=0.05, gamma_y=-1.0)
-    reports = []
-    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
-        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    reports = task_reports(loop)
     status = lifecycle_status(loop, reports, 'unconfigured')
     assert status.level == DiagnosticStatus.WARN and 'not ticking' in status.message
     assert not loop.transition(Transition.TRANSITION_CONFIGURE)  # gamma_y = -1 breaks a rule
@@ -446,12 +442,17 @@ TUNER = {'law': 'direct_str', 'str_order': 1, 'model_denominator_q': [-0.5],
          'initial_parameters': [1.0, 0.0]}
 
 
-def run_active(loop, ticks=4):
-    assert loop.transition(Transition.TRANSITION_CONFIGURE)
-    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+def tick_while_active(loop, ticks=4):
+    """Wait for an active controller's first tick, then advance ``ticks`` periods more."""
     spin_until(loop.executor, lambda: loop.advance() > 0, what='ticks once active')
     for _ in range(ticks):
         loop.advance()
+
+
+def run_active(loop, ticks=4):
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)
+    assert loop.transition(Transition.TRANSITION_ACTIVATE)
+    tick_while_active(loop, ticks)
 
 
 def test_cleanup_then_configure_starts_from_the_initial_values_in_force(ros):
@@ -513,9 +514,7 @@ def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path
     before = store.read_bytes()
     loop = Managed(ros, autostart=False, gain_store=str(store), gain_store_period=0.05,
                    diagnostics_period=0.05, **TUNER)
-    reports = []
-    loop.driver.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
-        s for s in msg.status if s.name == 'controller: adaptive control'), 50)
+    reports = task_reports(loop)
     run_active(loop)
     assert list(loop.node.law.parameters) != [0.3, 0.2]  # started from the initial ones
     spin_until(loop.executor, lambda: any(
