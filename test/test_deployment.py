@@ -9,6 +9,7 @@ import json
 import math
 import signal
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.gain_store import GainSettings, GainStoreError, load_gains, save_gains
 from direct_str_ros.tools.processes import read_until, stop
@@ -18,7 +19,7 @@ from helpers import (
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 import scipy.signal
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
@@ -167,6 +168,51 @@ def test_every_node_survives_a_clock_jump_and_counts_it(ros, jump_to):
             for s in latest.values())
     spin_until(executor, counted, what='every node to count the jump')
     assert not any('tick failed' in s.message for s in reports)
+
+
+def test_an_outsiders_times_on_clock_run_no_lockstep_tick_and_leave_the_run_as_it_was(ros):
+    # Every node follows every /clock publisher: a time the lockstep clock did not send
+    # (ahead, back, between two ticks) reached a node before the lockstep clock, which then
+    # kept a row the outsider's time had computed (CI, issue 13 fault 4's test)
+    from direct_str_ros.offline.results_file import ROW_TOPICS
+    from direct_str_ros.offline.sampled_loop import Scenario, simulate
+    nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, lockstep=True,
+                                                  diagnostics_period=0.1)
+    received = {topic: [] for topic in ROW_TOPICS}
+    recorders = [driver.create_subscription(
+        Float64, topic, lambda message, t=topic: received[t].append(message.data),
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)) for topic in ROW_TOPICS]
+    spin_until(executor, lambda: all(s.get_publisher_count() > 0 for s in recorders),
+               what='the recorder to match the four nodes')
+    period_ns = 10_000_000
+    for k in range(1, 41):
+        advance_all(executor, driver, nodes, k * period_ns)
+    ticks = [node.ticks for node in nodes]
+    for outsider_ns in (1000 * 10**9, 500_000_000, 405_000_000, 420_000_000):
+        spin_until(executor, lambda: driver.publish_time(outsider_ns) or all(
+            node.get_clock().now().nanoseconds == outsider_ns for node in nodes),
+            what=f"every clock at the outsider's t = {outsider_ns / 1e9:g} s")
+    assert [node.ticks for node in nodes] == ticks  # none of those times ran a tick
+    for k in range(41, 61):  # the lockstep clock's next times: ticks as if nobody had come
+        advance_all(executor, driver, nodes, k * period_ns)
+    spin_until(executor, lambda: all(len(v) >= 60 for v in received.values()),
+               what='the 60 samples of every topic')
+    expected = simulate(Scenario(rate_hz=100.0, duration=0.6))
+    for topic, column in ROW_TOPICS.items():
+        assert received[topic] == list(expected[column]), topic
+
+    def reported():
+        latest = {s.name: s for s in reports if s.name.endswith(
+            ('plant simulation', 'reference generation', 'reference model', 'adaptive control'))}
+        return len(latest) == 4 and all(
+            int({p.key: p.value for p in s.values}['foreign_times']) == 4 for s in latest.values())
+    spin_until(executor, reported, what='every node to report the 4 foreign times')
+    latest = {s.name: s for s in reports}
+    for name in ('plant: plant simulation', 'controller: adaptive control'):
+        status = latest[name]
+        assert status.level == DiagnosticStatus.ERROR, (name, status.message)
+        assert '4 times on /clock were not the next lockstep tick (the last t = 0.42 s, when ' \
+            't = 0.41 s was due)' in status.message, status.message
 
 
 def test_gain_store_round_trip_and_refusals(tmp_path):

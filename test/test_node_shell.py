@@ -13,7 +13,7 @@ from direct_str_ros.nodes.parameters import sampling_settings
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.sampled_node import SampledNode
 from direct_str_ros.nodes.tick_scheduler import (
-    align_tolerance_ns, grid_wait_ns, lateness_ns, next_due_ns, TickScheduler)
+    align_tolerance_ns, grid_wait_ns, lateness_ns, TickScheduler)
 import pytest
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -63,62 +63,60 @@ def test_grid_arithmetic(now, offset, period, wait, late):
     assert (now + wait - offset) % period == 0
 
 
-@pytest.mark.parametrize('due, now, period', [
-    (10, 10, 10), (10, 19, 10), (10, 20, 10), (10, 55, 10), (10, 60, 10), (7, 1_000_003, 4),
-])
-def test_the_next_due_instant_skips_what_a_jump_carried_past(due, now, period):
-    expected = due + period  # the first instant of the grid after the tick that ran
-    while expected <= now:
-        expected += period
-    assert next_due_ns(due, now, period) == expected
-
-
-def test_lockstep_ticks_follow_the_clock_s_advances_as_a_timer_would(ros):
+def test_lockstep_ticks_run_at_each_due_instant_and_no_foreign_time_moves_them(ros):
     # the ticks of follow() run inside the clock's update: set the time, count them at once
     node = ros.node(Node('follower', context=ros.context,
                          parameter_overrides=[Parameter('use_sim_time', value=True)]))
     clock = node.get_clock()
-    ticks, read = [], []
-    scheduler = TickScheduler(node, clock, lambda now_ns: (
-        ticks.append(now_ns), read.append(clock.now().nanoseconds)))
+    ticks, read, foreign = [], [], []
+    scheduler = TickScheduler(
+        node, clock, lambda now_ns: (ticks.append(now_ns), read.append(clock.now().nanoseconds)),
+        on_foreign=lambda now_ns, due_ns: foreign.append((now_ns // 10**6, due_ns // 10**6)))
 
     def at(milliseconds: float) -> list[int]:
         clock.set_ros_time_override(Time(nanoseconds=round(milliseconds * 1e6),
                                          clock_type=ClockType.ROS_TIME))
         assert ticks == read  # each tick is given the clock's time
-        assert scheduler.now_ns() == clock.now().nanoseconds  # followed without a read
         return [tick // 10**6 for tick in ticks]
 
     at(100)
     scheduler.follow(10 * 10**6)  # a period of 10 ms from t = 100 ms: first due at 110
     assert scheduler.started
-    assert at(105) == []
+    assert at(100) == [] and foreign == []  # the time it began at, published again
     assert at(110) == [110]
     assert at(110) == [110]  # the same time published again: no second tick
     assert at(120) == [110, 120]
-    assert at(155) == [110, 120, 155]  # 130, 140, 150 jumped over: one tick, none late
-    assert at(159) == [110, 120, 155]
-    assert at(160) == [110, 120, 155, 160]
-    assert at(130) == [110, 120, 155, 160]  # back before the last tick: a period from here
-    assert at(135) == [110, 120, 155, 160]
-    assert at(140) == [110, 120, 155, 160, 140]
+    assert foreign == []
+    # an outsider's times: past the due instant, between two ticks, back before the last;
+    # none runs a tick, none moves the next due instant (130)
+    assert scheduler.now_ns() == clock.now().nanoseconds  # followed without a read
+    for outsider in (1000, 125, 50):
+        assert at(outsider) == [110, 120]
+        assert scheduler.now_ns() == 120 * 10**6  # the run's time: the outsider's is not
+    assert foreign == [(1000, 130), (125, 130), (50, 130)]
+    assert at(120) == [110, 120]  # the lockstep clock's last time again: nothing
+    assert at(130) == [110, 120, 130]  # its next: the tick the outsider did not disturb
+    assert at(140) == [110, 120, 130, 140]
+    assert len(foreign) == 3
     scheduler.stop()
     assert not scheduler.started
-    assert at(200) == [110, 120, 155, 160, 140]  # stopped: no tick
+    assert at(200) == [110, 120, 130, 140]  # stopped: no tick, nothing foreign
+    assert len(foreign) == 3
     scheduler.follow(10 * 10**6)  # again, a period from now
-    assert at(205) == [110, 120, 155, 160, 140]
-    assert at(210) == [110, 120, 155, 160, 140, 210]
+    assert at(205) == [110, 120, 130, 140]
+    assert foreign[3:] == [(205, 210)]
+    assert at(210) == [110, 120, 130, 140, 210]
     # ROS time switched off (use_sim_time false): no tick, the time is the system's
     node.set_parameters([Parameter('use_sim_time', value=False)])
     assert not clock.ros_time_is_active
-    assert len(ticks) == 6
+    assert len(ticks) == 5
     first, second = scheduler.now_ns(), scheduler.now_ns()
     assert 10**18 < first <= second  # (the system clock's epoch, read each time), not 210 ms
     clock.set_ros_time_override(Time(nanoseconds=300 * 10**6, clock_type=ClockType.ROS_TIME))
     node.set_parameters([Parameter('use_sim_time', value=True)])  # on again: at 300 ms
     assert scheduler.now_ns() == clock.now().nanoseconds == 300 * 10**6
-    assert at(305) == [110, 120, 155, 160, 140, 210]  # the period begins again at the switch
-    assert at(310) == [110, 120, 155, 160, 140, 210, 310]
+    assert at(310) == [110, 120, 130, 140, 210, 310]  # the period begins again at the switch
+    assert len(foreign) == 4
     scheduler.stop()
 
 
@@ -286,6 +284,33 @@ def test_a_paused_lockstep_node_runs_no_tick_its_armed_tick_was_waiting_for(ros)
     node.resume_ticks()
     assert at(25) == 1
     assert at(30) == 2  # the next time, with the input ready: it ticks
+
+
+def test_a_lockstep_sample_arriving_at_an_outsiders_time_is_stamped_with_the_runs(ros):
+    # A sample delivered while an outsider's /clock had the node's clock far back would be
+    # half a second old at the next tick, and that tick's inputs stale (safe_control)
+    from helpers import sim_params
+    from std_msgs.msg import Float64
+
+    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, lockstep=True)))
+    clock = node.get_clock()
+    receive = next(subscription.callback for subscription in node.subscriptions
+                   if subscription.topic_name == '/events_in')
+
+    def at(milliseconds: int) -> int:
+        clock.set_ros_time_override(Time(nanoseconds=milliseconds * 10**6,
+                                         clock_type=ClockType.ROS_TIME))
+        return node.events
+
+    assert at(10) == 1
+    for outsider in (5000, 2):
+        at(outsider)
+        receive(Float64(data=1.0))  # tick 1's sample, delivered at the outsider's time
+        assert node.input_topic('events_in').last_good_time == 0.01  # the run's time
+    assert node.events == 1
+    assert node.input_topic('events_in').age(0.02) == pytest.approx(0.01)
+    assert at(20) == 2
 
 
 def test_inputs_and_outputs_by_name_and_the_logged_output(ros, tmp_path):

@@ -58,7 +58,8 @@ class Fixture:
     def report(self, now_ns, ticks, publish=True, **shell):
         """Return ``(task status, tick rate status)`` of a report built (and published)."""
         counts = {'start_ns': 0, 'ticks': ticks, 'rate_hz': 100.0, 'lockstep_overruns': 0,
-                  'duplicate_timer_events': 0, 'clock_jumps': 0}
+                  'duplicate_timer_events': 0, 'clock_jumps': 0, 'foreign_times': 0,
+                  'last_foreign': (0, 0)}
         counts.update(shell)
         task, rate = self.reporter.report(now_ns, ShellCounts(**counts))
         if publish:
@@ -76,7 +77,8 @@ def test_a_quiet_report_has_every_key_of_the_interface_in_order():
     assert (task.task, task.level, task.message) == ('adaptive control', OK, 'adapting')
     assert list(task.values) == [
         ('ticks', '100'), ('lockstep', 'false'), ('lockstep_overruns', '0'),
-        ('duplicate_timer_events', '0'), ('clock_jumps', '0'), ('realtime', 'off'),
+        ('duplicate_timer_events', '0'), ('clock_jumps', '0'), ('foreign_times', '0'),
+        ('realtime', 'off'),
         ('reference.received', '1'), ('reference.rejected', '0'),
         ('reference.age_s', f'{1.0 - 0.25:.6f}'), ('reference.rate_hz', f'{1 / 1.0:.1f}'),
         ('reference.publishers', '1'),
@@ -150,7 +152,7 @@ def test_publishers_are_listed_only_when_counted_more_than_one(counted, listed, 
     reporter = StatusReporter('adaptive control', 'adapting', inputs, False, [], Logger(),
                               publishers, lambda: ({}, []), lambda: {}, 0,
                               publisher_count=lambda name: counted)
-    task, _ = reporter.report(SECOND, ShellCounts(0, 100, 100.0, 0, 0, 0))
+    task, _ = reporter.report(SECOND, ShellCounts(0, 100, 100.0, 0, 0, 0, 0, (0, 0)))
     assert asked == ([] if listed is None else ['plant_output'])
     assert dict(task.values)['plant_output.publishers'] == reported
     assert (task.level == WARN) == (reported == '2')
@@ -206,6 +208,20 @@ def test_before_start_time_and_lockstep_overruns():
     values = dict(task.values)
     assert (values['lockstep_overruns'], values['clock_jumps'],
             values['duplicate_timer_events']) == ('3', '2', '4')
+
+
+def test_a_foreign_lockstep_time_is_an_error_that_stays_and_names_both_times():
+    fixture = Fixture(inputs=())
+    task, _ = fixture.report(SECOND, 100)
+    assert task.level == OK
+    for now in (2, 3):  # counted since the start: it does not clear at the next report
+        task, _ = fixture.report(now * SECOND, 100 * now, foreign_times=3,
+                                 last_foreign=(1000 * SECOND, 13_150_000_000))
+        assert (task.level, task.message) == (
+            ERROR, '3 times on /clock were not the next lockstep tick (the last t = 1000 s, '
+            'when t = 13.15 s was due): no tick ran at them; only the lockstep_clock may '
+            'publish /clock')
+        assert dict(task.values)['foreign_times'] == '3'
 
 
 def test_the_worst_level_wins_and_its_messages_are_joined():

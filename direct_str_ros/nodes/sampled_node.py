@@ -172,6 +172,8 @@ class SampledNode(Node):
         self._last_armed_ns = -1
         self._duplicate_timer_events = 0
         self._clock_jumps = 0
+        self._foreign_times = 0
+        self._last_foreign = (0, 0)  # (time, the tick then due), nanoseconds
         self._jumped = False
         self._tick_clock_s = 0.0
         self._realtime: list[str] = []
@@ -252,7 +254,8 @@ class SampledNode(Node):
             self.get_logger().info('real-time: ' + ', '.join(self._realtime))
         self.lockstep = settings.lockstep
         self._clock = self.get_clock()
-        self._scheduler = TickScheduler(self, self._clock, self._on_timer)
+        self._scheduler = TickScheduler(self, self._clock, self._on_timer,
+                                        on_foreign=self._on_foreign_time)
         self._start_ns = settings.start_ns or self._clock.now().nanoseconds
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
         self._inputs_by_name = {sampled.name: sampled for sampled in self._inputs}
@@ -438,10 +441,7 @@ class SampledNode(Node):
         now_ns = self._clock.now().nanoseconds
         self._clock_jumps += 1
         delta = jump.delta.nanoseconds
-        if self.lockstep:
-            self.get_logger().error(
-                f'the clock jumped by {delta / 1e9:g} s in a lockstep run: only the '
-                'lockstep_clock may publish /clock')
+        if self.lockstep:  # (a foreign time runs no tick: _on_foreign_time says so)
             return
         # Re-anchor: the node's own time goes on from where it was, without the jump, and
         # the next tick integrates nothing across it.
@@ -456,6 +456,15 @@ class SampledNode(Node):
         self.get_logger().warning(
             f'the clock jumped by {delta / 1e9:g} s ({jump.clock_change.name}): time '
             're-anchored, nothing adapted across the jump')
+
+    def _on_foreign_time(self, now_ns: int, due_ns: int) -> None:
+        """Count a lockstep time that is not the next tick's: it ran nothing."""
+        self._foreign_times += 1
+        self._last_foreign = (now_ns, due_ns)
+        self.get_logger().error(
+            f'/clock carried t = {seconds(now_ns):g} s in a lockstep run, not the next tick '
+            f'(t = {seconds(due_ns):g} s at rate_hz = {1.0 / self.period:g}): no tick ran; only '
+            'the lockstep_clock may publish /clock, at this rate', throttle_duration_sec=1.0)
 
     def _on_timer(self, now_ns: int) -> None:
         log = self._tick_log
@@ -611,7 +620,8 @@ class SampledNode(Node):
             started, accounted = monotonic_ns(), log.accounted_ns
         reports = self._status.report(self._clock.now().nanoseconds, ShellCounts(
             self._start_ns, self._tick, 1.0 / self.period, self._gate.overruns,
-            self._duplicate_timer_events, self._clock_jumps))
+            self._duplicate_timer_events, self._clock_jumps, self._foreign_times,
+            self._last_foreign))
         publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)
         self._status.published()
         if log is not None:

@@ -39,11 +39,15 @@ class ShellCounts(NamedTuple):
     rate_hz: float
     #: lockstep ticks armed while the previous one still waited for inputs
     lockstep_overruns: int
-    #: ticks ignored for not being later than the previous one (in lockstep: after the
-    #: clock went back; a simulated-time timer of rclpy's EventsExecutor also ran twice)
+    #: ticks ignored for not being later than the previous one (a simulated-time timer of
+    #: rclpy's EventsExecutor ran twice)
     duplicate_timer_events: int
     #: clock jumps seen
     clock_jumps: int
+    #: lockstep: times on /clock that were not the next tick's (they ran no tick)
+    foreign_times: int
+    #: lockstep: the last of them and the tick then due, nanoseconds
+    last_foreign: tuple[int, int]
 
 
 class _Snapshot(NamedTuple):
@@ -187,6 +191,12 @@ class StatusReporter:
             causes['overruns'] = (ERROR, f'{shell.lockstep_overruns} lockstep overruns: a '
                                   'tick was armed while the previous one still waited for '
                                   'inputs')
+        if shell.foreign_times:
+            foreign_ns, due_ns = shell.last_foreign
+            causes['foreign'] = (
+                ERROR, f'{shell.foreign_times} times on /clock were not the next lockstep tick '
+                f'(the last t = {seconds(foreign_ns):g} s, when t = {seconds(due_ns):g} s was '
+                'due): no tick ran at them; only the lockstep_clock may publish /clock')
         if now_ns < shell.start_ns:
             wait = seconds(shell.start_ns - now_ns)
             causes['start'] = (OK, f'waiting for start_time, {wait:.1f} s from now')
@@ -202,6 +212,7 @@ class StatusReporter:
             ('lockstep_overruns', str(shell.lockstep_overruns)),
             ('duplicate_timer_events', str(shell.duplicate_timer_events)),
             ('clock_jumps', str(shell.clock_jumps)),
+            ('foreign_times', str(shell.foreign_times)),
             ('realtime', self._realtime),
         ]
         received = []

@@ -9,11 +9,14 @@ up to :data:`MAX_ALIGN_ATTEMPTS` times, rather than fixing a wrong phase for goo
 In lockstep the clock itself is the grid (:meth:`TickScheduler.follow`): the tick runs in the
 clock's own update, from a jump callback on every advance of simulated time, where a timer
 would make rcl's timer machinery wake, queue an event and dispatch it once per tick and node
-(a quarter of a lockstep tick's cost, measured for issue 16). It keeps a timer's rule
-(:func:`next_due_ns`): one tick when the time reaches the next due instant, none for a time
-published again, the instants a jump skipped not run. It follows ROS time only: while ROS
-time is off (``use_sim_time`` false, which lockstep refuses) no tick runs. The arithmetic is
-in plain functions, unit-tested without ROS.
+(a quarter of a lockstep tick's cost, measured for issue 16). The lockstep clock publishes
+the ticks one period apart, so a tick runs when the time is exactly the next due instant,
+none for a time published again, and any other time (a jump past the due instant, back
+before the last tick, or between two ticks) is foreign: only another publisher of
+``/clock`` can send it, so it runs no tick, moves nothing, and is handed to ``on_foreign``;
+the next due instant, when the lockstep clock sends it, runs as if nothing had come between.
+It follows ROS time only: while ROS time is off (``use_sim_time`` false, which lockstep
+refuses) no tick runs. The arithmetic is in plain functions, unit-tested without ROS.
 """
 
 from typing import Any, Callable, Optional
@@ -58,23 +61,6 @@ def lateness_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
     return (now_ns - offset_ns) % period_ns
 
 
-def next_due_ns(due_ns: int, now_ns: int, period_ns: int) -> int:
-    """
-    Return the next due instant of a periodic tick that ran at ``now_ns``.
-
-    The tick was due at ``due_ns <= now_ns``; the next is a period later, and the instants a
-    jump of the clock carried it past are skipped, not run late. (rcl moves a timer's next
-    call to the first instant at or after ``now_ns``, so a jump that lands on one runs the
-    timer twice at one time; this rule runs it once.)
-
-    :param due_ns: the instant the tick that ran was due
-    :param now_ns: when it ran
-    :param period_ns: the period
-    :return: the first instant ``due_ns + k * period_ns`` after ``now_ns``
-    """
-    return due_ns + period_ns * ((now_ns - due_ns) // period_ns + 1)
-
-
 def align_tolerance_ns(period_ns: int) -> float:
     """
     Return how late a first tick may be and still count as on the grid.
@@ -92,17 +78,21 @@ class TickScheduler:
     :param node: the node whose timers it creates
     :param clock: the node clock the grid is on
     :param on_tick: called at each tick with the clock's time then, nanoseconds
+    :param on_foreign: while it follows the clock, called with ``(time, due)`` for a time
+        that is neither the next due instant nor the last tick's (no tick runs), nanoseconds
     """
 
-    def __init__(self, node: Node, clock: Clock, on_tick: Callable[[int], None]) -> None:
+    def __init__(self, node: Node, clock: Clock, on_tick: Callable[[int], None],
+                 on_foreign: Optional[Callable[[int, int], None]] = None) -> None:
         self._node = node
         self._clock = clock
         self._on_tick = on_tick
+        self._on_foreign = on_foreign
         self._timer = None
         self._advances: Any = None  # the jump callback of follow()
         self._period_ns = 0
         self._offset_ns = 0
-        self._due_ns = self._last_ns = self._time_ns = 0
+        self._due_ns = self._last_ns = 0
         self._attempts = 0
 
     @property
@@ -112,17 +102,19 @@ class TickScheduler:
 
     def now_ns(self) -> int:
         """
-        Return the clock's time, nanoseconds.
+        Return the clock's time, nanoseconds; while it follows the clock, the lockstep time.
 
         While it follows the clock (:meth:`follow`) and ROS time is on, every change of the
-        time comes through its callback, which reads it, so this returns that time and reads
-        nothing (a read builds an rclpy ``Time``: a few microseconds, several times a tick);
-        otherwise it reads the clock.
+        time comes through its callback, so this returns the last tick's time (or the time
+        it began following at) and reads nothing (a read builds an rclpy ``Time``: a few
+        microseconds, several times a tick). A foreign time does not move it: a sample
+        arriving then is stamped with the run's time, not the outsider's. Otherwise it reads
+        the clock.
 
         :return: the time
         """
         if self._advances is not None and self._clock.ros_time_is_active:
-            return self._time_ns
+            return self._last_ns
         return self._clock.now().nanoseconds
 
     def start(self, period_ns: int, offset_ns: int) -> None:
@@ -144,18 +136,18 @@ class TickScheduler:
         """
         (Re)start the ticks on the clock's own advances (lockstep), every period from now.
 
-        ``on_tick`` runs inside the clock's update (rclpy's ``/clock`` callback) whenever the
-        time reaches the next due instant, as a timer made now would fire, one event sooner.
-        A time that goes back before the last tick (only a foreign ``/clock`` can do that in
-        lockstep) starts the period again from it, as rcl does with a timer; so does ROS time
-        switched on or off (then no tick runs until it is on again).
+        ``on_tick`` runs inside the clock's update (rclpy's ``/clock`` callback) when the time
+        is the next due instant, the first a period from now; the last tick's time published
+        again runs nothing. Any other time is foreign (the lockstep clock sends no other):
+        it runs no tick and moves no due instant, and goes to ``on_foreign``. ROS time
+        switched on or off starts the period again from the time then (no tick runs until
+        it is on again).
 
         :param period_ns: the period
         """
         self._cancel()
         self._period_ns = period_ns
-        self._time_ns = now_ns = self._read()
-        self._begin_period(now_ns)
+        self._begin_period(self._read())
         # (a jump callback sees every change of a ROS clock's time: ADVANCES' thresholds)
         self._advances = self._clock.create_jump_callback(ADVANCES,
                                                           post_callback=self._on_advance)
@@ -165,17 +157,15 @@ class TickScheduler:
         self._cancel()
 
     def _on_advance(self, jump: Any) -> None:
-        self._time_ns = now_ns = self._read()
+        now_ns = self._read()
         if jump.clock_change != ClockChange.ROS_TIME_NO_CHANGE:  # switched on or off
             self._begin_period(now_ns)
             return
-        if now_ns < self._due_ns:
-            if now_ns < self._last_ns:  # back before the last tick: a period from here
-                self._begin_period(now_ns)
-            return
-        self._last_ns = now_ns
-        self._due_ns = next_due_ns(self._due_ns, now_ns, self._period_ns)
-        self._on_tick(now_ns)
+        if now_ns == self._due_ns:
+            self._begin_period(now_ns)
+            self._on_tick(now_ns)
+        elif now_ns != self._last_ns and self._on_foreign is not None:
+            self._on_foreign(now_ns, self._due_ns)
 
     def _begin_period(self, now_ns: int) -> None:
         """Count a period from ``now_ns``: the next tick is due a period later."""
