@@ -11,6 +11,7 @@ from helpers import Driver, spin_until
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
+import pytest
 
 
 def read_bag(directory):
@@ -50,6 +51,20 @@ def test_an_existing_bag_directory_is_refused_before_the_run(tmp_path, capsys):
                  '--bag', str(tmp_path / 'bag')]) == 2
     assert 'already exists' in capsys.readouterr().err
     assert not (tmp_path / 'out' / 'results.csv').exists()
+
+
+@pytest.mark.parametrize('name', ['results.png', 'summary.json', 'results.csv.partial'])
+def test_a_bag_where_the_run_writes_a_result_is_refused_before_the_run(tmp_path, capsys,
+                                                                       name):
+    # the bag's directory took the figure's (or the summary's) place: the run went its whole
+    # length, then could not write that result (exit 3)
+    out = tmp_path / 'out'
+    out.mkdir()
+    bag = out / '..' / 'out' / name  # however it is spelt
+    assert main(['--duration', '1', '--output-dir', str(out), '--bag', str(bag)]) == 2
+    assert f'--bag {bag}: is where the run writes {out / name}; give the bag a directory ' \
+        'of its own' in capsys.readouterr().err
+    assert sorted(out.iterdir()) == []
 
 
 def test_record_writes_a_wall_clock_loop_until_ctrl_c(ros, tmp_path, processes):

@@ -10,12 +10,13 @@ checked before any run, so that a run is not computed only to be lost.
 import contextlib
 import os
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable, Iterable, Optional
 
 # One home for the partial file's name: the results file the nodes also write uses it.
 from direct_str_ros.offline.results_file import partial_path
 
-__all__ = ['directory_problem', 'file_problem', 'partial_path', 'write_atomically']
+__all__ = ['directory_problem', 'file_problem', 'output_taken', 'partial_path',
+           'write_atomically']
 
 
 def directory_problem(directory: Path) -> Optional[str]:
@@ -53,6 +54,22 @@ def file_problem(path: Path, label: str) -> Optional[str]:
     if not os.access(parent, os.W_OK | os.X_OK) or \
             (path.exists() and not os.access(path, os.W_OK)):
         return f'{label} {path}: not writable'
+    return None
+
+
+def output_taken(path: Path, outputs: Iterable[Path]) -> Optional[Path]:
+    """
+    Return the output (or its ``NAME.partial``) that ``path`` is, if it is one.
+
+    :param path: a path named for something else, e.g. a bag directory
+    :param outputs: the files a tool writes
+    :return: the output or partial file ``path`` would take the place of, or None
+    """
+    where = path.absolute().resolve()
+    for output in outputs:
+        for taken in (output, partial_path(output)):
+            if taken.absolute().resolve() == where:
+                return taken
     return None
 
 

@@ -52,7 +52,7 @@ from direct_str_ros.offline.sampled_loop import (
 from direct_str_ros.tools.bag import BagError, BagRecorder, BagWriteError, check_bag_directory
 from direct_str_ros.tools.command_line import real, whole
 from direct_str_ros.tools.domain import NoFreeDomain, take_free_domain
-from direct_str_ros.tools.output_files import directory_problem, write_atomically
+from direct_str_ros.tools.output_files import directory_problem, output_taken, write_atomically
 from direct_str_ros.tools.params_file import (
     check_parameter_file, node_parameters, ParametersFileError, WILDCARD)
 from direct_str_ros.tools.results import plot
@@ -728,6 +728,11 @@ def main(args: Optional[list[str]] = None) -> int:
         paths = {namespace: prepare_outputs(directory, not options.no_plot)
                  for namespace, directory in directories.items()}
         if options.bag is not None:
+            taken = output_taken(options.bag, (
+                path for files in paths.values() for path in files.values()))
+            if taken is not None:
+                raise ScenarioError(f'--bag {options.bag}: is where the run writes {taken}; '
+                                    'give the bag a directory of its own')
             try:
                 check_bag_directory(options.bag)
             except BagError as error:
