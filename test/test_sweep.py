@@ -212,6 +212,32 @@ def test_node_only_parameters_of_the_files_are_named_and_progress_is_shown(tmp_p
     assert math.isfinite(float(read_rows(tmp_path)[0]['rms_tracking_error']))
 
 
+@pytest.mark.parametrize('vary, rms_from, found', [
+    (['controller.gamma_r=0.5,8,2'], 1.0, None),
+    (['controller.gamma_r=1,2'], 5.0, 'no RMS: no bounded run has a sample at t >= 5 s (runs '
+     'of 2 s)'),
+    (['controller.gamma_r=1e4,1e6', 'controller.gamma_y=1e6'], 1.0,
+     'no RMS: no run stayed bounded'),
+])
+def test_the_best_run_is_the_bounded_one_of_smallest_rms_or_none_said_why(
+        tmp_path, capsys, vary, rms_from, found):
+    args = [item for axis in vary for item in ('--vary', axis)]
+    assert main(args + ['--duration', '2', '--rms-from', str(rms_from), '--jobs', '1',
+                        '--quiet', '--no-plot', '--output-dir', str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    rows = read_rows(tmp_path)
+    best = json.loads((tmp_path / 'sweep.json').read_text())['best']
+    ranked = sorted((number(row['rms_tracking_error']), int(row['run'])) for row in rows
+                    if row['bounded'] == '1' and row['rms_tracking_error'] != '')
+    if found is None:  # from the CSV, not from the summary's own choice
+        rms, run = ranked[0]
+        assert (best['run'], best['rms_tracking_error']) == (run, rms)
+        assert f'smallest RMS {rms!r} at run {run} (controller.gamma_r=' in out
+    else:
+        assert ranked == [] and best is None
+        assert f'; {found}; ' in out and 'None' not in out, out
+
+
 @pytest.mark.slow
 def test_the_readme_sweeps_run_as_written(tmp_path):
     text = (REPO / 'README.md').read_text()

@@ -724,14 +724,17 @@ def main(args: Optional[list[str]] = None, start_method: str = 'spawn') -> int:
     if bar:
         bar.close()
     wall = time.monotonic() - started
-    bounded = [result for result in results if result[3] and result[0] is not None]
-    best = min(range(len(results)), key=lambda i: (results[i][0] is None or not results[i][3],
-                                                   results[i][0] or 0.0))
+    # the best run: the smallest RMS of a bounded run (none if no bounded run has an RMS:
+    # every run diverged, or none has a sample at t >= rms_from)
+    ranked = [i for i, result in enumerate(results) if result[3] and result[0] is not None]
+    best = min(ranked, key=lambda i: results[i][0]) if ranked else None
+    n_bounded = sum(1 for result in results if result[3])
     summary = {
-        'runs': len(results), 'bounded': sum(1 for result in results if result[3]),
+        'runs': len(results), 'bounded': n_bounded,
         'swept': [axis.label for axis in axes],
-        'best': {'run': best, **dict(zip((axis.label for axis in axes), points[best])),
-                 'rms_tracking_error': results[best][0]},
+        'best': None if best is None else {
+            'run': best, **dict(zip((axis.label for axis in axes), points[best])),
+            'rms_tracking_error': results[best][0]},
         'duration': scenarios[0].duration, 'rms_from': options.rms_from,
         'jobs': options.jobs, 'compiled': compiled, 'wall_seconds': wall,
         'runs_per_second': len(results) / wall if wall > 0 else None,
@@ -766,10 +769,15 @@ def main(args: Optional[list[str]] = None, start_method: str = 'spawn') -> int:
             figure.unlink()
             print(f'sweep: removed {figure} of an earlier sweep (no figure of these runs)',
                   file=sys.stderr)
-    print(f'{summary["bounded"]} of {len(results)} runs bounded; smallest RMS '
-          f'{results[best][0]!r} at run {best} ('
-          + ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, points[best]))
-          + f'); {wall:.1f} s wall' + ('' if bounded else '; no run stayed bounded'))
+    if best is not None:
+        found = f'smallest RMS {results[best][0]!r} at run {best} (' + ', '.join(
+            f'{axis.label}={value!r}' for axis, value in zip(axes, points[best])) + ')'
+    elif n_bounded:
+        found = f'no RMS: no bounded run has a sample at t >= {options.rms_from:g} s (runs of ' \
+            f'{scenarios[0].duration:g} s)'
+    else:
+        found = 'no RMS: no run stayed bounded'
+    print(f'{n_bounded} of {len(results)} runs bounded; {found}; {wall:.1f} s wall')
     if written:
         print('Wrote ' + ', '.join(str(path) for path in written))
     if failed:
