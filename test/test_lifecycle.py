@@ -372,14 +372,23 @@ def test_the_status_names_the_lifecycle_state_and_is_not_ok_unless_active(ros):
     reports = task_reports(loop)
     assert loop.transition(Transition.TRANSITION_CONFIGURE)
     status = lifecycle_status(loop, reports, 'inactive')
-    assert status.level == DiagnosticStatus.WARN and 'inactive' in status.message
+    # nothing was published at a deactivation that has not happened
+    assert status.level == DiagnosticStatus.WARN
+    assert status.message.startswith('inactive: configured, not ticking yet (activate to '
+                                     'run)'), status.message
     assert loop.transition(Transition.TRANSITION_ACTIVATE)
     status = lifecycle_status(loop, reports, 'active', since=len(reports))
     assert 'inactive' not in status.message
     assert call(loop, SetBool, 'set_adaptation', SetBool.Request(data=False)).success
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
     status = lifecycle_status(loop, reports, 'inactive', since=len(reports))
-    assert status.level == DiagnosticStatus.WARN and 'inactive' in status.message
+    assert status.level == DiagnosticStatus.WARN
+    assert status.message.startswith('inactive: not ticking, the gains held (safe_control was '
+                                      'published at deactivation'), status.message
+    assert loop.transition(Transition.TRANSITION_CLEANUP)
+    assert loop.transition(Transition.TRANSITION_CONFIGURE)  # configured again: nothing since
+    status = lifecycle_status(loop, reports, 'inactive', since=len(reports))
+    assert status.message.startswith('inactive: configured, not ticking yet'), status.message
     assert loop.transition(Transition.TRANSITION_CLEANUP)
     status = lifecycle_status(loop, reports, 'unconfigured', since=len(reports))
     assert status.level == DiagnosticStatus.WARN and 'unconfigured' in status.message

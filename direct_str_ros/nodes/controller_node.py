@@ -99,6 +99,8 @@ NOT_ACTIVE = {
                     'run)',
     'inactive': 'inactive: not ticking, the gains held (safe_control was published at '
                 'deactivation; activate to run)',
+    # inactive after a configure, never active since: nothing was published or learned yet
+    'configured': 'inactive: configured, not ticking yet (activate to run)',
     'finalized': 'finalized: shut down, not ticking (restart the node to run)',
 }
 
@@ -132,6 +134,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._last_plant_sample: Optional[float] = None
         self._gain_store: Optional[ControllerStore] = None
         self._resume_pending = False  # resume stored gains at the next activation
+        self._active_since_configure = False
         self._configured = False
         self.add_on_set_parameters_callback(self._refuse_when_finalized)
         self.create_service(Trigger, '~/reset', self._reset)
@@ -192,6 +195,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             # any, is resumed at the activation
             self._law.reset()
         self._resume_pending = True
+        self._active_since_configure = False
 
     def _report_unstarted(self) -> None:
         """Publish the task's status before the first configure: WARN, ERROR if it failed."""
@@ -250,6 +254,7 @@ class ControllerNode(SampledNode, LifecycleNode):
                 store.resume()
         if store is not None:
             store.start()
+        self._active_since_configure = True
         self.resume_ticks()
         self.get_logger().info('active: ticking')
         return TransitionCallbackReturn.SUCCESS
@@ -600,7 +605,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         active = lifecycle == 'active'
         causes = {}
         if not active:
-            causes['lifecycle'] = (WARN, NOT_ACTIVE.get(lifecycle, f'{lifecycle}: not ticking'))
+            state = 'configured' if lifecycle == 'inactive' and \
+                not self._active_since_configure else lifecycle
+            causes['lifecycle'] = (WARN, NOT_ACTIVE.get(state, f'{lifecycle}: not ticking'))
         elif self._state == 'waiting':
             missing = [sampled.name for sampled in self.inputs if sampled.value is None]
             causes['waiting'] = (WARN, f"waiting for inputs: {', '.join(missing)}")
