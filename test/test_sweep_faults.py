@@ -169,3 +169,21 @@ def test_parse_axis_refuses_a_count_beyond_the_limit_without_making_it(monkeypat
     monkeypatch.setattr(np, 'linspace', no_linspace)
     with pytest.raises(sweep.SweepError, match='2000000 values; a sweep has at most 1000000'):
         sweep.parse_axis('gamma_y=1:2:2000000', None)
+
+
+@pytest.mark.parametrize('text, values', [
+    ('noise_seed=9007199254740993,18446744073709551615', (2**53 + 1, 2**64 - 1)),
+    ('noise_seed=1e3,5.0, 7 ', (1000, 5, 7)),
+])
+def test_whole_numbers_are_taken_exactly_beyond_what_a_float_holds(text, values):
+    # through a float, 2**53 + 1 became 2**53: a seed other than the one asked for
+    axis, _ = sweep.parse_axis(text, None)
+    assert axis.values == values
+    assert all(type(value) is int for value in axis.values)
+
+
+def test_a_whole_number_parameter_refuses_a_fraction_and_a_word():
+    with pytest.raises(sweep.SweepError, match='2.5 is not a whole number'):
+        sweep.parse_axis('noise_seed=2.5', None)
+    with pytest.raises(sweep.SweepError, match="'seven' is not a number"):
+        sweep.parse_axis('noise_seed=seven', None)

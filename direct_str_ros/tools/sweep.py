@@ -131,6 +131,11 @@ def _convert(text: str, kind: type, label: str) -> Any:
         if text.lower() not in ('true', 'false'):
             raise SweepError(f"{label}: '{text}' is not true or false")
         return text.lower() == 'true'
+    if kind is int:
+        try:  # exactly (a float holds whole numbers exactly up to 2**53 only)
+            return int(text)
+        except ValueError:
+            pass  # 1e3, 5.0: whole numbers written as reals
     try:
         value = float(text)
     except ValueError:
