@@ -170,12 +170,14 @@ def test_every_node_survives_a_clock_jump_and_counts_it(ros, jump_to):
     assert not any('tick failed' in s.message for s in reports)
 
 
-def test_an_outsiders_times_on_clock_run_no_lockstep_tick_and_leave_the_run_as_it_was(ros):
-    # Every node follows every /clock publisher: a time the lockstep clock did not send
-    # (ahead, back, between two ticks) reached a node before the lockstep clock, which then
-    # kept a row the outsider's time had computed (CI, issue 13 fault 4's test)
+def lockstep_loop(ros):
+    """
+    Return the four nodes in lockstep at 100 Hz, clocked by the driver, and their samples.
+
+    :return: ``(nodes, driver, reports, executor, received)``: ``received`` the samples of
+        the rows' topics, by topic
+    """
     from direct_str_ros.offline.results_file import ROW_TOPICS
-    from direct_str_ros.offline.sampled_loop import Scenario, simulate
     nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, lockstep=True,
                                                   diagnostics_period=0.1)
     received = {topic: [] for topic in ROW_TOPICS}
@@ -184,6 +186,25 @@ def test_an_outsiders_times_on_clock_run_no_lockstep_tick_and_leave_the_run_as_i
         QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)) for topic in ROW_TOPICS]
     spin_until(executor, lambda: all(s.get_publisher_count() > 0 for s in recorders),
                what='the recorder to match the four nodes')
+    return nodes, driver, reports, executor, received
+
+
+def assert_the_undisturbed_run(executor, received, ticks: int) -> None:
+    """Check every topic's samples against the offline loop's run of ``ticks`` ticks."""
+    from direct_str_ros.offline.results_file import ROW_TOPICS
+    from direct_str_ros.offline.sampled_loop import Scenario, simulate
+    spin_until(executor, lambda: all(len(v) >= ticks for v in received.values()),
+               what=f'the {ticks} samples of every topic')
+    expected = simulate(Scenario(rate_hz=100.0, duration=ticks / 100.0))
+    for topic, column in ROW_TOPICS.items():
+        assert received[topic] == list(expected[column]), topic
+
+
+def test_an_outsiders_times_on_clock_run_no_lockstep_tick_and_leave_the_run_as_it_was(ros):
+    # Every node follows every /clock publisher: a time the lockstep clock did not send
+    # (ahead, back, between two ticks) reached a node before the lockstep clock, which then
+    # kept a row the outsider's time had computed (CI, issue 13 fault 4's test)
+    nodes, driver, reports, executor, received = lockstep_loop(ros)
     period_ns = 10_000_000
     for k in range(1, 41):
         advance_all(executor, driver, nodes, k * period_ns)
@@ -195,11 +216,7 @@ def test_an_outsiders_times_on_clock_run_no_lockstep_tick_and_leave_the_run_as_i
     assert [node.ticks for node in nodes] == ticks  # none of those times ran a tick
     for k in range(41, 61):  # the lockstep clock's next times: ticks as if nobody had come
         advance_all(executor, driver, nodes, k * period_ns)
-    spin_until(executor, lambda: all(len(v) >= 60 for v in received.values()),
-               what='the 60 samples of every topic')
-    expected = simulate(Scenario(rate_hz=100.0, duration=0.6))
-    for topic, column in ROW_TOPICS.items():
-        assert received[topic] == list(expected[column]), topic
+    assert_the_undisturbed_run(executor, received, 60)
 
     def reported():
         latest = {s.name: s for s in reports if s.name.endswith(
@@ -213,6 +230,40 @@ def test_an_outsiders_times_on_clock_run_no_lockstep_tick_and_leave_the_run_as_i
         assert status.level == DiagnosticStatus.ERROR, (name, status.message)
         assert '4 times on /clock were not the next lockstep tick (the last t = 0.42 s, when ' \
             't = 0.41 s was due)' in status.message, status.message
+
+
+def test_a_lockstep_run_pauses_while_its_controller_is_inactive_and_goes_on_bit_for_bit(ros):
+    # Deactivated, the controller published safe_control: one more sample on a sync topic,
+    # which the plant took for the next tick's control; and activated again it waited for a
+    # time after the one the clock was waiting at, so the run stalled for good.
+    nodes, driver, reports, executor, received = lockstep_loop(ros)
+    controller = next(node for node in nodes if isinstance(node, ControllerNode))
+    others = [node for node in nodes if node is not controller]
+    period_ns = 10_000_000
+    for k in range(1, 21):
+        advance_all(executor, driver, nodes, k * period_ns)
+    controller.trigger_deactivate()
+    assert controller.lifecycle_state == 'inactive'
+    advance_all(executor, driver, others, 21 * period_ns)  # they have the control of tick 20
+    spin_until(executor, lambda: all(len(received[t]) == 21 for t in (
+        'reference', 'model_output', 'plant_output')), what="the others' samples of tick 21")
+
+    def paused():
+        return next((s for s in reversed(reports) if s.name == 'controller: adaptive control'
+                     and {p.key: p.value for p in s.values}.get(
+                         'lifecycle_state') == 'inactive'), None)
+    spin_until(executor, lambda: driver.publish_time(21 * period_ns) or paused() is not None,
+               what='the paused status')
+    assert paused().message.startswith('inactive: not ticking, the gains held; the lockstep '
+                                       'run waits for this controller'), paused().message
+    assert controller.ticks == 20 and len(received['control']) == 20  # no safe_control
+    assert [node.ticks for node in others] == [21, 21, 21]  # nothing ran ahead
+    controller.trigger_activate()  # at t_21: its tick 21 runs at once
+    assert controller.lifecycle_state == 'active'
+    assert controller.ticks == 21
+    for k in range(22, 61):
+        advance_all(executor, driver, nodes, k * period_ns)
+    assert_the_undisturbed_run(executor, received, 60)
 
 
 def test_gain_store_round_trip_and_refusals(tmp_path):

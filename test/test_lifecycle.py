@@ -383,8 +383,8 @@ def test_the_status_names_the_lifecycle_state_and_is_not_ok_unless_active(ros):
     assert loop.transition(Transition.TRANSITION_DEACTIVATE)
     status = lifecycle_status(loop, reports, 'inactive', since=len(reports))
     assert status.level == DiagnosticStatus.WARN
-    assert status.message.startswith('inactive: not ticking, the gains held (safe_control was '
-                                      'published at deactivation'), status.message
+    held = 'inactive: not ticking, the gains held (safe_control was published at deactivation'
+    assert status.message.startswith(held), status.message
     assert loop.transition(Transition.TRANSITION_CLEANUP)
     assert loop.transition(Transition.TRANSITION_CONFIGURE)  # configured again: nothing since
     status = lifecycle_status(loop, reports, 'inactive', since=len(reports))

@@ -13,7 +13,7 @@ from direct_str_ros.nodes.parameters import sampling_settings
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.sampled_node import SampledNode
 from direct_str_ros.nodes.tick_scheduler import (
-    align_tolerance_ns, grid_wait_ns, lateness_ns, TickScheduler)
+    align_tolerance_ns, foreign_reason, grid_wait_ns, lateness_ns, TickScheduler)
 import pytest
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -63,6 +63,20 @@ def test_grid_arithmetic(now, offset, period, wait, late):
     assert (now + wait - offset) % period == 0
 
 
+@pytest.mark.parametrize('now, reason', [
+    (50, 'it went back, which only another publisher of /clock does'),
+    (125, "it is off this node's grid (a period of 0.01 s): another publisher of /clock, or "
+     'a lockstep_clock of another rate_hz'),
+    (135, "it is off this node's grid"),
+    (1000, 'it is 87 ticks ahead: another publisher of /clock, or this node joined a run '
+     'already under way'),
+    (140, 'it is 1 tick ahead'),
+])
+def test_a_foreign_lockstep_time_is_told_by_where_it_lies(now, reason):
+    # the last tick at 120 ms, 130 due, a period of 10 ms
+    assert foreign_reason(now * 10**6, 130 * 10**6, 10 * 10**6).startswith(reason)
+
+
 def test_lockstep_ticks_run_at_each_due_instant_and_no_foreign_time_moves_them(ros):
     # the ticks of follow() run inside the clock's update: set the time, count them at once
     node = ros.node(Node('follower', context=ros.context,
@@ -106,16 +120,23 @@ def test_lockstep_ticks_run_at_each_due_instant_and_no_foreign_time_moves_them(r
     assert at(205) == [110, 120, 130, 140]
     assert foreign[3:] == [(205, 210)]
     assert at(210) == [110, 120, 130, 140, 210]
+    # resumed on its own grid (its last tick at 220) while the clock is at the next, 230,
+    # which a lockstep clock publishing it again does not change: that tick runs at once
+    scheduler.stop()
+    at(230)
+    scheduler.follow(10 * 10**6, last_ns=220 * 10**6)
+    assert [tick // 10**6 for tick in ticks] == [110, 120, 130, 140, 210, 230]
+    assert at(240) == [110, 120, 130, 140, 210, 230, 240]
     # ROS time switched off (use_sim_time false): no tick, the time is the system's
     node.set_parameters([Parameter('use_sim_time', value=False)])
     assert not clock.ros_time_is_active
-    assert len(ticks) == 5
+    assert len(ticks) == 7
     first, second = scheduler.now_ns(), scheduler.now_ns()
     assert 10**18 < first <= second  # (the system clock's epoch, read each time), not 210 ms
     clock.set_ros_time_override(Time(nanoseconds=300 * 10**6, clock_type=ClockType.ROS_TIME))
     node.set_parameters([Parameter('use_sim_time', value=True)])  # on again: at 300 ms
     assert scheduler.now_ns() == clock.now().nanoseconds == 300 * 10**6
-    assert at(310) == [110, 120, 130, 140, 210, 310]  # the period begins again at the switch
+    assert at(310)[-2:] == [240, 310]  # the period begins again at the switch
     assert len(foreign) == 4
     scheduler.stop()
 
@@ -258,10 +279,11 @@ def test_faults_is_a_query_and_counts_since_the_last_report_are_exact(ros):
         node.since_report('event')
 
 
-def test_a_paused_lockstep_node_runs_no_tick_its_armed_tick_was_waiting_for(ros):
+def test_a_paused_lockstep_node_runs_its_armed_tick_only_once_resumed(ros):
     # Tick 2's time armed the gate; it waits for the input's sample. The node pauses
-    # (lifecycle deactivate): the sample arriving then runs nothing. Resumed, it ticks again
-    # when its next time comes and its input is ready.
+    # (lifecycle deactivate): the sample arriving then runs nothing. Resumed while the clock
+    # still carries tick 2's time (the lockstep clock waits for it), it runs tick 2 at once,
+    # then tick 3 at its time: its ticks stay the clock's.
     from helpers import sim_params
     from std_msgs.msg import Float64
 
@@ -282,8 +304,11 @@ def test_a_paused_lockstep_node_runs_no_tick_its_armed_tick_was_waiting_for(ros)
     receive(Float64(data=1.0))
     assert node.events == 1  # paused: the armed tick does not run
     node.resume_ticks()
-    assert at(25) == 1
-    assert at(30) == 2  # the next time, with the input ready: it ticks
+    assert node.events == 2  # tick 2, at the clock's time
+    assert at(25) == 2  # not a time of its grid
+    receive(Float64(data=2.0))
+    assert at(30) == 3
+    assert node.ticks == 3 and node.foreign_times == 1
 
 
 def test_a_lockstep_sample_arriving_at_an_outsiders_time_is_stamped_with_the_runs(ros):

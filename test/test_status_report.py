@@ -216,11 +216,11 @@ def test_a_foreign_lockstep_time_is_an_error_that_stays_and_names_both_times():
     assert task.level == OK
     for now in (2, 3):  # counted since the start: it does not clear at the next report
         task, _ = fixture.report(now * SECOND, 100 * now, foreign_times=3,
-                                 last_foreign=(1000 * SECOND, 13_150_000_000))
-        assert (task.level, task.message) == (
-            ERROR, '3 times on /clock were not the next lockstep tick (the last t = 1000 s, '
-            'when t = 13.15 s was due): no tick ran at them; only the lockstep_clock may '
-            'publish /clock')
+                                 last_foreign=(1_000_002_000_000, 1_000_010_000_000))
+        assert (task.level, task.message) == (  # (1000.002 and 1000.01 are told apart)
+            ERROR, '3 times on /clock were not the next lockstep tick (the last t = 1000.002 '
+            's, when t = 1000.01 s was due): no tick ran at them; only the lockstep_clock may '
+            'publish /clock, to nodes that were there at the start of its run')
         assert dict(task.values)['foreign_times'] == '3'
 
 

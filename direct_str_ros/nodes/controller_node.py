@@ -40,9 +40,12 @@ The controller is a managed (lifecycle) node, as ros2_control users expect: conf
 the law from the parameters, activate starts ticking (and resumes stored gains), deactivate
 publishes ``safe_control`` once and stops ticking with the gains held, cleanup returns to
 unconfigured (gains back to their initial values; the topics stay advertised, silent), and
-shutdown saves the gains and stops. With ``autostart`` (the default) it configures and
-activates itself at start, so ``ros2 run direct_str_ros controller`` runs at once. The
-services act while inactive or active and refuse, naming the state, while unconfigured or
+shutdown saves the gains and stops. In lockstep deactivate publishes nothing: the plant
+does not tick without the controller's sample, so the run pauses (the lockstep clock waits,
+and says so, up to its ``stall_timeout``), and activate goes on with the controller's next
+tick, the run bit for bit as if it had not paused. With ``autostart`` (the default) it
+configures and activates itself at start, so ``ros2 run direct_str_ros controller`` runs at
+once. The services act while inactive or active and refuse, naming the state, while unconfigured or
 finalized; a finalized controller refuses parameter changes too. The task status names the
 lifecycle state (``lifecycle_state``) and is WARN while the controller is not active.
 """
@@ -101,6 +104,9 @@ NOT_ACTIVE = {
                 'deactivation; activate to run)',
     # inactive after a configure, never active since: nothing was published or learned yet
     'configured': 'inactive: configured, not ticking yet (activate to run)',
+    # inactive in lockstep: nothing was published, the run waits
+    'paused': 'inactive: not ticking, the gains held; the lockstep run waits for this '
+              'controller (activate to go on)',
     'finalized': 'finalized: shut down, not ticking (restart the node to run)',
 }
 
@@ -269,7 +275,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._halt()
         if self._gain_store is not None:
             self._gain_store.save()
-        self.get_logger().info('inactive: safe_control published, gains held')
+        self.get_logger().info('inactive: the lockstep run waits for this controller, gains '
+                               'held' if self.lockstep else
+                               'inactive: safe_control published, gains held')
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -315,6 +323,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         self.pause_ticks()
         if self._gain_store is not None:
             self._gain_store.stop()
+        if self.lockstep:  # one more sample on a sync topic would be taken for a tick's
+            return
         safe_control = self._law.common.safe_control
         self._hold(safe_control)
         self.output_topic('control').publish(safe_control)
@@ -605,8 +615,10 @@ class ControllerNode(SampledNode, LifecycleNode):
         active = lifecycle == 'active'
         causes = {}
         if not active:
-            state = 'configured' if lifecycle == 'inactive' and \
-                not self._active_since_configure else lifecycle
+            state = lifecycle
+            if lifecycle == 'inactive':
+                state = 'paused' if self.lockstep and self._active_since_configure else \
+                    'inactive' if self._active_since_configure else 'configured'
             causes['lifecycle'] = (WARN, NOT_ACTIVE.get(state, f'{lifecycle}: not ticking'))
         elif self._state == 'waiting':
             missing = [sampled.name for sampled in self.inputs if sampled.value is None]

@@ -50,7 +50,7 @@ from direct_str_ros.nodes.status_report import (
     count_since, Faults, ShellCounts, StatusReporter)
 from direct_str_ros.nodes.tick_log import (
     CLOCK, DIAGNOSTICS, GATE, RECEIVE, TickLog)
-from direct_str_ros.nodes.tick_scheduler import TickScheduler
+from direct_str_ros.nodes.tick_scheduler import foreign_reason, TickScheduler
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.context import Context
 from rclpy.duration import Duration
@@ -300,8 +300,9 @@ class SampledNode(Node):
 
     def resume_ticks(self) -> None:
         """Start (or restart) the ticks on the grid (in lockstep: on the clock's advances)."""
-        if self.lockstep:
-            self._scheduler.follow(self._settings.period_ns)
+        if self.lockstep:  # tick k at start + k * period, the lockstep clock's times
+            period_ns = self._settings.period_ns
+            self._scheduler.follow(period_ns, self._start_ns + self._tick * period_ns)
         else:
             self._scheduler.start(self._settings.period_ns, self._settings.offset_ns)
 
@@ -309,8 +310,10 @@ class SampledNode(Node):
         """Stop the ticks; the node keeps its state and its topics."""
         self._scheduler.stop()
         # a lockstep tick armed and waiting for an input must not run when the sample
-        # comes: the node has stopped (lifecycle inactive, after its safe outputs)
+        # comes: the node has stopped (lifecycle inactive); resumed, it runs that tick
         self._gate.disarm()
+        if self.lockstep:
+            self._last_armed_ns = self._start_ns + self._tick * self._settings.period_ns
 
     # -- what the node offers ----------------------------------------------------------------
 
@@ -364,6 +367,11 @@ class SampledNode(Node):
     def ticks(self) -> int:
         """Return the number of ticks run so far."""
         return self._tick
+
+    @property
+    def foreign_times(self) -> int:
+        """Return how many times on /clock a lockstep node took for no tick of its own."""
+        return self._foreign_times
 
     @property
     def last_tick_ns(self) -> Optional[int]:
@@ -462,9 +470,10 @@ class SampledNode(Node):
         self._foreign_times += 1
         self._last_foreign = (now_ns, due_ns)
         self.get_logger().error(
-            f'/clock carried t = {seconds(now_ns):g} s in a lockstep run, not the next tick '
-            f'(t = {seconds(due_ns):g} s at rate_hz = {1.0 / self.period:g}): no tick ran; only '
-            'the lockstep_clock may publish /clock, at this rate', throttle_duration_sec=1.0)
+            f'/clock carried t = {seconds(now_ns):.9g} s in a lockstep run, not the next tick '
+            f'(t = {seconds(due_ns):.9g} s); no tick ran: '
+            f'{foreign_reason(now_ns, due_ns, self._settings.period_ns)}',
+            throttle_duration_sec=1.0)
 
     def _on_timer(self, now_ns: int) -> None:
         log = self._tick_log

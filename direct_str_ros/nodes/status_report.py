@@ -195,8 +195,9 @@ class StatusReporter:
             foreign_ns, due_ns = shell.last_foreign
             causes['foreign'] = (
                 ERROR, f'{shell.foreign_times} times on /clock were not the next lockstep tick '
-                f'(the last t = {seconds(foreign_ns):g} s, when t = {seconds(due_ns):g} s was '
-                'due): no tick ran at them; only the lockstep_clock may publish /clock')
+                f'(the last t = {seconds(foreign_ns):.9g} s, when t = {seconds(due_ns):.9g} s '
+                'was due): no tick ran at them; only the lockstep_clock may publish /clock, to '
+                'nodes that were there at the start of its run')
         if now_ns < shell.start_ns:
             wait = seconds(shell.start_ns - now_ns)
             causes['start'] = (OK, f'waiting for start_time, {wait:.1f} s from now')

@@ -61,6 +61,25 @@ def lateness_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
     return (now_ns - offset_ns) % period_ns
 
 
+def foreign_reason(now_ns: int, due_ns: int, period_ns: int) -> str:
+    """
+    Say what can have sent a lockstep node a time that is not its next tick's.
+
+    :param now_ns: the time /clock carried
+    :param due_ns: the node's next tick then
+    :param period_ns: the node's period
+    :return: the reason, for the node's log
+    """
+    if now_ns < due_ns - period_ns:  # before the last tick
+        return 'it went back, which only another publisher of /clock does'
+    if (now_ns - due_ns) % period_ns:
+        return (f"it is off this node's grid (a period of {seconds(period_ns):.9g} s): another "
+                'publisher of /clock, or a lockstep_clock of another rate_hz')
+    ahead = (now_ns - due_ns) // period_ns
+    return (f"it is {ahead} tick{'s' if ahead > 1 else ''} ahead: another publisher of /clock, "
+            'or this node joined a run already under way (restarted? start the run again)')
+
+
 def align_tolerance_ns(period_ns: int) -> float:
     """
     Return how late a first tick may be and still count as on the grid.
@@ -132,25 +151,35 @@ class TickScheduler:
         else:
             self._timer = self._node.create_timer(seconds(wait_ns), self._on_aligned)
 
-    def follow(self, period_ns: int) -> None:
+    def follow(self, period_ns: int, last_ns: Optional[int] = None) -> None:
         """
-        (Re)start the ticks on the clock's own advances (lockstep), every period from now.
+        (Re)start the ticks on the clock's own advances (lockstep), a period after ``last_ns``.
 
         ``on_tick`` runs inside the clock's update (rclpy's ``/clock`` callback) when the time
-        is the next due instant, the first a period from now; the last tick's time published
-        again runs nothing. Any other time is foreign (the lockstep clock sends no other):
-        it runs no tick and moves no due instant, and goes to ``on_foreign``. ROS time
+        is the next due instant, the first a period after ``last_ns`` (at once if the clock
+        is there already); the last tick's time published again runs nothing. Any other
+        time is foreign (the lockstep clock sends no other): it runs no tick and moves no due
+        instant, and goes to ``on_foreign``. ROS time
         switched on or off starts the period again from the time then (no tick runs until
         it is on again).
 
         :param period_ns: the period
+        :param last_ns: the time of the last tick on the node's grid (a node resumed after a
+            pause goes on from its own ticks, whatever time /clock carries then); default:
+            the clock's time now
         """
         self._cancel()
         self._period_ns = period_ns
-        self._begin_period(self._read())
+        now_ns = self._read()
+        self._begin_period(now_ns if last_ns is None else last_ns)
         # (a jump callback sees every change of a ROS clock's time: ADVANCES' thresholds)
         self._advances = self._clock.create_jump_callback(ADVANCES,
                                                           post_callback=self._on_advance)
+        if now_ns == self._due_ns and self._clock.ros_time_is_active:
+            # the clock already carries the next tick's time (a lockstep clock waiting for
+            # this node's sample publishes it again, which changes no time): due now
+            self._begin_period(now_ns)
+            self._on_tick(now_ns)
 
     def stop(self) -> None:
         """Stop the ticks (:meth:`start` or :meth:`follow` starts them again)."""
