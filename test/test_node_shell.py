@@ -64,7 +64,8 @@ def test_grid_arithmetic(now, offset, period, wait, late):
 
 
 @pytest.mark.parametrize('now, reason', [
-    (50, 'it went back, which only another publisher of /clock does'),
+    (50, 'it went back: another publisher of /clock, or a new lockstep_clock (a new run '
+     'needs new nodes'),
     (125, "it is off this node's grid (a period of 0.01 s): another publisher of /clock, or "
      'a lockstep_clock of another rate_hz'),
     (135, "it is off this node's grid"),

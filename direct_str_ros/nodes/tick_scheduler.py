@@ -71,7 +71,8 @@ def foreign_reason(now_ns: int, due_ns: int, period_ns: int) -> str:
     :return: the reason, for the node's log
     """
     if now_ns < due_ns - period_ns:  # before the last tick
-        return 'it went back, which only another publisher of /clock does'
+        return ('it went back: another publisher of /clock, or a new lockstep_clock (a new run '
+                'needs new nodes: these hold the state its last run ended in)')
     if (now_ns - due_ns) % period_ns:
         return (f"it is off this node's grid (a period of {seconds(period_ns):.9g} s): another "
                 'publisher of /clock, or a lockstep_clock of another rate_hz')
