@@ -390,3 +390,33 @@ def test_saturation_the_controller_state_is_the_limited_control(ros):
     first = loop.controller.faults()
     assert 'saturated' in first[0] or loop.controller.since_report('law_ticks') == 0
     assert loop.controller.faults() == first
+
+
+@pytest.mark.parametrize('law, given, expected', [
+    ('direct_str', ('gamma_r:=3.0', 'initial_gain_y:=0.5', 'gamma_y:=1.5'),
+     'law direct_str does not use gamma_r = 3.0, initial_gain_y = 0.5: parameters of law '
+     'mrac, no effect here'),
+    ('mrac', ('str_order:=3', 'forgetting:=0.98'),
+     'law mrac does not use str_order = 3, forgetting = 0.98: parameters of law direct_str, '
+     'no effect here'),
+])
+def test_a_parameter_of_the_other_law_is_named_as_having_no_effect(processes, law, given,
+                                                                   expected):
+    # gamma_y = 1.5 is its default: a shared parameters file may set it, nothing to say
+    from direct_str_ros.tools.processes import read_until, start_node
+    process = start_node('controller', '-p', f'law:={law}',
+                         *(item for value in given for item in ('-p', value)))
+    processes.append(process)
+    lines = read_until(process.stdout, lambda line: 'active: ticking' in line, timeout=60.0)
+    assert [line for line in lines if 'does not use' in line][0].endswith(expected), lines
+
+
+def test_setting_a_parameter_of_the_other_law_says_it_has_no_effect(ros, capfd):
+    node = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        law='direct_str')))
+    capfd.readouterr()
+    assert node.set_parameters([Parameter('gamma_r', value=1.5)])[0].successful
+    assert 'law direct_str does not use gamma_r = 1.5: a parameter of law mrac, no effect ' \
+        'here' in capfd.readouterr().err  # named when set, default or not
+    assert node.set_parameters([Parameter('forgetting', value=0.99)])[0].successful
+    assert 'does not use' not in capfd.readouterr().err  # the self-tuner's own

@@ -182,6 +182,29 @@ def test_a_parameter_no_node_has_is_refused_as_run_scenario_refuses_it(
         'nodes' in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('law, vary, owner', [
+    ('direct_str', 'controller.gamma_r=1,2', 'mrac'),
+    ('direct_str', 'initial_gain_y=0,0.5', 'mrac'),
+    ('mrac', 'forgetting=0.98,1', 'direct_str'),
+])
+def test_a_parameter_the_law_does_not_use_is_refused_as_sweeping_nothing(
+        tmp_path, capsys, law, vary, owner):
+    # every run was the same run: the law in force ignores the swept parameter
+    params = tmp_path / 'p.yaml'
+    params.write_text(f'controller:\n  ros__parameters:\n    law: {law}\n')
+    assert main(['--params-file', str(params), '--vary', vary, '--duration', '1',
+                 '--output-dir', str(tmp_path / 'out')]) == 2
+    label = vary.split('=')[0]
+    assert capsys.readouterr().err == (
+        f'sweep: error: --vary {label}: law {law} does not use it (a parameter of law '
+        f'{owner}): every run would be the same; set controller.law\n')
+    assert not (tmp_path / 'out' / 'sweep.csv').exists()
+    # with both laws swept, each run uses it or not: it is swept
+    assert main(['--vary', 'controller.law=mrac,direct_str', '--vary', vary, '--duration',
+                 '0.1', '--rms-from', '0', '--jobs', '1', '--quiet', '--no-plot',
+                 '--output-dir', str(tmp_path / 'both')]) == 0
+
+
 def test_a_figure_of_an_earlier_sweep_is_not_left_beside_new_results(tmp_path, capsys):
     # a sweep that draws no figure (--no-plot, or one value of one parameter) left the last
     # sweep's sweep.png next to its own CSV, as if it were of these runs

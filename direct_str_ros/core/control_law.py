@@ -13,13 +13,13 @@ the law's configuration is built from the parameter values and how its controlle
 interface, :mod:`.law_interface`) is made from it.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Callable, Mapping, NamedTuple
 
-from direct_str_ros.core.adaptive_law import ANTI_WINDUPS, LEAKAGES
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, ANTI_WINDUPS, LEAKAGES
 from direct_str_ros.core.controller import (AdaptiveController, common_config,
                                             MAX_EXCITATION_WINDOW_TICKS)
-from direct_str_ros.core.direct_str import MAX_STR_DELAY, MAX_STR_ORDER
+from direct_str_ros.core.direct_str import DirectStrConfig, MAX_STR_DELAY, MAX_STR_ORDER
 from direct_str_ros.core.law_interface import ConfigMaker, LawController
 from direct_str_ros.core.self_tuning_controller import self_tuner_config, SelfTunerLaw
 from direct_str_ros.core.validation import ParameterError
@@ -82,3 +82,22 @@ class ControlLawConfig:
     def same_tick(self) -> bool:
         """Return whether the control of a tick uses that tick's plant output."""
         return self.trigger == 'input'
+
+
+#: The configuration of each law's own parameters (declared with either law: the other
+#: ignores them), but for :data:`SHARED_FIELDS`.
+OWN_CONFIGS = {'mrac': AdaptiveLawConfig, 'direct_str': DirectStrConfig}
+#: What both laws use of those: one ``sign_b`` (adaptive_law's parameter), and ``adapt``,
+#: which freezes either.
+SHARED_FIELDS = ('sign_b', 'adapt')
+
+
+def ignored_by(law: str) -> dict[str, str]:
+    """
+    Return the parameters of the other laws that ``law`` does not use, with their law.
+
+    :param law: one of :data:`LAWS`
+    :return: ``{parameter: the law it belongs to}``, in the configurations' order
+    """
+    return {field.name: other for other, config in OWN_CONFIGS.items() if other != law
+            for field in fields(config) if field.name not in SHARED_FIELDS}

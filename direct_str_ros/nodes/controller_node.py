@@ -57,7 +57,8 @@ from typing import Any, Callable, Optional, Sequence
 
 from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, MAX_STEP_PERIODS)
-from direct_str_ros.core.control_law import CONTROL_LAWS, ControlLawConfig, RULE_CONSTANTS
+from direct_str_ros.core.control_law import (
+    CONTROL_LAWS, ControlLawConfig, ignored_by, RULE_CONSTANTS)
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.law_interface import DISCARDED, LawController
 from direct_str_ros.core.validation import ParameterError, require_positive
@@ -202,6 +203,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             self._law.reset()
         self._resume_pending = True
         self._active_since_configure = False
+        self._warn_ignored(parameter_values(self), given=False)
 
     def _report_unstarted(self) -> None:
         """Publish the task's status before the first configure: WARN, ERROR if it failed."""
@@ -243,6 +245,25 @@ class ControllerNode(SampledNode, LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._configure_failure = None
         return TransitionCallbackReturn.SUCCESS
+
+    def _warn_ignored(self, values: dict[str, Any], given: bool) -> None:
+        """
+        Say which of ``values`` the law in force ignores: another law's parameters.
+
+        :param values: parameter values by name
+        :param given: True for values just set (each is named); False for all the values at a
+            configure (those away from their defaults are named)
+        """
+        law = self._choice.law
+        ignored = ignored_by(law)
+        named = [name for name in ignored if name in values and (given or not _is_default(
+            values[name], SCHEMA[name].default))]
+        if named:
+            laws = sorted({ignored[name] for name in named})
+            self.get_logger().warning(
+                f"law {law} does not use {', '.join(f'{n} = {values[n]!r}' for n in named)}: "
+                f"{'parameters' if len(named) > 1 else 'a parameter'} of law "
+                f"{', '.join(laws)}, no effect here")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
@@ -348,6 +369,10 @@ class ControllerNode(SampledNode, LifecycleNode):
                                  'switches off the detection of a diverging loop)')
         # (gain_store and gain_store_period are read-only: checked at every configure)
         return config, magnitude, choice
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        super()._apply_parameters(parameters)
+        self._warn_ignored({p.name: p.value for p in parameters}, given=True)
 
     def _check_parameters(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
         if 'rate_hz' in changed and self._law is not None and \
@@ -672,6 +697,15 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('max_integration_step_s', f'{MAX_STEP_PERIODS * self.period:g}'),
         ]
         return causes, values
+
+
+def _is_default(value: Any, default: Any) -> bool:
+    """Tell whether a parameter's value is its schema default (an array's: element-wise)."""
+    if default is None:  # declared not set: an empty array
+        return value is None or len(value) == 0
+    if isinstance(default, (list, tuple)):
+        return value is not None and list(value) == list(default)
+    return value == default
 
 
 def main(args: Optional[list[str]] = None) -> int:

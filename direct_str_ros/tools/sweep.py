@@ -34,6 +34,7 @@ import sys
 import time
 from typing import Any, Callable, Iterator, Optional, Sequence
 
+from direct_str_ros.core.control_law import ignored_by
 from direct_str_ros.core.sample_period import (
     MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, tick_count)
 from direct_str_ros.core.validation import ParameterError
@@ -479,6 +480,14 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
         node_declares(node, name) for node in (*NODE_CONFIGS, CLOCK)))
     if nobody:
         raise SweepError(f'no node has the /** parameters {nobody}')
+    laws = sorted({scenario.control_law.law for scenario in scenarios})
+    for axis in axes:  # as the controller says: a parameter of another law changes nothing
+        owners = {ignored_by(law).get(axis.name) for law in laws} if \
+            axis.node in (None, 'controller') else {None}
+        if None not in owners:
+            raise SweepError(f"--vary {axis.label}: law {', '.join(laws)} does not use it (a "
+                             f"parameter of law {', '.join(sorted(owners))}): every run "
+                             'would be the same; set controller.law')
     check_run_memory(scenarios, min(options.jobs, len(scenarios)))
     return axes, points, scenarios, unused
 
