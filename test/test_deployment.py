@@ -254,8 +254,9 @@ def test_a_lockstep_run_pauses_while_its_controller_is_inactive_and_goes_on_bit_
                          'lifecycle_state') == 'inactive'), None)
     spin_until(executor, lambda: driver.publish_time(21 * period_ns) or paused() is not None,
                what='the paused status')
-    assert paused().message.startswith('inactive: not ticking, the gains held; the lockstep '
-                                       'run waits for this controller'), paused().message
+    assert paused().message.startswith('inactive: not ticking, the gains held; a lockstep run '
+                                       'cannot tick on without this controller'), paused().message
+    assert {p.key: p.value for p in paused().values}['state'] == 'held'
     assert controller.ticks == 20 and len(received['control']) == 20  # no safe_control
     assert [node.ticks for node in others] == [21, 21, 21]  # nothing ran ahead
     controller.trigger_activate()  # at t_21: its tick 21 runs at once

@@ -385,6 +385,7 @@ def test_the_status_names_the_lifecycle_state_and_is_not_ok_unless_active(ros):
     assert status.level == DiagnosticStatus.WARN
     held = 'inactive: not ticking, the gains held (safe_control was published at deactivation'
     assert status.message.startswith(held), status.message
+    assert {p.key: p.value for p in status.values}['state'] == 'held'  # not the last tick's
     assert loop.transition(Transition.TRANSITION_CLEANUP)
     assert loop.transition(Transition.TRANSITION_CONFIGURE)  # configured again: nothing since
     status = lifecycle_status(loop, reports, 'inactive', since=len(reports))

@@ -222,6 +222,9 @@ def test_a_foreign_lockstep_time_is_an_error_that_stays_and_names_both_times():
             's, when t = 1000.01 s was due): no tick ran at them; only the lockstep_clock may '
             'publish /clock, to nodes that were there at the start of its run')
         assert dict(task.values)['foreign_times'] == '3'
+    task, _ = Fixture(inputs=()).report(SECOND, 100, foreign_times=1, last_foreign=(0, SECOND))
+    assert task.message.startswith('1 time on /clock was not the next lockstep tick (the last '
+                                   't = 0 s, when t = 1 s was due)'), task.message
 
 
 def test_the_worst_level_wins_and_its_messages_are_joined():

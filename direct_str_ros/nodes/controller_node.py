@@ -106,8 +106,8 @@ NOT_ACTIVE = {
     # inactive after a configure, never active since: nothing was published or learned yet
     'configured': 'inactive: configured, not ticking yet (activate to run)',
     # inactive in lockstep: nothing was published, the run waits
-    'paused': 'inactive: not ticking, the gains held; the lockstep run waits for this '
-              'controller (activate to go on)',
+    'paused': 'inactive: not ticking, the gains held; a lockstep run cannot tick on without '
+              'this controller (activate to go on)',
     'finalized': 'finalized: shut down, not ticking (restart the node to run)',
 }
 
@@ -683,7 +683,7 @@ class ControllerNode(SampledNode, LifecycleNode):
             causes['store'] = (WARN, self._gain_store.problem)
         values = [
             ('lifecycle_state', lifecycle),
-            ('state', self._state),
+            ('state', self._state if active else 'held'),  # (the last tick's while active)
             ('trigger', 'each plant_output sample' if self.trigger_input else 'timer'),
             ('adaptation', 'on' if self.adapting else 'frozen (adapt: false)'),
             ('law', self._choice.law),

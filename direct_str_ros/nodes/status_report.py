@@ -194,7 +194,9 @@ class StatusReporter:
         if shell.foreign_times:
             foreign_ns, due_ns = shell.last_foreign
             causes['foreign'] = (
-                ERROR, f'{shell.foreign_times} times on /clock were not the next lockstep tick '
+                ERROR, f'{shell.foreign_times} '
+                f"{'times on /clock were' if shell.foreign_times > 1 else 'time on /clock was'}"
+                ' not the next lockstep tick '
                 f'(the last t = {seconds(foreign_ns):.9g} s, when t = {seconds(due_ns):.9g} s '
                 'was due): no tick ran at them; only the lockstep_clock may publish /clock, to '
                 'nodes that were there at the start of its run')
