@@ -159,6 +159,27 @@ def test_an_intruder_the_graph_cannot_name_yet_is_waited_for_then_named(ros):
     assert '_NODE_NAME_UNKNOWN_' not in clock.failure
 
 
+def test_a_second_source_the_graph_cannot_name_yet_holds_the_run_then_is_named(ros):
+    # the clock stopped at once naming both publishers _NODE_NAMESPACE_UNKNOWN_/... (found
+    # from outside): it now holds the run (no tick advances) until discovery names them
+    clock = ros.node(LockstepClock(context=ros.context, parameter_overrides=[
+        Parameter('rate_hz', value=100.0), Parameter('duration', value=100.0)]))
+    unknown = '_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'
+    graph = {'plant_output': ['/plant', unknown]}
+    clock.publishers_of = lambda topic: list(graph.get(topic, [f'/{topic}_node']))
+    clock.clock_publishers = lambda: []
+    clock._retry()
+    assert clock.failure is None and not clock.done  # held, within NAMING_GRACE
+    tick = clock.tick
+    clock._receiver('reference')(Float64(data=1.0))  # samples come: nothing advances
+    assert clock.tick == tick
+    graph['plant_output'] = ['/intruder', '/plant']
+    clock._retry()
+    assert clock.failure is not None and clock.done
+    assert "2 publishers on sync topic 'plant_output' (/intruder, /plant)" in clock.failure
+    assert 'UNKNOWN' not in clock.failure
+
+
 def test_a_clock_publisher_that_publishes_nothing_does_not_stop_the_run(ros, tmp_path):
     # Only what arrives on /clock can disturb the nodes: a publisher that exists but never
     # publishes (a test driver, a tool that may publish later) is logged, not fatal.

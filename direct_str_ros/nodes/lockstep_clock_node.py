@@ -122,6 +122,8 @@ class LockstepClock(Node):
         self.write_error: Optional[OSError] = None
         #: (monotonic seconds, nanoseconds) of a time on /clock the clock did not publish
         self._intrusion: Optional[tuple[float, int]] = None
+        #: (monotonic seconds, topic, its publishers) of a second publisher on a sync topic
+        self._second_source: Optional[tuple[float, str, list[str]]] = None
         self._sent: deque[int] = deque(maxlen=10000)  # published, not yet heard back
         self._clock_others: list[str] = []
         self._checkpoint: Optional[tuple[int, Future]] = None
@@ -432,11 +434,27 @@ class LockstepClock(Node):
                    f'publishers on /clock: {names}. Only the lockstep clock may publish /clock '
                    'in a lockstep run: every node follows it')
 
+    def _stop_second_source(self) -> None:
+        """Stop the run with a second publisher on a sync topic, once the graph names both."""
+        detected, topic, seen = self._second_source
+        publishers = self.publishers_of(topic)
+        if len(publishers) < len(seen):  # one left meanwhile: those that were there
+            publishers = seen
+        self._second_source = (detected, topic, publishers)
+        if any(UNKNOWN_NODE in name for name in publishers) and \
+                time.monotonic() - detected < NAMING_GRACE:
+            return  # discovery names them a little later (the run is held meanwhile)
+        names = ', '.join('a publisher whose node name discovery has not delivered'
+                          if UNKNOWN_NODE in name else name for name in publishers)
+        self._fail(f'lockstep run stopped at t = {self.time:g} s: {len(publishers)} publishers '
+                   f"on sync topic '{topic}' ({names}); samples carry no stamp, so a second "
+                   'source would silently desynchronize the run')
+
     def _advance(self) -> None:
         log = self._tick_log
         if log is not None:
             started, accounted = monotonic_ns(), log.accounted_ns
-        while not self.done and self._intrusion is None and \
+        while not self.done and self._intrusion is None and self._second_source is None and \
                 all(c >= self._tick for c in self._counts.values()):
             if self._tick == 1:
                 self.first_tick_done = time.monotonic()
@@ -492,6 +510,9 @@ class LockstepClock(Node):
         if self._intrusion is not None:
             self._stop_intrusion()
             return
+        if self._second_source is not None:
+            self._stop_second_source()
+            return
         now = time.monotonic()
         others = self.clock_publishers()
         if others and others != self._clock_others:
@@ -502,11 +523,8 @@ class LockstepClock(Node):
         for topic in self._counts:
             publishers = self.publishers_of(topic)
             if len(publishers) > 1:
-                names = ', '.join(publishers)
-                self._fail(f'lockstep run stopped at t = {self.time:g} s: {len(publishers)} '
-                           f"publishers on sync topic '{topic}' ({names}); "
-                           'samples carry no stamp, so a second source would silently '
-                           'desynchronize the run')
+                self._second_source = (now, topic, publishers)  # no tick advances from here
+                self._stop_second_source()
                 return
         if self._progressed:
             self._last_progress = self._last_report = now
