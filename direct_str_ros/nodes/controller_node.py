@@ -296,8 +296,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._halt()
         if self._gain_store is not None:
             self._gain_store.save()
-        self.get_logger().info('inactive: the lockstep run waits for this controller, gains '
-                               'held' if self.lockstep else
+        self.get_logger().info('inactive: nothing published (lockstep: the run cannot tick on '
+                               'without this controller), gains held' if self.lockstep else
                                'inactive: safe_control published, gains held')
         return TransitionCallbackReturn.SUCCESS
 

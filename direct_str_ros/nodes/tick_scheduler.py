@@ -12,9 +12,11 @@ would make rcl's timer machinery wake, queue an event and dispatch it once per t
 (a quarter of a lockstep tick's cost, measured for issue 16). The lockstep clock publishes
 the ticks one period apart, so a tick runs when the time is exactly the next due instant,
 none for a time published again, and any other time (a jump past the due instant, back
-before the last tick, or between two ticks) is foreign: only another publisher of
-``/clock`` can send it, so it runs no tick, moves nothing, and is handed to ``on_foreign``;
+before the last tick, or between two ticks) is foreign: another publisher of ``/clock``, a
+new lockstep clock or one of another rate, or a node that joined a run under way; it runs no
+tick, moves nothing, and is handed to ``on_foreign`` (:func:`foreign_reason` tells which);
 the next due instant, when the lockstep clock sends it, runs as if nothing had come between.
+A node resumed after a pause goes on from its own last tick (:meth:`TickScheduler.follow`).
 It follows ROS time only: while ROS time is off (``use_sim_time`` false, which lockstep
 refuses) no tick runs. The arithmetic is in plain functions, unit-tested without ROS.
 """
@@ -160,9 +162,8 @@ class TickScheduler:
         is the next due instant, the first a period after ``last_ns`` (at once if the clock
         is there already); the last tick's time published again runs nothing. Any other
         time is foreign (the lockstep clock sends no other): it runs no tick and moves no due
-        instant, and goes to ``on_foreign``. ROS time
-        switched on or off starts the period again from the time then (no tick runs until
-        it is on again).
+        instant, and goes to ``on_foreign``. ROS time switched on or off starts the period
+        again from the time then (no tick runs until it is on again).
 
         :param period_ns: the period
         :param last_ns: the time of the last tick on the node's grid (a node resumed after a
