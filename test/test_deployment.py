@@ -267,6 +267,30 @@ def test_a_lockstep_run_pauses_while_its_controller_is_inactive_and_goes_on_bit_
     assert_the_undisturbed_run(executor, received, 60)
 
 
+def test_a_lockstep_controller_configured_after_the_run_began_joins_it_at_tick_1(ros):
+    # autostart false, configured and activated while the clock already carried t_1 (the
+    # lockstep clock publishes it whoever is there): it counted from t_1 and waited for t_2,
+    # the clock for its sample of t_1, for good
+    from direct_str_ros.tools.scenario import NODES
+    others = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, lockstep=True))) for name in NODES if name != 'controller']
+    controller = ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, lockstep=True, autostart=False)))
+    driver = ros.node(Driver(ros.context))
+    executor = ros.executor(*others, controller, driver)
+    period_ns = 10_000_000
+    advance_all(executor, driver, others, period_ns)  # tick 1 needs no inputs
+    spin_until(executor, lambda: driver.publish_time(period_ns) or
+               controller.get_clock().now().nanoseconds == period_ns,
+               what="the controller's clock at t_1")
+    controller.trigger_configure()
+    controller.trigger_activate()
+    assert controller.lifecycle_state == 'active'
+    assert controller.ticks == 1 and controller.foreign_times == 0  # at once, at t_1
+    for k in range(2, 6):
+        advance_all(executor, driver, [*others, controller], k * period_ns)
+
+
 def test_gain_store_round_trip_and_refusals(tmp_path):
     settings = GainSettings(1, 1.5, 1.5, 'a_m=-1.5 b_m=1.5')
     path = tmp_path / 'gains.json'

@@ -256,7 +256,10 @@ class SampledNode(Node):
         self._clock = self.get_clock()
         self._scheduler = TickScheduler(self, self._clock, self._on_timer,
                                         on_foreign=self._on_foreign_time)
-        self._start_ns = settings.start_ns or self._clock.now().nanoseconds
+        # a lockstep run's ticks are k * period from t = 0, whenever the node joins it (a
+        # controller configured after the lockstep clock published t_1 waited for t_2)
+        self._start_ns = 0 if self.lockstep else \
+            settings.start_ns or self._clock.now().nanoseconds
         self._inputs = [SampledInput(name, self.lockstep) for name in self._input_names]
         self._inputs_by_name = {sampled.name: sampled for sampled in self._inputs}
         self._trigger = None if self.lockstep or self.trigger_input is None else \
