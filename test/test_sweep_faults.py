@@ -187,3 +187,14 @@ def test_a_whole_number_parameter_refuses_a_fraction_and_a_word():
         sweep.parse_axis('noise_seed=2.5', None)
     with pytest.raises(sweep.SweepError, match="'seven' is not a number"):
         sweep.parse_axis('noise_seed=seven', None)
+
+
+def test_a_whole_number_range_is_made_exactly():
+    # through linspace and 12 digits, 0:9007199254740993:2 ran 9007199254740000
+    axis, _ = sweep.parse_axis('noise_seed=0:9007199254740993:2', None)
+    assert axis.values == (0, 9007199254740993)
+    axis, _ = sweep.parse_axis('noise_seed=10:40:4', None)
+    assert axis.values == (10, 20, 30, 40) and all(type(v) is int for v in axis.values)
+    assert sweep.parse_axis('measurement_delay=7:9:1', None)[0].values == (7,)
+    with pytest.raises(sweep.SweepError, match='0.5 is not a whole number'):
+        sweep.parse_axis('measurement_delay=0:1:3', None)

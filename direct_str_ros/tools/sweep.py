@@ -22,6 +22,7 @@ import argparse
 import contextlib
 import csv
 from dataclasses import dataclass
+from fractions import Fraction
 import itertools
 import json
 import math
@@ -178,7 +179,7 @@ def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tu
     if len(parts) == 3:
         if kind not in (int, float):
             raise SweepError(f'--vary {text}: {label} is not a number; list its values: a,b,c')
-        start, stop = (_convert(part, float, label) for part in parts[:2])
+        start, stop = (_convert(part, kind, label) for part in parts[:2])
         try:
             count = int(parts[2])
         except ValueError:
@@ -189,9 +190,16 @@ def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tu
         if count > MAX_RUNS:  # before the values are made: they would not fit in memory
             raise SweepError(f'--vary {text}: {count} values; a sweep has at most {MAX_RUNS} '
                              'runs')
-        # 12 significant digits: 0:0.5:6 gives 0.3, not linspace's 0.30000000000000004
-        values = tuple(_convert(f'{value:.12g}', kind, label)
-                       for value in np.linspace(start, stop, count))
+        if kind is int:  # exactly: start + (stop - start) * i / (count - 1), whole or refused
+            steps = [Fraction(stop - start) * i / max(count - 1, 1) for i in range(count)]
+            for step in steps:
+                if step.denominator != 1:
+                    raise SweepError(f'{label}: {float(start + step):.12g} is not a whole '
+                                     f'number ({label} takes whole numbers)')
+            values = tuple(start + int(step) for step in steps)
+        else:  # 12 significant digits: 0:0.5:6 gives 0.3, not linspace's 0.30000000000000004
+            values = tuple(_convert(f'{value:.12g}', kind, label)
+                           for value in np.linspace(start, stop, count))
     elif len(parts) == 1:
         values = tuple(_convert(part, kind, label) for part in spec.split(','))
     else:
