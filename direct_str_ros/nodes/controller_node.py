@@ -315,7 +315,7 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
-        Save the gains (with a gain store), publish ``safe_control`` and stop ticking.
+        Save the gains (with a gain store), publish ``safe_control`` (not in lockstep), stop.
 
         Unconfigured there is nothing to stop or save, nor inactive before the first
         activation after a configure (:meth:`_learned_is_in_force`): the gains are then the
