@@ -19,6 +19,7 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
+from std_msgs.msg import Float64
 
 SAMPLING = {'rate_hz': 100.0, 'lockstep': True, 'use_sim_time': True,
             'diagnostics_period': 1.0, 'tick_offset': 0.0, 'timing_log': '', 'start_time': 0.0,
@@ -280,13 +281,15 @@ def test_faults_is_a_query_and_counts_since_the_last_report_are_exact(ros):
         node.since_report('event')
 
 
-def test_a_paused_lockstep_node_runs_its_armed_tick_only_once_resumed(ros):
-    # Tick 2's time armed the gate; it waits for the input's sample. The node pauses
-    # (lifecycle deactivate): the sample arriving then runs nothing. Resumed while the clock
-    # still carries tick 2's time (the lockstep clock waits for it), it runs tick 2 at once,
-    # then tick 3 at its time: its ticks stay the clock's.
+def lockstep_counting(ros):
+    """
+    Return a lockstep :class:`CountingNode`, its input's callback, and ``at(ms)``.
+
+    ``at`` sets the node clock's time (every change runs the clock's callbacks at once, as
+    an arriving /clock would) and returns the node's tick count; ``receive(message)``
+    delivers a sample on ``events_in`` as the subscription would.
+    """
     from helpers import sim_params
-    from std_msgs.msg import Float64
 
     node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
         rate_hz=100.0, lockstep=True)))
@@ -298,7 +301,15 @@ def test_a_paused_lockstep_node_runs_its_armed_tick_only_once_resumed(ros):
         clock.set_ros_time_override(Time(nanoseconds=milliseconds * 10**6,
                                          clock_type=ClockType.ROS_TIME))
         return node.events
+    return node, receive, at
 
+
+def test_a_paused_lockstep_node_runs_its_armed_tick_only_once_resumed(ros):
+    # Tick 2's time armed the gate; it waits for the input's sample. The node pauses
+    # (lifecycle deactivate): the sample arriving then runs nothing. Resumed while the clock
+    # still carries tick 2's time (the lockstep clock waits for it), it runs tick 2 at once,
+    # then tick 3 at its time: its ticks stay the clock's.
+    node, receive, at = lockstep_counting(ros)
     assert at(10) == 1  # the first tick has no inputs to wait for
     assert at(20) == 1  # armed: waits for the sample of tick 1
     node.pause_ticks()
@@ -315,20 +326,7 @@ def test_a_paused_lockstep_node_runs_its_armed_tick_only_once_resumed(ros):
 def test_a_lockstep_sample_arriving_at_an_outsiders_time_is_stamped_with_the_runs(ros):
     # A sample delivered while an outsider's /clock had the node's clock far back would be
     # half a second old at the next tick, and that tick's inputs stale (safe_control)
-    from helpers import sim_params
-    from std_msgs.msg import Float64
-
-    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
-        rate_hz=100.0, lockstep=True)))
-    clock = node.get_clock()
-    receive = next(subscription.callback for subscription in node.subscriptions
-                   if subscription.topic_name == '/events_in')
-
-    def at(milliseconds: int) -> int:
-        clock.set_ros_time_override(Time(nanoseconds=milliseconds * 10**6,
-                                         clock_type=ClockType.ROS_TIME))
-        return node.events
-
+    node, receive, at = lockstep_counting(ros)
     assert at(10) == 1
     for outsider in (5000, 2):
         at(outsider)
@@ -377,7 +375,6 @@ def test_on_wall_clock_a_sample_nobody_subscribes_to_is_not_published(ros):
     from direct_str_ros.nodes.sampled_node import Float64Output
     from helpers import spin_until
     from rclpy.node import Node
-    from std_msgs.msg import Float64
     node = ros.node(Node('shell_outputs', context=ros.context))
     wall = Float64Output(node.create_publisher(Float64, 'wall', WALL_PUBLISHER_QOS),
                          ros.context)

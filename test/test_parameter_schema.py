@@ -465,3 +465,15 @@ def test_every_schema_type_is_a_ros_type_of_its_own():
     assert isinstance(lockstep_clock_node.DEFAULT_SYNC_TOPICS, collections.abc.Sequence)
     assert list(lockstep_clock_node.DEFAULT_SYNC_TOPICS) == \
         raw('lockstep_clock')['lockstep_clock']['parameters']['sync_topics']['default']
+
+
+def test_a_value_is_the_default_element_by_element_and_an_unset_array_is_empty():
+    from direct_str_ros.nodes.controller_node import SCHEMA
+    gamma, model, observer = SCHEMA['gamma_y'], SCHEMA['model_denominator_q'], \
+        SCHEMA['observer_q']
+    assert gamma.is_default(gamma.default) and not gamma.is_default(gamma.default + 1.0)
+    assert model.is_default(list(model.default)) and model.is_default(tuple(model.default))
+    assert not model.is_default([*model.default[:-1], 0.0]) and not model.is_default(None)
+    assert observer.default is None  # declared not set
+    assert observer.is_default([]) and observer.is_default(None)
+    assert not observer.is_default([0.5])

@@ -256,8 +256,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         """
         law = self._choice.law
         ignored = ignored_by(law)
-        named = [name for name in ignored if name in values and (given or not _is_default(
-            values[name], SCHEMA[name].default))]
+        named = [name for name in ignored if name in values and (
+            given or not SCHEMA[name].is_default(values[name]))]
         if named:
             laws = sorted({ignored[name] for name in named})
             self.get_logger().warning(
@@ -697,15 +697,6 @@ class ControllerNode(SampledNode, LifecycleNode):
             ('max_integration_step_s', f'{MAX_STEP_PERIODS * self.period:g}'),
         ]
         return causes, values
-
-
-def _is_default(value: Any, default: Any) -> bool:
-    """Tell whether a parameter's value is its schema default (an array's: element-wise)."""
-    if default is None:  # declared not set: an empty array
-        return value is None or len(value) == 0
-    if isinstance(default, (list, tuple)):
-        return value is not None and list(value) == list(default)
-    return value == default
 
 
 def main(args: Optional[list[str]] = None) -> int:

@@ -79,6 +79,25 @@ SCHEMA = load_schema('lockstep_clock', {
 DEFAULT_SYNC_TOPICS = SCHEMA['sync_topics'].default
 
 
+def named_publishers(publishers: Sequence[str], detected: float) -> Optional[list[str]]:
+    """
+    Return publishers' names to report, or None while discovery may still name one.
+
+    DDS can announce a publisher before its participant's node names arrive: rmw then calls
+    it _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_, which names nobody. A run held for a
+    fault waits up to :data:`NAMING_GRACE` for the names; one still unknown then is said so.
+
+    :param publishers: fully qualified node names from the graph
+    :param detected: monotonic seconds when the fault was seen
+    :return: the names, or None to wait
+    """
+    if any(UNKNOWN_NODE in name for name in publishers) and \
+            time.monotonic() - detected < NAMING_GRACE:
+        return None
+    return ['a publisher whose node name discovery has not delivered'
+            if UNKNOWN_NODE in name else name for name in publishers]
+
+
 def last_tick(duration: float, rate_hz: float) -> Optional[int]:
     """
     Return the tick a run of ``duration`` seconds ends at (the clock's ``duration``'s rule).
@@ -418,20 +437,15 @@ class LockstepClock(Node):
             self._stop_intrusion()
 
     def _stop_intrusion(self) -> None:
-        """Stop the intruded run once the graph names the other publisher (or after grace)."""
+        """Stop the intruded run once the graph names the other publishers (or after grace)."""
         detected, now_ns = self._intrusion
-        others = self.clock_publishers()
-        # DDS can announce a publisher before the participant's node names arrive: rmw then
-        # names it _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_, which names nobody
-        named = [name for name in others if UNKNOWN_NODE not in name]
-        if not named and time.monotonic() - detected < NAMING_GRACE:
+        names = named_publishers(self.clock_publishers(), detected)
+        if names is None:
             return
-        names = ', '.join(named) if named else \
-            'a publisher whose node name discovery has not delivered' if others else \
-            'no other publisher in the ROS graph'
+        listed = ', '.join(names) or 'no other publisher in the ROS graph'
         self._fail(f'lockstep run stopped at t = {self.time:g} s: /clock carried t = '
                    f'{seconds(now_ns):g} s, a time the lockstep clock did not publish; other '
-                   f'publishers on /clock: {names}. Only the lockstep clock may publish /clock '
+                   f'publishers on /clock: {listed}. Only the lockstep clock may publish /clock '
                    'in a lockstep run: every node follows it')
 
     def _stop_second_source(self) -> None:
@@ -441,14 +455,12 @@ class LockstepClock(Node):
         if len(publishers) < len(seen):  # one left meanwhile: those that were there
             publishers = seen
         self._second_source = (detected, topic, publishers)
-        if any(UNKNOWN_NODE in name for name in publishers) and \
-                time.monotonic() - detected < NAMING_GRACE:
-            return  # discovery names them a little later (the run is held meanwhile)
-        names = ', '.join('a publisher whose node name discovery has not delivered'
-                          if UNKNOWN_NODE in name else name for name in publishers)
-        self._fail(f'lockstep run stopped at t = {self.time:g} s: {len(publishers)} publishers '
-                   f"on sync topic '{topic}' ({names}); samples carry no stamp, so a second "
-                   'source would silently desynchronize the run')
+        names = named_publishers(publishers, detected)
+        if names is None:
+            return
+        self._fail(f'lockstep run stopped at t = {self.time:g} s: {len(names)} publishers on '
+                   f"sync topic '{topic}' ({', '.join(names)}); samples carry no stamp, so a "
+                   'second source would silently desynchronize the run')
 
     def _advance(self) -> None:
         log = self._tick_log

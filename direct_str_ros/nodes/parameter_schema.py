@@ -136,6 +136,14 @@ class ParameterSpec:
             float_range=self.bounds if self.kind == 'double' else None,
             int_range=self.bounds if self.kind == 'integer' else None)
 
+    def is_default(self, value: Any) -> bool:
+        """Tell whether ``value`` is the default (an array's element by element)."""
+        if self.default is None:  # declared not set: an empty array
+            return value is None or len(value) == 0
+        if self.kind.endswith('_array'):
+            return value is not None and list(value) == list(self.default)
+        return value == self.default
+
     def declared_value(self) -> Any:
         """Return what ``declare_parameter`` takes: the default, or the type if not set."""
         if self.default is None:

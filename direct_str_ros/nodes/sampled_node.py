@@ -303,9 +303,8 @@ class SampledNode(Node):
 
     def resume_ticks(self) -> None:
         """Start (or restart) the ticks on the grid (in lockstep: on the clock's advances)."""
-        if self.lockstep:  # tick k at start + k * period, the lockstep clock's times
-            period_ns = self._settings.period_ns
-            self._scheduler.follow(period_ns, self._start_ns + self._tick * period_ns)
+        if self.lockstep:  # from its own last tick, on the lockstep clock's grid
+            self._scheduler.follow(self._settings.period_ns, self._grid_ns(self._tick))
         else:
             self._scheduler.start(self._settings.period_ns, self._settings.offset_ns)
 
@@ -316,7 +315,11 @@ class SampledNode(Node):
         # comes: the node has stopped (lifecycle inactive); resumed, it runs that tick
         self._gate.disarm()
         if self.lockstep:
-            self._last_armed_ns = self._start_ns + self._tick * self._settings.period_ns
+            self._last_armed_ns = self._grid_ns(self._tick)
+
+    def _grid_ns(self, tick: int) -> int:
+        """Return lockstep tick ``tick``'s time: the lockstep clock publishes exactly these."""
+        return self._start_ns + tick * self._settings.period_ns
 
     # -- what the node offers ----------------------------------------------------------------
 
@@ -545,8 +548,7 @@ class SampledNode(Node):
         if log is not None:
             started = monotonic_ns()
         if self.lockstep:
-            # Tick k is at k * period: the lockstep clock publishes exactly these times.
-            now_ns = self._start_ns + (self._tick + 1) * self._settings.period_ns
+            now_ns = self._grid_ns(self._tick + 1)
         previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
         if consume:
             values = [sampled_input.take() for sampled_input in self._inputs]

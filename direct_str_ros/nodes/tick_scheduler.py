@@ -180,8 +180,7 @@ class TickScheduler:
         if now_ns == self._due_ns and self._clock.ros_time_is_active:
             # the clock already carries the next tick's time (a lockstep clock waiting for
             # this node's sample publishes it again, which changes no time): due now
-            self._begin_period(now_ns)
-            self._on_tick(now_ns)
+            self._tick_at(now_ns)
 
     def stop(self) -> None:
         """Stop the ticks (:meth:`start` or :meth:`follow` starts them again)."""
@@ -193,10 +192,14 @@ class TickScheduler:
             self._begin_period(now_ns)
             return
         if now_ns == self._due_ns:
-            self._begin_period(now_ns)
-            self._on_tick(now_ns)
+            self._tick_at(now_ns)
         elif now_ns != self._last_ns and self._on_foreign is not None:
             self._on_foreign(now_ns, self._due_ns)
+
+    def _tick_at(self, now_ns: int) -> None:
+        """Run the tick due at ``now_ns``; the next is due a period later."""
+        self._begin_period(now_ns)
+        self._on_tick(now_ns)
 
     def _begin_period(self, now_ns: int) -> None:
         """Count a period from ``now_ns``: the next tick is due a period later."""
