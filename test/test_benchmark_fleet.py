@@ -37,18 +37,31 @@ def missed_and_ticks(started, window, period_ns):
 
 def borderline_ticks(started, window, period_ns):
     """
-    Count the ticks late by 0.85 to 0.97 of a period after the median grid.
+    Count the ticks, and the window's edges, that the two rules may count differently.
 
-    Where the two rules part: this oracle counts a tick up to 0.95 of a period late in its
-    period, the benchmark's (documented) rule one up to 0.9 late from a grid it puts at the
-    earliest starts of the bulk; each such tick may count in either period.
+    Where the two rules part: this oracle puts its grid at the ticks' median phase and counts
+    a tick up to 0.95 of a period late in its period; the benchmark's (documented) rule puts
+    its grid at the earliest starts of the bulk, ``spread`` before the median (at most the
+    distance to the earliest 1% of the phases), and counts a tick up to 0.98 of a period late
+    from there. A tick whose lateness falls between the two limits (0.05 of a period of
+    tolerance each side) may count in either period, and an instant of either grid that
+    close to where the window starts or ends may be due in it for one rule only.
     """
     ticks = [int(t) for t in started if window[0] <= t <= window[1]]
     if not ticks:
         return 0
     centred = sorted((t - ticks[0] + period_ns / 2) % period_ns - period_ns / 2 for t in ticks)
-    grid = ticks[0] + centred[len(centred) // 2]
-    return sum(0.85 * period_ns <= (t - grid) % period_ns <= 0.97 * period_ns for t in ticks)
+    median = centred[len(centred) // 2]
+    spread = median - centred[len(centred) // 100]
+    grid = ticks[0] + median
+    late = sum(0.9 * period_ns - spread <= (t - grid) % period_ns <= 0.97 * period_ns
+               for t in ticks)
+
+    def near_an_instant(edge):
+        offset = (edge - grid) % period_ns  # from the median grid's last instant before it
+        return offset <= spread + 0.05 * period_ns or offset >= period_ns - 0.05 * period_ns
+
+    return late + sum(near_an_instant(edge) for edge in (window[0], window[1] - period_ns / 2))
 
 
 def latencies_us(plant, controller, window):
