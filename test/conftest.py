@@ -10,6 +10,7 @@ and leave nothing in the home directory.
 """
 
 import atexit
+import faulthandler
 import os
 import shutil
 import tempfile
@@ -45,3 +46,25 @@ def processes():
         yield started
     finally:
         stop(started)
+
+
+#: Wall seconds after which a test that has not ended is taken for a hang in native code:
+#: pytest-timeout (pytest.ini, 300 s) interrupts Python, not a DDS call holding the GIL, so a
+#: C watchdog prints every thread's stack and ends the run instead of letting it hang.
+NATIVE_HANG = 360
+_watchdog_output = []
+
+
+def pytest_configure(config):
+    """Keep the real standard error for the watchdog (a test's own is captured)."""
+    _watchdog_output.append(os.fdopen(os.dup(2), 'w'))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Arm the native-hang watchdog around each test (setup, call and teardown)."""
+    faulthandler.dump_traceback_later(NATIVE_HANG, exit=True, file=_watchdog_output[0])
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
