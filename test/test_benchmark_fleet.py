@@ -2,11 +2,13 @@
 
 import json
 import math
+import statistics
 
 from direct_str_ros.tools.benchmark import main
 from direct_str_ros.tools.benchmark_compare import compare
 from direct_str_ros.tools.benchmark_fleet import (bench_fleet_one_process, bench_fleet_processes,
                                                   fleet_metrics, largest_fleet)
+from direct_str_ros.tools.benchmark_wall import offsets
 import numpy as np
 import pytest
 from test_benchmark import log_of
@@ -193,6 +195,51 @@ def test_every_loop_is_measured_from_its_own_timing_logs(bench, executor, tmp_pa
     assert result['cpu_s_per_s'] > 0
 
 
+def test_the_bare_timers_are_measured_as_a_fleet_is(monkeypatch):
+    import time
+    import direct_str_ros.tools.benchmark_fleet as fleet
+    from rclpy.node import Node
+    started = []  # every timer's tick starts, by the timer's node, as the timers see them
+    real_create = Node.create_timer
+
+    def create_timer(node, period, callback, *args, **kwargs):
+        def noted():
+            started.append((node.get_fully_qualified_name(), time.monotonic_ns()))
+            callback()
+        return real_create(node, period, noted, *args, **kwargs)
+    monkeypatch.setattr(Node, 'create_timer', create_timer)
+    rate = 50.0
+    result = fleet.bench_bare_timers(2, rate, 2.0, 'events', None)
+    window = result['window_ns']
+    assert result['loops'] == 2 and result['loops_ticked'] == 2
+    missed, ticks = 0, 0
+    for namespace in ('/loop_1', '/loop_2'):
+        timers = {name: [t for who, t in started if who == f'{namespace}/bare_{name}']
+                  for name in NODE_NAMES}
+        # (a timer's one-shot start on its grid point, noted too, is long before the window)
+        controller = [t for t in timers['controller'] if window[0] <= t <= window[1]]
+        own_missed, own_ticks = missed_and_ticks(controller, window, 1e9 / rate)
+        loop = result['per_loop'][namespace]
+        assert loop['ticks'] == own_ticks > 0
+        assert abs(loop['missed_ticks'] - own_missed) <= borderline_ticks(
+            controller, window, 1e9 / rate)
+        # the controller's timer is phased as a loop's controller is, after the plant's
+        plant = [t for t in timers['plant'] if window[0] <= t <= window[1]]
+        lag = statistics.median(((c - p) % (1e9 / rate)) / (1e9 / rate)
+                                for c, p in zip(controller, plant))
+        assert lag == pytest.approx(offsets(rate)['controller'] * rate, abs=0.1)
+        assert math.isnan(loop['latency_p50_us']) and loop['latency_samples'] == 0
+        missed, ticks = missed + loop['missed_ticks'], ticks + own_ticks
+    assert result['missed_ticks'] == missed and result['ticks'] == ticks
+    assert result['cpu_s_per_s'] > 0
+
+
+def test_the_bare_timers_refuse_real_time_scheduling():
+    from direct_str_ros.tools.benchmark_fleet import bench_bare_timers
+    with pytest.raises(ValueError, match=r'realtime 50.*0 only'):
+        bench_bare_timers(1, 50.0, 1.0, 'events', None, realtime=50)
+
+
 def test_the_fleet_section_reports_every_way_and_size(tmp_path, capsys):
     output, report = tmp_path / 'b.json', tmp_path / 'b.md'
     assert main(['--sections', 'fleet', '--fleet-sizes', '1,2', '--fleet-rate', '50',
@@ -201,7 +248,8 @@ def test_the_fleet_section_reports_every_way_and_size(tmp_path, capsys):
     result = json.loads(output.read_text())
     fleet = result['fleet']
     assert (fleet['rate_hz'], fleet['sizes'], fleet['limit_pct']) == (50.0, [1, 2], 0.1)
-    ways = [('one process', 'events'), ('one process', 'single'), ('one per loop', 'events')]
+    ways = [('one process', 'events'), ('one process', 'single'), ('one per loop', 'events'),
+            ('bare timers', 'events')]
     assert [(row['mode'], row['executor'], row['loops']) for row in fleet['rows']] == [
         (*way, loops) for way in ways for loops in (1, 2)]
     for row in fleet['rows']:
@@ -226,3 +274,8 @@ def test_the_fleet_section_reports_every_way_and_size(tmp_path, capsys):
     names = [row['figure'] for row in compare(result, result)]
     assert 'fleet, one process, events, 2 loops, 50 Hz: missed_ticks_pct' in names
     assert 'fleet, one per loop, events, 50 Hz: the largest N under 0.1% missed ticks' in names
+    # the control's row: its figures, and nothing for the latency it has not got
+    assert 'fleet, bare timers, events, 1 loops, 50 Hz: missed_ticks_pct' in names
+    assert 'fleet, bare timers, events, 1 loops, 50 Hz: latency_p50_us' not in names
+    bare = [line for line in text.splitlines() if line.startswith('| bare timers |')]
+    assert len(bare) == 2 and all(line.split(' | ')[6] == '-' for line in bare)

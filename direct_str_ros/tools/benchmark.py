@@ -23,7 +23,8 @@ Sections (each can be chosen with ``--sections``):
   one rate (``--fleet-rate``, 500 Hz), all in one process (each executor) and one process per
   loop, for each N of ``--fleet-sizes``: missed ticks, p99 period error and
   sensor-to-actuation latency, each loop from its own timing logs, and the largest N under
-  :data:`~direct_str_ros.tools.benchmark_fleet.FLEET_MISSED_LIMIT_PCT` % missed ticks;
+  :data:`~direct_str_ros.tools.benchmark_fleet.FLEET_MISSED_LIMIT_PCT` % missed ticks; and
+  the same for the control, as many empty rclpy timers as the loops' nodes (the floor);
 - ``profile``: where the time of a lockstep run goes (cProfile, top functions);
 - ``sweep``: the ``sweep`` command as a user starts it, 10,000 runs of the study;
 - ``soak`` (only when asked for: ten minutes): the four nodes as processes at 500 Hz,

@@ -7,6 +7,7 @@ every new run is worse than every stored run (:func:`verdict`), and the exit cod
 (:func:`comparison_markdown`) and the one line said at the end (:func:`verdict_line`).
 """
 
+import math
 from pathlib import Path
 import statistics
 from typing import Any, Optional
@@ -48,7 +49,10 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
     def add(name: str, values: Any, better: str = 'lower', summary_only: bool = False,
             digits: Optional[int] = None) -> None:
-        runs = [float(value) for value in values if value is not None]
+        # (a figure a run could not measure, NaN: a loop that never ticked, the bare
+        # timers' latency, is left out; one that no run measured is not compared)
+        runs = [float(value) for value in values
+                if value is not None and math.isfinite(float(value))]
         if digits is not None:
             runs = [round(value, digits) for value in runs]
         if runs:

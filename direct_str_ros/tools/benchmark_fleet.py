@@ -5,6 +5,8 @@ All in one process (each executor) or one process per loop (:data:`LOOP_PROGRAM`
 :func:`serve_loop`), for each N of ``--fleet-sizes``: missed ticks, p99 period error and
 sensor-to-actuation latency, each loop from its own timing logs (:func:`fleet_metrics`), and
 the largest N under :data:`FLEET_MISSED_LIMIT_PCT` % missed ticks (:func:`largest_fleet`).
+Beside them, the control (:func:`bench_bare_timers`): as many empty rclpy timers as the
+loops' nodes, in one process, measured the same way: what the machine and rclpy miss alone.
 """
 
 import math
@@ -12,11 +14,13 @@ from pathlib import Path
 import statistics
 import subprocess
 import sys
+import time
 from typing import Any
 
 from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
 from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, measure_processes,
-                                                 run_loops_one_process, timing_path)
+                                                 offsets, run_loops_one_process, tick_figures,
+                                                 timing_path)
 from direct_str_ros.tools.processes import stop
 import numpy as np
 
@@ -48,19 +52,29 @@ def fleet_metrics(logs: dict[str, dict[str, dict[str, np.ndarray]]], window: tup
     """
     Compute a fleet's timing, each loop from its own nodes' timing logs.
 
-    Each loop's :func:`loop_metrics` (``per_loop``), and over the fleet: the missed ticks of
-    all loops' controllers together (``missed_ticks_pct``), the worst loop's missed ticks,
-    the worst node's, the worst loop's p99 period error and p99 latency, the median of the
-    loops' p50 latencies, and how many loops' controllers ticked in the window.
+    Each loop's :func:`loop_metrics` (``per_loop``), put together by :func:`fleet_figures`.
 
     :param logs: by loop namespace, each node's log (see :mod:`~direct_str_ros.tick_log`)
     :param window: ``(start, end)`` monotonic nanoseconds
     :param rate: the nominal rate, Hz
     :return: the fleet's figures and ``per_loop``
     """
-    per_loop = {}
-    for namespace, loop_logs in logs.items():
-        per_loop[namespace] = loop_metrics(loop_logs, window, rate)
+    return fleet_figures({namespace: loop_metrics(loop_logs, window, rate)
+                          for namespace, loop_logs in logs.items()})
+
+
+def fleet_figures(per_loop: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """
+    Put a fleet's loops' figures together.
+
+    Over the fleet: the missed ticks of all loops' controllers together
+    (``missed_ticks_pct``), the worst loop's missed ticks, the worst node's, the worst loop's
+    p99 period error and p99 latency, the median of the loops' p50 latencies, and how many
+    loops' controllers ticked in the window.
+
+    :param per_loop: by loop, :func:`loop_metrics`'s figures
+    :return: the fleet's figures and ``per_loop``
+    """
     loops = list(per_loop.values())
 
     def finite(key: str) -> list[float]:
@@ -226,10 +240,101 @@ def bench_fleet_processes(loops: int, rate: float, duration: float, executor: st
     return result
 
 
+def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
+                      directory: Path, trigger: str = 'timer',
+                      realtime: int = 0) -> dict[str, Any]:
+    """
+    Run what a fleet's nodes tick on, without the nodes: rclpy's floor on this machine.
+
+    For each of ``loops`` loops, four bare rclpy nodes (no parameter services) with one
+    empty tick each at ``rate``, on a node's grid by a node's
+    :class:`~direct_str_ros.nodes.tick_scheduler.TickScheduler` and phased as a loop's nodes
+    are (:func:`offsets`: the fourth, the controller's, later), all in one process and one
+    executor, measured as a fleet is:
+    one second of warm-up, then ``duration`` seconds; each loop's figures are its
+    controller-phase timer's (:func:`tick_figures`), its worst node the worst of its four.
+    What the loops miss beyond this, their nodes' work costs; what this misses, rclpy's
+    timers and the machine do.
+
+    :param loops: the number of groups of four timers
+    :param rate: the timers' rate, Hz
+    :param duration: measured seconds (after one second of warm-up)
+    :param executor: the executor name
+    :param directory: unused (the signature of the fleet's ways)
+    :param trigger: unused (the timers tick on their own)
+    :param realtime: must be 0: the bare timers take no real-time scheduling
+    :return: :func:`fleet_figures` (no latency: nothing is published), ``cpu_s_per_s`` of
+        the process and the ``window_ns``
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.task import Future
+    from direct_str_ros.nodes.executors import close_all, create_executor, spin
+    from direct_str_ros.nodes.tick_scheduler import TickScheduler
+    from direct_str_ros.tools.scenario import NODES
+
+    if realtime:
+        raise ValueError(f'bare timers: realtime {realtime!r}: they take no real-time '
+                         'scheduling (0 only)')
+    phase, period_ns = offsets(rate, 'timer'), round(1e9 / rate)
+    schedulers: list[TickScheduler] = []
+    context = Context()
+    rclpy.init(context=context, args=[])
+    nodes: list[Any] = []
+    starts: dict[str, dict[str, list[int]]] = {}
+    executor_ = None
+    try:
+        for namespace in fleet_namespaces(loops):
+            starts[namespace] = {}
+            for name in NODES:
+                ticks = starts[namespace][name] = []
+                node = Node(f'bare_{name}', namespace=namespace, context=context,
+                            start_parameter_services=False)
+                nodes.append(node)
+                # on the grid a node's ticks are on, by the scheduler a node's are run by
+                scheduler = TickScheduler(node, node.get_clock(),
+                                          lambda now_ns, ticks=ticks: ticks.append(
+                                              time.monotonic_ns()))
+                scheduler.start(period_ns, round(phase[name] * 1e9))
+                schedulers.append(scheduler)
+        executor_ = create_executor(executor, context)
+        for node in nodes:
+            executor_.add_node(node)
+        never = Future()
+
+        def spin_for(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            spin(executor_, context, lambda: never, until=lambda: time.monotonic() >= end)
+
+        spin_for(1.0)
+        cpu0, window0 = time.process_time(), time.monotonic_ns()
+        spin_for(duration)
+        cpu1, window1 = time.process_time(), time.monotonic_ns()
+    finally:
+        close_all(context, executor_, nodes)
+    window = (window0, window1)
+    per_loop = {}
+    for namespace, timers in starts.items():
+        def in_window(name: str) -> np.ndarray:
+            started = np.array(timers[name], dtype=np.int64)
+            return started[(started >= window0) & (started <= window1)]
+        figures = tick_figures(in_window('controller'), window, rate)
+        figures['worst_node_missed_ticks_pct'] = max(
+            tick_figures(in_window(name), window, rate)['missed_ticks_pct'] for name in timers)
+        figures.update(latency_p50_us=math.nan, latency_p99_us=math.nan, latency_samples=0)
+        per_loop[namespace] = figures
+    result = fleet_figures(per_loop)
+    result['cpu_s_per_s'] = (cpu1 - cpu0) / ((window1 - window0) / 1e9)
+    result['window_ns'] = window
+    return result
+
+
 #: The fleet section's ways of running N loops: ``(nodes, executor, function)``.
 FLEET_MODES = (('one process', 'events', bench_fleet_one_process),
                ('one process', 'single', bench_fleet_one_process),
-               ('one per loop', 'events', bench_fleet_processes))
+               ('one per loop', 'events', bench_fleet_processes),
+               ('bare timers', 'events', bench_bare_timers))
 
 
 def bench_fleet(sizes: list[int], rate: float, duration: float, repeats: int,
@@ -249,6 +354,10 @@ def bench_fleet(sizes: list[int], rate: float, duration: float, repeats: int,
     """
     rows, largest = [], []
     for mode, executor, function in FLEET_MODES:
+        if realtime and function is bench_bare_timers:
+            log(f'fleet, {mode}: left out (--realtime {realtime}: the bare timers run '
+                'without real-time scheduling, so they are no control for it)')
+            continue
         group = []
         for loops in sizes:
             runs = []
@@ -277,6 +386,14 @@ def bench_fleet(sizes: list[int], rate: float, duration: float, repeats: int,
             'largest': largest}
 
 
+def _latency_cell(row: dict[str, Any]) -> str:
+    """Return a row's latency cell, or a dash where nothing was published (bare timers)."""
+    p50, p99 = row['latency_p50_us'], row['latency_p99_us']
+    if math.isnan(p50) and math.isnan(p99):
+        return '-'
+    return f'{p50:.0f} / {p99:.0f}'
+
+
 def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
     """
     Format the fleet section as a Markdown table and its headline line.
@@ -293,7 +410,10 @@ def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
              f"{fleet['repeat']} runs, and the worst loop's; period error p99: the worst "
              "loop's (% of the period); latency (plant published y to controller published "
              "u): the median loop's p50 and the worst loop's p99; CPU: seconds per second of "
-             'the process, or of all loop processes together.', '',
+             'the process, or of all loop processes together. The bare timers are the '
+             'control: for each loop four rclpy nodes with one empty timer each, phased as '
+             "the loop's, in one process and one EventsExecutor: what rclpy's timers and "
+             'this machine miss with no work at all.', '',
              '| nodes | executor | loops | missed % | worst loop missed % | period error p99 '
              '% | latency p50 / p99 us | CPU s/s |',
              '| --- | --- | --- | --- | --- | --- | --- | --- |']
@@ -302,7 +422,7 @@ def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
         lines.append(
             f"| {row['mode']} | {row['executor']} | {row['loops']} | {missed} | "
             f"{row['worst_loop_missed_ticks_pct']:.2f} | {row['period_error_p99_pct']:.1f} | "
-            f"{row['latency_p50_us']:.0f} / {row['latency_p99_us']:.0f} | "
+            f'{_latency_cell(row)} | '
             f"{row['cpu_s_per_s']:.2f} |")
     parts = []
     for best in fleet['largest']:

@@ -107,6 +107,39 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
     return missed
 
 
+def tick_figures(started_ns: np.ndarray, window: tuple[int, int],
+                 rate: float) -> dict[str, float]:
+    """
+    Compute one timer's figures from its ticks' start times in a window.
+
+    :param started_ns: the monotonic start times of its ticks in the window, ascending
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: ``achieved_rate_hz``, ``period_error_p50_pct``, ``_p99_pct``, ``_max_pct`` (of
+        the period), ``missed_ticks_pct``, and the counts ``ticks`` and ``missed_ticks``
+        (:func:`skipped_ticks`); fewer than two ticks: a rate of 0 and no period error (NaN)
+    """
+    period_ns = 1e9 / rate
+    missed = skipped_ticks(started_ns, period_ns, window)
+    due = started_ns.size + missed
+    result = {
+        'achieved_rate_hz': 0.0, 'period_error_p50_pct': math.nan,
+        'period_error_p99_pct': math.nan, 'period_error_max_pct': math.nan,
+        'missed_ticks_pct': 100 * float(missed) / due if due else 0.0,
+        'ticks': int(started_ns.size), 'missed_ticks': float(missed),
+    }
+    if started_ns.size >= 2:  # a period needs two ticks; a starved loop has none
+        error = np.abs(np.diff(started_ns).astype(float) - period_ns)
+        result.update({
+            'achieved_rate_hz':
+                (started_ns.size - 1) / ((started_ns[-1] - started_ns[0]) / 1e9),
+            'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
+            'period_error_p99_pct': 100 * float(np.percentile(error, 99)) / period_ns,
+            'period_error_max_pct': 100 * float(error.max()) / period_ns,
+        })
+    return result
+
+
 def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int],
                  rate: float) -> dict[str, float]:
     """
@@ -128,25 +161,8 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
         started = logs[name]['started_ns']
         return started[(started >= start) & (started <= end)]
 
-    controller = ticks_of('controller')
-    missed = skipped_ticks(controller, period_ns, window)
-    due = controller.size + missed
-    result = {
-        'achieved_rate_hz': 0.0, 'period_error_p50_pct': math.nan,
-        'period_error_p99_pct': math.nan, 'period_error_max_pct': math.nan,
-        'missed_ticks_pct': 100 * float(missed) / due if due else 0.0,
-        'worst_node_missed_ticks_pct': 0.0,
-        'ticks': int(controller.size), 'missed_ticks': float(missed),
-    }
-    if controller.size >= 2:  # a period needs two ticks; a starved loop has none
-        error = np.abs(np.diff(controller).astype(float) - period_ns)
-        result.update({
-            'achieved_rate_hz':
-                (controller.size - 1) / ((controller[-1] - controller[0]) / 1e9),
-            'period_error_p50_pct': 100 * float(np.percentile(error, 50)) / period_ns,
-            'period_error_p99_pct': 100 * float(np.percentile(error, 99)) / period_ns,
-            'period_error_max_pct': 100 * float(error.max()) / period_ns,
-        })
+    result = tick_figures(ticks_of('controller'), window, rate)
+    result['worst_node_missed_ticks_pct'] = 0.0
     for name in logs:
         node_ticks = ticks_of(name)
         node_missed = skipped_ticks(node_ticks, period_ns, window)
