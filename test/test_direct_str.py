@@ -3,7 +3,8 @@
 import math
 
 from direct_str_ros.core.direct_str import (
-    covariance_summary, DirectStrConfig, str_applied, str_state, str_step)
+    covariance_summary, DEFAULT_DESIGN_RATE_HZ, desired_response, DirectStrConfig, str_applied,
+    str_state, str_step)
 from direct_str_ros.core.validation import ParameterError
 import numpy as np
 import pytest
@@ -175,3 +176,32 @@ def test_each_rule_is_refused_with_its_reason(changes, match):
 
 def test_parameter_labels():
     assert example_config().parameter_names == ('r0', 'r1', 's0', 's1')
+
+
+# -- what A_m asks of the closed loop at a rate -------------------------------------------
+
+def test_the_default_desired_response_is_example_3_7s_at_its_sample_period():
+    # the book designs A_m for omega_n = 1 rad/s and zeta = 0.7, sampled at h = 0.5 s
+    omega, zeta = desired_response(DirectStrConfig().model_denominator_q, 1.0 / H)
+    assert (omega, zeta) == (pytest.approx(1.0, abs=1e-3), pytest.approx(0.7, abs=1e-3))
+    assert DEFAULT_DESIGN_RATE_HZ == 1.0 / H
+
+
+def test_the_same_polynomial_at_another_rate_asks_for_a_faster_loop():
+    # the book's design equations in reverse: the poles of s^2 + 2 zeta omega s + omega^2
+    # sampled at h are exp(s h); A_m built from them gives back omega and zeta at 1 / h
+    for omega, zeta, rate in ((1.0, 0.7, 2.0), (250.0, 0.7, 500.0), (3.0, 1.0, 50.0)):
+        s = np.roots([1.0, 2 * zeta * omega, omega ** 2]).astype(complex)
+        a_m = np.real(np.poly(np.exp(s / rate)))[1:]
+        assert desired_response(a_m, rate) == (pytest.approx(omega, rel=1e-6),
+                                               pytest.approx(zeta, rel=1e-6))
+    # one polynomial, two rates: the same poles in z are that many times faster in s
+    default = DirectStrConfig().model_denominator_q
+    assert desired_response(default, 500.0)[0] == pytest.approx(
+        250 * desired_response(default, 2.0)[0])
+
+
+def test_a_deadbeat_root_is_infinitely_fast():
+    assert desired_response((-0.5, 0.0), 2.0) == (pytest.approx(2 * math.log(2)), 1.0)
+    omega, zeta = desired_response((0.0,), 2.0)
+    assert omega == math.inf and math.isnan(zeta)

@@ -420,3 +420,24 @@ def test_setting_a_parameter_of_the_other_law_says_it_has_no_effect(ros, capfd):
         'here' in capfd.readouterr().err  # named when set, default or not
     assert node.set_parameters([Parameter('forgetting', value=0.99)])[0].successful
     assert 'does not use' not in capfd.readouterr().err  # the self-tuner's own
+
+
+@pytest.mark.parametrize('values, warned', [
+    ({'law': 'direct_str', 'rate_hz': 500.0}, True),  # Example 3.7's A_m at 500 Hz
+    ({'law': 'direct_str', 'rate_hz': 2.0, 'input_timeout': 2.0}, False),  # its design rate
+    ({'law': 'direct_str', 'rate_hz': 500.0, 'model_denominator_q': [-1.9, 0.905]}, False),
+    ({'law': 'mrac', 'rate_hz': 500.0}, False),  # the MRAC has no A_m
+])
+def test_the_default_desired_response_away_from_its_design_rate_is_named(
+        ros, capfd, values, warned):
+    capfd.readouterr()
+    ros.node(ControllerNode(context=ros.context, parameter_overrides=sim_params(**values)))
+    err = capfd.readouterr().err
+    # what the polynomial asks at the rate, solved here: the slowest root z of A_m is the
+    # sampled image of s = ln(z) * rate
+    roots = np.roots([1.0, -1.3205, 0.4966]).astype(complex)
+    asked = min(abs(np.log(roots))) * values['rate_hz']
+    expected = (f"model_denominator_q = [-1.3205, 0.4966] is its default, Example 3.7's "
+                f'desired response for rate_hz 2 (omega_n = 1 rad/s, zeta = 0.7); at rate_hz '
+                f'{values["rate_hz"]:g} it asks for omega_n = {asked:.3g} rad/s')
+    assert (expected in err) == warned, err

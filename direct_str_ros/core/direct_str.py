@@ -35,6 +35,7 @@ run the same arithmetic. No rclpy.
 """
 
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Sequence
 
 from direct_str_ros.core.validation import (
@@ -58,6 +59,35 @@ def polynomial_product(first: Sequence[float], second: Sequence[float]) -> tuple
 MAX_STR_ORDER = 10
 #: The largest pole excess ``str_delay``.
 MAX_STR_DELAY = 10
+
+
+#: The sample rate the default desired response (``model_denominator_q``) was designed
+#: for: Example 3.7's h = 0.5 s (omega_n = 1 rad/s, zeta = 0.7).
+DEFAULT_DESIGN_RATE_HZ = 2.0
+
+
+def desired_response(model_denominator_q: Sequence[float],
+                     rate_hz: float) -> tuple[float, float]:
+    """
+    Return what ``A_m`` asks of the closed loop at a sample rate, in continuous time.
+
+    Each root z of ``A_m`` is the sampled image of the continuous pole ``s = ln(z) * rate``;
+    the slowest of them (the smallest ``|s|``) sets the response. The same polynomial at
+    another rate asks for a response that many times faster or slower.
+
+    :param model_denominator_q: ``[a_m1, ..., a_mn]`` of the monic ``A_m``, roots inside the
+        unit circle (a root at 0, deadbeat, is infinitely fast)
+    :param rate_hz: the sample rate, Hz
+    :return: ``(omega_n, zeta)`` of the slowest pole: rad/s, and its damping ratio
+        (``(inf, nan)`` if every root is at 0)
+    """
+    roots = np.roots(np.concatenate([[1.0], np.asarray(model_denominator_q, dtype=float)]))
+    roots = roots[roots != 0.0]
+    if roots.size == 0:
+        return math.inf, math.nan
+    poles = np.log(roots.astype(complex)) * rate_hz
+    slowest = poles[np.argmin(np.abs(poles))]
+    return float(abs(slowest)), float(-slowest.real / abs(slowest))
 
 
 @dataclass(frozen=True)

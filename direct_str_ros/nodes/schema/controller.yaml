@@ -190,7 +190,9 @@ direct_str:
       type: double_array
       description: >-
         direct_str: the desired closed loop A_m = q^n + a_m1 q^(n-1) + ... + a_mn as
-        [a_m1, ..., a_mn]; fixed at start (the estimate belongs to one A_m).
+        [a_m1, ..., a_mn]; fixed at start (the estimate belongs to one A_m). The default is
+        Example 3.7's for rate_hz 2 (omega_n 1 rad/s, zeta 0.7); at another rate the
+        configure warns what it asks for there.
       read_only: true
       constraints: >-
         str_order finite coefficients; every root inside the unit circle; A_m(1) != 0
