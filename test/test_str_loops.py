@@ -7,6 +7,7 @@ numbers are checked against it there.
 """
 
 import math
+from pathlib import Path
 
 from direct_str_ros.core.control_law import ControlLawConfig
 from direct_str_ros.core.direct_str import DirectStrConfig
@@ -15,11 +16,13 @@ from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig
 from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.offline import compiled_loop
-from direct_str_ros.offline.sampled_loop import COLUMNS, Scenario, scenario_columns, simulate
+from direct_str_ros.offline.sampled_loop import (COLUMNS, Scenario, scenario_columns,
+                                                 scenario_from_parameters, simulate)
 import numpy as np
 import pytest
 import scipy.signal
 from test_direct_str import indirect_design, model_poles, motor
+import yaml
 
 #: The DC motor 1/(s(s + 1)) from voltage to angle.
 MOTOR = PlantConfig(order=2, schedule_times=[0.0], schedule_numerators=[0.0, 1.0],
@@ -75,3 +78,77 @@ def test_the_lessons_study_with_same_tick_actuation_keeps_its_rms():
     rms = rms_after(same_tick['time'], same_tick['tracking_error'], 25.0)
     assert rms == pytest.approx(rms_after(today['time'], today['tracking_error'], 25.0),
                                 rel=0.05)
+
+
+# -- the lesson's study under the self-tuner (config/lesson_study_direct_str.yaml) -------------
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def fast_run(scenario):
+    """Run a scenario with the compiled loop where numba is installed (bit for bit the same)."""
+    if compiled_loop.available():
+        return compiled_loop.simulate_compiled(scenario)
+    return simulate(scenario)
+
+
+def shipped_study(name):
+    """Return the scenario of a shipped configuration, as run_scenario builds it."""
+    nodes = yaml.safe_load((REPO / 'config' / name).read_text())
+    table = {node: values['ros__parameters'] for node, values in nodes.items()
+             if node not in ('/**', 'lockstep_clock')}
+    rate = nodes['/**']['ros__parameters']['rate_hz']
+    duration = nodes['lockstep_clock']['ros__parameters']['duration']
+    scenario, _ = scenario_from_parameters(table, duration, rate)
+    return scenario
+
+
+def test_the_lessons_study_under_the_self_tuner_reaches_the_ideal_estimate():
+    scenario = shipped_study('lesson_study_direct_str.yaml')
+    lesson = shipped_study('lesson_study.yaml')
+    # the same plant, reference, reference model and rate as the lesson's study
+    assert (scenario.plant, scenario.reference, scenario.model, scenario.rate_hz) == (
+        lesson.plant, lesson.reference, lesson.model, lesson.rate_hz)
+    run = fast_run(scenario)
+    h, a_m = 1.0 / scenario.rate_hz, scenario.model.a_m
+    # the ideal first-order estimate of the plant after t = 20 s, solved here from its
+    # exact sampling: y(k+1) = e^(ah) y(k) + b (e^(ah) - 1)/a u(k), A_m = q - e^(a_m h)
+    a, b = scenario.plant.schedule_a[-1], scenario.plant.schedule_b[-1]
+    ideal = {'r0': b * (math.exp(a * h) - 1.0) / a,
+             's0': math.exp(a * h) - math.exp(a_m * h), 't0': 1.0 - math.exp(a_m * h)}
+    for name, value in ideal.items():
+        assert run[name][-1] == pytest.approx(value, rel=1e-9), name
+    # the lesson's continuous model, its command held over each period, is the desired
+    # response q^-1 A_m(1)/A_m*: y_m(k) = A_m(1) r(k - 1) + e^(a_m h) y_m(k - 1), r(k) the
+    # command published at tick k (as the discrete model with discrete_delay 1 computes it)
+    desired = scipy.signal.lfilter([0.0, ideal['t0']], [1.0, -math.exp(a_m * h)],
+                                   run['reference'])
+    assert np.max(np.abs(run['model_output'] - desired)) < 1e-12
+    # tracking: far closer than the MRAC on the same run once settled, and before the change
+    mrac = fast_run(lesson)
+    rms, rms_mrac = (rms_after(r['time'], r['tracking_error'], 25.0) for r in (run, mrac))
+    assert rms < rms_mrac / 10
+    before = (run['time'] >= 1.0) & (run['time'] < 20.0)
+    assert np.max(np.abs(run['tracking_error'][before])) < \
+        np.max(np.abs(mrac['tracking_error'][before])) / 10
+
+
+def test_docs_print_the_runs_of_both_laws_on_the_lessons_study():
+    runs = {law: fast_run(shipped_study(name)) for law, name in (
+        ('str', 'lesson_study_direct_str.yaml'), ('mrac', 'lesson_study.yaml'))}
+    text = (REPO / 'docs' / 'direct_str.md').read_text()
+    section = text[text.index("## The lesson's study with the self-tuner"):
+                   text.index('## The desired response as the reference model')]
+    cells = []
+    for run in runs.values():
+        after = run['time'] >= 20.0
+        worst = int(np.argmax(np.abs(run['tracking_error'][after])))
+        cells += [f"{rms_after(run['time'], run['tracking_error'], 25.0):.4e}",
+                  f"{abs(run['tracking_error'][after][worst]):.3f} at t = "
+                  f"{run['time'][after][worst]:.2f} s"]
+    for cell in cells:
+        assert cell.replace('e-0', 'e-') in section, cell
+    readme = (REPO / 'README.md').read_text()
+    (peak, *_, at, _), (peak_mrac, *_) = (cells[index].split() for index in (1, 3))
+    assert f"|e| reaches {float(peak):.2f} at t = {float(at):.1f} s (the MRAC's " \
+        f'{float(peak_mrac):.2f})' in readme.replace('\n', ' ')

@@ -244,9 +244,9 @@ def test_the_readme_recipes_of_the_self_tuner_run_as_written(tmp_path):
     text = (repo / 'README.md').read_text()
     section = text[text.index('## A second law'):text.index('## Build and run the ROS way')]
     blocks = re.findall(r'```(bash)?\n(.*?)```', section, re.S)
-    scenario, printed, sweep = (block for _, block in blocks)
+    scenario, printed, sweep, lesson, lesson_printed = (block for _, block in blocks)
     results = {}
-    for block in (scenario, sweep):
+    for name, block in (('example', scenario), ('sweep', sweep), ('lesson', lesson)):
         words = shlex.split(block.replace('\\\n', ' '))
         directory = words[words.index('--output-dir') + 1]
         out = tmp_path / Path(directory).name  # the one change: a directory of the test's
@@ -254,8 +254,16 @@ def test_the_readme_recipes_of_the_self_tuner_run_as_written(tmp_path):
                  *[str(out) if word == directory else word for word in words[1:]]]
         result = subprocess.run(words, cwd=repo, capture_output=True, text=True, timeout=600)
         assert result.returncode == 0, result.stderr
-        results[Path(words[0]).name] = (result, out)
-    result, out = results['run_scenario']
+        results[name] = (result, out)
+    # the lesson's study under the self-tuner: as printed, and on the nodes as offline
+    result, out = results['lesson']
+    assert lesson_printed.strip() in result.stdout
+    from direct_str_ros.offline.sampled_loop import simulate
+    from test_str_loops import shipped_study
+    offline = simulate(shipped_study('lesson_study_direct_str.yaml'))
+    final = json.loads((out / 'summary.json').read_text())['final_parameters']
+    assert final == {name: float(offline[name][-1]) for name in ('r0', 's0', 't0')}
+    result, out = results['example']
     assert printed.strip() in result.stdout  # the final estimates, as the README shows them
     final = json.loads((out / 'summary.json').read_text())['final_parameters']
     ratios = [final[name] / final['r0'] for name in ('r1', 's0', 's1', 't0')]
