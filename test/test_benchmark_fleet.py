@@ -279,3 +279,19 @@ def test_the_fleet_section_reports_every_way_and_size(tmp_path, capsys):
     assert 'fleet, bare timers, events, 1 loops, 50 Hz: latency_p50_us' not in names
     bare = [line for line in text.splitlines() if line.startswith('| bare timers |')]
     assert len(bare) == 2 and all(line.split(' | ')[6] == '-' for line in bare)
+
+
+def test_a_figure_not_measured_is_a_dash_in_the_table_whether_nan_or_read_back_as_null():
+    from direct_str_ros.tools.benchmark_fleet import fleet_markdown
+
+    def row(loops, latency, error):
+        return {'mode': 'one process', 'executor': 'single', 'loops': loops,
+                'run_values': {'missed_ticks_pct': [100.0]},
+                'worst_loop_missed_ticks_pct': 100.0, 'period_error_p99_pct': error,
+                'latency_p50_us': latency, 'latency_p99_us': latency, 'cpu_s_per_s': 1.0}
+    fleet = {'rate_hz': 500.0, 'limit_pct': 0.1, 'duration_s': 5.0, 'repeat': 1,
+             'rows': [row(1, math.nan, math.nan), row(2, None, None), row(4, 250.0, 12.5)],
+             'largest': []}
+    lines = [line for line in fleet_markdown(fleet) if line.startswith('| one process')]
+    assert [line.split(' | ')[5:7] for line in lines] == [['-', '-'], ['-', '-'],
+                                                          ['12.5', '250 / 250']]

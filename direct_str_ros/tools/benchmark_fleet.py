@@ -386,12 +386,22 @@ def bench_fleet(sizes: list[int], rate: float, duration: float, repeats: int,
             'largest': largest}
 
 
+def _number(value: Any, digits: int) -> str:
+    """
+    Return a figure with ``digits`` decimals, or a dash where it was not measured.
+
+    Not measured: NaN in a result just made, null (None) in one read back (a starved loop's
+    period error and latency, the bare timers' latency).
+    """
+    if value is None or math.isnan(value):
+        return '-'
+    return f'{value:.{digits}f}'
+
+
 def _latency_cell(row: dict[str, Any]) -> str:
     """Return a row's latency cell, or a dash where nothing was published (bare timers)."""
-    p50, p99 = row['latency_p50_us'], row['latency_p99_us']
-    if math.isnan(p50) and math.isnan(p99):
-        return '-'
-    return f'{p50:.0f} / {p99:.0f}'
+    p50, p99 = (_number(row[key], 0) for key in ('latency_p50_us', 'latency_p99_us'))
+    return '-' if p50 == p99 == '-' else f'{p50} / {p99}'
 
 
 def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
@@ -421,9 +431,9 @@ def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
         missed = spread_cell(spread(row['run_values']['missed_ticks_pct']), 2)
         lines.append(
             f"| {row['mode']} | {row['executor']} | {row['loops']} | {missed} | "
-            f"{row['worst_loop_missed_ticks_pct']:.2f} | {row['period_error_p99_pct']:.1f} | "
-            f'{_latency_cell(row)} | '
-            f"{row['cpu_s_per_s']:.2f} |")
+            f"{_number(row['worst_loop_missed_ticks_pct'], 2)} | "
+            f"{_number(row['period_error_p99_pct'], 1)} | {_latency_cell(row)} | "
+            f"{_number(row['cpu_s_per_s'], 2)} |")
     parts = []
     for best in fleet['largest']:
         text = (f"{best['mode']}, {best['executor']}: {best['loops']} "
