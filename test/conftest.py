@@ -50,7 +50,7 @@ def processes():
 
 #: Wall seconds after which a test that has not ended is taken for a hang in native code:
 #: pytest-timeout (pytest.ini, 300 s) interrupts Python, not a DDS call holding the GIL, so a
-#: C watchdog prints every thread's stack and ends the run instead of letting it hang.
+#: C watchdog prints every thread's Python stack and ends the run instead of letting it hang.
 NATIVE_HANG = 360
 _watchdog_output = []
 

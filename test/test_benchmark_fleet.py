@@ -2,7 +2,6 @@
 
 import json
 import math
-import statistics
 
 from direct_str_ros.tools.benchmark import main
 from direct_str_ros.tools.benchmark_compare import compare
@@ -43,27 +42,31 @@ def borderline_ticks(started, window, period_ns):
 
     Where the two rules part: this oracle puts its grid at the ticks' median phase and counts
     a tick up to 0.95 of a period late in its period; the benchmark's (documented) rule puts
-    its grid at the earliest starts of the bulk, ``spread`` before the median (at most the
-    distance to the earliest 1% of the phases), and counts a tick up to 0.98 of a period late
-    from there. A tick whose lateness falls between the two limits (0.05 of a period of
-    tolerance each side) may count in either period, and an instant of either grid that
-    close to where the window starts or ends may be due in it for one rule only.
+    its grid at the earliest starts of the bulk, ``spread`` before the median (estimated
+    here as the distance from the earliest 0.5% of the phases to the median, as the
+    benchmark's quantile is taken), and counts a tick up to 0.98 of a period late from there.
+    A tick whose lateness falls between the two limits (0.05 of a period of tolerance each
+    side) may count in either period; an edge of the window (its start, and its end less
+    half a period) that falls between an instant of the benchmark's grid and the same
+    instant of the median grid (0.05 of a period of tolerance each side) may have that
+    instant due in the window for one rule only.
     """
     ticks = [int(t) for t in started if window[0] <= t <= window[1]]
     if not ticks:
         return 0
     centred = sorted((t - ticks[0] + period_ns / 2) % period_ns - period_ns / 2 for t in ticks)
     median = centred[len(centred) // 2]
-    spread = median - centred[len(centred) // 100]
+    spread = median - centred[len(centred) // 200]
     grid = ticks[0] + median
     late = sum(0.9 * period_ns - spread <= (t - grid) % period_ns <= 0.97 * period_ns
                for t in ticks)
 
-    def near_an_instant(edge):
+    def between_the_grids(edge):
         offset = (edge - grid) % period_ns  # from the median grid's last instant before it
-        return offset <= spread + 0.05 * period_ns or offset >= period_ns - 0.05 * period_ns
+        return offset >= period_ns - spread - 0.05 * period_ns or offset <= 0.05 * period_ns
 
-    return late + sum(near_an_instant(edge) for edge in (window[0], window[1] - period_ns / 2))
+    return late + sum(between_the_grids(edge)
+                      for edge in (window[0], window[1] - period_ns / 2))
 
 
 def latencies_us(plant, controller, window):
@@ -223,10 +226,15 @@ def test_the_bare_timers_are_measured_as_a_fleet_is(monkeypatch):
         assert loop['ticks'] == own_ticks > 0
         assert abs(loop['missed_ticks'] - own_missed) <= borderline_ticks(
             controller, window, 1e9 / rate)
-        # the controller's timer is phased as a loop's controller is, after the plant's
+        # the controller's timer is phased as a loop's controller is, after the plant's: the
+        # grid of each is where its earliest ticks start (a tick is never early, often late)
         plant = [t for t in timers['plant'] if window[0] <= t <= window[1]]
-        lag = statistics.median(((c - p) % (1e9 / rate)) / (1e9 / rate)
-                                for c, p in zip(controller, plant))
+        period = 1e9 / rate
+
+        def grid_phase(ticks):
+            return np.quantile([((t - plant[0] + period / 2) % period - period / 2) / period
+                                for t in ticks], 0.1)
+        lag = grid_phase(controller) - grid_phase(plant)
         assert lag == pytest.approx(offsets(rate)['controller'] * rate, abs=0.1)
         assert math.isnan(loop['latency_p50_us']) and loop['latency_samples'] == 0
         missed, ticks = missed + loop['missed_ticks'], ticks + own_ticks

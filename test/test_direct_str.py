@@ -3,8 +3,8 @@
 import math
 
 from direct_str_ros.core.direct_str import (
-    covariance_summary, DEFAULT_DESIGN_RATE_HZ, desired_response, DirectStrConfig, str_applied,
-    str_state, str_step)
+    covariance_summary, DEFAULT_DESIGN_RATE_HZ, design_rate_advice, desired_response,
+    DirectStrConfig, str_applied, str_state, str_step)
 from direct_str_ros.core.validation import ParameterError
 import numpy as np
 import pytest
@@ -205,3 +205,12 @@ def test_a_deadbeat_root_is_infinitely_fast():
     assert desired_response((-0.5, 0.0), 2.0) == (pytest.approx(2 * math.log(2)), 1.0)
     omega, zeta = desired_response((0.0,), 2.0)
     assert omega == math.inf and math.isnan(zeta)
+
+
+def test_the_default_a_m_at_another_rate_is_advised_against_and_nothing_else_is():
+    default = {'model_denominator_q': list(DirectStrConfig().model_denominator_q)}
+    assert design_rate_advice(default, 2.0) is None  # the rate it was designed for
+    assert design_rate_advice({'model_denominator_q': [-1.9, 0.905]}, 500.0) is None
+    advice = design_rate_advice(default, 500.0)
+    omega = desired_response(default['model_denominator_q'], 500.0)[0]  # 250 rad/s
+    assert f'asks for omega_n = {omega:.3g} rad/s' in advice and omega == pytest.approx(250, 1e-3)

@@ -112,7 +112,8 @@ def test_the_lessons_study_under_the_self_tuner_reaches_the_ideal_estimate():
     run = fast_run(scenario)
     h, a_m = 1.0 / scenario.rate_hz, scenario.model.a_m
     # the ideal first-order estimate of the plant after t = 20 s, solved here from its
-    # exact sampling: y(k+1) = e^(ah) y(k) + b (e^(ah) - 1)/a u(k), A_m = q - e^(a_m h)
+    # exact sampling: y(k+1) = e^(ah) y(k) + b (e^(ah) - 1)/a u(k), A_m = q - e^(a_m h);
+    # t0 = A_m(1) is the design's, not estimated: it says the file's A_m is the lesson's model
     a, b = scenario.plant.schedule_a[-1], scenario.plant.schedule_b[-1]
     ideal = {'r0': b * (math.exp(a * h) - 1.0) / a,
              's0': math.exp(a * h) - math.exp(a_m * h), 't0': 1.0 - math.exp(a_m * h)}

@@ -14,12 +14,13 @@ interface, :mod:`.law_interface`) is made from it.
 """
 
 from dataclasses import dataclass, fields
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import Any, Callable, Mapping, NamedTuple, Optional
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig, ANTI_WINDUPS, LEAKAGES
 from direct_str_ros.core.controller import (AdaptiveController, common_config,
                                             MAX_EXCITATION_WINDOW_TICKS)
-from direct_str_ros.core.direct_str import DirectStrConfig, MAX_STR_DELAY, MAX_STR_ORDER
+from direct_str_ros.core.direct_str import (design_rate_advice, DirectStrConfig, MAX_STR_DELAY,
+                                            MAX_STR_ORDER)
 from direct_str_ros.core.law_interface import ConfigMaker, LawController
 from direct_str_ros.core.self_tuning_controller import self_tuner_config, SelfTunerLaw
 from direct_str_ros.core.validation import ParameterError
@@ -39,12 +40,15 @@ class ControlLaw(NamedTuple):
     #: whether what it learns is a model of the sample period it was learned at (a
     #: discrete-time estimate), so that the period cannot change under it
     learns_at_one_rate: bool
+    #: ``advice(values, rate_hz)``: a warning for the operator about the parameter values at
+    #: that rate (they are valid, but unlikely to be meant), or None
+    advice: Callable[[Mapping[str, Any], float], Optional[str]] = lambda values, rate: None
 
 
 #: The laws by name, in the order of ``law``'s options and the loops' indices.
 CONTROL_LAWS = {
     'mrac': ControlLaw(common_config, AdaptiveController, False, False),
-    'direct_str': ControlLaw(self_tuner_config, SelfTunerLaw, True, True),
+    'direct_str': ControlLaw(self_tuner_config, SelfTunerLaw, True, True, design_rate_advice),
 }
 #: ``law`` options, and their index in the loops.
 LAWS = tuple(CONTROL_LAWS)

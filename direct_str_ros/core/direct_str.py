@@ -36,7 +36,7 @@ run the same arithmetic. No rclpy.
 
 from dataclasses import dataclass
 import math
-from typing import NamedTuple, Sequence
+from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 from direct_str_ros.core.validation import (
     ParameterError, require_finite, require_finite_sequence, require_positive)
@@ -61,8 +61,9 @@ MAX_STR_ORDER = 10
 MAX_STR_DELAY = 10
 
 
-#: The sample rate the default desired response (``model_denominator_q``) was designed
-#: for: Example 3.7's h = 0.5 s (omega_n = 1 rad/s, zeta = 0.7).
+#: The default desired response ``model_denominator_q``: Example 3.7's A_m, designed for
+#: h = 0.5 s (omega_n = 1 rad/s, zeta = 0.7), that is for :data:`DEFAULT_DESIGN_RATE_HZ`.
+DEFAULT_MODEL_DENOMINATOR_Q = (-1.3205, 0.4966)
 DEFAULT_DESIGN_RATE_HZ = 2.0
 
 
@@ -72,13 +73,14 @@ def desired_response(model_denominator_q: Sequence[float],
     Return what ``A_m`` asks of the closed loop at a sample rate, in continuous time.
 
     Each root z of ``A_m`` is the sampled image of the continuous pole ``s = ln(z) * rate``;
-    the slowest of them (the smallest ``|s|``) sets the response. The same polynomial at
-    another rate asks for a response that many times faster or slower.
+    the one of the smallest natural frequency ``|s|`` is taken as the response's (for lightly
+    damped roots the smallest ``|Re s|``, the slowest decay, may be another). The same
+    polynomial at another rate asks for a response that many times faster or slower.
 
     :param model_denominator_q: ``[a_m1, ..., a_mn]`` of the monic ``A_m``, roots inside the
         unit circle (a root at 0, deadbeat, is infinitely fast)
     :param rate_hz: the sample rate, Hz
-    :return: ``(omega_n, zeta)`` of the slowest pole: rad/s, and its damping ratio
+    :return: ``(omega_n, zeta)`` of that pole: rad/s, and its damping ratio
         (``(inf, nan)`` if every root is at 0)
     """
     roots = np.roots(np.concatenate([[1.0], np.asarray(model_denominator_q, dtype=float)]))
@@ -90,13 +92,39 @@ def desired_response(model_denominator_q: Sequence[float],
     return float(abs(slowest)), float(-slowest.real / abs(slowest))
 
 
+def design_rate_advice(values: Mapping[str, Any], rate_hz: float) -> Optional[str]:
+    """
+    Say so when the default ``A_m`` is to run at a rate it was not designed for.
+
+    The default desired response is Example 3.7's for h = 0.5 s; the same polynomial at
+    another rate asks for a closed loop that many times faster (or slower), with the
+    defaults' order and initial estimate besides (on the lesson's plant at 500 Hz the loop
+    diverged within 11 ticks).
+
+    :param values: the controller's parameter values by name (``model_denominator_q`` among
+        them)
+    :param rate_hz: the sample rate the law is to run at
+    :return: the warning, or None if there is nothing to say
+    """
+    model = [float(value) for value in values['model_denominator_q']]
+    if rate_hz == DEFAULT_DESIGN_RATE_HZ or tuple(model) != DEFAULT_MODEL_DENOMINATOR_Q:
+        return None
+    designed, zeta = desired_response(model, DEFAULT_DESIGN_RATE_HZ)
+    asked, _ = desired_response(model, rate_hz)
+    return (f"model_denominator_q = {model} is its default, Example 3.7's desired response "
+            f'for rate_hz {DEFAULT_DESIGN_RATE_HZ:g} (omega_n = {designed:.3g} rad/s, zeta = '
+            f'{zeta:.2g}); at rate_hz {rate_hz:g} it asks for omega_n = {asked:.3g} rad/s: set '
+            'model_denominator_q (with str_order and initial_parameters) for this loop '
+            '(docs/direct_str.md)')
+
+
 @dataclass(frozen=True)
 class DirectStrConfig:
     """Configuration of the direct self-tuner; field names are the controller's parameters."""
 
     str_order: int = 2
     str_delay: int = 1
-    model_denominator_q: Sequence[float] = (-1.3205, 0.4966)
+    model_denominator_q: Sequence[float] = DEFAULT_MODEL_DENOMINATOR_Q
     observer_q: Sequence[float] = ()
     forgetting: float = 1.0
     covariance_initial: float = 100.0

@@ -59,7 +59,6 @@ from direct_str_ros.core.adaptive_law import (
     AdaptiveLawConfig, clamp_integration_step, MAX_STEP_PERIODS)
 from direct_str_ros.core.control_law import (
     CONTROL_LAWS, ControlLawConfig, ignored_by, RULE_CONSTANTS)
-from direct_str_ros.core.direct_str import DEFAULT_DESIGN_RATE_HZ, desired_response
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.law_interface import DISCARDED, LawController
 from direct_str_ros.core.validation import ParameterError, require_positive
@@ -206,7 +205,7 @@ class ControllerNode(SampledNode, LifecycleNode):
         self._active_since_configure = False
         values = parameter_values(self)
         self._warn_ignored(values, given=False)
-        self._warn_design_rate(values)
+        self._warn_advice(values)
 
     def _report_unstarted(self) -> None:
         """Publish the task's status before the first configure: WARN, ERROR if it failed."""
@@ -268,29 +267,17 @@ class ControllerNode(SampledNode, LifecycleNode):
                 f"{'parameters' if len(named) > 1 else 'a parameter'} of law "
                 f"{', '.join(laws)}, no effect here")
 
-    def _warn_design_rate(self, values: dict[str, Any]) -> None:
+    def _warn_advice(self, values: dict[str, Any]) -> None:
         """
-        Say so when the self-tuner runs the default ``A_m`` at a rate it was not designed for.
+        Say what the law in force advises about valid values unlikely to be meant.
 
-        The default desired response is Example 3.7's for h = 0.5 s; the same polynomial at
-        another rate asks for a closed loop that many times faster (or slower), which on a
-        plant it was not designed for loses the loop at once.
+        (The self-tuner's: its default ``A_m`` at a rate it was not designed for.)
 
         :param values: the parameter values in force
         """
-        rate = values['rate_hz']
-        if self._choice.law != 'direct_str' or rate == DEFAULT_DESIGN_RATE_HZ or \
-                not SCHEMA['model_denominator_q'].is_default(values['model_denominator_q']):
-            return
-        model = list(values['model_denominator_q'])
-        designed, zeta = desired_response(model, DEFAULT_DESIGN_RATE_HZ)
-        asked, _ = desired_response(model, rate)
-        self.get_logger().warning(
-            f"model_denominator_q = {model} is its default, Example 3.7's desired response "
-            f'for rate_hz {DEFAULT_DESIGN_RATE_HZ:g} (omega_n = {designed:.3g} rad/s, zeta = '
-            f'{zeta:.2g}); at rate_hz {rate:g} it asks for omega_n = {asked:.3g} rad/s: set '
-            'model_denominator_q (with str_order and initial_parameters) for this loop '
-            '(docs/direct_str.md)')
+        advice = CONTROL_LAWS[self._choice.law].advice(values, values['rate_hz'])
+        if advice:
+            self.get_logger().warning(advice)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """

@@ -15,7 +15,7 @@ import statistics
 import subprocess
 import sys
 import time
-from typing import Any
+from typing import Any, Optional
 
 from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
 from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, measure_processes,
@@ -241,7 +241,7 @@ def bench_fleet_processes(loops: int, rate: float, duration: float, executor: st
 
 
 def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
-                      directory: Path, trigger: str = 'timer',
+                      directory: Optional[Path], trigger: str = 'timer',
                       realtime: int = 0) -> dict[str, Any]:
     """
     Run what a fleet's nodes tick on, without the nodes: rclpy's floor on this machine.
@@ -305,7 +305,9 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
 
         def spin_for(seconds: float) -> None:
             end = time.monotonic() + seconds
-            spin(executor_, context, lambda: never, until=lambda: time.monotonic() >= end)
+            if not spin(executor_, context, lambda: never,
+                        until=lambda: time.monotonic() >= end):
+                raise KeyboardInterrupt  # shut down (Ctrl-C): no window to measure
 
         spin_for(1.0)
         cpu0, window0 = time.process_time(), time.monotonic_ns()

@@ -277,7 +277,8 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
         def spin_for(duration: float) -> None:
             # As run_node spins: until a controller's progress future, checking between.
             end = time.monotonic() + duration
-            spin(executor_, context, progress, until=lambda: time.monotonic() >= end)
+            if not spin(executor_, context, progress, until=lambda: time.monotonic() >= end):
+                raise KeyboardInterrupt  # shut down (Ctrl-C): no window to measure
 
         def callbacks_cpu() -> dict[str, dict[str, int]]:
             return {namespace: {name: node.tick_log.callback_cpu_ns
