@@ -47,10 +47,14 @@ def test_invalid_value_at_start_stops_the_node_with_the_rule(ros, node_class, va
     assert message in str(caught.value)
 
 
-@pytest.mark.parametrize('node_class, values, message', BAD_AT_START[:1] + BAD_AT_START[-2:])
+@pytest.mark.parametrize('node_class, values, message', BAD_AT_START + [
+    (ControllerNode, {'gamma_y': 'fast'}, 'gamma_y')])  # a wrong type, refused by rclpy
 def test_a_node_refused_at_start_is_destroyed_at_once(ros, node_class, values, message):
     # not left to the garbage collector, which may finalize it after its context is shut
-    # down (a hang inside DDS seen in CI): the half-built node in the traceback is gone
+    # down (a hang inside DDS seen in CI): the half-built node in the traceback is gone,
+    # whether its __init__ failed in the shell (a rule) or at rclpy's declaration of a
+    # parameter (a descriptor's range, before the shell had built what its destroy_node
+    # tears down; those were left alive, each with its DDS participant, until 2026-12-17)
     import traceback
 
     from rclpy.exceptions import InvalidHandle

@@ -30,8 +30,29 @@ def destroyed_on_failure(init: Callable[..., None]) -> Callable[..., None]:
         except BaseException:
             if not self.__dict__.get('_failed_construction', False):
                 self.__dict__['_failed_construction'] = True
-                # (a node whose own rclpy construction failed has nothing to destroy)
-                with contextlib.suppress(Exception):
-                    self.destroy_node()
+                _destroy_half_built(self)
             raise
     return wrapped
+
+
+def _destroy_half_built(node: Any) -> None:
+    """
+    Destroy a node whose ``__init__`` failed, however little of it was built.
+
+    The node's own ``destroy_node`` may need what its ``__init__`` did not get to (a
+    parameter refused at its declaration stops it before the shell's attributes exist): if it
+    fails, rclpy's own ``destroy_node`` (the first one up the class's ancestry defined in
+    rclpy: the lifecycle node's or the node's) releases the rcl handles anyway, so that no
+    half-built node keeps its DDS participant alive until a garbage collection.
+    """
+    try:
+        node.destroy_node()
+        return
+    except Exception:
+        pass
+    for cls in type(node).__mro__:
+        if cls.__module__.startswith('rclpy.') and 'destroy_node' in cls.__dict__:
+            # (a node whose own rclpy construction failed has nothing to destroy)
+            with contextlib.suppress(Exception):
+                cls.destroy_node(node)
+            return
