@@ -117,10 +117,16 @@ def node_parameters(path: Union[Path, Sequence[Path]], names: list[str],
     """
     paths = [str(path)] if isinstance(path, (str, Path)) else [str(one) for one in path]
     request = json.dumps({'paths': paths, 'names': list(names), 'namespace': namespace})
+    # The probe talks to nobody: with discovery off its participant meets no other, so
+    # nothing another process does can reach it (a participant of a busy domain deadlocked
+    # in Fast DDS's discovery once, eProsima/Fast-DDS #6502, and the probe timed out).
+    environment = {key: value for key, value in os.environ.items()
+                   if key != 'ROS_STATIC_PEERS'}
+    environment['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
     try:
         done = subprocess.run([sys.executable, '-m', 'direct_str_ros.tools.params_file'],
                               input=request, capture_output=True, text=True,
-                              timeout=PROBE_TIMEOUT)
+                              timeout=PROBE_TIMEOUT, env=environment)
     except subprocess.TimeoutExpired:
         raise ParametersFileError(f'{paths}: reading the parameters took more than '
                                   f'{PROBE_TIMEOUT:g} s') from None
