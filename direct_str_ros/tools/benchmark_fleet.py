@@ -18,9 +18,9 @@ import time
 from typing import Any, Optional
 
 from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
-from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, measure_processes,
-                                                 offsets, run_loops_one_process, tick_figures,
-                                                 timing_path)
+from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, loop_tick_figures,
+                                                 measure_processes, offsets,
+                                                 run_loops_one_process, timing_path)
 from direct_str_ros.tools.processes import stop
 import numpy as np
 
@@ -252,7 +252,7 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
     are (:func:`offsets`: the fourth, the controller's, later), all in one process and one
     executor, measured as a fleet is:
     one second of warm-up, then ``duration`` seconds; each loop's figures are its
-    controller-phase timer's (:func:`tick_figures`), its worst node the worst of its four.
+    controller-phase timer's, its worst node the worst of its four (:func:`loop_tick_figures`).
     What the loops miss beyond this, their nodes' work costs; what this misses, rclpy's
     timers and the machine do.
 
@@ -321,9 +321,7 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
         def in_window(name: str) -> np.ndarray:
             started = np.array(timers[name], dtype=np.int64)
             return started[(started >= window0) & (started <= window1)]
-        figures = tick_figures(in_window('controller'), window, rate)
-        figures['worst_node_missed_ticks_pct'] = max(
-            tick_figures(in_window(name), window, rate)['missed_ticks_pct'] for name in timers)
+        figures = loop_tick_figures({name: in_window(name) for name in timers}, window, rate)
         figures.update(latency_p50_us=math.nan, latency_p99_us=math.nan, latency_samples=0)
         per_loop[namespace] = figures
     result = fleet_figures(per_loop)

@@ -140,6 +140,23 @@ def tick_figures(started_ns: np.ndarray, window: tuple[int, int],
     return result
 
 
+def loop_tick_figures(started_ns: dict[str, np.ndarray], window: tuple[int, int],
+                      rate: float) -> dict[str, float]:
+    """
+    Compute a loop's timer figures: its controller's, and its worst node's missed ticks.
+
+    :param started_ns: by node name, the monotonic start times of its ticks in the window,
+        ascending (``controller`` among them)
+    :param window: ``(start, end)`` monotonic nanoseconds
+    :param rate: the nominal rate, Hz
+    :return: :func:`tick_figures` of the controller, and ``worst_node_missed_ticks_pct``
+    """
+    result = tick_figures(started_ns['controller'], window, rate)
+    result['worst_node_missed_ticks_pct'] = max(
+        tick_figures(ticks, window, rate)['missed_ticks_pct'] for ticks in started_ns.values())
+    return result
+
+
 def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int],
                  rate: float) -> dict[str, float]:
     """
@@ -154,21 +171,13 @@ def loop_metrics(logs: dict[str, dict[str, np.ndarray]], window: tuple[int, int]
         node) missed every other tick of it and has an achieved rate of 0 and no period error
         (NaN), and no latency without a tick
     """
-    period_ns = 1e9 / rate
     start, end = window
 
     def ticks_of(name: str) -> np.ndarray:
         started = logs[name]['started_ns']
         return started[(started >= start) & (started <= end)]
 
-    result = tick_figures(ticks_of('controller'), window, rate)
-    result['worst_node_missed_ticks_pct'] = 0.0
-    for name in logs:
-        node_ticks = ticks_of(name)
-        node_missed = skipped_ticks(node_ticks, period_ns, window)
-        node_due = max(node_ticks.size + node_missed, 1)
-        result['worst_node_missed_ticks_pct'] = max(
-            result['worst_node_missed_ticks_pct'], 100 * float(node_missed) / node_due)
+    result = loop_tick_figures({name: ticks_of(name) for name in logs}, window, rate)
     # Sensor-to-actuation: from the plant having published y to the controller having
     # published the control computed from that y (matched by value).
     plant, ctrl = logs['plant'], logs['controller']
