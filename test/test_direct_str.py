@@ -209,8 +209,8 @@ def test_a_deadbeat_root_is_infinitely_fast():
 
 def test_the_default_a_m_at_another_rate_is_advised_against_and_nothing_else_is():
     default = {'model_denominator_q': list(DirectStrConfig().model_denominator_q)}
-    assert design_rate_advice(default, 2.0) is None  # the rate it was designed for
-    assert design_rate_advice({'model_denominator_q': [-1.9, 0.905]}, 500.0) is None
-    advice = design_rate_advice(default, 500.0)
+    assert design_rate_advice({**default, 'rate_hz': 2.0}) is None  # its design rate
+    assert design_rate_advice({'model_denominator_q': [-1.9, 0.905], 'rate_hz': 500.0}) is None
+    advice = design_rate_advice({**default, 'rate_hz': 500.0})
     omega = desired_response(default['model_denominator_q'], 500.0)[0]  # 250 rad/s
     assert f'asks for omega_n = {omega:.3g} rad/s' in advice and omega == pytest.approx(250, 1e-3)

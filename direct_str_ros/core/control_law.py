@@ -40,9 +40,9 @@ class ControlLaw(NamedTuple):
     #: whether what it learns is a model of the sample period it was learned at (a
     #: discrete-time estimate), so that the period cannot change under it
     learns_at_one_rate: bool
-    #: ``advice(values, rate_hz)``: a warning for the operator about the parameter values at
-    #: that rate (they are valid, but unlikely to be meant), or None
-    advice: Callable[[Mapping[str, Any], float], Optional[str]] = lambda values, rate: None
+    #: ``advice(values)``: a warning for the operator about the parameter values (they are
+    #: valid, but unlikely to be meant; ``rate_hz`` among them), or None
+    advice: Callable[[Mapping[str, Any]], Optional[str]] = lambda values: None
 
 
 #: The laws by name, in the order of ``law``'s options and the loops' indices.

@@ -92,7 +92,7 @@ def desired_response(model_denominator_q: Sequence[float],
     return float(abs(slowest)), float(-slowest.real / abs(slowest))
 
 
-def design_rate_advice(values: Mapping[str, Any], rate_hz: float) -> Optional[str]:
+def design_rate_advice(values: Mapping[str, Any]) -> Optional[str]:
     """
     Say so when the default ``A_m`` is to run at a rate it was not designed for.
 
@@ -101,12 +101,12 @@ def design_rate_advice(values: Mapping[str, Any], rate_hz: float) -> Optional[st
     defaults' order and initial estimate besides (on the lesson's plant at 500 Hz the loop
     diverged within 11 ticks).
 
-    :param values: the controller's parameter values by name (``model_denominator_q`` among
-        them)
-    :param rate_hz: the sample rate the law is to run at
+    :param values: the controller's parameter values by name (``model_denominator_q`` and
+        ``rate_hz``, the rate the law is to run at, among them)
     :return: the warning, or None if there is nothing to say
     """
-    model = [float(value) for value in values['model_denominator_q']]
+    model, rate_hz = [float(value) for value in values['model_denominator_q']], \
+        values['rate_hz']
     if rate_hz == DEFAULT_DESIGN_RATE_HZ or tuple(model) != DEFAULT_MODEL_DENOMINATOR_Q:
         return None
     designed, zeta = desired_response(model, DEFAULT_DESIGN_RATE_HZ)

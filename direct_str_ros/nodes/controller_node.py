@@ -275,7 +275,7 @@ class ControllerNode(SampledNode, LifecycleNode):
 
         :param values: the parameter values in force
         """
-        advice = CONTROL_LAWS[self._choice.law].advice(values, values['rate_hz'])
+        advice = CONTROL_LAWS[self._choice.law].advice(values)
         if advice:
             self.get_logger().warning(advice)
 
