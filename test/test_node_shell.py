@@ -13,7 +13,7 @@ from direct_str_ros.nodes.parameters import sampling_settings
 from direct_str_ros.nodes.sampled_input import SampledInput
 from direct_str_ros.nodes.sampled_node import SampledNode
 from direct_str_ros.nodes.tick_scheduler import (
-    align_tolerance_ns, foreign_reason, grid_wait_ns, lateness_ns, TickScheduler)
+    align_tolerance_ns, foreign_reason, grid_wait_ns, TickScheduler, timer_seconds)
 import pytest
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -54,14 +54,95 @@ def test_gate_counts_an_overrun_when_a_tick_is_armed_over_a_waiting_one():
     assert gate.overruns == 2
 
 
-@pytest.mark.parametrize('now, offset, period, wait, late', [
-    (0, 0, 10, 0, 0), (3, 0, 10, 7, 3), (13, 5, 10, 2, 8), (25, 5, 10, 0, 0),
-    (1_000_000_007, 2_500_000, 10_000_000, 2_499_993, 7_500_007),
+@pytest.mark.parametrize('now, offset, period, wait', [
+    (0, 0, 10, 0), (3, 0, 10, 7), (13, 5, 10, 2), (25, 5, 10, 0),
+    (1_000_000_007, 2_500_000, 10_000_000, 2_499_993),
 ])
-def test_grid_arithmetic(now, offset, period, wait, late):
+def test_grid_arithmetic(now, offset, period, wait):
     assert grid_wait_ns(now, offset, period) == wait
-    assert lateness_ns(now, offset, period) == late
     assert (now + wait - offset) % period == 0
+
+
+def test_timer_seconds_come_back_from_rclpy_as_the_same_nanoseconds():
+    # rclpy.node.Node.create_timer's conversion: int(float(seconds) * 1e9)
+    durations = [round(1e9 / rate) for rate in range(1, 20_001)] + list(range(1, 10**6, 997))
+    assert any(int(float(n / 1e9) * 1e9) != n for n in durations)  # the plain one is not
+    assert all(int(float(timer_seconds(n)) * 1e9) == n for n in durations)
+
+
+class TimedNode:
+    """A node on simulated time with a scheduler whose ticks are counted as they run."""
+
+    def __init__(self, ros):
+        self.node = ros.node(Node('timed', context=ros.context,
+                                  parameter_overrides=[Parameter('use_sim_time', value=True)]))
+        self.clock = self.node.get_clock()
+        self.executor = ros.executor(self.node)
+        self.ticks = []
+        self.scheduler = TickScheduler(self.node, self.clock, self.ticks.append)
+
+    def at(self, nanoseconds: int) -> list[int]:
+        """Set the time, run every callback ready then, and return the ticks' times so far."""
+        self.clock.set_ros_time_override(Time(nanoseconds=nanoseconds,
+                                              clock_type=ClockType.ROS_TIME))
+        for _ in range(5):  # (a ready timer runs in the first; nothing is left for the rest)
+            self.executor.spin_once(timeout_sec=0)
+        return list(self.ticks)
+
+
+def test_timer_ticks_keep_their_grid_however_late_each_runs(ros):
+    # a start made on a stalled machine: every tick's callback runs 60% of a period late,
+    # the first ten too (a grid started from a late callback would keep that lateness)
+    timed = TimedNode(ros)
+    period, offset, ms = 10**7, 3 * 10**6, 10**6
+    timed.at(100 * ms)
+    timed.scheduler.start(period, offset)  # the grid: 103, 113, ... ms
+    assert timed.scheduler.started
+    assert timed.at(102 * ms) == []
+    late = [103 * ms + k * period + 6 * ms for k in range(12)]
+    for k, now in enumerate(late):
+        assert timed.at(now) == late[:k + 1]
+    assert timed.at(223 * ms - 1) == late  # not before its grid point
+    assert timed.at(223 * ms) == late + [223 * ms]  # at it
+    timed.scheduler.stop()
+    assert timed.at(233 * ms) == late + [223 * ms]
+
+
+def test_timer_ticks_at_240_hz_never_come_before_their_grid_point(ros):
+    # rclpy makes a timer's period from float seconds: at 240 Hz (4,166,667 ns) that is a
+    # nanosecond short, so ticks would creep earlier than the grid by one ns a tick
+    period = round(1e9 / 240)
+    assert int(float(period / 1e9) * 1e9) == period - 1  # (the rounding guarded against)
+    timed = TimedNode(ros)
+    timed.at(0)
+    timed.scheduler.start(period, 0)
+    for k in range(1, 40):
+        assert len(timed.at(k * period - 1)) == k - 1, f'tick {k} a nanosecond early'
+        assert timed.at(k * period)[-1] == k * period
+
+
+def test_a_timer_made_past_its_grid_point_by_a_stall_is_made_again(ros, monkeypatch):
+    # the clock moves on between the scheduler's reading it and rcl's making the timer
+    # (a stall of 0.5 ms, past the tolerance of 0.1 ms at 100 Hz): the grid would be late
+    timed = TimedNode(ros)
+    period, ms = 10**7, 10**6
+    made = []
+    real_create = Node.create_timer
+
+    def stalled_create(node, *args, **kwargs):
+        if not made:
+            timed.clock.set_ros_time_override(Time(nanoseconds=100 * ms + ms // 2,
+                                                   clock_type=ClockType.ROS_TIME))
+        made.append(real_create(node, *args, **kwargs))
+        return made[-1]
+    monkeypatch.setattr(Node, 'create_timer', stalled_create)
+    timed.at(100 * ms)
+    timed.scheduler.start(period, 0)
+    assert len(made) == 2 and list(timed.node.timers) == [made[1]]  # the first destroyed
+    assert timed.at(110 * ms - 1) == []
+    assert timed.at(110 * ms) == [110 * ms]
+    assert timed.at(120 * ms) == [110 * ms, 120 * ms]
+    timed.scheduler.stop()
 
 
 @pytest.mark.parametrize('now, reason', [

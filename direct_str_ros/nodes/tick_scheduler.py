@@ -1,10 +1,12 @@
 """
-Ticks on a grid: ``k * period + tick_offset`` of the node clock, re-aimed when a start is late.
+Ticks on a grid: ``k * period + tick_offset`` of the node clock, wherever callbacks run late.
 
 Outside lockstep a node's first tick waits for the next grid point, so nodes in separate
 processes tick at the same instants (and a controller can be phased just after the plant).
-A start that fires later than :func:`align_tolerance_ns` is re-aimed at the next grid point,
-up to :data:`MAX_ALIGN_ATTEMPTS` times, rather than fixing a wrong phase for good.
+One rcl timer holds the grid (:meth:`TickScheduler.start`): rcl moves a timer's next call by
+exactly a period from the last one's due time, so a late callback delays that tick only,
+never the grid; what the grid's phase could still be off by is the moment the timer is made,
+checked against :func:`align_tolerance_ns`.
 
 In lockstep the clock itself is the grid (:meth:`TickScheduler.follow`): the tick runs in the
 clock's own update, from a jump callback on every advance of simulated time, where a timer
@@ -21,15 +23,18 @@ It follows ROS time only: while ROS time is off (``use_sim_time`` false, which l
 refuses) no tick runs. The arithmetic is in plain functions, unit-tested without ROS.
 """
 
+import math
 from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import seconds
 from rclpy.clock import Clock, ClockChange, JumpThreshold
+from rclpy.constants import S_TO_NS
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-#: A node's first tick may come this late after its grid point (1% of the period, at least
-#: 50 us), so nodes phased against each other keep their phases within that much.
+#: A timer's grid may be made this far past the node's (1% of the period, at least 50 us:
+#: a stall while it is made), else it is made again, up to MAX_ALIGN_ATTEMPTS times; so nodes
+#: phased against each other keep their phases within that much.
 ALIGN_TOLERANCE_NS = 50_000
 ALIGN_TOLERANCE = 0.01
 MAX_ALIGN_ATTEMPTS = 10
@@ -49,18 +54,6 @@ def grid_wait_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
     :return: the wait, in ``[0, period_ns)``
     """
     return (offset_ns - now_ns) % period_ns
-
-
-def lateness_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
-    """
-    Return how far ``now_ns`` is past the last grid point.
-
-    :param now_ns: the current time
-    :param offset_ns: the grid's phase
-    :param period_ns: the grid's period
-    :return: the lateness, in ``[0, period_ns)``
-    """
-    return (now_ns - offset_ns) % period_ns
 
 
 def foreign_reason(now_ns: int, due_ns: int, period_ns: int) -> str:
@@ -83,9 +76,25 @@ def foreign_reason(now_ns: int, due_ns: int, period_ns: int) -> str:
             'or this node joined a run already under way (restarted? start the run again)')
 
 
+def timer_seconds(nanoseconds: int) -> float:
+    """
+    Return the float seconds rclpy's ``create_timer`` turns into exactly ``nanoseconds``.
+
+    rclpy truncates ``seconds * 1e9`` to an integer, so the nearest float to a duration can
+    come out a nanosecond short (4,166,667 ns, 240 Hz, does); the next float up does not.
+
+    :param nanoseconds: the duration
+    :return: seconds
+    """
+    value = seconds(nanoseconds)
+    while int(value * S_TO_NS) < nanoseconds:
+        value = math.nextafter(value, math.inf)
+    return value
+
+
 def align_tolerance_ns(period_ns: int) -> float:
     """
-    Return how late a first tick may be and still count as on the grid.
+    Return how far past the node's grid a timer's grid may be made and still count as on it.
 
     :param period_ns: the period
     :return: nanoseconds
@@ -115,7 +124,6 @@ class TickScheduler:
         self._period_ns = 0
         self._offset_ns = 0
         self._due_ns = self._last_ns = 0
-        self._attempts = 0
 
     @property
     def started(self) -> bool:
@@ -143,16 +151,33 @@ class TickScheduler:
         """
         (Re)start the ticks with a period and phase, from the next point of the grid.
 
+        One periodic timer does it: created with the wait to the next grid point as its
+        period, then given the period itself, which rcl applies from that first call on (it
+        moves a timer's next call by the period at each call, from the call's due time, not
+        from when it ran). So the grid is the instant the timer was made plus the wait, however
+        late its callbacks run; a timer made from a callback instead starts its grid at that
+        callback's lateness. The one error left, the time between reading the clock and rcl
+        making the timer, is checked and the timer made again if a stall put it past
+        :func:`align_tolerance_ns` (up to :data:`MAX_ALIGN_ATTEMPTS` times).
+
         :param period_ns: the period
         :param offset_ns: the phase of the grid
         """
         self._cancel()
-        self._period_ns, self._offset_ns, self._attempts = period_ns, offset_ns, 0
-        wait_ns = grid_wait_ns(self._read(), offset_ns, period_ns)
-        if wait_ns == 0:
-            self._timer = self._node.create_timer(seconds(period_ns), self._on_timer)
-        else:
-            self._timer = self._node.create_timer(seconds(wait_ns), self._on_aligned)
+        self._period_ns, self._offset_ns = period_ns, offset_ns
+        for attempt in range(1, MAX_ALIGN_ATTEMPTS + 1):
+            now_ns = self._read()
+            due_ns = now_ns + (grid_wait_ns(now_ns, offset_ns, period_ns) or period_ns)
+            timer = self._node.create_timer(timer_seconds(due_ns - now_ns), self._on_timer)
+            timer.timer_period_ns = period_ns
+            self._timer = timer
+            # rcl's due time is its clock's time when asked plus the time until the call: at
+            # most the clock read just after plus that (under ROS time, still, exactly)
+            until_ns = timer.time_until_next_call()
+            if self._read() + until_ns - due_ns <= align_tolerance_ns(period_ns) or \
+                    attempt == MAX_ALIGN_ATTEMPTS:
+                return
+            self._cancel()
 
     def follow(self, period_ns: int, last_ns: Optional[int] = None) -> None:
         """
@@ -207,20 +232,6 @@ class TickScheduler:
 
     def _on_timer(self) -> None:
         self._on_tick(self._read())
-
-    def _on_aligned(self) -> None:
-        self._cancel()
-        now_ns = self._read()
-        late_ns = lateness_ns(now_ns, self._offset_ns, self._period_ns)
-        self._attempts += 1
-        if late_ns > align_tolerance_ns(self._period_ns) and \
-                self._attempts < MAX_ALIGN_ATTEMPTS:
-            self._timer = self._node.create_timer(
-                seconds(self._period_ns - late_ns), self._on_aligned)
-            return
-        # On the grid: tick now, and every period from now on.
-        self._timer = self._node.create_timer(seconds(self._period_ns), self._on_timer)
-        self._on_tick(now_ns)
 
     def _read(self) -> int:
         return self._clock.now().nanoseconds
