@@ -12,6 +12,8 @@ condition in between, and Ctrl-C ends every executable cleanly with either execu
 """
 
 import argparse
+import contextlib
+import faulthandler
 import io
 from pathlib import Path
 import signal
@@ -33,6 +35,14 @@ from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 RCLError = _rclpy.RCLError
+
+#: Seconds an executable's clean-up after its spin may take before the process ends itself
+#: (exit code 1) with every thread's Python stack on standard error: rclpy's teardown can
+#: deadlock inside Fast DDS 2.14 (the participant's ``set_listener(nullptr)`` against a
+#: discovery callback of a participant leaving at the same moment; 1 in 40 simultaneous
+#: Ctrl-C of a loop's four processes here), holding the GIL, so nothing else could end it.
+#: A clean-up takes well under a second; what the nodes write (timing logs) comes first.
+TEARDOWN_TIMEOUT = 10.0
 
 #: Executor names accepted by ``--executor``.
 EXECUTORS = ('events', 'single')
@@ -162,6 +172,32 @@ def handle_interrupts(executor: Executor, context: Context) -> None:
         context.try_shutdown()
 
 
+@contextlib.contextmanager
+def teardown_watchdog(timeout: Optional[float] = None):
+    """
+    End the process (exit code 1, every thread's stack printed) if the block outlasts a bound.
+
+    For an executable's clean-up only (:func:`serve_nodes`): it ends the whole process, and
+    it takes the one faulthandler timer a process has. faulthandler's thread needs no GIL,
+    so it ends a hang in native code that holds it. Without a standard error that is a file
+    (none to print to), the block runs unguarded.
+
+    :param timeout: the bound, seconds (None: :data:`TEARDOWN_TIMEOUT`)
+    """
+    stream = sys.__stderr__
+    try:
+        stream.fileno()
+    except (AttributeError, OSError, io.UnsupportedOperation):
+        yield
+        return
+    faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT if timeout is None else timeout,
+                                      exit=True, file=stream)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
 def close_all(context: Context, executor: Optional[Executor] = None,
               nodes: Sequence[Node] = ()) -> None:
     """
@@ -187,7 +223,8 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
 
     The one way an executable spins its nodes (:func:`run_node` one node, the benchmark's
     fleet a loop of four). ``rclpy.init`` has run with ``SignalHandlerOptions.NO`` after
-    :func:`quiet_interrupts` (see :func:`handle_interrupts`).
+    :func:`quiet_interrupts` (see :func:`handle_interrupts`). The clean-up is bounded
+    (:func:`teardown_watchdog`): a Ctrl-C never leaves the process hanging.
 
     :param context: the initialized context
     :param executor_name: one of :data:`EXECUTORS`
@@ -222,7 +259,8 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
         if context.ok():
             raise
     finally:
-        close_all(context, executor, list(nodes.values()))
+        with teardown_watchdog():
+            close_all(context, executor, list(nodes.values()))
     return code
 
 

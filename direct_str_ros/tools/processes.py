@@ -44,17 +44,21 @@ def start_node(name: str, *ros_args: str, executor: Optional[str] = None,
 
 def stop(processes: list[subprocess.Popen], timeout: float = 15.0) -> list[int]:
     """
-    Stop processes like Ctrl-C; kill what does not exit within ``timeout`` seconds.
+    Stop processes like Ctrl-C, one after another; kill what does not exit within ``timeout``.
+
+    One at a time, as a user closes terminals: participants leaving all at once are what
+    rclpy's teardown can deadlock on inside Fast DDS (docs/limits.md); once one has gone, the
+    next is interrupted. A node executable ends such a deadlock itself after 10 s (exit code
+    1, :data:`~direct_str_ros.nodes.executors.TEARDOWN_TIMEOUT`).
 
     :param processes: the processes
     :param timeout: seconds each may take to exit after SIGINT
     :return: their exit codes (negative: killed by that signal)
     """
+    codes = []
     for process in processes:
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
-    codes = []
-    for process in processes:
         try:
             codes.append(process.wait(timeout=timeout))
         except subprocess.TimeoutExpired:
