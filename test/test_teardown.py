@@ -1,6 +1,7 @@
 """An executable's clean-up is bounded: a hang in native code ends the process, stacks shown."""
 
 import os
+import signal
 import subprocess
 import sys
 
@@ -43,7 +44,7 @@ def run(program: str) -> subprocess.CompletedProcess:
 
 def test_a_clean_up_hanging_in_native_code_ends_the_process_with_its_stack():
     result = run(HANG)
-    assert result.returncode == 1, result
+    assert result.returncode == -signal.SIGALRM, result
     assert 'Timeout (0:00:00.500000)!' in result.stderr
     assert 'File "<string>", line 5' in result.stderr  # where it hung
     assert 'not reached' not in result.stdout
@@ -56,6 +57,6 @@ def test_a_clean_up_in_time_leaves_the_process_alone():
 
 def test_a_node_whose_rclpy_teardown_hangs_exits_within_the_bound():
     result = run(NODE)
-    assert result.returncode == 1, result
+    assert result.returncode == -signal.SIGALRM, result
     assert 'Timeout (0:00:01)!' in result.stderr
     assert 'in close_all' in result.stderr and 'in serve_nodes' in result.stderr

@@ -37,11 +37,11 @@ from rclpy.utilities import remove_ros_args
 RCLError = _rclpy.RCLError
 
 #: Seconds an executable's clean-up after its spin may take before the process ends itself
-#: (exit code 1) with every thread's Python stack on standard error: rclpy's teardown can
-#: deadlock inside Fast DDS 2.14 (the participant's ``set_listener(nullptr)`` against a
-#: discovery callback of a participant leaving at the same moment; 1 in 40 simultaneous
-#: Ctrl-C of a loop's four processes here), holding the GIL, so nothing else could end it.
-#: A clean-up takes well under a second; what the nodes write (timing logs) comes first.
+#: (killed by SIGALRM, after every thread's Python stack is printed on standard error):
+#: rclpy's teardown can deadlock inside Fast DDS 2.14 (the participant's
+#: ``set_listener(nullptr)`` against a discovery callback of a participant leaving at the same
+#: moment; 1 in 40 simultaneous Ctrl-C of a loop's four processes here), holding the GIL, so
+#: nothing in Python could end it. A clean-up takes well under a second.
 TEARDOWN_TIMEOUT = 10.0
 
 #: Executor names accepted by ``--executor``.
@@ -175,27 +175,34 @@ def handle_interrupts(executor: Executor, context: Context) -> None:
 @contextlib.contextmanager
 def teardown_watchdog(timeout: Optional[float] = None):
     """
-    End the process (exit code 1, every thread's stack printed) if the block outlasts a bound.
+    Kill the process (SIGALRM) if the block outlasts a bound, every thread's stack printed.
 
-    For an executable's clean-up only (:func:`serve_nodes`): it ends the whole process, and
-    it takes the one faulthandler timer a process has. faulthandler's thread needs no GIL,
-    so it ends a hang in native code that holds it. Without a standard error that is a file
-    (none to print to), the block runs unguarded.
+    For an executable's clean-up only (:func:`serve_nodes`, in the main thread): it ends the
+    whole process, and it takes the one faulthandler timer a process has. Neither needs the
+    GIL: faulthandler's thread prints the stacks at the bound, the kernel delivers SIGALRM
+    (its default action, termination) half a second later; so it ends a hang in native code
+    that holds it, with an exit status of its own (-14, 142 in a shell) that no outcome of
+    a run has. Without a standard error that is a file, nothing is printed.
 
     :param timeout: the bound, seconds (None: :data:`TEARDOWN_TIMEOUT`)
     """
+    bound = TEARDOWN_TIMEOUT if timeout is None else timeout
     stream = sys.__stderr__
     try:
         stream.fileno()
     except (AttributeError, OSError, io.UnsupportedOperation):
-        yield
-        return
-    faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT if timeout is None else timeout,
-                                      exit=True, file=stream)
+        stream = None
+    if stream is not None:
+        faulthandler.dump_traceback_later(bound, file=stream)
+    previous = signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.setitimer(signal.ITIMER_REAL, bound + 0.5)
     try:
         yield
     finally:
-        faulthandler.cancel_dump_traceback_later()
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+        if stream is not None:
+            faulthandler.cancel_dump_traceback_later()
 
 
 def close_all(context: Context, executor: Optional[Executor] = None,

@@ -44,27 +44,35 @@ def start_node(name: str, *ros_args: str, executor: Optional[str] = None,
 
 def stop(processes: list[subprocess.Popen], timeout: float = 15.0) -> list[int]:
     """
-    Stop processes like Ctrl-C, one after another; kill what does not exit within ``timeout``.
+    Stop processes like Ctrl-C, one after another, the last started first.
 
     One at a time, as a user closes terminals: participants leaving all at once are what
     rclpy's teardown can deadlock on inside Fast DDS (docs/limits.md); once one has gone, the
-    next is interrupted. A node executable ends such a deadlock itself after 10 s (exit code
-    1, :data:`~direct_str_ros.nodes.executors.TEARDOWN_TIMEOUT`).
+    next is interrupted. The last started goes first (a run's clock or recorder, started
+    after its nodes, before the nodes it waits for). A process that does not exit within
+    ``timeout`` is killed; whatever stops this (an exception, Ctrl-C) kills those left. A
+    node executable ends such a deadlock itself after
+    :data:`~direct_str_ros.nodes.executors.TEARDOWN_TIMEOUT` s (killed by SIGALRM).
 
     :param processes: the processes
     :param timeout: seconds each may take to exit after SIGINT
-    :return: their exit codes (negative: killed by that signal)
+    :return: their exit codes, in the order given (negative: killed by that signal)
     """
-    codes = []
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-        try:
-            codes.append(process.wait(timeout=timeout))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            codes.append(process.wait())
-    return codes
+    try:
+        for process in reversed(processes):
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    return [process.returncode for process in processes]
 
 
 def read_until(stream, condition: Callable[[str], bool], timeout: float) -> list[str]:
