@@ -147,18 +147,28 @@ def test_excitation_is_published_every_tick(ros):
     assert out['excitation'] > 0.5
 
 
-@pytest.mark.parametrize('jump_to', [2_000_000_000, 50_000_000], ids=['forward', 'backward'])
+@pytest.mark.parametrize('jump_to', [2_003_000_000, 53_000_000], ids=['forward', 'backward'])
 def test_every_node_survives_a_clock_jump_and_counts_it(ros, jump_to):
+    period = 10_000_000
     nodes, driver, reports, executor = four_nodes(ros, rate_hz=100.0, diagnostics_period=0.1)
     for k in range(1, 60):  # 0.59 s, so that the backward jump goes below where they were
-        advance_all(executor, driver, nodes, k * 10_000_000)
-    # The jump itself: a forward one fires the timer, a backward one re-arms it a period on;
-    # every node's clock at the jump's time before the next (a /clock is best effort)
+        advance_all(executor, driver, nodes, k * period)
+    # The jump itself, to a time off the grid (3 ms past a point of it); every node's clock
+    # at the jump's time before the next (a /clock is best effort)
+    ticks = [node.ticks for node in nodes]
     spin_until(executor, lambda: driver.publish_time(jump_to) or all(
         node.get_clock().now().nanoseconds == jump_to for node in nodes),
         what='every clock at the jump')
+    for _ in range(5):
+        executor.spin_once(timeout_sec=0)
+    # no tick at the jump (rcl would run one overdue since it at once), and the next on the
+    # grid (rcl would re-arm a backward jump's timer a period from it, off the grid for good)
+    assert [node.ticks for node in nodes] == ticks
     for k in range(1, 6):
-        advance_all(executor, driver, nodes, jump_to + k * 10_000_000)
+        at = (jump_to // period + k) * period
+        advance_all(executor, driver, nodes, at)
+        assert [node.last_tick_ns for node in nodes] == [at] * 4
+        assert [node.ticks for node in nodes] == [count + k for count in ticks]
 
     def counted():
         latest = {s.name: s for s in reports if s.name.endswith(

@@ -110,7 +110,8 @@ def test_timer_ticks_keep_their_grid_however_late_each_runs(ros):
 
 def test_timer_ticks_at_240_hz_never_come_before_their_grid_point(ros):
     # rclpy makes a timer's period from float seconds: at 240 Hz (4,166,667 ns) that is a
-    # nanosecond short, so ticks would creep earlier than the grid by one ns a tick
+    # nanosecond short, so a first wait made so comes a nanosecond early (and a period made
+    # so would make every tick another nanosecond earlier)
     period = round(1e9 / 240)
     assert int(float(period / 1e9) * 1e9) == period - 1  # (the rounding guarded against)
     timed = TimedNode(ros)

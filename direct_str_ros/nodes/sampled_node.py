@@ -466,7 +466,11 @@ class SampledNode(Node):
         self._status.restart_window(now_ns, self._tick)
         for sampled_input in self._inputs:
             sampled_input.shift(delta / 1e9)
-        self._jumped = True  # (rcl re-arms the tick timer itself after a jump)
+        self._jumped = True
+        if self._scheduler is not None and self._scheduler.started:
+            # back on the grid from the new time (rcl would re-arm the timer a period from
+            # the jump, off the grid, or run a tick overdue since the jump at once)
+            self.resume_ticks()
         self.get_logger().warning(
             f'the clock jumped by {delta / 1e9:g} s ({jump.clock_change.name}): time '
             're-anchored, nothing adapted across the jump')

@@ -168,14 +168,20 @@ class TickScheduler:
         for attempt in range(1, MAX_ALIGN_ATTEMPTS + 1):
             now_ns = self._read()
             due_ns = now_ns + (grid_wait_ns(now_ns, offset_ns, period_ns) or period_ns)
-            timer = self._node.create_timer(timer_seconds(due_ns - now_ns), self._on_timer)
+            timer = self._node.create_timer(timer_seconds(due_ns - now_ns), self._on_timer,
+                                            clock=self._clock)
             timer.timer_period_ns = period_ns
             self._timer = timer
             # rcl's due time is its clock's time when asked plus the time until the call: at
             # most the clock read just after plus that (under ROS time, still, exactly)
             until_ns = timer.time_until_next_call()
-            if self._read() + until_ns - due_ns <= align_tolerance_ns(period_ns) or \
-                    attempt == MAX_ALIGN_ATTEMPTS:
+            error_ns = self._read() + until_ns - due_ns
+            if error_ns <= align_tolerance_ns(period_ns):
+                return
+            if attempt == MAX_ALIGN_ATTEMPTS:
+                self._node.get_logger().warning(
+                    f'ticks {error_ns / 1e3:.0f} us past their grid point: the machine '
+                    f'stalled each of the {MAX_ALIGN_ATTEMPTS} times their timer was made')
                 return
             self._cancel()
 
