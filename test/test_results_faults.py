@@ -403,21 +403,25 @@ def test_in_a_namespace_the_warning_advises_the_file_since_no_p_can_name_the_nod
     params.write_text('/**:\n  ros__parameters:\n    retry_period: 0.05\n'
                       '/loop_1/lockstep_clock:\n  ros__parameters:\n    duration: 40.0\n')
     section = "set duration in a --params-file's section for /loop_1/lockstep_clock"
+    # one after the other: two lockstep clocks up together each see the other's /clock as an
+    # intruder's, and stop their runs as failed (exit code 1) once they notice
     plain = start_node('lockstep_clock', '-r', '__ns:=/loop_1', '--params-file', str(params),
                        '-p', 'duration:=8.0')
-    named = start_node('lockstep_clock', '-r', '__ns:=/loop_1', '-p',
-                       'lockstep_clock:duration:=8.0')  # no file: the default stays
-    processes.extend([plain, named])
+    processes.append(plain)
     lines = read_until(plain.stdout, lambda line: 'duration:=8.0' in line, timeout=60.0)
     assert 'duration = 40.0 is in force, from a --params-file' in lines[-1], lines
     assert f'no -p can name a node in a namespace: {section}' in lines[-1], lines
     assert 'give -p' not in lines[-1], lines
+    assert stop([plain]) == [0], plain.stdout.read()
+    named = start_node('lockstep_clock', '-r', '__ns:=/loop_1', '-p',
+                       'lockstep_clock:duration:=8.0')  # no file: the default stays
+    processes.append(named)
     lines = read_until(named.stdout, lambda line: 'duration:=8.0' in line, timeout=60.0)
     assert 'WARN' in lines[-1] and '-p lockstep_clock:duration:=8.0 is not in force: rcl ' \
         'gives a -p that names its node to that node in the root namespace only, and this ' \
         'one is /loop_1/lockstep_clock; duration = 0.0 is in force' in lines[-1], lines
     assert section in lines[-1] and '--params-file (one after' not in lines[-1], lines
-    assert stop([plain, named]) == [0, 0]
+    assert stop([named]) == [0], named.stdout.read()
 
 
 def test_the_lockstep_clock_says_nothing_when_the_command_line_value_is_in_force(
