@@ -49,6 +49,20 @@ EXECUTORS = ('events', 'single')
 DEFAULT_EXECUTOR = 'events'
 
 
+def has_file_descriptor(stream: Any) -> bool:
+    """
+    Return True if ``stream`` writes to a file descriptor (not a captured or absent stream).
+
+    :param stream: a stream such as ``sys.stderr`` (None in a process without one)
+    :return: whether faulthandler can write to it
+    """
+    try:
+        stream.fileno()
+    except (AttributeError, OSError, io.UnsupportedOperation):
+        return False
+    return True
+
+
 def create_executor(name: str, context: Context) -> Executor:
     """
     Create an executor by name.
@@ -62,9 +76,7 @@ def create_executor(name: str, context: Context) -> Executor:
         # descriptor; a captured or redirected stderr (pytest's capsys, a notebook) has none,
         # so lend it the process's own stderr while it is created.
         stderr = sys.stderr
-        try:
-            stderr.fileno()
-        except (AttributeError, OSError, io.UnsupportedOperation):
+        if not has_file_descriptor(stderr):
             sys.stderr = sys.__stderr__
         try:
             return EventsExecutor(context=context)
@@ -187,11 +199,7 @@ def teardown_watchdog(timeout: Optional[float] = None):
     :param timeout: the bound, seconds (None: :data:`TEARDOWN_TIMEOUT`)
     """
     bound = TEARDOWN_TIMEOUT if timeout is None else timeout
-    stream = sys.__stderr__
-    try:
-        stream.fileno()
-    except (AttributeError, OSError, io.UnsupportedOperation):
-        stream = None
+    stream = sys.__stderr__ if has_file_descriptor(sys.__stderr__) else None
     if stream is not None:
         faulthandler.dump_traceback_later(bound, file=stream)
     previous = signal.signal(signal.SIGALRM, signal.SIG_DFL)

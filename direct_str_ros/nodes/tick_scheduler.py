@@ -121,8 +121,7 @@ class TickScheduler:
         self._on_foreign = on_foreign
         self._timer = None
         self._advances: Any = None  # the jump callback of follow()
-        self._period_ns = 0
-        self._offset_ns = 0
+        self._period_ns = 0  # follow()'s
         self._due_ns = self._last_ns = 0
 
     @property
@@ -164,7 +163,6 @@ class TickScheduler:
         :param offset_ns: the phase of the grid
         """
         self._cancel()
-        self._period_ns, self._offset_ns = period_ns, offset_ns
         for attempt in range(1, MAX_ALIGN_ATTEMPTS + 1):
             now_ns = self._read()
             due_ns = now_ns + (grid_wait_ns(now_ns, offset_ns, period_ns) or period_ns)
