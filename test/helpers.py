@@ -12,12 +12,13 @@ import subprocess
 import time
 from typing import Callable
 
+from direct_str_ros.nodes.executors import create_executor
 from direct_str_ros.nodes.qos import DATA_QOS
 import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -46,14 +47,16 @@ class RosSession:
         self._owned.append(node)
         return node
 
-    def executor(self, *nodes: Node) -> SingleThreadedExecutor:
+    def executor(self, *nodes: Node, kind: str = 'single') -> Executor:
         """
-        Return an owned single-threaded executor holding ``nodes``.
+        Return an owned executor holding ``nodes``.
 
         :param nodes: the nodes to add
+        :param kind: which executor (``create_executor``'s names: the nodes' ``single`` or
+            ``events``)
         :return: the executor
         """
-        executor = SingleThreadedExecutor(context=self.context)
+        executor = create_executor(kind, self.context)
         self._owned.append(executor)
         for node in nodes:
             executor.add_node(node)
@@ -63,10 +66,10 @@ class RosSession:
         """Shut down executors, destroy nodes (newest first), shut the context down."""
         try:
             for resource in reversed(self._owned):
-                if isinstance(resource, SingleThreadedExecutor):
-                    resource.shutdown()
-                else:
+                if isinstance(resource, Node):
                     resource.destroy_node()
+                else:  # an executor (EventsExecutor is not an rclpy Executor's subclass)
+                    resource.shutdown()
         finally:
             self._owned.clear()
             self.context.try_shutdown()

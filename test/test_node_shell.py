@@ -71,13 +71,20 @@ def test_timer_seconds_come_back_from_rclpy_as_the_same_nanoseconds():
 
 
 class TimedNode:
-    """A node on simulated time with a scheduler whose ticks are counted as they run."""
+    """
+    A node on simulated time with a scheduler whose ticks are counted as they run.
 
-    def __init__(self, ros):
+    On either executor the nodes run on: EventsExecutor (the default) keeps its own timers'
+    next calls (``rcl_timer_get_next_call_time`` after each call, and at each jump of the
+    clock), so the grid and the exchanged period are checked there as well as on rclpy's
+    wait set.
+    """
+
+    def __init__(self, ros, kind: str = 'single'):
         self.node = ros.node(Node('timed', context=ros.context,
                                   parameter_overrides=[Parameter('use_sim_time', value=True)]))
         self.clock = self.node.get_clock()
-        self.executor = ros.executor(self.node)
+        self.executor = ros.executor(self.node, kind=kind)
         self.ticks = []
         self.scheduler = TickScheduler(self.node, self.clock, self.ticks.append)
 
@@ -85,15 +92,21 @@ class TimedNode:
         """Set the time, run every callback ready then, and return the ticks' times so far."""
         self.clock.set_ros_time_override(Time(nanoseconds=nanoseconds,
                                               clock_type=ClockType.ROS_TIME))
-        for _ in range(5):  # (a ready timer runs in the first; nothing is left for the rest)
+        # (on rclpy's wait set a ready timer runs in the first; EventsExecutor takes a few
+        # events for it: the clock's jump, its timers' update, the call; the rest find none)
+        for _ in range(8):
             self.executor.spin_once(timeout_sec=0)
         return list(self.ticks)
 
 
-def test_timer_ticks_keep_their_grid_however_late_each_runs(ros):
+EXECUTORS = pytest.mark.parametrize('kind', ['single', 'events'])
+
+
+@EXECUTORS
+def test_timer_ticks_keep_their_grid_however_late_each_runs(ros, kind):
     # a start made on a stalled machine: every tick's callback runs 60% of a period late,
     # the first ten too (a grid started from a late callback would keep that lateness)
-    timed = TimedNode(ros)
+    timed = TimedNode(ros, kind)
     period, offset, ms = 10**7, 3 * 10**6, 10**6
     timed.at(100 * ms)
     timed.scheduler.start(period, offset)  # the grid: 103, 113, ... ms
@@ -108,13 +121,14 @@ def test_timer_ticks_keep_their_grid_however_late_each_runs(ros):
     assert timed.at(233 * ms) == late + [223 * ms]
 
 
-def test_timer_ticks_at_240_hz_never_come_before_their_grid_point(ros):
+@EXECUTORS
+def test_timer_ticks_at_240_hz_never_come_before_their_grid_point(ros, kind):
     # rclpy makes a timer's period from float seconds: at 240 Hz (4,166,667 ns) that is a
     # nanosecond short, so a first wait made so comes a nanosecond early (and a period made
     # so would make every tick another nanosecond earlier)
     period = round(1e9 / 240)
     assert int(float(period / 1e9) * 1e9) == period - 1  # (the rounding guarded against)
-    timed = TimedNode(ros)
+    timed = TimedNode(ros, kind)
     timed.at(0)
     timed.scheduler.start(period, 0)
     for k in range(1, 40):
@@ -122,10 +136,11 @@ def test_timer_ticks_at_240_hz_never_come_before_their_grid_point(ros):
         assert timed.at(k * period)[-1] == k * period
 
 
-def test_a_timer_made_past_its_grid_point_by_a_stall_is_made_again(ros, monkeypatch):
+@EXECUTORS
+def test_a_timer_made_past_its_grid_point_by_a_stall_is_made_again(ros, monkeypatch, kind):
     # the clock moves on between the scheduler's reading it and rcl's making the timer
     # (a stall of 0.5 ms, past the tolerance of 0.1 ms at 100 Hz): the grid would be late
-    timed = TimedNode(ros)
+    timed = TimedNode(ros, kind)
     period, ms = 10**7, 10**6
     made = []
     real_create = Node.create_timer
