@@ -10,9 +10,13 @@ and leave nothing in the home directory.
 """
 
 import atexit
+import contextlib
 import faulthandler
 import os
+from pathlib import Path
 import shutil
+import subprocess
+import sys
 import tempfile
 
 from direct_str_ros.tools.domain import take_free_domain
@@ -52,19 +56,48 @@ def processes():
 #: pytest-timeout (pytest.ini, 300 s) interrupts Python, not a DDS call holding the GIL, so a
 #: C watchdog prints every thread's Python stack and ends the run instead of letting it hang.
 NATIVE_HANG = 360
+#: Wall seconds after which the native stacks of a test still running are printed (gdb, by
+#: ``native_stacks.py``): the threads faulthandler does not show, with time for gdb before
+#: the watchdog ends the run.
+NATIVE_STACKS = 290
 _watchdog_output = []
+_native_watcher = []
 
 
 def pytest_configure(config):
-    """Keep the real standard error for the watchdog (a test's own is captured)."""
+    """Keep the real standard error for the watchdogs (a test's own is captured)."""
     _watchdog_output.append(os.fdopen(os.dup(2), 'w'))
+    _native_watcher.append(subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name('native_stacks.py')), str(os.getpid()),
+         str(NATIVE_STACKS)], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+        stderr=_watchdog_output[0], text=True))
+
+
+def pytest_unconfigure(config):
+    """End the native-stack watcher: its input closes."""
+    for watcher in _native_watcher:
+        with contextlib.suppress(OSError):
+            watcher.stdin.close()
+        try:
+            watcher.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            watcher.kill()
+
+
+def _tell_watcher(line: str) -> None:
+    for watcher in _native_watcher:
+        with contextlib.suppress(OSError):  # (a watcher gone is no reason to fail a test)
+            watcher.stdin.write(line + '\n')
+            watcher.stdin.flush()
 
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    """Arm the native-hang watchdog around each test (setup, call and teardown)."""
+    """Arm the native-hang watchdogs around each test (setup, call and teardown)."""
     faulthandler.dump_traceback_later(NATIVE_HANG, exit=True, file=_watchdog_output[0])
+    _tell_watcher(f'start {item.nodeid}')
     try:
         yield
     finally:
         faulthandler.cancel_dump_traceback_later()
+        _tell_watcher('end')
