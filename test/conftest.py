@@ -57,9 +57,10 @@ def processes():
 #: C watchdog prints every thread's Python stack and ends the run instead of letting it hang.
 NATIVE_HANG = 360
 #: Wall seconds after which the native stacks of a test still running are printed (gdb, by
-#: ``native_stacks.py``): the threads faulthandler does not show, with time for gdb before
-#: the watchdog ends the run.
-NATIVE_STACKS = 290
+#: ``native_stacks.py``): the threads faulthandler does not show, past pytest-timeout's bound
+#: (a test only slow is not stopped by gdb) and with time for gdb before the watchdog ends
+#: the run.
+NATIVE_STACKS = 305
 _watchdog_output = []
 _native_watcher = []
 
@@ -67,6 +68,8 @@ _native_watcher = []
 def pytest_configure(config):
     """Keep the real standard error for the watchdogs (a test's own is captured)."""
     _watchdog_output.append(os.fdopen(os.dup(2), 'w'))
+    from native_stacks import allow_tracing
+    allow_tracing()
     _native_watcher.append(subprocess.Popen(
         [sys.executable, str(Path(__file__).with_name('native_stacks.py')), str(os.getpid()),
          str(NATIVE_STACKS)], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
@@ -82,6 +85,7 @@ def pytest_unconfigure(config):
             watcher.wait(timeout=10)
         except subprocess.TimeoutExpired:
             watcher.kill()
+            watcher.wait()
 
 
 def _tell_watcher(line: str) -> None:

@@ -10,18 +10,34 @@ attaches gdb to the process once and prints all threads' backtraces to its stand
 (the run's). It ends when its input closes, i.e. with the run however that ends::
 
     python native_stacks.py PID SECONDS
+
+The process watched calls :func:`allow_tracing` first: where Yama restricts ptrace to a
+process's ancestors, gdb, a child of the watcher, could not attach otherwise.
 """
 
+import ctypes
 import os
 import select
 import shutil
+import signal
 import subprocess
 import sys
 import time
 from typing import Optional, TextIO
 
 #: gdb's own bound: attaching and walking a hundred threads takes a few seconds.
-GDB_TIMEOUT = 60.0
+GDB_TIMEOUT = 40.0
+#: prctl's option and value that let any process of the user trace the caller (Yama).
+PR_SET_PTRACER = 0x59616D61
+PR_SET_PTRACER_ANY = ctypes.c_ulong(-1)
+
+
+def allow_tracing() -> None:
+    """Let the watcher's gdb attach to this process where Yama allows only ancestors."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PTRACER, PR_SET_PTRACER_ANY, 0, 0, 0)
+    except (AttributeError, OSError):  # (no prctl: not Linux; without Yama it fails harmlessly)
+        pass
 
 
 def backtraces(pid: int) -> str:
@@ -40,8 +56,45 @@ def backtraces(pid: int) -> str:
              '-ex', 'thread apply all backtrace'],
             capture_output=True, text=True, timeout=GDB_TIMEOUT, stdin=subprocess.DEVNULL)
     except subprocess.TimeoutExpired:
+        # gdb killed while attached can leave the process stopped, where no watchdog of its
+        # own would ever end it
+        try:
+            os.kill(pid, signal.SIGCONT)
+        except OSError:
+            pass
         return f'gdb did not finish within {GDB_TIMEOUT:g} s'
     return result.stdout + result.stderr
+
+
+class RunningTest:
+    """
+    The test running now, from the lines ``start NODEID`` and ``end`` fed in any pieces.
+
+    A plain state machine, tested on its own: lines that come in one read (a test's end and
+    the next one's start) are each taken, a line cut between two reads is taken whole.
+    """
+
+    def __init__(self) -> None:
+        #: the running test's id, None between tests
+        self.test: Optional[str] = None
+        #: how many starts have been read (a new start makes a new test to watch)
+        self.starts = 0
+        self._pending = b''
+
+    def feed(self, data: bytes) -> None:
+        """
+        Take what was read.
+
+        :param data: bytes from the input, any part of any lines
+        """
+        *lines, self._pending = (self._pending + data).split(b'\n')
+        for line in lines:
+            word, _, rest = line.decode(errors='replace').partition(' ')
+            if word == 'start':
+                self.test = rest
+                self.starts += 1
+            elif word == 'end':
+                self.test = None
 
 
 def watch(pid: int, seconds: float, commands: int, report: TextIO) -> None:
@@ -55,27 +108,24 @@ def watch(pid: int, seconds: float, commands: int, report: TextIO) -> None:
         the watch
     :param report: where the stacks go
     """
-    test: Optional[str] = None
+    running = RunningTest()
     started = 0.0
-    reported = False
-    pending = b''
+    watched = reported = 0  # the start being timed, the last start reported
     while True:
-        wait = None if test is None or reported else max(0.0, started + seconds - time.monotonic())
+        due = running.test is not None and reported != running.starts
+        wait = max(0.0, started + seconds - time.monotonic()) if due else None
         if select.select([commands], [], [], wait)[0]:
             data = os.read(commands, 65536)
             if not data:
                 return
-            *lines, pending = (pending + data).split(b'\n')
-            for line in lines:
-                word, _, rest = line.decode(errors='replace').partition(' ')
-                if word == 'start':
-                    test, started, reported = rest, time.monotonic(), False
-                elif word == 'end':
-                    test = None
-        elif test is not None and not reported:
-            reported = True
-            report.write(f'\n--- {test} still running after {seconds:g} s: native stacks of '
-                         f'process {pid} ---\n{backtraces(pid)}\n--- end of native stacks ---\n')
+            running.feed(data)
+            if running.starts != watched:
+                watched, started = running.starts, time.monotonic()
+        elif due:
+            reported = running.starts
+            report.write(f'\n--- {running.test} still running after {seconds:g} s: native '
+                         f'stacks of process {pid} ---\n{backtraces(pid)}\n'
+                         '--- end of native stacks ---\n')
             report.flush()
 
 

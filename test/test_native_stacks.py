@@ -1,4 +1,4 @@
-"""The suite's hang watcher prints a hung test's native stacks once, and nothing for the rest."""
+"""The suite's hang watcher: a hung test's native stacks once, lines taken however they come."""
 
 import os
 from pathlib import Path
@@ -10,10 +10,14 @@ import time
 
 import pytest
 
+from native_stacks import RunningTest  # noqa: I100 (the suite's own, beside this file)
+
 WATCHER = str(Path(__file__).with_name('native_stacks.py'))
 #: A process stuck in native code holding the GIL (ctypes.PyDLL calls keep it), as a DDS
-#: teardown is; it says when it is in there.
-HUNG = 'import ctypes, sys; print("in", flush=True); ctypes.PyDLL(None).sleep(120)'
+#: teardown is, that lets gdb attach as the suite's process does; it says when it is in there.
+HUNG = (f'import ctypes, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); '
+        'from native_stacks import allow_tracing; allow_tracing(); '
+        'print("in", flush=True); ctypes.PyDLL(None).sleep(120)')
 
 
 def read_until(stream, marker: str, timeout: float = 90.0) -> str:
@@ -40,6 +44,8 @@ def test_a_test_past_its_time_gets_every_threads_native_stack_once():
         watcher.stdin.write('start test_x.py::test_hung\n')
         watcher.stdin.flush()
         report = read_until(watcher.stderr, '--- end of native stacks ---')
+        if 'ptrace: Operation not permitted' in report:
+            pytest.skip('this machine lets no process trace another (ptrace refused)')
         assert (f'--- test_x.py::test_hung still running after 0.2 s: native stacks of process '
                 f'{hung.pid} ---') in report
         assert 'sleep' in report  # libc's sleep, under the Python frames of the native call
@@ -56,18 +62,29 @@ def test_a_test_past_its_time_gets_every_threads_native_stack_once():
             watcher.wait()
 
 
-def test_tests_that_end_in_time_get_no_report():
-    # (lines that come together, as a test's end and the next start do, are each seen)
-    watcher = subprocess.Popen([sys.executable, WATCHER, '1', '0.5'], stdin=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+def test_lines_are_taken_however_the_reads_cut_them():
+    running = RunningTest()
+    running.feed(b'start a.py::t1\nend\nstart a.py::t2\nend\n')  # a test's end, the next start
+    assert (running.test, running.starts) == (None, 2)
+    running.feed(b'start a.py::t3\nen')
+    assert (running.test, running.starts) == ('a.py::t3', 3)
+    running.feed(b'd\nstart b.py::t[x y]\n')  # a line cut between reads; a space in an id
+    assert (running.test, running.starts) == ('b.py::t[x y]', 4)
+    running.feed(b'end')  # not a line until its newline comes
+    assert running.test == 'b.py::t[x y]'
+    running.feed(b'\n')
+    assert running.test is None
+
+
+def test_the_watcher_ends_with_its_input_and_reports_nothing_between_tests():
+    idle = subprocess.Popen(['sleep', '60'])  # (a pid it could attach to, never the suite's)
+    watcher = subprocess.Popen([sys.executable, WATCHER, str(idle.pid), '0'],
+                               stdin=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        watcher.stdin.write('start a\nend\nstart b\nend\n')
-        watcher.stdin.flush()
-        # past the time a test may take, the input still open: nothing is running
-        assert not select.select([watcher.stderr], [], [], 1.5)[0]
-        out, err = watcher.communicate(timeout=30)
+        out, err = watcher.communicate('start a\nend\nstart b\nend\n', timeout=30)
         assert (watcher.returncode, err) == (0, '')
     finally:
-        if watcher.poll() is None:
-            watcher.kill()
-            watcher.wait()
+        for process in (watcher, idle):
+            if process.poll() is None:
+                process.kill()
+                process.wait()
