@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import statistics
 import sys
 import time
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 from direct_str_ros.nodes.executors import create_executor
 import rclpy
@@ -68,6 +68,8 @@ class Loop:
     published_ticks: int = 0
     done: Future = field(default_factory=Future)
     start: Optional[Callable[[], None]] = None
+    #: the clock's /clock publisher, and how many readers it matched at the start
+    clock_publisher: Any = None
     clock_readers: int = 0
 
     def count(self, callback: Callable[[Float64], None]) -> Callable[[Float64], None]:
@@ -91,16 +93,16 @@ def _ticking(loop: Loop, node: Node, tick: Callable[[], None]) -> None:
     loop.nodes.append(handle)  # (kept alive with the nodes; unregistered before they go)
 
 
-def build(pattern: str, context: Context, ticks: int) -> Loop:
+def build(pattern: str, context: Context, loop: Loop) -> None:
     """
-    Make a pattern's nodes: the loop's four and its clock.
+    Make a pattern's nodes, the loop's four and its clock, into ``loop``.
 
     :param pattern: one of :data:`PATTERNS`
     :param context: the rclpy context they live in
-    :param ticks: the ticks the clock publishes
-    :return: the loop, ready to be added to an executor and started
+    :param loop: takes the nodes as they are made (so that a failure leaves none behind
+        that the caller does not destroy); ready to be added to an executor and started
     """
-    loop = Loop(ticks)
+    ticks = loop.ticks
     sample = Float64(data=1.0)
     on_clock = pattern == 'clock'
     publishers = {}
@@ -137,6 +139,7 @@ def build(pattern: str, context: Context, ticks: int) -> Loop:
             subscribe(topic, 'u', controller_input(topic))
     clock = _node(loop, context, 'lockstep_clock', on_sim_time=False)
     clock_publisher = clock.create_publisher(Clock, '/clock', CLOCK_QOS)
+    loop.clock_publisher = clock_publisher
     message = Clock()
     # the tick the clock waits for is complete when it holds these many samples of each
     final = {'r': ticks, 'y_m': ticks, 'u': ticks, 'y': ticks + (0 if on_clock else 1)}
@@ -164,10 +167,9 @@ def build(pattern: str, context: Context, ticks: int) -> Loop:
     def start() -> None:
         if not on_clock:
             publishers['y'][1].publish(Float64(data=0.0))  # y_0
-        loop.clock_readers = clock.count_subscribers('/clock')
+        loop.clock_readers = clock_publisher.get_subscription_count()
         publish_time()
     loop.start = start
-    return loop
 
 
 def run(pattern: str, ticks: int, timeout: float = 300.0) -> tuple[float, float]:
@@ -177,7 +179,8 @@ def run(pattern: str, ticks: int, timeout: float = 300.0) -> tuple[float, float]
     :param pattern: one of :data:`PATTERNS`
     :param ticks: how many ticks
     :param timeout: wall seconds the run may take
-    :return: microseconds a tick, and deliveries a tick (``/clock`` to its readers included)
+    :return: microseconds a tick, and deliveries a tick (``/clock``'s: its readers matched at
+        the start, each tick; rclpy's time sources take it, not a callback counted here)
     :raises RuntimeError: if the run did not finish in time
     """
     context = Context()
@@ -185,16 +188,16 @@ def run(pattern: str, ticks: int, timeout: float = 300.0) -> tuple[float, float]
     executor = None
     loop = Loop(ticks)
     try:
-        loop = build(pattern, context, ticks)
+        build(pattern, context, loop)
         executor = create_executor('events', context)  # run_scenario's default
         for node in loop.nodes:
             if isinstance(node, Node):
                 executor.add_node(node)
-        clock_node = loop.nodes[-1]
         deadline = time.monotonic() + 30.0
-        # (discovery: every /clock reader matched before the first time goes out)
+        # (discovery: every /clock reader matched to the publisher before the first time goes
+        # out, which is volatile)
         wanted = 4 if pattern == 'clock' else 1
-        while clock_node.count_subscribers('/clock') < wanted:
+        while loop.clock_publisher.get_subscription_count() < wanted:
             if time.monotonic() > deadline:
                 raise RuntimeError(f'{pattern}: /clock readers not matched within 30 s')
             executor.spin_once(timeout_sec=0.05)
@@ -222,16 +225,19 @@ def main(args: Optional[list[str]] = None) -> int:
     parser.add_argument('--ticks', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3)
     parser.add_argument('--patterns', default=','.join(PATTERNS))
+    parser.add_argument('--timeout', type=float, default=300.0,
+                        help='wall seconds one run may take (default 300)')
     options = parser.parse_args(args)
     patterns = options.patterns.split(',')
     unknown = [name for name in patterns if name not in PATTERNS]
-    if unknown or options.ticks < 1 or options.repeat < 1:
-        parser.error(f'--patterns must name {list(PATTERNS)}, --ticks and --repeat be >= 1')
+    if unknown or options.ticks < 1 or options.repeat < 1 or not options.timeout > 0:
+        parser.error(f'--patterns must name {list(PATTERNS)}, --ticks and --repeat be >= 1, '
+                     '--timeout > 0')
     times: dict[str, list[float]] = {name: [] for name in patterns}
     deliveries: dict[str, float] = {}
     for index in range(options.repeat):
         for name in patterns:
-            microseconds, deliveries[name] = run(name, options.ticks)
+            microseconds, deliveries[name] = run(name, options.ticks, options.timeout)
             times[name].append(microseconds)
             print(f'[message_patterns] {name} {index + 1}/{options.repeat}: '
                   f'{microseconds:.0f} us a tick ({deliveries[name]:.3g} deliveries a tick)',

@@ -28,7 +28,7 @@ def test_each_pattern_runs_every_tick_with_its_deliveries(pattern, deliveries):
 
 
 def test_the_table_has_every_pattern_and_a_bad_option_is_refused(capsys):
-    assert message_patterns.main(['--ticks', '10', '--repeat', '1']) == 0
+    assert message_patterns.main(['--ticks', '10', '--repeat', '1', '--timeout', '60']) == 0
     rows = capsys.readouterr().out.splitlines()
     assert rows[0] == '| pattern | deliveries a tick | us a tick: min | median | max |'
     assert [row.split(' | ')[0] for row in rows[2:]] == ['| clock', '| inputs',
@@ -36,4 +36,5 @@ def test_the_table_has_every_pattern_and_a_bad_option_is_refused(capsys):
     with pytest.raises(SystemExit) as refused:
         message_patterns.main(['--patterns', 'clock,nothing'])
     assert refused.value.code == 2
-    assert "--patterns must name ['clock', 'inputs', 'inputs-bare']" in capsys.readouterr().err
+    assert ("--patterns must name ['clock', 'inputs', 'inputs-bare'], --ticks and --repeat be "
+            '>= 1, --timeout > 0') in capsys.readouterr().err
