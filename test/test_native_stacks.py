@@ -2,17 +2,17 @@
 
 import os
 from pathlib import Path
-import select
 import shutil
 import subprocess
 import sys
-import time
 
+from direct_str_ros.tools.processes import read_until
 import pytest
 
 from native_stacks import RunningTest  # noqa: I100 (the suite's own, beside this file)
 
 WATCHER = str(Path(__file__).with_name('native_stacks.py'))
+END = '--- end of native stacks ---'
 #: A process stuck in native code holding the GIL (ctypes.PyDLL calls keep it), as a DDS
 #: teardown is, that lets gdb attach as the suite's process does; it says when it is in there.
 HUNG = (f'import ctypes, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); '
@@ -20,37 +20,23 @@ HUNG = (f'import ctypes, sys; sys.path.insert(0, {str(Path(__file__).parent)!r})
         'print("in", flush=True); ctypes.PyDLL(None).sleep(120)')
 
 
-def read_until(stream, marker: str, timeout: float = 90.0) -> str:
-    """Return what ``stream`` gives up to ``marker``; fail after ``timeout`` wall seconds."""
-    text, deadline = '', time.monotonic() + timeout
-    while marker not in text:  # (unbuffered reads: select() sees all that is not read yet)
-        remaining = deadline - time.monotonic()
-        assert remaining > 0, f'no {marker!r} within {timeout:g} s; got: {text!r}'
-        if select.select([stream], [], [], remaining)[0]:
-            data = os.read(stream.fileno(), 65536)
-            assert data, f'the stream ended before {marker!r}; got: {text!r}'
-            text += data.decode()
-    return text
-
-
 @pytest.mark.skipif(shutil.which('gdb') is None, reason='needs gdb')
 def test_a_test_past_its_time_gets_every_threads_native_stack_once():
     hung = subprocess.Popen([sys.executable, '-c', HUNG], stdout=subprocess.PIPE, text=True)
     watcher = None
     try:
-        assert read_until(hung.stdout, 'in\n') == 'in\n'
+        assert read_until(hung.stdout, lambda line: line == 'in', timeout=90.0) == ['in']
         watcher = subprocess.Popen([sys.executable, WATCHER, str(hung.pid), '0.2'],
                                    stdin=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         watcher.stdin.write('start test_x.py::test_hung\n')
         watcher.stdin.flush()
-        report = read_until(watcher.stderr, '--- end of native stacks ---')
+        report = '\n'.join(read_until(watcher.stderr, lambda line: line == END, timeout=90.0))
         if 'ptrace: Operation not permitted' in report:
             pytest.skip('this machine lets no process trace another (ptrace refused)')
         assert (f'--- test_x.py::test_hung still running after 0.2 s: native stacks of process '
                 f'{hung.pid} ---') in report
         assert 'sleep' in report  # libc's sleep, under the Python frames of the native call
         assert 'Thread 1' in report
-        assert report.endswith('--- end of native stacks ---\n')
         watcher.stdin.close()  # the run ends: so does the watcher, with nothing more
         assert watcher.wait(timeout=30) == 0
         assert os.read(watcher.stderr.fileno(), 65536) == b''
