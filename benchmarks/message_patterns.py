@@ -30,24 +30,22 @@ import time
 from typing import Any, Callable, Optional
 
 from direct_str_ros.nodes.executors import create_executor
+from direct_str_ros.nodes.qos import LOCKSTEP_QOS
 import rclpy
 from rclpy.clock import JumpThreshold
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
 PATTERNS = ('clock', 'inputs', 'inputs-bare')
-#: The loop's data QoS in lockstep (reliable, transient-local, deep) and /clock's.
-DATA_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                      history=HistoryPolicy.KEEP_LAST)
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: /clock's profile as the lockstep clock publishes it (rclpy's default: reliable, volatile,
+#: depth 10); the data topics take the nodes' own lockstep profile.
+CLOCK_QOS = 10
 PERIOD_NS = 2_000_000  # 500 Hz, as the study
 #: A tick of a node on simulated time: every change of its time.
 ADVANCES = JumpThreshold(min_forward=Duration(nanoseconds=1),
@@ -109,14 +107,14 @@ def build(pattern: str, context: Context, loop: Loop) -> None:
     for name, topic in (('reference_generator', 'r'), ('reference_model', 'y_m'),
                         ('plant', 'y'), ('controller', 'u')):
         node = _node(loop, context, name, on_sim_time=on_clock or topic == 'r')
-        publishers[topic] = (node, node.create_publisher(Float64, topic, DATA_QOS))
+        publishers[topic] = (node, node.create_publisher(Float64, topic, LOCKSTEP_QOS))
 
     def publisher(topic: str) -> Callable[[], None]:
         return lambda: publishers[topic][1].publish(sample)
 
     def subscribe(topic: str, reader: str, callback: Callable[[Float64], None]) -> None:
         publishers[reader][0].create_subscription(Float64, topic, loop.count(callback),
-                                                  DATA_QOS)
+                                                  LOCKSTEP_QOS)
     if on_clock:  # every node ticks on /clock; the loop's edges are only read
         for topic in TOPICS:
             _ticking(loop, publishers[topic][0], publisher(topic))
@@ -162,7 +160,7 @@ def build(pattern: str, context: Context, loop: Loop) -> None:
                     loop.done.set_result(True)
         return on_sample
     for topic in gated:
-        clock.create_subscription(Float64, topic, loop.count(receive(topic)), DATA_QOS)
+        clock.create_subscription(Float64, topic, loop.count(receive(topic)), LOCKSTEP_QOS)
 
     def start() -> None:
         if not on_clock:
