@@ -1,10 +1,12 @@
 """The simulated plant: exactness, the coefficient schedule, and its validation rules."""
 
 import math
+import subprocess
+import sys
 
 from direct_str_ros.core.plant import (
-    advance_with_actuator, measurement_noise, Plant, plant_memo, PlantConfig,
-    zoh_matrices)
+    _splitmix64, advance_with_actuator, dropout_draw, MAX_NOISE_SEED, measurement_noise, Plant,
+    plant_memo, PlantConfig, zoh_matrices)
 from direct_str_ros.core.validation import ParameterError
 import numpy as np
 import pytest
@@ -66,6 +68,7 @@ def test_interval_ending_before_it_starts_is_refused():
      'at least one'),
     ({'schedule_a': [-0.6, math.nan]}, 'schedule_a', 'finite'),
     ({'initial_output': math.inf}, 'initial_output', 'finite'),
+    ({'output_disturbance_frequency': 1.7e308}, 'output_disturbance_frequency', '<= 1e+12'),
 ])
 def test_invalid_configuration_names_parameter_and_rule(kwargs, name, rule):
     with pytest.raises(ParameterError) as caught:
@@ -121,9 +124,34 @@ def test_measurement_disturbance_and_noise_are_added_to_the_published_output_onl
 
 def test_noise_is_a_reproducible_standard_normal_sequence():
     samples = np.array([measurement_noise(42, k) for k in range(20000)])
-    assert list(samples[:3]) == [measurement_noise(42, k) for k in range(3)]
+    # the same in a fresh interpreter (no state carried between draws or processes)
+    fresh = subprocess.run(
+        [sys.executable, '-c', 'from direct_str_ros.core.plant import measurement_noise; '
+         'print([measurement_noise(42, k) for k in (0, 1, 7777)])'],
+        capture_output=True, text=True, check=True, timeout=60).stdout
+    assert fresh.strip() == repr([float(samples[k]) for k in (0, 1, 7777)])
     assert abs(samples.mean()) < 0.03 and abs(samples.std() - 1.0) < 0.02
     assert measurement_noise(43, 0) != measurement_noise(42, 0)
+
+
+def test_the_counter_mix_is_splitmix64():
+    # Vigna's splitmix64 from the state 1234567: its published first three outputs
+    state, outputs = 1234567, []
+    for _ in range(3):
+        outputs.append(_splitmix64(state))
+        state = (state + 0x9E3779B97F4A7C15) % 2 ** 64
+    assert outputs == [6457827717110365317, 3203168211198807973, 9817491932198370423]
+
+
+def test_every_accepted_seed_has_its_own_stream_and_a_larger_one_is_refused():
+    # seeds 2^31 apart shared their streams before the bound (the seed fills 31 bits)
+    assert PlantConfig(noise_seed=MAX_NOISE_SEED).noise_seed == 2 ** 31 - 1
+    first = [measurement_noise(0, k) for k in range(8)]
+    assert [measurement_noise(MAX_NOISE_SEED, k) for k in range(8)] != first
+    assert [dropout_draw(MAX_NOISE_SEED, k) for k in range(8)] != \
+        [dropout_draw(0, k) for k in range(8)]
+    with pytest.raises(ParameterError, match=r"'noise_seed' = 2147483648 .*<= 2147483647"):
+        PlantConfig(noise_seed=2 ** 31)
 
 
 def test_input_disturbance_is_added_to_the_control():

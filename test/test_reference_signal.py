@@ -3,7 +3,8 @@
 import math
 
 from direct_str_ros.core.reference_signal import ReferenceSignal, ReferenceSignalConfig
-from direct_str_ros.core.validation import ParameterError
+from direct_str_ros.core.sample_period import MAX_DURATION
+from direct_str_ros.core.validation import MAX_ANGULAR_FREQUENCY, ParameterError
 import pytest
 
 
@@ -37,11 +38,20 @@ def test_constant_is_the_offset():
     assert signal(waveform='constant', offset=0.7).value(123.0) == 0.7
 
 
+def test_the_largest_accepted_signal_stays_finite_for_the_longest_run():
+    for waveform in ('sine', 'square'):
+        config = signal(waveform=waveform, offset=-1e308, amplitude=7e307,
+                        angular_frequency=MAX_ANGULAR_FREQUENCY)
+        assert all(math.isfinite(config.value(t)) for t in (0.0, 1.0, MAX_DURATION))
+
+
 @pytest.mark.parametrize('kwargs, name', [
     ({'waveform': 'triangle'}, 'waveform'),
     ({'amplitude': math.nan}, 'amplitude'),
     ({'angular_frequency': -1.0}, 'angular_frequency'),
     ({'waveform': 'square', 'angular_frequency': 0.0}, 'angular_frequency'),
+    ({'angular_frequency': 1.7e308}, 'angular_frequency'),  # w*t overflows: sin(inf)
+    ({'offset': 1.7e308, 'amplitude': 1.7e308}, 'amplitude'),  # the command is inf
 ])
 def test_invalid_configuration_is_refused(kwargs, name):
     with pytest.raises(ParameterError) as caught:

@@ -26,7 +26,7 @@ from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
 from direct_str_ros.core.transfer_function import (
     first_order, realization, series, TransferFunction)
 from direct_str_ros.core.validation import (
-    ParameterError, require_finite, require_finite_sequence)
+    MAX_ANGULAR_FREQUENCY, ParameterError, require_finite, require_finite_sequence)
 import numpy as np
 
 
@@ -206,6 +206,10 @@ def apply_zoh(step: np.ndarray, state: np.ndarray, u: float) -> float:
 
 
 _MASK = (1 << 64) - 1
+#: The largest noise seed: the counter of a sample is ``seed << 33`` with the tick's bits
+#: below, so seeds of up to 31 bits give distinct streams (a larger one would share its
+#: stream with the seed 2^31 smaller); the streams of a seed repeat after 2^32 ticks.
+MAX_NOISE_SEED = (1 << 31) - 1
 
 
 def _splitmix64(x: int) -> int:
@@ -387,6 +391,10 @@ class PlantConfig:
             if value < 0.0:
                 raise ParameterError(name, value, 'must be >= 0 (0: none)')
             object.__setattr__(self, name, value)
+        if self.output_disturbance_frequency > MAX_ANGULAR_FREQUENCY:
+            raise ParameterError(
+                'output_disturbance_frequency', self.output_disturbance_frequency,
+                f'must be <= {MAX_ANGULAR_FREQUENCY:g} rad/s (w*t must stay finite)')
         if self.actuator_natural_frequency > MAX_ACTUATOR_FREQUENCY:
             raise ParameterError(
                 'actuator_natural_frequency', self.actuator_natural_frequency,
@@ -407,6 +415,10 @@ class PlantConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ParameterError(name, value, 'must be a whole number >= 0')
+        if self.noise_seed > MAX_NOISE_SEED:
+            raise ParameterError('noise_seed', self.noise_seed,
+                                 f'must be <= {MAX_NOISE_SEED} (2^31 - 1: the seed takes 31 '
+                                 'bits of the noise counter)')
         if self.measurement_delay > MAX_MEASUREMENT_DELAY:
             raise ParameterError('measurement_delay', self.measurement_delay,
                                  f'must be <= {MAX_MEASUREMENT_DELAY} ticks')

@@ -3,7 +3,8 @@
 from dataclasses import dataclass
 import math
 
-from direct_str_ros.core.validation import ParameterError, require_finite
+from direct_str_ros.core.validation import (
+    MAX_ANGULAR_FREQUENCY, ParameterError, require_finite)
 
 #: The waveforms a :class:`ReferenceSignal` can generate; :func:`reference_value` takes the
 #: index.
@@ -33,11 +34,21 @@ class ReferenceSignalConfig:
         """Check every rule; raise :class:`ParameterError` naming the first one broken."""
         if self.waveform not in WAVEFORMS:
             raise ParameterError('waveform', self.waveform, f'must be one of {list(WAVEFORMS)}')
-        object.__setattr__(self, 'offset', require_finite('offset', self.offset))
-        object.__setattr__(self, 'amplitude', require_finite('amplitude', self.amplitude))
+        offset = require_finite('offset', self.offset)
+        amplitude = require_finite('amplitude', self.amplitude)
+        if not math.isfinite(abs(offset) + abs(amplitude)):
+            raise ParameterError(
+                'amplitude', amplitude, f'|offset| + |amplitude| must be finite (offset = '
+                f'{offset!r}): the command would be inf')
+        object.__setattr__(self, 'offset', offset)
+        object.__setattr__(self, 'amplitude', amplitude)
         frequency = require_finite('angular_frequency', self.angular_frequency)
         if frequency < 0.0:
             raise ParameterError('angular_frequency', self.angular_frequency, 'must be >= 0')
+        if frequency > MAX_ANGULAR_FREQUENCY:
+            raise ParameterError(
+                'angular_frequency', self.angular_frequency,
+                f'must be <= {MAX_ANGULAR_FREQUENCY:g} rad/s (w*t must stay finite)')
         if self.waveform == 'square' and frequency == 0.0:
             raise ParameterError(
                 'angular_frequency', self.angular_frequency, 'must be > 0 for a square wave')

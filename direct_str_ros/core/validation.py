@@ -9,6 +9,12 @@ import math
 from typing import Sequence
 
 
+#: The largest angular frequency of a signal (the command's sine or square, the output
+#: disturbance), rad/s: ``w*t`` stays finite for every accepted duration (1e9 s), and far
+#: above the fastest sample rate (1e5 Hz) a signal only aliases.
+MAX_ANGULAR_FREQUENCY = 1.0e12
+
+
 class ParameterError(ValueError):
     """
     A parameter value breaks a rule.

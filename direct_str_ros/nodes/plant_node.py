@@ -18,8 +18,9 @@ import sys
 from typing import Any, Optional, Sequence, Union
 
 from direct_str_ros.core.plant import (
-    MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, MAX_MEASUREMENT_DELAY, MAX_ORDER, Plant,
-    PlantConfig, ScheduleLengthError)
+    MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, MAX_MEASUREMENT_DELAY, MAX_NOISE_SEED,
+    MAX_ORDER, Plant, PlantConfig, ScheduleLengthError)
+from direct_str_ros.core.validation import MAX_ANGULAR_FREQUENCY
 from direct_str_ros.nodes.diagnostics import ERROR, WARN
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameter_schema import config_from, load_schema
@@ -28,7 +29,8 @@ from direct_str_ros.nodes.sampled_node import SampledNode
 #: The plant's parameters (``nodes/schema/plant.yaml``), the defaults those of PlantConfig.
 SCHEMA = load_schema('plant', {
     'MAX_ORDER': MAX_ORDER, 'MAX_ACTUATOR_FREQUENCY': MAX_ACTUATOR_FREQUENCY,
-    'MAX_ACTUATOR_DAMPING': MAX_ACTUATOR_DAMPING, 'MAX_MEASUREMENT_DELAY': MAX_MEASUREMENT_DELAY})
+    'MAX_ACTUATOR_DAMPING': MAX_ACTUATOR_DAMPING, 'MAX_MEASUREMENT_DELAY': MAX_MEASUREMENT_DELAY,
+    'MAX_NOISE_SEED': MAX_NOISE_SEED, 'MAX_ANGULAR_FREQUENCY': MAX_ANGULAR_FREQUENCY})
 
 
 class PlantNode(SampledNode):

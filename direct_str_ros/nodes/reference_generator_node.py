@@ -5,13 +5,15 @@ from typing import Any, Optional, Sequence
 
 from direct_str_ros.core.reference_signal import (
     ReferenceSignal, ReferenceSignalConfig, WAVEFORMS)
+from direct_str_ros.core.validation import MAX_ANGULAR_FREQUENCY
 from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.sampled_node import SampledNode
 
 #: The generator's parameters (``nodes/schema/reference_generator.yaml``), the defaults
 #: those of ReferenceSignalConfig.
-SCHEMA = load_schema('reference_generator', {'WAVEFORMS': list(WAVEFORMS)})
+SCHEMA = load_schema('reference_generator', {
+    'WAVEFORMS': list(WAVEFORMS), 'MAX_ANGULAR_FREQUENCY': MAX_ANGULAR_FREQUENCY})
 
 
 class ReferenceGeneratorNode(SampledNode):

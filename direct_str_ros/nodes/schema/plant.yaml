@@ -69,7 +69,8 @@ plant:
     output_disturbance_frequency:
       type: double
       description: Its angular frequency, rad/s.
-      constraints: 'finite, >= 0'
+      constraints: '0 <= it <= {MAX_ANGULAR_FREQUENCY:g}'
+      range: {from: 0.0, to: MAX_ANGULAR_FREQUENCY}
     output_noise_stddev:
       type: double
       description: >-
@@ -78,8 +79,9 @@ plant:
       constraints: 'finite, >= 0'
     noise_seed:
       type: integer
-      description: Seed of the output noise.
-      constraints: '>= 0'
+      description: Seed of the output noise and of the channel's losses.
+      constraints: '0 <= it <= {MAX_NOISE_SEED}'
+      range: {from: 0, to: MAX_NOISE_SEED, step: 1}
     input_disturbance:
       type: double
       description: A constant added to the control u before the plant.

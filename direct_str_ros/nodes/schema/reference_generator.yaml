@@ -19,11 +19,12 @@ reference_generator:
     amplitude:
       type: double
       description: Amplitude of the command (height of the step).
-      constraints: finite
+      constraints: 'finite; |offset| + |amplitude| finite'
     angular_frequency:
       type: double
       description: Angular frequency w of sine and square, rad/s.
-      constraints: 'finite, >= 0; > 0 for square'
+      constraints: '0 <= it <= {MAX_ANGULAR_FREQUENCY:g}; > 0 for square'
+      range: {from: 0.0, to: MAX_ANGULAR_FREQUENCY}
     step_time:
       type: double
       description: Time of the step, s since start.
