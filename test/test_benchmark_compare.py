@@ -14,6 +14,7 @@ from direct_str_ros.nodes.tick_log import PARTS
 from direct_str_ros.tools.benchmark import main
 from direct_str_ros.tools.benchmark_compare import (
     compare, figures, MISSED_TICKS_COUNT, verdict_line, WORSE)
+from helpers import tmpfs
 import pytest
 
 STORED = Path(__file__).resolve().parents[1] / 'docs' / 'benchmark.json'
@@ -257,3 +258,43 @@ def test_the_self_tuner_s_lockstep_row_is_a_figure_of_its_own():
     verdicts = {row['figure']: row['verdict'] for row in compare(old, new)}
     assert verdicts['lockstep, one process, events, direct_str: wall s'] == expected_verdict(
         tuner['runs'], [9.5, 9.6, 9.7])  # worse: every new run above every stored one
+
+
+@pytest.mark.parametrize('content, message', [
+    ({'machine': {}}, "not a whole benchmark result (\"machine\" without ['date'"),
+    ({'machine': OLD['machine']}, 'not a whole benchmark result (no whole "repeat")'),
+    ({**OLD, 'lockstep': [{'mode': 'one process'}]}, 'not a whole benchmark result (KeyError'),
+])
+def test_a_result_that_is_not_whole_is_refused_by_name(tmp_path, capsys, content, message):
+    # (a KeyError traceback before)
+    path = write(tmp_path / 'partial.json', content)
+    with pytest.raises(SystemExit) as caught:
+        main(['--load', path, '--no-compare'])
+    assert caught.value.code == 2
+    assert f'{path}: {message}' in capsys.readouterr().err
+
+
+def test_a_device_is_not_an_output(tmp_path, capsys):
+    # the atomic rename would put a regular file in its place
+    path = write(tmp_path / 'new.json', OLD)
+    with pytest.raises(SystemExit) as caught:
+        main(['--load', path, '--no-compare', '--output', '/dev/null'])
+    assert caught.value.code == 2
+    assert '--output /dev/null: not a regular file' in capsys.readouterr().err
+    assert Path('/dev/null').is_char_device()
+
+
+def test_a_full_disk_loses_neither_the_report_nor_the_other_file(tmp_path, capsys):
+    from direct_str_ros.tools.benchmark import WRITE_FAILED
+    path = write(tmp_path / 'new.json', OLD)
+    with tmpfs(tmp_path / 'small', 'size=4k') as small:
+        (small / 'filler').write_bytes(b'x' * 4096)  # the disk is full from here
+        stored = small / 'benchmark.json'
+        code = main(['--load', path, '--no-compare', '--output', str(stored),
+                     '--markdown', str(tmp_path / 'benchmark.md')])
+        assert code == WRITE_FAILED
+        assert not stored.exists() and list(small.iterdir()) == [small / 'filler']
+    out, err = capsys.readouterr()
+    assert f'cannot write {stored}: No space left on device' in err
+    assert out.startswith('# direct_str_ros benchmark')  # printed all the same
+    assert (tmp_path / 'benchmark.md').read_text().startswith('# direct_str_ros benchmark')

@@ -39,7 +39,9 @@ stored previous result (``--compare``, by default docs/benchmark.json when it ex
 figure by figure, with the minimum, median and maximum of each side's runs: a figure is worse
 when every new run is worse than every stored run (see
 :func:`~direct_str_ros.tools.benchmark_compare.verdict`); the exit code is then
-:data:`~direct_str_ros.tools.benchmark_compare.WORSE`.
+:data:`~direct_str_ros.tools.benchmark_compare.WORSE`. The JSON and the Markdown are each
+written whole or not at all (``NAME.partial``, then renamed); one that cannot be written (a
+full disk) is named in one line and the exit code is 3, the report printed all the same.
 """
 
 import argparse
@@ -70,7 +72,7 @@ from direct_str_ros.tools.benchmark_runs import log, median_of, values_of
 from direct_str_ros.tools.benchmark_wall import (bench_wall_one_process, bench_wall_processes,
                                                  DEFAULT_RATES)
 from direct_str_ros.tools.command_line import real, whole
-from direct_str_ros.tools.output_files import file_problem
+from direct_str_ros.tools.output_files import file_problem, write_atomically
 from direct_str_ros.tools.processes import start_node, stop
 import numpy as np
 
@@ -853,6 +855,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: What a result says of the machine it was measured on (:func:`machine`).
+MACHINE_KEYS = ('date', 'cpu', 'cores', 'system', 'python', 'rclpy', 'rmw')
+#: Exit code when a result could not be written (the report is printed all the same).
+WRITE_FAILED = 3
+
+
 def read_result(path: Path) -> dict[str, Any]:
     """
     Read a benchmark result written by :func:`main`.
@@ -867,8 +875,12 @@ def read_result(path: Path) -> dict[str, Any]:
         raise ValueError(f'{path}: cannot be read: {error.strerror}') from None
     except json.JSONDecodeError as error:
         raise ValueError(f'{path}: not JSON: {error}') from None
-    if not isinstance(result, dict) or 'machine' not in result:
+    if not isinstance(result, dict) or not isinstance(result.get('machine'), dict):
         raise ValueError(f'{path}: not a benchmark result (no "machine")')
+    missing = [key for key in MACHINE_KEYS if key not in result['machine']]
+    if missing or not isinstance(result.get('repeat'), int):
+        what = f'"machine" without {missing}' if missing else 'no whole "repeat"'
+        raise ValueError(f'{path}: not a whole benchmark result ({what})')
     return result
 
 
@@ -884,7 +896,8 @@ def main(args: Optional[list[str]] = None,
     :param reference: the program the core section compares the offline loop with
         (default: :func:`lesson_method`)
     :return: the exit code: 0, :data:`WORSE` if a figure got worse than the compared result
-        beyond its run-to-run spread, 2 for a bad option or file
+        beyond its run-to-run spread, 2 for a bad option or file, :data:`WRITE_FAILED` if
+        ``--output`` or ``--markdown`` could not be written (each is whole or not written)
     """
     parser = build_parser()
     options = parser.parse_args(args)
@@ -907,40 +920,58 @@ def main(args: Optional[list[str]] = None,
             str_configuration(options.str_params)
     except ValueError as error:
         parser.error(str(error))
-    if results is None:
+    measured = results is None
+    if measured:
         results = measure(options, reference, reference_command)
-    report = markdown(results)
-    rows: list[dict[str, Any]] = []
-    if stored is not None:
-        rows = compare(stored, results)
-        report += '\n' + comparison_markdown(rows, stored, results, compare_with)
+    try:
+        report = markdown(results)
+        rows: list[dict[str, Any]] = []
+        if stored is not None:
+            rows = compare(stored, results)
+            report += '\n' + comparison_markdown(rows, stored, results, compare_with)
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        if measured and stored is None:
+            raise  # our own result: a bug, not a bad file
+        files = ', '.join(str(p) for p in (options.load, compare_with) if p is not None)
+        parser.error(f'{files}: not a whole benchmark result ({type(error).__name__}: {error})')
     print(report)
-    written = []
+    written, failed = [], []
+    jobs = []
     if output is not None:
-        output.write_text(
-            json.dumps(_plain(results), indent=2, allow_nan=False) + '\n', encoding='utf-8')
-        written.append(output)
+        text = json.dumps(_plain(results), indent=2, allow_nan=False) + '\n'
+        jobs.append((output, lambda path: path.write_text(text, encoding='utf-8')))
     if options.markdown is not None:
-        write_report(options.markdown, report)
-        written.append(options.markdown)
+        jobs.append((options.markdown, lambda path: write_report(path, report,
+                                                                 options.markdown)))
+    for path, write in jobs:  # each whole or not there; one failing keeps the other
+        try:
+            write_atomically(path, write)
+            written.append(path)
+        except OSError as error:
+            failed.append(path)
+            log(f'cannot write {path}: {error.strerror or error}')
     if written:
         log('wrote ' + ', '.join(str(path) for path in written))
     if stored is not None:
         log(verdict_line(rows))
+    if failed:
+        return WRITE_FAILED
     return WORSE if any(row['verdict'] == 'worse' for row in rows) else 0
 
 
-def write_report(path: Path, report: str) -> None:
+def write_report(path: Path, report: str, existing: Optional[Path] = None) -> None:
     """
     Write the Markdown report; in a file with :data:`REPORT_MARKER`, only below that line.
 
     So docs/benchmark.md keeps its guide when a run writes its report into it.
 
-    :param path: the file
+    :param path: the file to write
     :param report: the report
+    :param existing: the file whose guide is kept (default: ``path``; another when ``path``
+        is the partial file of an atomic write)
     """
     try:
-        text = path.read_text(encoding='utf-8')
+        text = (existing or path).read_text(encoding='utf-8')
     except (FileNotFoundError, IsADirectoryError, UnicodeDecodeError):
         text = ''
     head, marker, _ = text.partition(REPORT_MARKER)

@@ -51,6 +51,8 @@ def file_problem(path: Path, label: str) -> Optional[str]:
     if not parent.is_dir():
         what = 'is not a directory' if parent.exists() else 'does not exist'
         return f'{label} {path}: its directory {parent} {what}'
+    if path.exists() and not path.is_file():  # a device, a pipe: the rename would replace it
+        return f'{label} {path}: not a regular file (results are written whole, then renamed)'
     if not os.access(parent, os.W_OK | os.X_OK) or \
             (path.exists() and not os.access(path, os.W_OK)):
         return f'{label} {path}: not writable'
