@@ -198,3 +198,23 @@ def test_a_whole_number_range_is_made_exactly():
     assert sweep.parse_axis('measurement_delay=7:9:1', None)[0].values == (7,)
     with pytest.raises(sweep.SweepError, match='0.5 is not a whole number'):
         sweep.parse_axis('measurement_delay=0:1:3', None)
+
+
+@pytest.mark.parametrize('text, message', [
+    ('noise_seed=0:1e30', 'a whole-number range must lie in [-2^63, 2^63 - 1]'),
+    ('gamma_y=-1e308:1e308', 'high - low must be finite'),
+])
+def test_a_random_range_the_generator_cannot_draw_from_is_refused(text, message):
+    # (a ValueError traceback from numpy before)
+    with pytest.raises(sweep.SweepError, match=f'--vary {text}: ') as caught:
+        sweep.parse_axis(text, 2)
+    assert message in str(caught.value)
+
+
+def test_grid_values_closer_than_twelve_digits_are_kept_apart():
+    # rounded to 12 significant digits they merged: three runs, all at 1.0
+    axis, _ = sweep.parse_axis('controller.gamma_y=1:1.0000000000001:3', None)
+    assert len(set(axis.values)) == 3 and axis.values[0] == 1.0
+    assert axis.values == tuple(np.linspace(1.0, 1.0000000000001, 3))
+    axis, _ = sweep.parse_axis('controller.gamma_y=0:0.5:6', None)
+    assert axis.values == (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # and the digits stay short

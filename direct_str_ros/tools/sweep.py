@@ -175,6 +175,11 @@ def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tu
         low, high = (_convert(part, kind, label) for part in parts)
         if not low < high:
             raise SweepError(f'--vary {text}: low must be below high')
+        if kind is int and not -2 ** 63 <= low < high <= 2 ** 63 - 1:
+            raise SweepError(f'--vary {text}: a whole-number range must lie in [-2^63, 2^63 - 1] '
+                             '(what the random generator draws)')
+        if kind is float and not math.isfinite(high - low):
+            raise SweepError(f'--vary {text}: high - low must be finite (a uniform draw)')
         return Axis(label, node, name, index, ()), (low, high)
     if len(parts) == 3:
         if kind not in (int, float):
@@ -198,8 +203,10 @@ def parse_axis(text: str, random_runs: Optional[int]) -> tuple[Axis, Optional[tu
                                      f'number ({label} takes whole numbers)')
             values = tuple(start + int(step) for step in steps)
         else:  # 12 significant digits: 0:0.5:6 gives 0.3, not linspace's 0.30000000000000004
-            values = tuple(_convert(f'{value:.12g}', kind, label)
-                           for value in np.linspace(start, stop, count))
+            exact = np.linspace(start, stop, count)
+            values = tuple(_convert(f'{value:.12g}', kind, label) for value in exact)
+            if len(set(values)) < len(set(exact)):  # closer than that: every digit kept
+                values = tuple(float(value) for value in exact)
     elif len(parts) == 1:
         values = tuple(_convert(part, kind, label) for part in spec.split(','))
     else:
