@@ -488,3 +488,21 @@ def test_on_wall_clock_a_sample_nobody_subscribes_to_is_not_published(ros):
                what='the subscription to match')
     assert wall.publish(2.0) is True
     spin_until(executor, lambda: received == [2.0], what='the sample')
+
+
+def test_a_timing_log_that_cannot_be_written_still_lets_the_node_go(ros, tmp_path):
+    # np.savez raised in destroy_node: the node (and its DDS participant) was never destroyed
+    from helpers import sim_params
+    from rclpy._rclpy_pybind11 import InvalidHandle
+    directory = tmp_path / 'logs'
+    directory.mkdir()
+    node = CountingNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, timing_log=str(directory / 'counting.npz')))
+    errors = []
+    node.get_logger().error = lambda message, **kwargs: errors.append(message)
+    directory.rmdir()  # gone while the node ran
+    node.destroy_node()
+    with pytest.raises(InvalidHandle):  # destroyed
+        node.get_name()
+    assert errors == [f'cannot write the timing log {directory / "counting.npz"}: '
+                      'No such file or directory']

@@ -352,13 +352,14 @@ class LockstepClock(Node):
 
     def destroy_node(self) -> None:
         """Close the results file, write the timing log if one is kept, destroy the node."""
-        self.finish_results()
-        if self._tick_log is not None:
-            self._tick_log.describe_node(self)
-            self._tick_log.save(Path(self.get_parameter('timing_log').value),
-                                rate_hz=1e9 / self._period_ns)
-            self._tick_log = None
-        super().destroy_node()
+        try:
+            self.finish_results()
+            if self._tick_log is not None:
+                log, self._tick_log = self._tick_log, None
+                log.save_from(self, Path(self.get_parameter('timing_log').value),
+                              rate_hz=1e9 / self._period_ns)
+        finally:  # whatever failed above, the node (and so its participant) goes
+            super().destroy_node()
 
     def _receiver(self, topic: str) -> Callable[[Any], None]:
         def receive(message: Any) -> None:

@@ -431,15 +431,15 @@ class SampledNode(Node):
 
     def destroy_node(self) -> None:
         """Stop the ticks, write the timing log if one is kept, then destroy the node."""
-        if self._scheduler is not None:  # (a lockstep node's ticks are a clock callback)
-            self._scheduler.stop()
-        if self._tick_log is not None:
-            self._tick_log.describe_node(self)
-            self._tick_log.save(
-                Path(self._settings.timing_log), rate_hz=1.0 / self.period,
-                tick_offset=self._settings.offset_ns / 1e9)
-            self._tick_log = None
-        super().destroy_node()
+        try:
+            if self._scheduler is not None:  # (a lockstep node's ticks are a clock callback)
+                self._scheduler.stop()
+            if self._tick_log is not None:
+                log, self._tick_log = self._tick_log, None
+                log.save_from(self, Path(self._settings.timing_log), rate_hz=1.0 / self.period,
+                              tick_offset=self._settings.offset_ns / 1e9)
+        finally:  # whatever failed above, the node (and so its participant) goes
+            super().destroy_node()
 
     # -- ticking -----------------------------------------------------------------------------
 

@@ -229,6 +229,27 @@ class TickLog:
                 subscription.callback = self.timed_callback(subscription.callback, CLOCK,
                                                             clock_time)
 
+    def save_from(self, node: Any, path: Path, **metadata: float) -> bool:
+        """
+        Write the log of ``node`` as it is destroyed (:meth:`describe_node`, :meth:`save`).
+
+        A log that cannot be written (its directory gone, a full disk) is named in the node's
+        log, and the node's destruction goes on: the caller destroys the node either way.
+
+        :param node: the rclpy node the log is of
+        :param path: the file
+        :param metadata: as for :meth:`save`
+        :return: True if it was written
+        """
+        try:
+            self.describe_node(node)
+            self.save(path, **metadata)
+        except OSError as error:
+            node.get_logger().error(f'cannot write the timing log {path}: '
+                                    f'{error.strerror or error}')
+            return False
+        return True
+
     def save(self, path: Path, **metadata: float) -> None:
         """
         Write the recorded ticks, the budget and ``metadata`` to a ``.npz`` file.
