@@ -378,9 +378,9 @@ def test_faults_is_a_query_and_counts_since_the_last_report_are_exact(ros):
         node.since_report('event')
 
 
-def lockstep_counting(ros):
+def lockstep_counting(ros, make=None):
     """
-    Return a lockstep :class:`CountingNode`, its input's callback, and ``at(ms)``.
+    Return a lockstep node (``make``, default :class:`CountingNode`), its input's callback, ``at``.
 
     ``at`` sets the node clock's time (every change runs the clock's callbacks at once, as
     an arriving /clock would) and returns the node's tick count; ``receive(message)``
@@ -388,7 +388,7 @@ def lockstep_counting(ros):
     """
     from helpers import sim_params
 
-    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
+    node = ros.node((make or CountingNode)(context=ros.context, parameter_overrides=sim_params(
         rate_hz=100.0, lockstep=True)))
     clock = node.get_clock()
     receive = next(subscription.callback for subscription in node.subscriptions
@@ -506,3 +506,35 @@ def test_a_timing_log_that_cannot_be_written_still_lets_the_node_go(ros, tmp_pat
         node.get_name()
     assert errors == [f'cannot write the timing log {directory / "counting.npz"}: '
                       'No such file or directory']
+
+
+class FailingNode(CountingNode):
+    """A counting node whose update raises at one tick; it records what each tick was given."""
+
+    def __init__(self, failing, **kwargs) -> None:
+        self.failing, self.given = failing, []
+        super().__init__(**kwargs)
+
+    def update(self, time, period, inputs):
+        self.given.append((round(time, 9), inputs[0]))
+        if len(self.given) == self.failing:
+            raise RuntimeError('injected')
+        return super().update(time, period, inputs)
+
+
+@pytest.mark.parametrize('failing', [1, 2, 4])
+def test_a_failed_lockstep_tick_is_still_a_tick(ros, failing):
+    # A failed tick went uncounted: the next one ran on its time, and after a failed first
+    # tick every later one on the samples of the tick before last (the clock counts samples)
+    node, receive, at = lockstep_counting(ros, lambda **kwargs: FailingNode(failing, **kwargs))
+    errors = []
+    node.get_logger().error = lambda message, **kwargs: errors.append(message)
+    for k in range(1, 7):
+        at(10 * k)
+        receive(Float64(data=float(k)))  # the producer's sample of tick k, used at k + 1
+    assert node.given == [(0.01 * k, None if k == 1 else float(k - 1)) for k in range(1, 7)]
+    assert node.ticks == 6 and node.events == 5
+    assert errors == ['tick failed: RuntimeError: injected']
+    assert node.input_topic('events_in').ready()  # tick 6's sample, for tick 7: only it
+    at(70)
+    assert node.given[-1] == (0.07, 6.0) and not node.input_topic('events_in').ready()

@@ -498,13 +498,18 @@ class SampledNode(Node):
             log.callback_cpu_ns += thread_time_ns() - cpu
 
     def _fail_tick(self, error: Exception) -> None:
-        failure = f'{type(error).__name__}: {error}'
-        self._status.tick_failed(failure)
-        self.get_logger().error(f'tick failed: {failure}', throttle_duration_sec=1.0)
-        outputs = self.safe_outputs()
+        """Report a tick that failed outside :meth:`update`; publish the safe outputs."""
+        outputs = self._tick_failed(error)
         if outputs is not None:
             for output, value in zip(self._outputs, outputs):
                 output.publish(value)
+
+    def _tick_failed(self, error: Exception) -> Optional[Sequence[float]]:
+        """Report a failed tick (ERROR until a report has said so); return the safe outputs."""
+        failure = f'{type(error).__name__}: {error}'
+        self._status.tick_failed(failure)
+        self.get_logger().error(f'tick failed: {failure}', throttle_duration_sec=1.0)
+        return self.safe_outputs()
 
     def _timer_tick(self, now_ns: int) -> None:
         if not self.lockstep:
@@ -563,11 +568,17 @@ class SampledNode(Node):
         self._jumped = False
         if log is not None:
             taken = monotonic_ns()
-        outputs = self.update(seconds(now_ns - self._start_ns), period, values)
+        try:
+            outputs = self.update(seconds(now_ns - self._start_ns), period, values)
+        except Exception as error:  # noqa: B902 (a failed tick must not end the node)
+            # Still a tick: its inputs are consumed and its safe outputs published, so it
+            # is counted, or the next would run on this one's time and, in lockstep, every
+            # later tick on the samples of the tick before (the clock counts samples).
+            outputs = self._tick_failed(error)
         if log is not None:
             updated = monotonic_ns()
         sent = 0
-        for output, value in zip(self._outputs, outputs):
+        for output, value in zip(self._outputs, outputs or ()):
             sent += output.publish(value)
         if log is not None:
             published = monotonic_ns()
@@ -577,8 +588,8 @@ class SampledNode(Node):
             self._checkpoint[1].set_result(self._tick)
             self._checkpoint = None
         if log is not None:
-            log.record(started, published,
-                       0.0 if self._logged is None else outputs[self._logged], values)
+            log.record(started, published, 0.0 if self._logged is None or outputs is None
+                       else outputs[self._logged], values)
             log.tick_parts(started, taken, updated, published, sent)
             if self._tick == 1:  # the budget's steady ticks begin after the first
                 log.mark_window()
