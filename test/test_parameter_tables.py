@@ -13,7 +13,7 @@ from pathlib import Path
 import re
 
 from direct_str_ros.nodes import controller_node, lockstep_clock_node, plant_node
-from direct_str_ros.nodes import reference_generator_node
+from direct_str_ros.nodes import reference_generator_node, reference_model_node
 from direct_str_ros.nodes.controller_node import ControllerNode
 from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
 from direct_str_ros.nodes.parameters import SAMPLING_SCHEMA
@@ -41,6 +41,7 @@ TYPES = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 
 #: Each table of a node declared from a schema, and the schema.
 SCHEMAS = {'every node': SAMPLING_SCHEMA, 'plant': plant_node.SCHEMA,
            'reference_generator': reference_generator_node.SCHEMA,
+           'reference_model': reference_model_node.SCHEMA,
            'lockstep_clock': lockstep_clock_node.SCHEMA, 'controller': controller_node.SCHEMA}
 #: A number in a rule (1e+12 and 1e12 alike).
 NUMBER = re.compile(r'(?<!\w)(?<!\d\.)-?\d+(?:\.\d+)?(?:e[+-]?\d+)?(?!\w|\.\d)')

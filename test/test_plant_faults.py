@@ -236,3 +236,55 @@ def test_2_an_actuator_beyond_the_range_of_the_tested_exact_step_is_refused(kwar
     with pytest.raises(ParameterError) as caught:
         PlantConfig(**kwargs)
     assert caught.value.name == name and rule in str(caught.value)
+
+
+@pytest.mark.parametrize('kwargs, rate_hz, name', [
+    ({'schedule_times': [0.0], 'schedule_a': [710.0], 'schedule_b': [1.0]}, 1.0, 'schedule_a'),
+    ({'schedule_times': [0.0, 5.0], 'schedule_a': [-1.0, 1600.0], 'schedule_b': [1.0, 1.0]},
+     2.0, 'schedule_a'),
+    ({'schedule_times': [0.0], 'schedule_a': [710.0], 'schedule_b': [1.0],
+      'actuator_natural_frequency': 15.0}, 1.0, 'schedule_a'),
+    ({'order': 2, 'schedule_times': [0.0], 'schedule_numerators': [0.0, 1.0],
+      'schedule_denominators': [-1000.0, 0.0]}, 1.0, 'schedule_denominators'),
+])
+def test_4_a_plant_whose_step_overflows_at_its_rate_is_refused(kwargs, rate_hz, name):
+    # every sample was inf or NaN, taken for lost measurements: a run "bounded" throughout
+    from direct_str_ros.core.plant import require_finite_step
+    from direct_str_ros.offline.sampled_loop import scenario_from_parameters
+    config = PlantConfig(**kwargs)
+    with pytest.raises(ParameterError, match='grows beyond the largest float') as caught:
+        require_finite_step(config, rate_hz)
+    assert caught.value.name == name
+    with pytest.raises(ParameterError, match='grows beyond the largest float'):
+        scenario_from_parameters({'plant': kwargs}, 10.0, rate_hz)  # sweep's runs
+    require_finite_step(config, 10 * rate_hz)  # sampled fast enough: a step of exp(71)
+
+
+def test_4_the_bound_is_the_exponent_of_the_largest_float():
+    from direct_str_ros.core.plant import require_finite_step
+    config = PlantConfig(schedule_times=[0.0], schedule_a=[709.0], schedule_b=[1e-300])
+    require_finite_step(config, 1.0)  # exp(709) = 8.2e307 < 1.8e308
+    with pytest.raises(ParameterError):
+        require_finite_step(PlantConfig(schedule_times=[0.0], schedule_a=[709.8],
+                                        schedule_b=[1e-300]), 1.0)  # exp(709.8) > 1.8e308
+
+
+def test_4_a_plant_that_diverged_beyond_a_float_reports_an_error(ros):
+    # it reported OK ("simulating") while publishing inf
+    from diagnostic_msgs.msg import DiagnosticStatus
+    plant = ros.node(PlantNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=1.0, schedule_times=[0.0], schedule_a=[700.0], schedule_b=[1.0],
+        input_timeout=5.0)))
+    driver = ros.node(Driver(ros.context, publish_to=['control'], listen_to=['plant_output']))
+    executor = ros.executor(plant, driver)
+    published, diverged = driver.received['plant_output'], []
+    for k in range(1, 5):
+        driver.publish('control', 1.0)
+        advance_clock(executor, driver, plant, k * 1_000_000_000)
+        spin_until(executor, lambda: len(published) == k, what=f'plant_output of tick {k}')
+        diverged.append('diverged' in plant.faults()[0])
+    # y grows by exp(700) = 1e304 a tick: beyond a float within the four ticks
+    assert math.isfinite(published[0]) and not math.isfinite(published[-1])
+    assert diverged == [not math.isfinite(y) for y in published]
+    level, message = plant.faults()[0]['diverged']
+    assert level == DiagnosticStatus.ERROR and 'the loop diverged' in message

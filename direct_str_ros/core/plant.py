@@ -22,6 +22,7 @@ from direct_str_ros.core.discretization import zoh_coefficients
 from direct_str_ros.core.exact_steps import (
     advance_state, empty_table, ExactSteps, KEPT_STEPS, schedule_index)
 from direct_str_ros.core.measurement_channel import channel_step
+from direct_str_ros.core.sample_period import period_ns, seconds
 from direct_str_ros.core.step_memo import memo_keep, memo_row, step_memo
 from direct_str_ros.core.transfer_function import (
     first_order, realization, series, TransferFunction)
@@ -652,6 +653,47 @@ class Plant:
 
 #: The steps table of a first-order plant: empty, never read.
 _NO_STEPS = empty_table()
+
+
+def require_finite_step(config: PlantConfig, rate_hz: float) -> None:
+    """
+    Refuse a plant whose exact step over one sample period is not finite.
+
+    A mode that grows by more than the largest float within one period (``a/rate_hz > 709``
+    for a first-order plant) cannot be simulated at that rate: every sample would be inf or
+    NaN, which a consumer takes for a lost measurement (and the first-order step raises). So
+    it is refused where the rate is known, as the nodes and the offline runs are configured.
+
+    :param config: the plant
+    :param rate_hz: the sample rate
+    :raises ParameterError: naming the schedule's coefficients, the interval and the rule
+    """
+    h = seconds(period_ns(rate_hz))
+    name = 'schedule_denominators' if config.transfer_form else 'schedule_a'
+    values = list(config.schedule_denominators if config.transfer_form else config.schedule_a)
+    steps = plant_steps(config)
+    times, a, b = plant_schedule(config)
+    for interval in range(len(times)):
+        # (overflow is what is asked here: no warning; math.exp raises it)
+        with np.errstate(over='ignore', invalid='ignore'):
+            try:
+                if steps is not None:  # above first order: the table's step
+                    steps.add(interval, h)
+                    step = steps.table[1 + interval, 2:]
+                elif config.actuator_natural_frequency > 0.0:
+                    step = zoh_matrices(a[interval], b[interval],
+                                        config.actuator_natural_frequency,
+                                        config.actuator_damping_ratio, h)
+                else:
+                    step = np.array(zoh_coefficients(a[interval], b[interval], h))
+                finite = bool(np.all(np.isfinite(step)))
+            except OverflowError:
+                finite = False
+        if not finite:
+            raise ParameterError(
+                name, values, f'interval {interval} grows beyond the largest float within one '
+                f'sample period (1/rate_hz = {h:g} s): its exact step is not finite; sample '
+                'faster or make the plant less unstable')
 
 
 def plant_schedule(config: PlantConfig) -> tuple[tuple[float, ...], tuple[float, ...],

@@ -14,12 +14,13 @@ their lengths differ the change is staged, the old schedule stays in force and t
 reports WARN; once they agree the new schedule applies (at start they must agree).
 """
 
+import math
 import sys
 from typing import Any, Optional, Sequence, Union
 
 from direct_str_ros.core.plant import (
     MAX_ACTUATOR_DAMPING, MAX_ACTUATOR_FREQUENCY, MAX_MEASUREMENT_DELAY, MAX_NOISE_SEED,
-    MAX_ORDER, Plant, PlantConfig, ScheduleLengthError)
+    MAX_ORDER, Plant, PlantConfig, require_finite_step, ScheduleLengthError)
 from direct_str_ros.core.validation import MAX_ANGULAR_FREQUENCY
 from direct_str_ros.nodes.diagnostics import ERROR, WARN
 from direct_str_ros.nodes.executors import run_node
@@ -62,11 +63,13 @@ class PlantNode(SampledNode):
         :raises ParameterError: if a value breaks a rule (at start also for the lengths)
         """
         try:
-            return config_from(PlantConfig, values)
+            config = config_from(PlantConfig, values)
         except ScheduleLengthError as error:
             if self._plant is None:
                 raise
             return error
+        require_finite_step(config, values['rate_hz'])
+        return config
 
     def apply_config(self, config: Union[PlantConfig, ScheduleLengthError]) -> None:
         """
@@ -110,11 +113,15 @@ class PlantNode(SampledNode):
 
     def faults(self) -> tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]:
         """
-        Report a missing or stale control and a staged schedule change.
+        Report a diverged plant, a missing or stale control and a staged schedule change.
 
         :return: faults and key-values
         """
         causes = {}
+        output = self._plant.output
+        if not math.isfinite(output):  # (a lost measurement is NaN too: that is the channel)
+            causes['diverged'] = (ERROR, f'the plant output is {output}: the loop diverged '
+                                  'beyond what a float holds')
         if self.input_topic('control').value is None:
             causes['waiting'] = (WARN, 'no control received yet: input held at u = 0')
         elif self._watchdog:

@@ -33,7 +33,7 @@ from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.measurement_channel import channel_step
 from direct_str_ros.core.plant import (
     dropout_draw, initial_state, measure, measurement_noise, plant_memo, plant_schedule,
-    plant_step, plant_steps, PlantConfig)
+    plant_step, plant_steps, PlantConfig, require_finite_step)
 from direct_str_ros.core.reference_model import (
     discrete_coefficients, initial_state as model_initial_state, model_step, model_steps,
     ReferenceModelConfig)
@@ -163,6 +163,12 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
     ControllerConfig(scenario.law, scenario.limits, scenario.excitation, scenario.safe_control)
     require_stable_leakage(scenario.law, rate_hz)  # the node's rules, for sweep's runs too
     require_window_ticks(scenario.excitation, rate_hz)
+    # (a plant above first order takes matrix exponentials: checked once per plant and rate)
+    checked = ('finite step', id(scenario.plant), rate_hz)
+    if built is None or built.get(checked) is not scenario.plant:
+        require_finite_step(scenario.plant, rate_hz)
+        if built is not None:
+            built[checked] = scenario.plant  # (kept: its id is not reused meanwhile)
     return scenario, unused
 
 
