@@ -304,6 +304,8 @@ def test_7_run_scenario_is_not_disturbed_by_nodes_running_in_the_domain(
     ('lockstep_clock:\n  ros__parameters:\n    colour: 1\n',
      "node 'lockstep_clock' has no parameters ['colour']"),
     ('lockstep_clock:\n  ros__parameters:\n    retry_period: -5.0\n', "'retry_period' = -5.0"),
+    ('lockstep_clock:\n  ros__parameters:\n    retry_period: 1.0e-12\n',
+     "'retry_period' = 1e-12 is invalid: must be >= 0.001 s (each retry queries the ROS graph"),
     ('lockstep_clock:\n  ros__parameters:\n    sync_topics: [a]\n', 'is set by run_scenario'),
     ('plant:\n  ros__parameters:\n    a: 1\n    a: 2\n', "duplicate key 'a'"),
     ('plant:\n  ros__parameters: {}\nplant:\n  ros__parameters: {}\n', 'duplicate key'),

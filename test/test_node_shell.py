@@ -270,6 +270,10 @@ def test_sampling_settings_and_their_rules():
         sampling_settings({**SAMPLING, 'use_sim_time': False}, {})
     with pytest.raises(ParameterError, match="'diagnostics_period' = 0.0"):
         sampling_settings({**SAMPLING, 'diagnostics_period': 0.0}, {})
+    for period in (1e-12, 1e10):  # a flood of reports; a timer rclpy refuses with a TypeError
+        with pytest.raises(ParameterError, match=rf"'diagnostics_period' = {period!r} is "
+                           r'invalid: must be in \[0.01, 86400\]'):
+            sampling_settings({**SAMPLING, 'diagnostics_period': period}, {})
 
 
 def test_every_node_reports_the_tick_rate_it_runs_at(ros):

@@ -36,6 +36,15 @@ BAD_AT_START = [
     (PlantNode, {'rate_hz': 0.0}, "'rate_hz' = 0.0 is invalid: must be > 0"),
     (ReferenceGeneratorNode, {'waveform': 'triangle'}, "'waveform' = 'triangle' is invalid"),
     (ReferenceGeneratorNode, {'lockstep': True}, "'lockstep' = True is invalid: requires"),
+    # timers rclpy refuses (1e10 s: a TypeError) or that flood (1e-12 s: a timer of 0 ns),
+    # refused by the descriptor's range (rclpy's words)
+    (PlantNode, {'diagnostics_period': 1e10},
+     'diagnostics_period out of range Min: 0.01, Max: 86400.0, value: 10000000000.0'),
+    (PlantNode, {'diagnostics_period': 1e-12}, 'diagnostics_period out of range Min: 0.01'),
+    (ControllerNode, {'gain_store': '/tmp/g.json', 'gain_store_period': 1e-12},
+     'gain_store_period out of range Min: 0.1, Max: 86400.0, value: 1e-12'),
+    (ControllerNode, {'gain_store': '/tmp/g.json', 'gain_store_period': 1e10},
+     'gain_store_period out of range Min: 0.1, Max: 86400.0'),
 ]
 
 

@@ -9,6 +9,9 @@ import math
 from typing import Sequence
 
 
+#: The longest period of a node's own wall-clock timer (reports, store saves, retries), s:
+#: rclpy refuses a timer of 1e10 s with a TypeError; a day is already longer than any use.
+MAX_TIMER_PERIOD = 86400.0
 #: The largest angular frequency of a signal (the command's sine or square, the output
 #: disturbance), rad/s: ``w*t`` stays finite for every accepted duration (1e9 s), and far
 #: above the fastest sample rate (1e5 Hz) a signal only aliases.
@@ -79,6 +82,24 @@ def require_positive(name: str, value: float) -> float:
     number = require_finite(name, value)
     if number <= 0.0:
         raise ParameterError(name, value, 'must be > 0')
+    return number
+
+
+def require_between(name: str, value: float, low: float, high: float, why: str) -> float:
+    """
+    Return ``value`` as a float if it is finite and in ``[low, high]``, else raise.
+
+    :param name: the parameter's name
+    :param value: the value to check
+    :param low: the smallest value accepted
+    :param high: the largest value accepted
+    :param why: the reason for the bounds, said with the rule
+    :return: ``float(value)``
+    :raises ParameterError: naming the bounds and why
+    """
+    number = require_finite(name, value)
+    if not low <= number <= high:
+        raise ParameterError(name, value, f'must be in [{low:g}, {high:g}] ({why})')
     return number
 
 

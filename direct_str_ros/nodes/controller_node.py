@@ -61,8 +61,9 @@ from direct_str_ros.core.control_law import (
     CONTROL_LAWS, ControlLawConfig, ignored_by, RULE_CONSTANTS)
 from direct_str_ros.core.divergence import diverged, DIVERGENCE_LIMIT
 from direct_str_ros.core.law_interface import DISCARDED, LawController
-from direct_str_ros.core.validation import ParameterError, require_positive
-from direct_str_ros.nodes.controller_store import check_store_parameters, ControllerStore
+from direct_str_ros.core.validation import MAX_TIMER_PERIOD, ParameterError, require_positive
+from direct_str_ros.nodes.controller_store import (
+    check_store_parameters, ControllerStore, MIN_STORE_PERIOD)
 from direct_str_ros.nodes.diagnostics import DiagnosticsPublisher, ERROR, OK, Report, WARN
 from direct_str_ros.nodes.estimate_message import estimate_message
 from direct_str_ros.nodes.executors import publish, run_node
@@ -92,7 +93,8 @@ MAX_MAGNITUDE_LIMIT = 1.0e12
 #: either law; the defaults are those of the core's configurations.
 SCHEMA = load_schema('controller', {
     **RULE_CONSTANTS, 'DIVERGENCE_LIMIT': DIVERGENCE_LIMIT,
-    'MAX_MAGNITUDE_LIMIT': MAX_MAGNITUDE_LIMIT, 'MAX_STORE_BYTES': MAX_STORE_BYTES})
+    'MAX_MAGNITUDE_LIMIT': MAX_MAGNITUDE_LIMIT, 'MAX_STORE_BYTES': MAX_STORE_BYTES,
+    'MIN_STORE_PERIOD': MIN_STORE_PERIOD, 'MAX_TIMER_PERIOD': MAX_TIMER_PERIOD})
 #: A law's health check's level (core/law_interface.py: 0, 1, 2) as /diagnostics' level.
 LEVELS = (OK, WARN, ERROR)
 #: The lifecycle states in which the services act (and the gains are worth saving).

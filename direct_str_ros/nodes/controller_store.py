@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Optional
 
-from direct_str_ros.core.validation import ParameterError, require_positive
+from direct_str_ros.core.validation import MAX_TIMER_PERIOD, ParameterError, require_between
 from direct_str_ros.nodes.gain_store import (
     file_identity, FileIdentity, GainStoreError, MAX_STORE_BYTES, parse_store, read_store,
     remove_stale_temporaries, save_store, StoreFileError, StoreSettings)
@@ -38,7 +38,12 @@ def check_store_parameters(store: str, period: float) -> None:
     directory = Path(store).parent
     if not directory.is_dir() or not os.access(directory, os.W_OK):
         raise ParameterError('gain_store', store, 'its directory must exist and be writable')
-    require_positive('gain_store_period', period)
+    require_between('gain_store_period', period, MIN_STORE_PERIOD, MAX_TIMER_PERIOD,
+                    'each save is a written, fsynced and renamed file')
+
+
+#: The shortest period of the store's saves: ten a second (1e-12 s made a thousand).
+MIN_STORE_PERIOD = 0.1
 
 
 class ControllerStore:

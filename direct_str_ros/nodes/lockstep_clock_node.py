@@ -69,10 +69,12 @@ WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
 #: The longest ``stall_timeout`` accepted, wall seconds.
 MAX_STALL_TIMEOUT = 3600.0
+#: The shortest ``retry_period`` accepted, wall seconds.
+MIN_RETRY_PERIOD = 0.001
 #: The clock's parameters (``nodes/schema/lockstep_clock.yaml``).
 SCHEMA = load_schema('lockstep_clock', {
     'MAX_RATE_HZ': MAX_RATE_HZ, 'MIN_RATE_HZ': MIN_RATE_HZ, 'MAX_DURATION': MAX_DURATION,
-    'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT,
+    'MAX_STALL_TIMEOUT': MAX_STALL_TIMEOUT, 'MIN_RETRY_PERIOD': MIN_RETRY_PERIOD,
     'LAWS': ', '.join(LAWS)})
 #: The data topics of the four nodes; a lockstep run waits for each of them every tick (the
 #: default of ``sync_topics``).
@@ -185,6 +187,10 @@ class LockstepClock(Node):
                                  f'must be <= {MAX_STALL_TIMEOUT:g} s (a longer one all but '
                                  'switches off the detection of a stalled run)')
         self._retry_period = require_positive('retry_period', get('retry_period').value)
+        if self._retry_period < MIN_RETRY_PERIOD:  # (each retry asks the ROS graph)
+            raise ParameterError('retry_period', self._retry_period,
+                                 f'must be >= {MIN_RETRY_PERIOD:g} s (each retry queries the '
+                                 'ROS graph: a shorter period is a busy loop)')
         if self._retry_period > self._stall_timeout:
             raise ParameterError('retry_period', self._retry_period,
                                  f'must be <= stall_timeout ({self._stall_timeout:g} s)')

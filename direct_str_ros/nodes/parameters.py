@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds
-from direct_str_ros.core.validation import ParameterError, require_finite, require_positive
+from direct_str_ros.core.validation import (
+    MAX_TIMER_PERIOD, ParameterError, require_between, require_finite, require_positive)
 from direct_str_ros.nodes.parameter_schema import describe, load_schema  # noqa: F401
 from direct_str_ros.nodes.realtime import MAX_PRIORITY
 from rcl_interfaces.msg import SetParametersResult
@@ -32,12 +33,16 @@ import yaml
 #: ``input_timeout`` may not exceed this: a longer one would all but switch off the
 #: detection of a dead producer.
 MAX_INPUT_TIMEOUT = 10.0
+#: The shortest report period: a hundred /diagnostics messages a second is already a flood
+#: (a period of 1e-12 s made a timer of 0 ns: 12,000 reports a second).
+MIN_DIAGNOSTICS_PERIOD = 0.01
 
 #: The shell's parameters (``nodes/schema/sampling.yaml``): section ``sampling`` for every
 #: node, ``inputs`` for a node with inputs.
 SAMPLING_SCHEMA = load_schema('sampling', {
     'MAX_RATE_HZ': MAX_RATE_HZ, 'MIN_RATE_HZ': MIN_RATE_HZ, 'MAX_PRIORITY': MAX_PRIORITY,
-    'MAX_INPUT_TIMEOUT': MAX_INPUT_TIMEOUT})
+    'MAX_INPUT_TIMEOUT': MAX_INPUT_TIMEOUT, 'MIN_DIAGNOSTICS_PERIOD': MIN_DIAGNOSTICS_PERIOD,
+    'MAX_TIMER_PERIOD': MAX_TIMER_PERIOD})
 
 
 def declare_sampling_parameters(node: Node, has_inputs: bool) -> None:
@@ -106,7 +111,9 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
     """
     step_ns = period_ns(values['rate_hz'])
     period = seconds(step_ns)
-    diagnostics = require_positive('diagnostics_period', values['diagnostics_period'])
+    diagnostics = require_between('diagnostics_period', values['diagnostics_period'],
+                                  MIN_DIAGNOSTICS_PERIOD, MAX_TIMER_PERIOD,
+                                  'a wall-clock timer: from a flood of reports to a day')
     offset = require_finite('tick_offset', values['tick_offset'])
     if not 0.0 <= offset < period:
         raise ParameterError('tick_offset', offset, f'must be in [0, {period:g}) s, one '

@@ -251,7 +251,8 @@ gain_store:
       default: 1.0
       description: Wall-clock seconds between saves of the gain store.
       read_only: true
-      constraints: '> 0'
+      constraints: '{MIN_STORE_PERIOD:g} <= it <= {MAX_TIMER_PERIOD:g}'
+      range: {from: MIN_STORE_PERIOD, to: MAX_TIMER_PERIOD}
     gain_store_key:
       type: string
       default: ''

@@ -27,7 +27,7 @@ lockstep_clock:
       default: 0.1
       description: Wall seconds without progress before the current time is re-published.
       read_only: true
-      constraints: '> 0, <= stall_timeout'
+      constraints: '{MIN_RETRY_PERIOD:g} <= it <= stall_timeout'
     stall_timeout:
       type: double
       default: 30.0

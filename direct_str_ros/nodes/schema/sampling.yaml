@@ -26,7 +26,8 @@ sampling:
         Period of the report on /diagnostics, wall-clock seconds (so that a node whose
         simulated clock stands still still reports).
       read_only: true
-      constraints: '> 0'
+      constraints: '{MIN_DIAGNOSTICS_PERIOD:g} <= it <= {MAX_TIMER_PERIOD:g}'
+      range: {from: MIN_DIAGNOSTICS_PERIOD, to: MAX_TIMER_PERIOD}
     tick_offset:
       type: double
       default: 0.0
