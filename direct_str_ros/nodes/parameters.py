@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 
 from direct_str_ros.core.sample_period import MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds
 from direct_str_ros.core.validation import (
-    MAX_TIMER_PERIOD, ParameterError, require_between, require_finite, require_positive)
+    MAX_TIMER_PERIOD, ParameterError, require_between, require_finite)
 from direct_str_ros.nodes.parameter_schema import describe, load_schema  # noqa: F401
 from direct_str_ros.nodes.realtime import MAX_PRIORITY
 from rcl_interfaces.msg import SetParametersResult
