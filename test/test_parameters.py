@@ -42,9 +42,9 @@ BAD_AT_START = [
      'diagnostics_period out of range Min: 0.01, Max: 86400.0, value: 10000000000.0'),
     (PlantNode, {'diagnostics_period': 1e-12}, 'diagnostics_period out of range Min: 0.01'),
     (ControllerNode, {'gain_store': '/tmp/g.json', 'gain_store_period': 1e-12},
-     'gain_store_period out of range Min: 0.1, Max: 86400.0, value: 1e-12'),
+     'gain_store_period out of range Min: 0.01, Max: 86400.0, value: 1e-12'),
     (ControllerNode, {'gain_store': '/tmp/g.json', 'gain_store_period': 1e10},
-     'gain_store_period out of range Min: 0.1, Max: 86400.0'),
+     'gain_store_period out of range Min: 0.01, Max: 86400.0'),
 ]
 
 

@@ -42,8 +42,8 @@ def check_store_parameters(store: str, period: float) -> None:
                     'each save is a written, fsynced and renamed file')
 
 
-#: The shortest period of the store's saves: ten a second (1e-12 s made a thousand).
-MIN_STORE_PERIOD = 0.1
+#: The shortest period of the store's saves: a hundred a second (1e-12 s made a thousand).
+MIN_STORE_PERIOD = 0.01
 
 
 class ControllerStore:
