@@ -364,3 +364,22 @@ def observer_form(numerator, denominator):
     c = np.zeros((1, n))
     c[0, 0] = 1.0
     return a, np.array(numerator, dtype=float).reshape(n, 1), c, np.zeros((1, 1))
+
+
+def refill_oracle(config, tolerance=1e-6):
+    """
+    Return a self-tuner's re-fill after a restart, computed with scipy.
+
+    The regressor's oldest sample past the tail of the filter 1/(A_o* A_m*) that holds
+    ``tolerance`` of its l1 norm.
+
+    :param config: the :class:`~direct_str_ros.core.direct_str.DirectStrConfig`
+    :param tolerance: the fraction of the impulse response the restart may cut off
+    :return: the ticks with the estimation off
+    """
+    import scipy.signal
+    denominator = np.convolve([1.0, *config.observer_q], [1.0, *config.model_denominator_q])
+    h = np.abs(scipy.signal.lfilter([1.0], denominator, np.r_[1.0, np.zeros(20000)]))
+    tail = np.cumsum(h[::-1])[::-1]  # tail[m] = sum of |h_j| for j >= m
+    settle = int(np.argmax(tail <= tolerance * h.sum()))
+    return settle + config.str_order + config.str_delay - 2

@@ -6,6 +6,7 @@ from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.direct_str import DirectStrConfig, str_applied, str_state, str_step
 from direct_str_ros.core.self_tuning_controller import (
     ADAPTED, DISCARDED, FROZEN, SelfTuningController)
+from helpers import refill_oracle
 import numpy as np
 import pytest
 
@@ -91,13 +92,15 @@ def test_reset_and_restore():
                          ControlLimitsConfig().limits())
 
 
-@pytest.mark.parametrize('structure, refill, held', [
-    (EXAMPLE, 2, 1),  # n = 2, d0 = 1: n + d0 - 1 + deg A_o = 2, max(n, d0) - 1 = 1
+@pytest.mark.parametrize('structure, held', [
+    (EXAMPLE, 1),  # n = 2, d0 = 1: max(n, d0) - 1 = 1
     ({'str_order': 1, 'str_delay': 2, 'model_denominator_q': (-0.5,), 'observer_q': (0.2,),
-      'initial_parameters': (1.0, 0.0)}, 3, 1),
+      'initial_parameters': (1.0, 0.0)}, 1),
 ])
 def test_after_a_hold_or_a_restore_the_signals_are_refilled_before_estimating(
-        structure, refill, held):
+        structure, held):
+    refill = refill_oracle(DirectStrConfig(**structure))
+    assert refill > 20  # the filter's memory, not only the regressor's length (2 and 3 were)
     for start in ('hold', 'restore'):
         tick = SelfTuningController(DirectStrConfig(**structure),
                                     ControlLimitsConfig().limits(), 0.25)
@@ -124,3 +127,44 @@ def test_a_hold_before_the_first_step_keeps_the_start_at_rest():
     held.hold(0.0)
     for y in (0.1, 0.3, 0.2):
         assert held.update(y, 1.0, 0.5, True) == plain.update(y, 1.0, 0.5, True)
+
+
+def example_3_7_plant():
+    """Return Example 3.7's plant: ``A``, ``B`` and the true ``[r0, r1, s0, s1]`` (A_o = 1)."""
+    a = np.array([1.0, -1.6065, 0.6065])
+    b = np.array([0.1065, 0.0902])
+    a_m = np.array([1.0, -1.3205, 0.4966])
+    return a, b, np.array([b[0], b[1], a_m[1] - a[1], a_m[2] - a[2]])
+
+
+@pytest.mark.parametrize('interruption', ['hold', 'lost'])
+def test_after_a_hold_the_first_estimation_step_regresses_on_a_consistent_history(
+        interruption):
+    # Started at the true R and S, the self-tuner's prediction error is rounding; one tick
+    # without a sample restarted the filters, and with a re-fill as long as the regressor
+    # alone the first step after it saw -0.44 and moved the estimate by a tenth. A lost
+    # sample (the law interface's tick without a new sample) did not even restart them:
+    # the history went on one sample short, the estimate 13% off at 5% of samples lost.
+    from direct_str_ros.core.controller import ControllerConfig
+    from direct_str_ros.core.self_tuning_controller import SelfTunerConfig, SelfTunerLaw
+    a, b, truth = example_3_7_plant()
+    config = DirectStrConfig(**EXAMPLE, initial_parameters=tuple(truth))
+    law = SelfTunerLaw(SelfTunerConfig(ControllerConfig(), config), 0.5)
+    command = np.sign(np.sin(2 * np.pi * np.arange(400) / 50))
+    y, u, errors = np.zeros(400), np.zeros(400), {}
+    for t in range(2, 400):
+        y[t] = -a[1] * y[t - 1] - a[2] * y[t - 2] + b[0] * u[t - 1] + b[1] * u[t - 2]
+        if t == 150:  # no sample at this tick: the control held
+            if interruption == 'hold':  # an input stale: safe control (here the last one)
+                law.hold(u[t - 1])
+                u[t] = u[t - 1]
+            else:
+                u[t] = law.tick(math.nan, command[t], 0.0, 0.5, False, False).control
+            assert u[t] == u[t - 1] and law.tuner.refilling == refill_oracle(config)
+            continue
+        tick = law.tick(y[t], command[t], 0.0, 0.5, True, True)
+        u[t], errors[t] = tick.control, tick.prediction_error
+    first = 151 + refill_oracle(config)  # the first step after the re-fill
+    assert all(math.isnan(errors[t]) for t in range(151, first))
+    assert all(abs(errors[t]) < 1e-6 for t in range(first, 400)) and errors[first] != 0.0
+    assert np.max(np.abs(law.tuner.parameters - truth)) < 1e-6

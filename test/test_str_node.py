@@ -148,10 +148,14 @@ def test_stale_or_non_finite_inputs_hold_safe_control_and_freeze_the_estimate(ro
     assert loop.controller.state == 'stale'
     assert outs[-1] == 0.25
     assert list(estimate.data) == learned
-    out, estimate = loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
-    assert loop.controller.state == 'adapting'
-    # the first fresh sample re-fills the signal history (n + d0 - 1 = 1 tick), then it learns
-    assert list(estimate.data) == learned
+    # the fresh samples re-fill the signal history (the regressor's oldest sample past the
+    # memory of 1/A_m* = 1/(1 - 0.5 q^-1): 0.5^20 < 1e-6), then it learns
+    refill = math.ceil(math.log(1e-6) / math.log(0.5))
+    for k in range(refill):
+        out, estimate = loop.step_estimate(reference=1.0, plant_output=0.5 + 0.01 * k,
+                                           model_output=0.4)
+        assert loop.controller.state == 'adapting'
+        assert list(estimate.data) == learned
     out, estimate = loop.step_estimate(reference=1.0, plant_output=0.6, model_output=0.4)
     assert list(estimate.data) != learned
 
@@ -292,6 +296,8 @@ def fed(loop, samples):
 
 
 def test_after_a_hold_the_first_estimation_step_uses_samples_taken_after_it_only(ros):
+    from direct_str_ros.core.direct_str import DirectStrConfig
+    from helpers import refill_oracle
     from test_str_store import plain_rls, rst
     loop = TunerLoop(ros, **EXAMPLE)
     before = [(1.0, 0.1 * k) for k in range(1, 7)]
@@ -306,20 +312,36 @@ def test_after_a_hold_the_first_estimation_step_uses_samples_taken_after_it_only
     while loop.controller.state != 'stale':
         out, _ = loop.step_estimate(reference=1.0, model_output=0.0)
     assert out['control'] == 0.25
-    after = [(-1.0, 2.0 + 0.3 * k) for k in range(8)]
-    controls, estimates = fed(loop, after)
+    # then Example 3.7's plant in the loop (a re-fill of 41 ticks on the held estimate's
+    # RST law: samples made up by hand would let that law diverge meanwhile)
+    plant_y, plant_u = [0.0, 0.0], [0.25, 0.25]
+    after, controls, estimates = [], [], []
+    for k in range(60):
+        y = 1.6065 * plant_y[-1] - 0.6065 * plant_y[-2] + 0.1065 * plant_u[-1] + \
+            0.0902 * plant_u[-2]
+        after.append((1.0 if k % 20 < 10 else -1.0, y))
+        control, estimate = fed(loop, after[-1:])
+        controls += control
+        estimates += list(estimate)
+        plant_y.append(y)
+        plant_u.append(control[0])
+    estimates = np.array(estimates)
     ys = [y for _, y in after]
-    # n + d0 - 1 + deg A_o = 2 ticks re-fill the history from rest (the estimate held; the
-    # first keeps the held control), then the RLS on the filtered samples of after the hold
-    assert controls[0] == 0.25
-    np.testing.assert_array_equal(estimates[:2], [held, held])
-    resumed = plain_rls(theta, p, controls, ys, 2)
-    np.testing.assert_allclose(estimates, [t for t, _ in resumed], rtol=1e-12, atol=1e-12)
+    # the history re-filled from rest until the filter's memory of its start is below 1e-6
+    # (41 ticks: the estimate held; the first keeps the held control), then the RLS on the
+    # filtered samples of after the hold
+    refill = refill_oracle(DirectStrConfig(**EXAMPLE))
+    assert controls[0] == 0.25 and refill == 41
+    np.testing.assert_array_equal(estimates[:refill], [held] * refill)
+    resumed = plain_rls(theta, p, controls, ys, refill)
+    # (the first steps of an RLS with P = 100 I on 41 ticks of filtered history amplify the
+    # rounding of scipy's filter against the node's recursion to 1e-8)
+    np.testing.assert_allclose(estimates, [t for t, _ in resumed], rtol=1e-6, atol=1e-9)
     for k in range(1, len(after)):
         assert controls[k] == pytest.approx(rst(estimates[k], ys[k], ys[k - 1],
                                                 controls[k - 1], after[k][0]),
                                             rel=1e-12, abs=1e-12)
-    np.testing.assert_allclose(loop.controller.law.covariance, resumed[-1][1], rtol=1e-9)
+    np.testing.assert_allclose(loop.controller.law.covariance, resumed[-1][1], rtol=1e-6)
 
 
 def covariance_status(loop, words):

@@ -17,10 +17,11 @@ import math
 from pathlib import Path
 import signal
 
+from direct_str_ros.core.direct_str import DirectStrConfig
 from direct_str_ros.nodes.gain_store import (
     EstimateSettings, GainSettings, GainStoreError, load_gains, save_estimate, save_gains)
 from direct_str_ros.tools.processes import read_until
-from helpers import LockstepController, observer_form, RosSession, spin_until
+from helpers import LockstepController, observer_form, refill_oracle, RosSession, spin_until
 import numpy as np
 import pytest
 import scipy.signal
@@ -139,24 +140,27 @@ def resumed_run(ros, processes, store, motor, u, theta, p):
     lines = read_until(second.process.stdout, lambda line: 'resumed' in line, timeout=60.0)
     assert 'resumed the estimate r0 = ' in lines[-1] and str(store) in lines[-1]
     ys2, us2 = [], []
-    for k in range(61, 81):
+    for k in range(61, 121):
         y = motor.step(u)
         u = second.step(square(k), y)
         ys2.append(y)
         us2.append(u)
-    # two ticks re-fill the signal history (n + d0 - 1 + deg A_o), the estimate held; the
-    # first keeps the control held (safe_control 0); then the RLS from the stored theta and P
-    assert us2[0] == 0.0
+    # the signal history re-filled until the filter's memory of its start is below 1e-6 (41
+    # ticks), the estimate held; the first keeps the control held (safe_control 0); then the
+    # RLS from the stored theta and P
+    refill = refill_oracle(DirectStrConfig(str_order=2, str_delay=1,
+                                           model_denominator_q=tuple(A_M[1:])))
+    assert us2[0] == 0.0 and refill == 41
     estimates = np.array(second.arrays['controller/parameters'])[:, :4]
-    np.testing.assert_array_equal(estimates[:2], [theta, theta])
-    resumed = plain_rls(theta, p, us2, ys2, 2)
-    np.testing.assert_allclose(estimates, [t for t, _ in resumed], rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(estimates[:refill], [theta] * refill)
+    resumed = plain_rls(theta, p, us2, ys2, refill)
+    np.testing.assert_allclose(estimates, [t for t, _ in resumed], rtol=1e-6, atol=1e-12)
     assert not np.allclose(estimates[-1], theta)  # it learned on
     for k in range(1, len(us2)):
         assert us2[k] == pytest.approx(rst(estimates[k], ys2[k], ys2[k - 1], us2[k - 1],
                                            square(61 + k)), rel=1e-9, abs=1e-12)
     # a fresh start (P = 100 I) from the same estimate would not have done the same
-    fresh = plain_rls(theta, 100.0 * np.eye(4), us2, ys2, 2)
+    fresh = plain_rls(theta, 100.0 * np.eye(4), us2, ys2, refill)
     assert not np.allclose(fresh[-1][0], estimates[-1], rtol=1e-6, atol=0.0)
     assert math.isfinite(second.arrays['controller/parameters'][-1][4])
 

@@ -35,6 +35,7 @@ run the same arithmetic. No rclpy.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
@@ -53,6 +54,51 @@ def polynomial_product(first: Sequence[float], second: Sequence[float]) -> tuple
     """
     product = np.convolve(np.concatenate([[1.0], first]), np.concatenate([[1.0], second]))
     return tuple(float(value) for value in product[1:])
+
+
+#: After a restart of the filters from rest, the estimation waits until what the restart cut
+#: off the memory of ``1/(A_o* A_m*)`` weighs at most this much of it (:func:`settle_ticks`).
+SETTLE_TOLERANCE = 1.0e-6
+#: The longest that wait may be, samples (poles within about 1e-5 of the unit circle).
+MAX_SETTLE_TICKS = 1_000_000
+
+
+@functools.lru_cache(maxsize=64)
+def settle_ticks(regressor_filter: tuple[float, ...],
+                 tolerance: float = SETTLE_TOLERANCE) -> int:
+    """
+    Return ``m``: the samples after which ``1/(1 + f_1 q^-1 + ... + f_k q^-k)`` forgets its start.
+
+    A filter restarted from rest at ``t0`` gives, at ``t``, the filtered signal less
+    ``sum_(j > t - t0) h_j x(t - j)``: the tail of its impulse response ``h`` the restart cut
+    off. ``m`` is the smallest count with ``sum_(j >= m) |h_j| <= tolerance * sum_j |h_j|``,
+    so from ``m`` samples after a restart on a filtered sample differs from the one the
+    filter would have given by at most ``tolerance`` of the signals' size. The filter is
+    stable (the roots of ``A_o*`` and ``A_m*``, checked so), so ``h`` decays geometrically;
+    it is followed until its state is below what the sum's floats resolve (at most
+    :data:`MAX_SETTLE_TICKS` samples).
+
+    :param regressor_filter: ``[f_1, ..., f_k]`` (``StrSettings.regressor_filter``)
+    :param tolerance: the fraction of the impulse response's l1 norm that may be cut off
+    :return: ``m`` (1 for no filter: the sample itself)
+    """
+    k = len(regressor_filter)
+    history = [0.0] * k  # h(t - 1), ..., h(t - k)
+    magnitudes, total = [], 0.0
+    while len(magnitudes) < MAX_SETTLE_TICKS:
+        h = (0.0 if magnitudes else 1.0) - sum(
+            c * past for c, past in zip(regressor_filter, history))
+        magnitudes.append(abs(h))
+        total += abs(h)
+        history = [h] + history[:-1]
+        if len(magnitudes) > k and max(map(abs, history), default=0.0) <= 1e-17 * total:
+            break
+    tail = 0.0
+    for m in range(len(magnitudes) - 1, -1, -1):
+        tail += magnitudes[m]
+        if tail > tolerance * total:
+            return m + 1
+    return 0
 
 
 #: The largest plant order ``str_order`` the self-tuner estimates for.
@@ -203,12 +249,14 @@ class DirectStrConfig:
 
         :return: the settings
         """
+        regressor_filter = polynomial_product(self.observer_q, self.model_denominator_q)
         return StrSettings(
-            self.str_order, self.str_delay,
-            np.array(polynomial_product(self.observer_q, self.model_denominator_q)),
+            self.str_order, self.str_delay, np.array(regressor_filter),
             np.array(self.observer_q, dtype=float), self.t0, self.forgetting,
             self.covariance_max * 2 * self.str_order, self.leading_coefficient_min,
-            float(self.sign_b))
+            float(self.sign_b),
+            # the regressor's oldest sample, t - d0 - n + 1, that many samples after a restart
+            settle_ticks(regressor_filter) + self.str_order + self.str_delay - 2)
 
 
 class StrSettings(NamedTuple):
@@ -227,6 +275,10 @@ class StrSettings(NamedTuple):
     trace_max: float
     leading_min: float
     sign_b: float
+    #: the ticks with the estimation off after the signals were restarted from rest, so that
+    #: the first estimation step regresses on filtered samples the restart left within
+    #: :data:`SETTLE_TOLERANCE` (``settle_ticks + n + d0 - 2``)
+    refill: int
 
 
 class StrState(NamedTuple):

@@ -10,14 +10,21 @@ non-finite is discarded (the state before it is restored), as the MRAC's is. A p
 function over numbers and arrays (numba compiles it for the offline loop);
 :class:`SelfTuningController` keeps its state for the node.
 
-A node also *holds* (``safe_control`` while an input is missing or stale, nothing while
-inactive) and resumes estimates from a gain store; neither happens in the offline loop. The
-self-tuner's signal history (the filters ``u_f``, ``y_f`` and the past ``u``, ``y``,
-``u_c`` of the RST law) then no longer describes the plant: no sample was taken during the
-hold, and a resumed estimate comes without the samples it was learned on. So after a hold
-that followed steps of the law, and after a resume, the history is restarted from rest and
-re-filled with the estimation off (:func:`str_refill`) before the next estimation step, which
-then regresses on samples taken after the hold only.
+The self-tuner *holds* its control when a tick has no good sample: a measurement the
+channel lost (on the nodes and offline alike, :func:`str_hold`), and on a node while an
+input is missing or stale (``safe_control``) or the node is inactive. A node also resumes
+estimates from a gain store. The self-tuner's signal history (the filters ``u_f``, ``y_f``
+and the past ``u``, ``y``, ``u_c`` of the RST law) then no longer describes the plant: a
+sample is missing, and a resumed estimate comes without the samples it was learned on. So
+after a hold that followed steps of the law, and after a resume, the history is restarted
+from rest and re-filled with the estimation off (:func:`str_refill`,
+``StrSettings.refill`` ticks) before the next estimation step, which then regresses on
+samples taken after the hold, filtered samples the restart left within
+:data:`~.direct_str.SETTLE_TOLERANCE` of their values (the filter ``1/(A_o* A_m*)`` has an
+infinite memory: a re-fill as long as the regressor alone left its start in it, and the
+estimate moved by a tenth at the first step after a hold). :func:`str_tick` is the tick that
+does it all, on the state and ``last`` (:func:`str_last`), which the node and the offline
+loop both run.
 
 :class:`SelfTunerLaw` is the self-tuner as the controller node runs it (``law:
 direct_str``, the law interface of :mod:`.law_interface`): a :class:`SelfTuningController`
@@ -40,7 +47,8 @@ import numpy as np
 
 #: What happened to the estimate at a tick: the MRAC's codes (core/controller.py).
 __all__ = ['ADAPTED', 'DISCARDED', 'EstimateSettings', 'FROZEN', 'SelfTunerConfig',
-           'SelfTunerLaw', 'SelfTuningController', 'str_update', 'StrTick']
+           'SelfTunerLaw', 'SelfTuningController', 'str_hold', 'str_last', 'str_tick',
+           'str_update', 'StrTick']
 
 #: The law's name, as the gain store records it.
 LAW = 'direct_str'
@@ -58,18 +66,19 @@ class StrTick(NamedTuple):
     adaptation: int
 
 
-def refill_ticks(settings: StrSettings) -> int:
-    """
-    Return how many fresh samples re-fill the signal history after it was restarted from rest.
+#: ``last`` (:func:`str_last`): the control published at the previous tick, the ticks of the
+#: re-fill left (0: the law estimates), and 1.0 once the law stepped on the signals.
+LAST_CONTROL, REFILL_LEFT, STEPPED = range(3)
 
-    ``n + d0 - 1 + deg A_o``: the regressor of the next step, ``u_f`` and ``y_f`` at
-    ``t - d0`` down to ``t - d0 - n + 1``, then holds filtered samples of the re-fill only,
-    with ``deg A_o`` more for the observer's own memory in the filter ``1/(A_o* A_m*)``.
 
-    :param settings: the self-tuner's settings
-    :return: the number of ticks with the estimation off
+def str_last(safe_control: float) -> np.ndarray:
     """
-    return settings.order + settings.delay - 1 + settings.observer.shape[0]
+    Return the self-tuner's ``last`` at the start: ``safe_control``, no re-fill, not stepped.
+
+    :param safe_control: the control published before the first step
+    :return: the array (updated in place by the ticks)
+    """
+    return np.array([float(safe_control), 0.0, 0.0])
 
 
 def held_ticks(settings: StrSettings) -> int:
@@ -92,8 +101,66 @@ def restart_signals(state: StrState) -> None:
 
     :param state: the state, updated in place
     """
-    for history in (state.u, state.y, state.u_c, state.u_f, state.y_f):
-        history[:] = 0.0
+    state.u[:] = 0.0
+    state.y[:] = 0.0
+    state.u_c[:] = 0.0
+    state.u_f[:] = 0.0
+    state.y_f[:] = 0.0
+
+
+def str_restart(settings: StrSettings, state: StrState, last: np.ndarray) -> None:
+    """
+    Restart the signals from rest and re-fill them before the next estimation step.
+
+    :param settings: the self-tuner's settings
+    :param state: the state (its signals zeroed)
+    :param last: ``last`` (:func:`str_last`), updated in place
+    """
+    restart_signals(state)
+    last[STEPPED] = 0.0
+    last[REFILL_LEFT] = float(settings.refill)
+
+
+def str_hold(settings: StrSettings, state: StrState, last: np.ndarray, u: float) -> None:
+    """
+    Record a tick without a good sample: ``u`` published, the signals restarted if stepped on.
+
+    No sample is taken, so the signal history the law stepped on no longer describes the
+    plant: it is restarted here (:func:`str_restart`) and re-filled from the next good sample
+    on. A hold before the law's first step (waiting at the start) keeps the history at rest.
+
+    :param settings: the self-tuner's settings
+    :param state: the state
+    :param last: ``last``, updated in place
+    :param u: the control published at this tick
+    """
+    last[LAST_CONTROL] = u
+    if last[STEPPED] != 0.0:
+        str_restart(settings, state, last)
+
+
+def str_tick(settings: StrSettings, limits: ControlLimits, state: StrState,
+             last: np.ndarray, y: float, u_c: float, dt: float, adapt: bool) -> StrTick:
+    """
+    Run one tick on a good sample: a step of the law, or of the re-fill after a restart.
+
+    :param settings: the self-tuner's settings
+    :param limits: the actuator limits
+    :param state: the state, updated in place
+    :param last: ``last`` (:func:`str_last`), updated in place
+    :param y: the measured plant output ``y(t)``
+    :param u_c: the command ``u_c(t)``
+    :param dt: seconds since the previous tick (for the rate limit)
+    :param adapt: False to keep the estimate
+    :return: see :func:`str_update` (:func:`str_refill` during the re-fill)
+    """
+    last[STEPPED] = 1.0
+    left = int(last[REFILL_LEFT])
+    if left > 0:
+        last[REFILL_LEFT] = float(left - 1)
+        return str_refill(settings, limits, state, last, y, u_c, dt,
+                          settings.refill - left < held_ticks(settings))
+    return str_update(settings, limits, state, last, y, u_c, dt, adapt)
 
 
 def _all_finite(values: np.ndarray) -> bool:
@@ -112,7 +179,8 @@ def str_update(settings: StrSettings, limits: ControlLimits, state: StrState,
     :param settings: the self-tuner's settings
     :param limits: the actuator limits
     :param state: the self-tuner's state
-    :param last: ``[the control published at the previous tick]`` (for the rate limit)
+    :param last: ``last`` (:func:`str_last`): its control, the previous tick's (for the rate
+        limit), is updated in place
     :param y: the measured plant output ``y(t)``
     :param u_c: the command ``u_c(t)`` (the reference)
     :param dt: seconds since the previous tick (for the rate limit)
@@ -128,9 +196,9 @@ def str_update(settings: StrSettings, limits: ControlLimits, state: StrState,
         state.theta[:] = theta
         state.covariance[:, :] = covariance
         adaptation = DISCARDED
-    u, saturation = limit_control(limits, v, last[0], dt)
+    u, saturation = limit_control(limits, v, last[LAST_CONTROL], dt)
     str_applied(settings, state, u)
-    last[0] = u
+    last[LAST_CONTROL] = u
     return StrTick(u, error, saturation, adaptation)
 
 
@@ -147,7 +215,7 @@ def str_refill(settings: StrSettings, limits: ControlLimits, state: StrState,
     :param limits: the actuator limits
     :param state: the self-tuner's state (its signals updated in place; the estimate and
         the covariance are not touched)
-    :param last: ``[the control published at the previous tick]``
+    :param last: ``last`` (:func:`str_last`): its control, the previous tick's
     :param y: the measured plant output ``y(t)``
     :param u_c: the command ``u_c(t)``
     :param dt: seconds since the previous tick (for the rate limit)
@@ -157,10 +225,10 @@ def str_refill(settings: StrSettings, limits: ControlLimits, state: StrState,
     """
     v, _ = str_step(settings, state, y, u_c, False)
     if hold:
-        v = last[0]
-    u, saturation = limit_control(limits, v, last[0], dt)
+        v = last[LAST_CONTROL]
+    u, saturation = limit_control(limits, v, last[LAST_CONTROL], dt)
     str_applied(settings, state, u)
-    last[0] = u
+    last[LAST_CONTROL] = u
     return StrTick(u, np.nan, saturation, FROZEN)
 
 
@@ -179,12 +247,8 @@ class SelfTuningController:
         self._settings = config.settings()
         self._limits = limits
         self._state = str_state(config)
-        self._last = np.array([float(safe_control)])
-        # Whether the signals hold samples the law stepped on (at the start they are the
-        # rest the plant starts from, as in the offline loop), and how many ticks of the
-        # re-fill after a hold or a resume are left (0: the law estimates).
-        self._stepped = False
-        self._refill = 0
+        # (at the start the signals are the rest the plant starts from, as offline)
+        self._last = str_last(safe_control)
 
     @property
     def config(self) -> DirectStrConfig:
@@ -204,12 +268,12 @@ class SelfTuningController:
     @property
     def last_control(self) -> float:
         """Return the last control published."""
-        return float(self._last[0])
+        return float(self._last[LAST_CONTROL])
 
     @property
     def refilling(self) -> int:
         """Return how many ticks of the signals' re-fill are left (0: the law estimates)."""
-        return self._refill
+        return int(self._last[REFILL_LEFT])
 
     def covariance_summary(self) -> tuple[float, float]:
         """
@@ -258,29 +322,18 @@ class SelfTuningController:
         self._state.theta[:] = parameters
         self._state.covariance[:, :] = covariance
         # the samples the estimate was learned on are not there: re-fill before estimating
-        self._restart_signals()
-
-    def _restart_signals(self) -> None:
-        restart_signals(self._state)
-        self._stepped = False
-        self._refill = refill_ticks(self._settings)
+        str_restart(self._settings, self._state, self._last)
 
     def hold(self, u: float) -> None:
         """
-        Record a control published without the law (safe control while waiting or stale).
+        Record a control published without the law: a lost sample, or safe control.
 
-        No sample is taken during a hold, so the signal history the law stepped on before it
-        no longer describes the plant: it is restarted from rest here and re-filled with the
-        estimation off from the first fresh sample on (:func:`str_refill`), so that the
-        first estimation step after the hold regresses on samples taken after it only. A
-        hold before the law's first step (waiting at the start) keeps the history at rest,
-        as the offline loop does.
+        :func:`str_hold`: the signals are restarted (if the law stepped on them) and re-filled
+        with the estimation off from the next good sample on.
 
         :param u: the control published
         """
-        self._last[0] = u
-        if self._stepped:
-            self._restart_signals()
+        str_hold(self._settings, self._state, self._last, u)
 
     def update(self, y: float, u_c: float, dt: float, adapt: bool) -> StrTick:
         """
@@ -292,15 +345,9 @@ class SelfTuningController:
         :param adapt: False to keep the estimate
         :return: see :func:`str_update`
         """
-        self._stepped = True
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
-            if self._refill:
-                done = refill_ticks(self._settings) - self._refill
-                self._refill -= 1
-                return str_refill(self._settings, self._limits, self._state, self._last, y,
-                                  u_c, dt, done < held_ticks(self._settings))
-            return str_update(self._settings, self._limits, self._state, self._last, y, u_c,
-                              dt, adapt)
+            return str_tick(self._settings, self._limits, self._state, self._last, y, u_c, dt,
+                            adapt)
 
 
 @dataclass(frozen=True)
@@ -439,8 +486,8 @@ class SelfTunerLaw:
             per plant sample, never on a held one)
         :return: the control, how it was limited, the adaptation and the prediction error
         """
-        if not new_sample:
-            self.prediction_error = math.nan
+        if not new_sample:  # a lost sample: the control held, the signals restarted
+            self.hold(self.tuner.last_control)
             return LawTick(self.tuner.last_control, 0, FROZEN, math.nan)
         tick = self.tuner.update(y, r, dt, self.common.law.adapt)
         self.prediction_error = tick.prediction_error

@@ -39,7 +39,7 @@ from direct_str_ros.core.reference_model import (
     ReferenceModelConfig)
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
-from direct_str_ros.core.self_tuning_controller import str_update
+from direct_str_ros.core.self_tuning_controller import str_hold, str_last, str_tick
 import numpy as np
 
 #: The columns every run has, first in the results CSV.
@@ -260,7 +260,8 @@ class StrRun(NamedTuple):
     limits: ControlLimits
     #: its state (updated in place)
     state: StrState
-    #: ``[its last control]``, ``safe_control`` at t = 0 (updated in place)
+    #: its last control (``safe_control`` at t = 0), re-fill and whether it stepped
+    #: (``str_last``; updated in place)
     last: np.ndarray
     #: False: the estimate stays as it started (the controller's ``adapt``)
     adapt: bool
@@ -337,10 +338,11 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
                 law, limits, excitation, state, ring, window, y_good, r_in, m_in,
                 clamp_integration_step(period, period), adapt)
         elif (not math.isnan(y)) if same_tick else previous_good:
-            u = str_update(str_settings, str_limits, tuner_state, tuner_last, y_good, r_in,
-                           period, tuner.adapt).control
-        else:  # the sample was lost: the self-tuner does not step on the held one
+            u = str_tick(str_settings, str_limits, tuner_state, tuner_last, y_good, r_in,
+                         period, tuner.adapt).control
+        else:  # the sample was lost: the control held, the signals restarted and re-filled
             u = tuner_last[0]
+            str_hold(str_settings, tuner_state, tuner_last, u)
         row[2], row[4], row[5] = y, y - y_m, u
         if law_index == MRAC:
             row[6], row[7] = state[0], state[1]
@@ -479,7 +481,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks,
     mrac = MracRun(law.settings(), limits, scenario.excitation.settings(),
                    np.append(law.initial_theta(), float(scenario.safe_control)), ring, window)
     tuner = StrRun(scenario.tuner.settings(), limits, str_state(scenario.tuner),
-                   np.array([float(scenario.safe_control)]), mrac.settings.adapt)
+                   str_last(scenario.safe_control), mrac.settings.adapt)
     # A diverging run overflows to inf and NaN, which its columns show; NumPy's warnings
     # about every such operation would only repeat it.
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
