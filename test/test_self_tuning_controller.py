@@ -9,6 +9,7 @@ from direct_str_ros.core.self_tuning_controller import (
 from helpers import refill_oracle
 import numpy as np
 import pytest
+import scipy.signal
 
 EXAMPLE = {'str_order': 2, 'str_delay': 1, 'model_denominator_q': (-1.3205, 0.4966)}
 
@@ -143,11 +144,12 @@ def test_after_a_hold_the_first_estimation_step_regresses_on_a_consistent_histor
     # Started at the true R and S, the self-tuner's prediction error is rounding; one tick
     # without a sample restarted the filters, and with a re-fill as long as the regressor
     # alone the first step after it saw -0.44 and moved the estimate by a tenth. A lost
-    # sample (the law interface's tick without a new sample) did not even restart them:
-    # the history went on one sample short, the estimate 13% off at 5% of samples lost.
+    # sample (the law interface's tick without a new sample) only held the control: the
+    # history went on one sample short, the estimate 13% off at 5% of samples lost.
     from direct_str_ros.core.controller import ControllerConfig
     from direct_str_ros.core.self_tuning_controller import SelfTunerConfig, SelfTunerLaw
     a, b, truth = example_3_7_plant()
+    a_m = (1.0, *EXAMPLE['model_denominator_q'])
     config = DirectStrConfig(**EXAMPLE, initial_parameters=tuple(truth))
     law = SelfTunerLaw(SelfTunerConfig(ControllerConfig(), config), 0.5)
     command = np.sign(np.sin(2 * np.pi * np.arange(400) / 50))
@@ -158,9 +160,12 @@ def test_after_a_hold_the_first_estimation_step_regresses_on_a_consistent_histor
             if interruption == 'hold':  # an input stale: safe control (here the last one)
                 law.hold(u[t - 1])
                 u[t] = u[t - 1]
-            else:
+            else:  # the RST law on the last good y in the lost one's place
                 u[t] = law.tick(math.nan, command[t], 0.0, 0.5, False, False).control
-            assert u[t] == u[t - 1] and law.tuner.refilling == refill_oracle(config)
+                r0, r1, s0, s1 = truth
+                assert u[t] == pytest.approx((sum(a_m) * command[t] - s0 * y[t - 1] -
+                                              s1 * y[t - 1] - r1 * u[t - 1]) / r0, rel=1e-12)
+            assert law.tuner.refilling == refill_oracle(config)
             continue
         tick = law.tick(y[t], command[t], 0.0, 0.5, True, True)
         u[t], errors[t] = tick.control, tick.prediction_error
@@ -168,3 +173,25 @@ def test_after_a_hold_the_first_estimation_step_regresses_on_a_consistent_histor
     assert all(math.isnan(errors[t]) for t in range(151, first))
     assert all(abs(errors[t]) < 1e-6 for t in range(first, 400)) and errors[first] != 0.0
     assert np.max(np.abs(law.tuner.parameters - truth)) < 1e-6
+
+
+def test_with_lost_samples_the_estimate_still_finds_the_plant():
+    # Example 3.7's loop with 5% of its samples lost (seeded): each lost tick only held the
+    # control and the history went on one sample short, so the estimate ended 4% off the
+    # true R and S after 3000 ticks; it now goes on with the held sample, estimates only on
+    # a consistent history and ends at the truth.
+    from direct_str_ros.core.controller import ControllerConfig
+    from direct_str_ros.core.self_tuning_controller import SelfTunerConfig, SelfTunerLaw
+    a, b, truth = example_3_7_plant()
+    law = SelfTunerLaw(SelfTunerConfig(ControllerConfig(), DirectStrConfig(**EXAMPLE)), 0.5)
+    lost = np.random.default_rng(3).random(3000) < 0.05
+    command = np.sign(np.sin(2 * np.pi * np.arange(3000) / 50))
+    y, u, a_m = np.zeros(3000), np.zeros(3000), (1.0, *EXAMPLE['model_denominator_q'])
+    desired = scipy.signal.lfilter([0.0, sum(a_m)], a_m, command)  # q^-1 A_m(1) / A_m
+    for t in range(2, 3000):
+        y[t] = -a[1] * y[t - 1] - a[2] * y[t - 2] + b[0] * u[t - 1] + b[1] * u[t - 2]
+        good = not (t > 10 and lost[t])
+        u[t] = law.tick(y[t] if good else math.nan, command[t], 0.0, 0.5, good, good).control
+    assert lost.sum() > 100
+    assert np.max(np.abs(law.tuner.parameters - truth)) < 1e-3
+    assert np.sqrt(np.mean((y - desired)[-1000:] ** 2)) < 0.05  # 0.066 before

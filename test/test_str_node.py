@@ -75,7 +75,8 @@ def test_lost_samples_drive_no_step_on_the_nodes_as_offline():
     assert np.isnan(offline['plant_output']).sum() > 10
     for name, values in run.columns.items():
         assert np.array_equal(values, offline[name], equal_nan=True), name
-    # a tick whose sample was lost repeats the previous control and keeps the estimate
+    # a tick whose sample was lost keeps the estimate (its control comes from the last good
+    # sample, and the estimation waits until that one has left the filter's memory)
     lost = np.flatnonzero(np.isnan(offline['plant_output'][:-1]) & (np.arange(199) > 0))
     assert all(offline['r0'][k] == offline['r0'][k - 1] for k in lost)
 

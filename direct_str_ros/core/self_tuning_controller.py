@@ -10,21 +10,20 @@ non-finite is discarded (the state before it is restored), as the MRAC's is. A p
 function over numbers and arrays (numba compiles it for the offline loop);
 :class:`SelfTuningController` keeps its state for the node.
 
-The self-tuner *holds* its control when a tick has no good sample: a measurement the
-channel lost (on the nodes and offline alike, :func:`str_hold`), and on a node while an
-input is missing or stale (``safe_control``) or the node is inactive. A node also resumes
-estimates from a gain store. The self-tuner's signal history (the filters ``u_f``, ``y_f``
-and the past ``u``, ``y``, ``u_c`` of the RST law) then no longer describes the plant: a
-sample is missing, and a resumed estimate comes without the samples it was learned on. So
-after a hold that followed steps of the law, and after a resume, the history is restarted
-from rest and re-filled with the estimation off (:func:`str_refill`,
-``StrSettings.refill`` ticks) before the next estimation step, which then regresses on
-samples taken after the hold, filtered samples the restart left within
-:data:`~.direct_str.SETTLE_TOLERANCE` of their values (the filter ``1/(A_o* A_m*)`` has an
-infinite memory: a re-fill as long as the regressor alone left its start in it, and the
-estimate moved by a tenth at the first step after a hold). :func:`str_tick` is the tick that
-does it all, on the state and ``last`` (:func:`str_last`), which the node and the offline
-loop both run.
+A tick without a good sample comes in two kinds. A measurement the channel lost, or one that
+came late, is one sample missing while the plant went on: the history goes on with the last
+good ``y`` in its place, the RST law computes the control from it, and the estimation is off
+until that sample has left the filter's memory (:func:`str_lost`, on the nodes and offline
+alike). A node also *holds* (``safe_control`` while an input is missing or stale, nothing
+while inactive) and resumes estimates from a gain store: then the history no longer
+describes the plant at all, and after a hold that followed steps of the law, and after a
+resume, it is restarted from rest (:func:`str_hold`) and re-filled with the estimation off
+(:func:`str_refill`). Either way the estimation waits ``StrSettings.refill`` ticks: until
+the regressor's filtered samples are within :data:`~.direct_str.SETTLE_TOLERANCE` of what
+the filter ``1/(A_o* A_m*)`` would have given without the gap (its memory is infinite: a
+re-fill as long as the regressor alone left the restart in it, and the estimate moved by a
+tenth at the first step after a hold). :func:`str_tick` runs a tick on a good sample, the
+node and the offline loop alike, on the state and ``last`` (:func:`str_last`).
 
 :class:`SelfTunerLaw` is the self-tuner as the controller node runs it (``law:
 direct_str``, the law interface of :mod:`.law_interface`): a :class:`SelfTuningController`
@@ -47,8 +46,8 @@ import numpy as np
 
 #: What happened to the estimate at a tick: the MRAC's codes (core/controller.py).
 __all__ = ['ADAPTED', 'DISCARDED', 'EstimateSettings', 'FROZEN', 'SelfTunerConfig',
-           'SelfTunerLaw', 'SelfTuningController', 'str_hold', 'str_last', 'str_tick',
-           'str_update', 'StrTick']
+           'SelfTunerLaw', 'SelfTuningController', 'str_hold', 'str_last', 'str_lost',
+           'str_tick', 'str_update', 'StrTick']
 
 #: The law's name, as the gain store records it.
 LAW = 'direct_str'
@@ -66,9 +65,10 @@ class StrTick(NamedTuple):
     adaptation: int
 
 
-#: ``last`` (:func:`str_last`): the control published at the previous tick, the ticks of the
-#: re-fill left (0: the law estimates), and 1.0 once the law stepped on the signals.
-LAST_CONTROL, REFILL_LEFT, STEPPED = range(3)
+#: ``last`` (:func:`str_last`): the control published at the previous tick, the ticks with
+#: the estimation off left (0: the law estimates), 1.0 once the law stepped on the signals,
+#: and the ticks of a re-fill from rest left that keep the held control.
+LAST_CONTROL, REFILL_LEFT, STEPPED, HELD_LEFT = range(4)
 
 
 def str_last(safe_control: float) -> np.ndarray:
@@ -78,7 +78,7 @@ def str_last(safe_control: float) -> np.ndarray:
     :param safe_control: the control published before the first step
     :return: the array (updated in place by the ticks)
     """
-    return np.array([float(safe_control), 0.0, 0.0])
+    return np.array([float(safe_control), 0.0, 0.0, 0.0])
 
 
 def held_ticks(settings: StrSettings) -> int:
@@ -119,6 +119,7 @@ def str_restart(settings: StrSettings, state: StrState, last: np.ndarray) -> Non
     restart_signals(state)
     last[STEPPED] = 0.0
     last[REFILL_LEFT] = float(settings.refill)
+    last[HELD_LEFT] = float(held_ticks(settings))
 
 
 def str_hold(settings: StrSettings, state: StrState, last: np.ndarray, u: float) -> None:
@@ -155,12 +156,45 @@ def str_tick(settings: StrSettings, limits: ControlLimits, state: StrState,
     :return: see :func:`str_update` (:func:`str_refill` during the re-fill)
     """
     last[STEPPED] = 1.0
-    left = int(last[REFILL_LEFT])
-    if left > 0:
-        last[REFILL_LEFT] = float(left - 1)
-        return str_refill(settings, limits, state, last, y, u_c, dt,
-                          settings.refill - left < held_ticks(settings))
+    if last[REFILL_LEFT] > 0.0:
+        last[REFILL_LEFT] -= 1.0
+        hold = last[HELD_LEFT] > 0.0
+        if hold:
+            last[HELD_LEFT] -= 1.0
+        return str_refill(settings, limits, state, last, y, u_c, dt, hold)
     return str_update(settings, limits, state, last, y, u_c, dt, adapt)
+
+
+def str_lost(settings: StrSettings, limits: ControlLimits, state: StrState,
+             last: np.ndarray, u_c: float, dt: float) -> StrTick:
+    """
+    Run a tick whose measurement was lost (or came late): the law on the last good sample.
+
+    The plant goes on, so the history goes on too, with the last good ``y`` in the lost
+    one's place: the RST law computes this tick's control from it, as the lesson's law does
+    from a held ``y`` (holding the last control instead made the loop of Example 3.7 track
+    four to seven times worse and diverge at half the samples lost). That one sample is
+    wrong in the filter ``1/(A_o* A_m*)``, whose memory keeps it: the estimation is off until
+    it has left it (``StrSettings.refill`` ticks from this one, as after a restart). Before
+    the law's first step (or the first good sample after a restart) there is no sample to
+    go on from: the control is held.
+
+    :param settings: the self-tuner's settings
+    :param limits: the actuator limits
+    :param state: the state, updated in place
+    :param last: ``last`` (:func:`str_last`), updated in place
+    :param u_c: the command ``u_c(t)``
+    :param dt: seconds since the previous tick (for the rate limit)
+    :return: the control, NaN for the prediction error, how it was limited, :data:`FROZEN`
+    """
+    if last[STEPPED] == 0.0:
+        return StrTick(last[LAST_CONTROL], np.nan, 0, FROZEN)
+    v, _ = str_step(settings, state, state.y[0], u_c, False)  # (y[0]: the last good y)
+    u, saturation = limit_control(limits, v, last[LAST_CONTROL], dt)
+    str_applied(settings, state, u)
+    last[LAST_CONTROL] = u
+    last[REFILL_LEFT] = float(settings.refill)
+    return StrTick(u, np.nan, saturation, FROZEN)
 
 
 def _all_finite(values: np.ndarray) -> bool:
@@ -335,6 +369,17 @@ class SelfTuningController:
         """
         str_hold(self._settings, self._state, self._last, u)
 
+    def lost(self, u_c: float, dt: float) -> StrTick:
+        """
+        Run a tick whose plant sample was lost or is late (:func:`str_lost`).
+
+        :param u_c: the command
+        :param dt: seconds since the previous tick
+        :return: see :func:`str_lost`
+        """
+        with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+            return str_lost(self._settings, self._limits, self._state, self._last, u_c, dt)
+
     def update(self, y: float, u_c: float, dt: float, adapt: bool) -> StrTick:
         """
         Run one tick with fresh inputs.
@@ -486,9 +531,10 @@ class SelfTunerLaw:
             per plant sample, never on a held one)
         :return: the control, how it was limited, the adaptation and the prediction error
         """
-        if not new_sample:  # a lost sample: the control held, the signals restarted
-            self.hold(self.tuner.last_control)
-            return LawTick(self.tuner.last_control, 0, FROZEN, math.nan)
+        if not new_sample:  # lost or late: the law on the last good sample, no estimation
+            tick = self.tuner.lost(r, dt)
+            self.prediction_error = math.nan
+            return LawTick(tick.control, tick.saturation, FROZEN, math.nan)
         tick = self.tuner.update(y, r, dt, self.common.law.adapt)
         self.prediction_error = tick.prediction_error
         return LawTick(tick.control, tick.saturation, tick.adaptation, tick.prediction_error)

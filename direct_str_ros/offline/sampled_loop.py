@@ -39,7 +39,7 @@ from direct_str_ros.core.reference_model import (
     ReferenceModelConfig)
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
 from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
-from direct_str_ros.core.self_tuning_controller import str_hold, str_last, str_tick
+from direct_str_ros.core.self_tuning_controller import str_last, str_lost, str_tick
 import numpy as np
 
 #: The columns every run has, first in the results CSV.
@@ -340,9 +340,8 @@ def run_ticks(out: np.ndarray, tick: TickSettings, plant: PlantRun, model: Model
         elif (not math.isnan(y)) if same_tick else previous_good:
             u = str_tick(str_settings, str_limits, tuner_state, tuner_last, y_good, r_in,
                          period, tuner.adapt).control
-        else:  # the sample was lost: the control held, the signals restarted and re-filled
-            u = tuner_last[0]
-            str_hold(str_settings, tuner_state, tuner_last, u)
+        else:  # the sample was lost: the law on the last good one, no estimation a while
+            u = str_lost(str_settings, str_limits, tuner_state, tuner_last, r_in, period).control
         row[2], row[4], row[5] = y, y - y_m, u
         if law_index == MRAC:
             row[6], row[7] = state[0], state[1]
