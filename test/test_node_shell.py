@@ -542,3 +542,31 @@ def test_a_failed_lockstep_tick_is_still_a_tick(ros, failing):
     assert node.input_topic('events_in').ready()  # tick 6's sample, for tick 7: only it
     at(70)
     assert node.given[-1] == (0.07, 6.0) and not node.input_topic('events_in').ready()
+
+
+@EXECUTORS
+def test_a_clock_message_rclpy_cannot_read_is_dropped_and_the_node_ticks_on(ros, kind):
+    # rclpy's time source raised ValueError on a negative time, out of the executor: the
+    # node's process ended (`ros2 topic pub /clock ... "{clock: {sec: -5}}"`)
+    from helpers import advance_clock, Driver, sim_params, spin_until
+    from rosgraph_msgs.msg import Clock
+    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0)))
+    driver = ros.node(Driver(ros.context))
+    executor = ros.executor(node, driver, kind=kind)
+    errors = []
+    node.get_logger().error = lambda message, **kwargs: errors.append(message)
+    negative = Clock()
+    negative.clock.sec = -5
+
+    def dropped():
+        driver.clock_pub.publish(negative)
+        return bool(errors)
+    spin_until(executor, dropped, what='the negative time dropped')
+    assert errors[0] == ('dropped a /clock message rclpy cannot read (sec = -5, nanosec = 0: '
+                         'Seconds value must not be negative); only a simulator or the '
+                         'lockstep_clock may publish /clock')
+    assert node.get_clock().now().nanoseconds == 0  # no clock changed
+    for k in (1, 2):
+        advance_clock(executor, driver, node, k * 10_000_000)  # ticks on, on the real clock
+    assert node.ticks == 2 and node._unreadable_clock >= 1

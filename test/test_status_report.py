@@ -78,7 +78,7 @@ def test_a_quiet_report_has_every_key_of_the_interface_in_order():
     assert list(task.values) == [
         ('ticks', '100'), ('lockstep', 'false'), ('lockstep_overruns', '0'),
         ('duplicate_timer_events', '0'), ('clock_jumps', '0'), ('foreign_times', '0'),
-        ('realtime', 'off'),
+        ('unreadable_clock_messages', '0'), ('realtime', 'off'),
         ('reference.received', '1'), ('reference.rejected', '0'),
         ('reference.age_s', f'{1.0 - 0.25:.6f}'), ('reference.rate_hz', f'{1 / 1.0:.1f}'),
         ('reference.publishers', '1'),
@@ -274,3 +274,16 @@ def test_an_unknown_counter_or_a_count_that_is_not_one_is_refused():
         with pytest.raises(ValueError, match=rf"counters\(\)\['saturated_ticks'\] = "
                            rf'{bad!r} is invalid: a count must be an integer >= 0'):
             fixture.report(SECOND, 100)
+
+
+def test_a_clock_message_rclpy_cannot_read_is_an_error_with_the_message():
+    inputs = [SampledInput('plant_output', False)]
+    reporter = StatusReporter('adaptive control', 'adapting', inputs, False, [], Logger(),
+                              lambda name: [], lambda: ({}, []), lambda: {}, 0,
+                              publisher_count=lambda name: 1)
+    last = 'sec = -5, nanosec = 0: Seconds value must not be negative'
+    task, _ = reporter.report(SECOND, ShellCounts(0, 100, 100.0, 0, 0, 0, 0, (0, 0), 2, last))
+    assert (task.level, task.message) == (
+        ERROR, f'2 /clock messages rclpy cannot read dropped (the last: {last}): another '
+        'publisher of /clock')
+    assert dict(task.values)['unreadable_clock_messages'] == '2'

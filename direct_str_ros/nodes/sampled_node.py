@@ -50,7 +50,7 @@ from direct_str_ros.nodes.status_report import (
     count_since, Faults, ShellCounts, StatusReporter)
 from direct_str_ros.nodes.tick_log import (
     CLOCK, DIAGNOSTICS, GATE, RECEIVE, TickLog)
-from direct_str_ros.nodes.tick_scheduler import foreign_reason, TickScheduler
+from direct_str_ros.nodes.tick_scheduler import foreign_reason, guard_clock_messages, TickScheduler
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.context import Context
 from rclpy.duration import Duration
@@ -174,6 +174,9 @@ class SampledNode(Node):
         self._clock_jumps = 0
         self._foreign_times = 0
         self._last_foreign = (0, 0)  # (time, the tick then due), nanoseconds
+        self._unreadable_clock = 0  # /clock messages rclpy could not read (dropped)
+        self._last_unreadable = ''
+        guard_clock_messages(self, self._on_unreadable_clock)
         self._jumped = False
         self._tick_clock_s = 0.0
         self._realtime: list[str] = []
@@ -475,6 +478,15 @@ class SampledNode(Node):
             f'the clock jumped by {delta / 1e9:g} s ({jump.clock_change.name}): time '
             're-anchored, nothing adapted across the jump')
 
+    def _on_unreadable_clock(self, message: Any, error: Exception) -> None:
+        """Count a /clock message rclpy could not read: dropped, no clock changed."""
+        self._unreadable_clock += 1
+        stamp = message.clock
+        self._last_unreadable = f'sec = {stamp.sec}, nanosec = {stamp.nanosec}: {error}'
+        self.get_logger().error(
+            f'dropped a /clock message rclpy cannot read ({self._last_unreadable}); only a '
+            'simulator or the lockstep_clock may publish /clock', throttle_duration_sec=1.0)
+
     def _on_foreign_time(self, now_ns: int, due_ns: int) -> None:
         """Count a lockstep time that is not the next tick's: it ran nothing."""
         self._foreign_times += 1
@@ -650,7 +662,7 @@ class SampledNode(Node):
         reports = self._status.report(self._clock.now().nanoseconds, ShellCounts(
             self._start_ns, self._tick, 1.0 / self.period, self._gate.overruns,
             self._duplicate_timer_events, self._clock_jumps, self._foreign_times,
-            self._last_foreign))
+            self._last_foreign, self._unreadable_clock, self._last_unreadable))
         publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)
         self._status.published()
         if log is not None:

@@ -48,6 +48,9 @@ class ShellCounts(NamedTuple):
     foreign_times: int
     #: lockstep: the last of them and the tick then due, nanoseconds
     last_foreign: tuple[int, int]
+    #: /clock messages rclpy could not read (a negative time), dropped; and the last one
+    unreadable_clock: int = 0
+    last_unreadable: str = ''
 
 
 class _Snapshot(NamedTuple):
@@ -200,6 +203,11 @@ class StatusReporter:
                 f'(the last t = {seconds(foreign_ns):.9g} s, when t = {seconds(due_ns):.9g} s '
                 'was due): no tick ran at them; only the lockstep_clock may publish /clock, to '
                 'nodes that were there at the start of its run')
+        if shell.unreadable_clock:
+            causes['unreadable_clock'] = (
+                ERROR, f'{shell.unreadable_clock} /clock '
+                f"{'messages' if shell.unreadable_clock > 1 else 'message'} rclpy cannot read "
+                f'dropped (the last: {shell.last_unreadable}): another publisher of /clock')
         if now_ns < shell.start_ns:
             wait = seconds(shell.start_ns - now_ns)
             causes['start'] = (OK, f'waiting for start_time, {wait:.1f} s from now')
@@ -216,6 +224,7 @@ class StatusReporter:
             ('duplicate_timer_events', str(shell.duplicate_timer_events)),
             ('clock_jumps', str(shell.clock_jumps)),
             ('foreign_times', str(shell.foreign_times)),
+            ('unreadable_clock_messages', str(shell.unreadable_clock)),
             ('realtime', self._realtime),
         ]
         received = []

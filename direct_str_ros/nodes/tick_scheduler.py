@@ -44,6 +44,36 @@ ADVANCES = JumpThreshold(min_forward=Duration(nanoseconds=1),
                          min_backward=Duration(nanoseconds=-1), on_clock_change=True)
 
 
+def guard_clock_messages(node: Node, on_unreadable: Callable[[Any, Exception], None]) -> None:
+    """
+    Have the node's time source drop a ``/clock`` message it cannot read, instead of failing.
+
+    rclpy's ``TimeSource.clock_callback`` turns ``/clock`` into a ``Time``, which refuses a
+    negative time with a ``ValueError``; raised in the executor, it ends the node's process
+    (``ros2 topic pub /clock rosgraph_msgs/Clock "{clock: {sec: -5}}"`` did). The node's
+    time source reads each message through a guard that hands such a message and its error
+    to ``on_unreadable`` and changes no clock. The time source's subscription (made when
+    ``use_sim_time`` is true, at the node's start or later) is made again with the guard.
+
+    :param node: the node, its time source attached
+    :param on_unreadable: called with the message and what rclpy raised
+    """
+    source = node._time_source
+    read = source.clock_callback  # (rclpy's bound method)
+
+    def guarded(message: Any) -> None:
+        try:
+            read(message)
+        except ValueError as error:  # (Time: "Seconds value must not be negative")
+            on_unreadable(message, error)
+    source.clock_callback = guarded  # what the time source subscribes with from now on
+    subscription = source._clock_sub
+    if subscription is not None:  # subscribed with rclpy's own already: again, guarded
+        source._clock_sub = None
+        node.destroy_subscription(subscription)
+        source._subscribe_to_clock_topic()
+
+
 def grid_wait_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
     """
     Return the nanoseconds from ``now_ns`` to the next grid point (0 if on one).
