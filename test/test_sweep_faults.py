@@ -218,3 +218,18 @@ def test_grid_values_closer_than_twelve_digits_are_kept_apart():
     assert axis.values == tuple(np.linspace(1.0, 1.0000000000001, 3))
     axis, _ = sweep.parse_axis('controller.gamma_y=0:0.5:6', None)
     assert axis.values == (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # and the digits stay short
+
+
+def test_a_rate_the_nodes_refuse_for_their_input_timeout_is_refused(
+        tmp_path, capsys, monkeypatch):
+    # run_scenario refused 1 Hz with the default input_timeout (0.5 s: two periods are 2 s)
+    # while sweep ran it
+    monkeypatch.setattr(sweep, 'run_all', lambda *args, **kwargs: pytest.fail('ran'))
+    assert sweep.main(['--vary', 'rate_hz=1,10', '--duration', '3', '--quiet', '--no-plot',
+                       '--output-dir', str(tmp_path)]) == 2
+    assert ("sweep: error: the run with rate_hz=1.0: parameter 'input_timeout' = 0.5 is "
+            'invalid: input_timeout must be longer than two sample periods (input_timeout = '
+            '0.5 s, 2/rate_hz = 2 s)') in capsys.readouterr().err
+    from direct_str_ros.offline.sampled_loop import scenario_from_parameters  # a longer one
+    scenario_from_parameters({node: {'input_timeout': 5.0} for node in
+                              ('reference_model', 'plant', 'controller')}, 3.0, 1.0)

@@ -19,7 +19,9 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from direct_str_ros.core.sample_period import MAX_RATE_HZ, MIN_RATE_HZ, period_ns, seconds
+from direct_str_ros.core.sample_period import (
+    DEFAULT_INPUT_TIMEOUT, MAX_INPUT_TIMEOUT, MAX_RATE_HZ, MIN_RATE_HZ, period_ns,
+    require_input_timeout, seconds)
 from direct_str_ros.core.validation import (
     MAX_TIMER_PERIOD, ParameterError, require_between, require_finite)
 from direct_str_ros.nodes.parameter_schema import describe, load_schema  # noqa: F401
@@ -30,9 +32,6 @@ from rclpy.parameter import Parameter
 import yaml
 
 
-#: ``input_timeout`` may not exceed this: a longer one would all but switch off the
-#: detection of a dead producer.
-MAX_INPUT_TIMEOUT = 10.0
 #: The shortest report period: a hundred /diagnostics messages a second is already a flood
 #: (a period of 1e-12 s made a timer of 0 ns: 12,000 reports a second).
 MIN_DIAGNOSTICS_PERIOD = 0.01
@@ -41,7 +40,8 @@ MIN_DIAGNOSTICS_PERIOD = 0.01
 #: node, ``inputs`` for a node with inputs.
 SAMPLING_SCHEMA = load_schema('sampling', {
     'MAX_RATE_HZ': MAX_RATE_HZ, 'MIN_RATE_HZ': MIN_RATE_HZ, 'MAX_PRIORITY': MAX_PRIORITY,
-    'MAX_INPUT_TIMEOUT': MAX_INPUT_TIMEOUT, 'MIN_DIAGNOSTICS_PERIOD': MIN_DIAGNOSTICS_PERIOD,
+    'MAX_INPUT_TIMEOUT': MAX_INPUT_TIMEOUT, 'DEFAULT_INPUT_TIMEOUT': DEFAULT_INPUT_TIMEOUT,
+    'MIN_DIAGNOSTICS_PERIOD': MIN_DIAGNOSTICS_PERIOD,
     'MAX_TIMER_PERIOD': MAX_TIMER_PERIOD})
 
 
@@ -147,20 +147,10 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
         raise ParameterError('cpu', cpu, 'must be -1 or one of the CPUs this process may use '
                              f'{sorted(os.sched_getaffinity(0))}')
     timeout = math.inf
-    if 'input_timeout' in values:
-        timeout = require_finite('input_timeout', values['input_timeout'])
-        shortest = 2.0 * period
-        if timeout > MAX_INPUT_TIMEOUT:
-            raise ParameterError('input_timeout', timeout,
-                                 f'must be <= {MAX_INPUT_TIMEOUT:g} s (a longer timeout all '
-                                 'but switches off the detection of a dead producer)')
-        if timeout <= shortest:
-            # Name the parameter being changed: the rule ties the two together.
-            name = 'rate_hz' if 'rate_hz' in changed and 'input_timeout' not in changed \
-                else 'input_timeout'
-            raise ParameterError(
-                name, values[name], f'input_timeout must be longer than two sample periods '
-                f'(input_timeout = {timeout:g} s, 2/rate_hz = {shortest:g} s)')
+    if 'input_timeout' in values:  # (the rule names the parameter being changed)
+        timeout = require_input_timeout(
+            values['input_timeout'], values['rate_hz'],
+            rate_changed='rate_hz' in changed and 'input_timeout' not in changed)
     return SamplingSettings(step_ns, bool(values['lockstep']), diagnostics,
                             round(offset * 1e9), log, timeout, round(start * 1e9), priority,
                             cpu, bool(values['lock_memory']))

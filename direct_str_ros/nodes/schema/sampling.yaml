@@ -82,7 +82,7 @@ inputs:
   parameters:
     input_timeout:
       type: double
-      default: 0.5
+      default: DEFAULT_INPUT_TIMEOUT
       description: >-
         Seconds of node time without a good sample before an input counts as stale
         (what the node then does depends on the node).
