@@ -287,3 +287,38 @@ def test_a_clock_message_rclpy_cannot_read_is_an_error_with_the_message():
         ERROR, f'2 /clock messages rclpy cannot read dropped (the last: {last}): another '
         'publisher of /clock')
     assert dict(task.values)['unreadable_clock_messages'] == '2'
+
+
+@pytest.mark.parametrize('rate_hz, phase, jitter', [
+    (2.0, 0.25, 0.2), (0.5, 0.3, 0.0), (3.0, 0.1, 0.15), (50.0, 0.5, 0.1)])
+def test_a_node_slower_than_its_reports_is_judged_over_enough_periods(rate_hz, phase, jitter):
+    # Reports about a second apart (a wall-clock timer, late by up to `jitter`) of a node
+    # ticking on its grid at 2 Hz counted 1, 2 or 3 ticks and flapped between WARNs; at
+    # 0.5 Hz between ERROR (no tick) and WARN (1 Hz of 0.5 Hz).
+    fixture = Fixture(inputs=())
+    period = 1.0 / rate_hz
+    levels, messages = [], []
+    for second in range(1, 121):
+        now = second + jitter * (second % 2)
+        ticks = math.floor(now / period - phase) + 1  # ticks at (phase + k) periods
+        last = (phase + ticks - 1) * period
+        rate = fixture.report(round(now * SECOND), ticks, rate_hz=rate_hz,
+                              last_tick_ns=round(last * SECOND))[1]
+        levels.append(rate.level)
+        messages.append(rate.message)
+    assert set(levels) == {OK}, messages
+    assert messages[-1] == 'desired tick rate met'  # judged, once 20 periods are behind
+    # the same node stopped: its status says so within LIVE_PERIODS periods
+    for second in range(121, 121 + math.ceil(2 * period) + 1):
+        rate = fixture.report(second * SECOND, ticks, rate_hz=rate_hz,
+                              last_tick_ns=round(last * SECOND))[1]
+    assert (rate.level, rate.message) == (ERROR, 'no ticks in the last report period')
+
+
+def test_a_fast_node_is_judged_on_each_report_period_as_before():
+    fixture = Fixture(inputs=())
+    assert fixture.report(SECOND, 100, last_tick_ns=SECOND)[1].level == OK
+    rate = fixture.report(2 * SECOND, 150, last_tick_ns=2 * SECOND)[1]  # 50 in the period
+    assert (rate.level, rate.message) == (WARN, 'tick rate too low: 50.0 Hz of 100 Hz')
+    rate = fixture.report(3 * SECOND, 150, last_tick_ns=2 * SECOND)[1]
+    assert (rate.level, rate.message) == (ERROR, 'no ticks in the last report period')

@@ -662,7 +662,8 @@ class SampledNode(Node):
         reports = self._status.report(self._clock.now().nanoseconds, ShellCounts(
             self._start_ns, self._tick, 1.0 / self.period, self._gate.overruns,
             self._duplicate_timer_events, self._clock_jumps, self._foreign_times,
-            self._last_foreign, self._unreadable_clock, self._last_unreadable))
+            self._last_foreign, self._unreadable_clock, self._last_unreadable,
+            self._last_tick_ns))
         publish(self._diagnostics.publisher, self._diagnostics.message(reports), self.context)
         self._status.published()
         if log is not None:

@@ -14,8 +14,16 @@ a report that was built but not sent loses no count, the next one carries it.
 It needs no node: the node hands it its inputs, a logger, how to find an input's publishers
 and its ``faults``/``counters`` methods, and at each report the time and the shell's counts
 (:class:`ShellCounts`).
+
+The tick rate is judged over at least :data:`RATE_WINDOW_PERIODS` periods, back over as
+many earlier reports as that takes (a count of ticks in a window is one off either way, so
+over fewer periods than ``1/RATE_TOLERANCE`` an exact rate looks wrong: a 2 Hz node with
+one-second reports counted 1, 2 or 3 ticks and flapped between WARNs), and a report period
+without a tick is an ERROR unless the node's last tick is less than
+:data:`LIVE_PERIODS` periods old (a node ticking slower than it reports).
 """
 
+from collections import deque
 from numbers import Integral
 from typing import Any, Callable, Mapping, NamedTuple, Optional, Sequence
 
@@ -26,6 +34,14 @@ from direct_str_ros.nodes.sampled_input import SampledInput
 
 #: what a node's ``faults()`` returns: ``({fault key: (level, message)}, [(key, value)])``
 Faults = tuple[dict[str, tuple[int, str]], list[tuple[str, str]]]
+#: The fewest periods the tick rate is judged over: one tick off in 20 is 5%, within the 10%.
+RATE_WINDOW_PERIODS = 20
+#: How many earlier reports the window may reach back over (a slower node is judged over
+#: what they span, its liveness alone while that is under :data:`RATE_WINDOW_PERIODS`).
+MAX_RATE_REPORTS = 1000
+#: A report period without a tick is fine while the last tick is younger than this many
+#: periods (one, and the lateness a tick may have).
+LIVE_PERIODS = 2.0
 
 
 class ShellCounts(NamedTuple):
@@ -51,6 +67,8 @@ class ShellCounts(NamedTuple):
     #: /clock messages rclpy could not read (a negative time), dropped; and the last one
     unreadable_clock: int = 0
     last_unreadable: str = ''
+    #: the node clock time of the last tick, nanoseconds (None: none yet, or not known)
+    last_tick_ns: Optional[int] = None
 
 
 class _Snapshot(NamedTuple):
@@ -118,6 +136,8 @@ class StatusReporter:
         self._counters = counters
         self._episodes = Episodes(logger)
         self._reported = _Snapshot(start_ns, 0, (0,) * len(self._inputs), 0, 0, {})
+        #: ``(time, ticks)`` of the published reports, newest last: the rate's window
+        self._history: deque[tuple[int, int]] = deque([(start_ns, 0)], maxlen=MAX_RATE_REPORTS)
         self._pending: Optional[_Snapshot] = None
         #: the counters as this report reads them, while :meth:`report` calls ``faults``
         self._reading: Optional[Mapping[str, int]] = None
@@ -141,6 +161,8 @@ class StatusReporter:
         :param ticks: the ticks run so far
         """
         self._reported = self._reported._replace(window_start_ns=now_ns, window_ticks=ticks)
+        self._history.clear()  # (the earlier reports' times are of the clock before the jump)
+        self._history.append((now_ns, ticks))
         if self._pending is not None:  # (built, not yet published: it gets the new window)
             self._pending = self._pending._replace(window_start_ns=now_ns, window_ticks=ticks)
 
@@ -174,7 +196,7 @@ class StatusReporter:
         window = seconds(now_ns - reported.window_start_ns)
         rate_hz = shell.rate_hz
         ticks = shell.ticks - reported.window_ticks
-        rate = tick_rate_report(ticks, window, rate_hz)
+        rate = self._rate_report(now_ns, shell, ticks, window)
         counts = dict(self._counters())
         for name, count in counts.items():
             if not isinstance(count, Integral) or isinstance(count, bool) or count < 0:
@@ -262,9 +284,42 @@ class StatusReporter:
                                   counts)
         return [Report(self._task, level, message, pairs + list(values)), rate]
 
+    def _rate_report(self, now_ns: int, shell: ShellCounts, ticks: int,
+                     window: float) -> Report:
+        """
+        Judge the tick rate over at least :data:`RATE_WINDOW_PERIODS` periods.
+
+        :param now_ns: the node clock time
+        :param shell: the shell's counts
+        :param ticks: the ticks of this report period
+        :param window: this report period's length, node seconds
+        :return: the ``tick rate`` report
+        """
+        rate_hz = shell.rate_hz
+        period = 1.0 / rate_hz
+        if ticks == 0:  # none in this period: fine only while the last tick is young
+            age = None if shell.last_tick_ns is None else seconds(now_ns - shell.last_tick_ns)
+            if window <= 0.0 or age is None or not 0.0 <= age < LIVE_PERIODS * period:
+                return tick_rate_report(0, window, rate_hz)
+        start_ns, start_ticks = self._history[-1]
+        for start_ns, start_ticks in reversed(self._history):  # back far enough
+            if seconds(now_ns - start_ns) >= RATE_WINDOW_PERIODS * period:
+                break
+        span = seconds(now_ns - start_ns)
+        if span <= 0.0:  # (the clock went back past every report: this period only)
+            return tick_rate_report(ticks, window, rate_hz)
+        report = tick_rate_report(shell.ticks - start_ticks, span, rate_hz)
+        if span < RATE_WINDOW_PERIODS * period and report.level != OK:
+            # too few periods yet to tell a rate within the tolerance: it ticks, that is all
+            return Report('tick rate', OK, f'ticking: {shell.ticks - start_ticks} ticks in '
+                          f'{span:g} s, too few periods to judge the rate (it is judged over '
+                          f'{RATE_WINDOW_PERIODS})', report.values)
+        return report
+
     def published(self) -> None:
         """Make the report just built the baseline: the next one counts from it."""
         if self._pending is not None:
+            self._history.append((self._pending.window_start_ns, self._pending.window_ticks))
             self._reported, self._pending = self._pending, None
             if self._failures == self._reported.failures:
                 self._failure = None
