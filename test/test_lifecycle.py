@@ -535,3 +535,13 @@ def test_a_self_tuner_leaves_a_store_of_another_desired_loop_alone(ros, tmp_path
     assert call(loop, Trigger, 'save_gains', Trigger.Request()).success  # the operator's word
     assert np.array_equal(load_gains(store, EstimateSettings(1, 1, 1, (-0.5,), (), '', 0.01))[0],
                           loop.node.law.parameters)
+
+
+def test_a_controller_shut_down_before_its_first_configure_says_finalized(ros):
+    # its status said 'unconfigured: not ticking, ...' with lifecycle_state finalized
+    loop = Managed(ros, autostart=False, diagnostics_period=0.05)
+    reports = task_reports(loop)
+    assert loop.transition(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    status = lifecycle_status(loop, reports, 'finalized', since=len(reports))
+    assert status.level == DiagnosticStatus.WARN
+    assert status.message.startswith('finalized: shut down, not ticking'), status.message

@@ -270,6 +270,12 @@ def test_sampling_settings_and_their_rules():
         sampling_settings({**SAMPLING, 'use_sim_time': False}, {})
     with pytest.raises(ParameterError, match="'diagnostics_period' = 0.0"):
         sampling_settings({**SAMPLING, 'diagnostics_period': 0.0}, {})
+    # a read-only rule of the world outside is checked when its parameter is set, not at
+    # every change of another (a timing log's directory gone since the start)
+    gone = {**SAMPLING, 'timing_log': '/nonexistent/dir/log.npz', 'lockstep': False}
+    assert sampling_settings(gone, {'input_timeout': 0.5}).timing_log == gone['timing_log']
+    with pytest.raises(ParameterError, match="'timing_log' = .* its directory must exist"):
+        sampling_settings(gone, gone)
     for period in (1e-12, 1e10):  # a flood of reports; a timer rclpy refuses with a TypeError
         with pytest.raises(ParameterError, match=rf"'diagnostics_period' = {period!r} is "
                            r'invalid: must be in \[0.01, 86400\]'):

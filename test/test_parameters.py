@@ -33,7 +33,7 @@ BAD_AT_START = [
     (PlantNode, {'schedule_times': [0.0, 30.0, 20.0], 'schedule_a': [1.0, 1.0, 1.0],
                  'schedule_b': [1.0, 1.0, 1.0]}, 'must be strictly increasing'),
     (PlantNode, {'rate_hz': -5.0}, 'rate_hz'),
-    (PlantNode, {'rate_hz': 0.0}, "'rate_hz' = 0.0 is invalid: must be > 0"),
+    (PlantNode, {'rate_hz': 0.0}, 'rate_hz out of range Min: 1e-06, Max: 100000.0, value: 0.0'),
     (ReferenceGeneratorNode, {'waveform': 'triangle'}, "'waveform' = 'triangle' is invalid"),
     (ReferenceGeneratorNode, {'lockstep': True}, "'lockstep' = True is invalid: requires"),
     # timers rclpy refuses (1e10 s: a TypeError) or that flood (1e-12 s: a timer of 0 ns),

@@ -214,11 +214,13 @@ class ControllerNode(SampledNode, LifecycleNode):
         if self._unstarted is None:
             return
         failure = self._configure_failure
-        values = [('lifecycle_state', self.lifecycle_state)]
+        state = self.lifecycle_state  # (unconfigured, or finalized from there)
+        values = [('lifecycle_state', state)]
         if failure is None:
-            report = Report(self._task, WARN, NOT_ACTIVE['unconfigured'], values)
+            report = Report(self._task, WARN, NOT_ACTIVE.get(state, NOT_ACTIVE['unconfigured']),
+                            values)
         else:
-            report = Report(self._task, ERROR, f'unconfigured: configure failed: {failure}',
+            report = Report(self._task, ERROR, f'{state}: configure failed: {failure}',
                             values + [('configure_failure', failure)])
         publisher = self._unstarted[0]
         publisher.publisher.publish(publisher.message([report]))

@@ -121,7 +121,9 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
     if offset and values['lockstep']:
         raise ParameterError('tick_offset', offset, 'must be 0 in lockstep mode')
     log = values['timing_log']
-    if log and not Path(log).parent.is_dir():
+    # (read-only, so checked when set: a directory gone since then does not refuse another
+    # parameter's change)
+    if log and 'timing_log' in changed and not Path(log).parent.is_dir():
         raise ParameterError('timing_log', log, 'its directory must exist')
     if values['lockstep'] and not values['use_sim_time']:
         raise ParameterError(
@@ -143,7 +145,7 @@ def sampling_settings(values: dict[str, Any], changed: dict[str, Any],
     if not 0 <= priority <= MAX_PRIORITY:
         raise ParameterError('realtime_priority', priority, f'must be in 0..{MAX_PRIORITY}')
     cpu = values['cpu']
-    if cpu != -1 and cpu not in os.sched_getaffinity(0):
+    if cpu != -1 and 'cpu' in changed and cpu not in os.sched_getaffinity(0):
         raise ParameterError('cpu', cpu, 'must be -1 or one of the CPUs this process may use '
                              f'{sorted(os.sched_getaffinity(0))}')
     timeout = math.inf

@@ -9,7 +9,7 @@ lockstep_clock:
       description: "Tick rate, Hz of simulated time; must equal the nodes' rate_hz."
       read_only: true
       constraints: '{MIN_RATE_HZ:g} <= rate_hz <= {MAX_RATE_HZ:g}'
-      range: {from: 0.0, to: MAX_RATE_HZ}
+      range: {from: MIN_RATE_HZ, to: MAX_RATE_HZ}
     sync_topics:
       type: string_array
       default: [reference, model_output, plant_output, control]

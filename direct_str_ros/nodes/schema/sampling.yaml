@@ -11,7 +11,7 @@ sampling:
         use_sim_time; in lockstep the ticks follow the clock's advances). Can change at
         runtime only outside lockstep.
       constraints: '{MIN_RATE_HZ:g} <= rate_hz <= {MAX_RATE_HZ:g}'
-      range: {from: 0.0, to: MAX_RATE_HZ}
+      range: {from: MIN_RATE_HZ, to: MAX_RATE_HZ}
     lockstep:
       type: bool
       default: false
