@@ -195,3 +195,18 @@ def test_with_lost_samples_the_estimate_still_finds_the_plant():
     assert lost.sum() > 100
     assert np.max(np.abs(law.tuner.parameters - truth)) < 1e-3
     assert np.sqrt(np.mean((y - desired)[-1000:] ** 2)) < 0.05  # 0.066 before
+
+
+def test_a_sample_lost_while_a_refill_still_holds_its_control_holds_it_too():
+    # n = 3: the first max(n, d0) - 1 = 2 ticks of a re-fill keep the held control (the RST
+    # law's history is zeros); a sample lost then ran the law on those zeros
+    structure = {'str_order': 3, 'str_delay': 1, 'model_denominator_q': (-0.5, 0.0, 0.0),
+                 'initial_parameters': (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)}
+    tuner = SelfTuningController(DirectStrConfig(**structure), ControlLimitsConfig().limits(),
+                                 0.25)
+    for y in (0.1, 0.3, 0.2):
+        tuner.update(y, 1.0, 0.5, True)
+    tuner.hold(0.25)  # safe control: restart
+    assert tuner.update(0.5, 1.0, 0.5, True).control == 0.25  # the first held tick
+    assert tuner.lost(1.0, 0.5).control == 0.25  # lost: still held (was the law on zeros)
+    assert tuner.update(0.6, 1.0, 0.5, True).control != 0.25  # two samples in: the law

@@ -62,9 +62,10 @@ def test_example_3_7_on_the_nodes_reaches_the_design_bit_identical_to_the_offlin
         assert np.array_equal(values, offline[name]), name
 
 
-def test_lost_samples_drive_no_step_on_the_nodes_as_offline():
-    # measurement_dropout: a lost sample is NaN in its place; the self-tuner does not step on
-    # the held value, on the nodes as in the offline loop (bit for bit)
+def test_lost_samples_drive_no_estimation_on_the_nodes_as_offline():
+    # measurement_dropout: a lost sample is NaN in its place; the self-tuner does not estimate
+    # on the held value (its law goes on from it), on the nodes as in the offline loop (bit
+    # for bit)
     table = example_table()
     table['plant'].update({'measurement_dropout': 0.2, 'noise_seed': 4})
     run = run_nodes(table, duration=100.0, rate_hz=2.0)
@@ -472,3 +473,25 @@ def test_the_default_desired_response_away_from_its_design_rate_is_named(
                 f'desired response for rate_hz 2 (omega_n = 1 rad/s, zeta = 0.7); at rate_hz '
                 f'{values["rate_hz"]:g} it asks for omega_n = {asked:.3g} rad/s')
     assert (expected in err) == warned, err
+
+
+def test_a_failed_tick_is_recorded_by_the_law_as_the_safe_control_it_published(ros):
+    # the failed tick published safe_control, but the self-tuner's last control (its rate
+    # limit's reference) and its history still held the control before: the plant got
+    # another than the law knew
+    loop = TunerLoop(ros)
+    for _ in range(3):
+        loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
+    law, failing = loop.controller.law, [True]
+    tuner, tick = law.tuner, law.tick
+    assert tuner.last_control != 0.25
+
+    def fail_once(*args):
+        if failing:
+            failing.pop()
+            raise RuntimeError('injected')
+        return tick(*args)
+    law.tick = fail_once
+    out, _ = loop.step_estimate(reference=1.0, plant_output=0.5, model_output=0.4)
+    assert out['control'] == 0.25  # safe_control, published
+    assert tuner.last_control == 0.25 and tuner.refilling > 0  # held: the history restarted

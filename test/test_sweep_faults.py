@@ -230,6 +230,9 @@ def test_a_rate_the_nodes_refuse_for_their_input_timeout_is_refused(
     assert ("sweep: error: the run with rate_hz=1.0: parameter 'input_timeout' = 0.5 is "
             'invalid: input_timeout must be longer than two sample periods (input_timeout = '
             '0.5 s, 2/rate_hz = 2 s)') in capsys.readouterr().err
-    from direct_str_ros.offline.sampled_loop import scenario_from_parameters  # a longer one
-    scenario_from_parameters({node: {'input_timeout': 5.0} for node in
-                              ('reference_model', 'plant', 'controller')}, 3.0, 1.0)
+    longer = tmp_path / 'longer.yaml'  # (as config/astrom_wittenmark_3_7.yaml gives it)
+    longer.write_text('/**:\n  ros__parameters:\n    input_timeout: 5.0\n')
+    monkeypatch.setattr(sweep, 'run_all', lambda scenarios, *args, **kwargs: [
+        (1.0, 0.0, 0.0, True, None, 0)] * len(scenarios))
+    assert sweep.main(['--params-file', str(longer), '--vary', 'rate_hz=1,10', '--duration',
+                       '3', '--quiet', '--no-plot', '--output-dir', str(tmp_path)]) == 0

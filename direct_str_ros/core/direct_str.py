@@ -85,7 +85,7 @@ def settle_ticks(regressor_filter: tuple[float, ...],
     k = len(regressor_filter)
     history = [0.0] * k  # h(t - 1), ..., h(t - k)
     magnitudes, total = [], 0.0
-    while len(magnitudes) < MAX_SETTLE_TICKS:
+    while True:
         h = (0.0 if magnitudes else 1.0) - sum(
             c * past for c, past in zip(regressor_filter, history))
         magnitudes.append(abs(h))
@@ -93,6 +93,8 @@ def settle_ticks(regressor_filter: tuple[float, ...],
         history = [h] + history[:-1]
         if len(magnitudes) > k and max(map(abs, history), default=0.0) <= 1e-17 * total:
             break
+        if len(magnitudes) >= MAX_SETTLE_TICKS:  # not forgotten yet: the longest wait
+            return MAX_SETTLE_TICKS
     tail = 0.0
     for m in range(len(magnitudes) - 1, -1, -1):
         tail += magnitudes[m]

@@ -209,7 +209,8 @@ def apply_zoh(step: np.ndarray, state: np.ndarray, u: float) -> float:
 _MASK = (1 << 64) - 1
 #: The largest noise seed: the counter of a sample is ``seed << 33`` with the tick's bits
 #: below, so seeds of up to 31 bits give distinct streams (a larger one would share its
-#: stream with the seed 2^31 smaller); the streams of a seed repeat after 2^32 ticks.
+#: stream with the seed 2^31 smaller). Past 2^32 ticks (2^33 for the losses) the tick's
+#: bits reach the seed's: a seed's stream goes on as another seed's.
 MAX_NOISE_SEED = (1 << 31) - 1
 
 

@@ -1,9 +1,10 @@
 """
 One tick of the direct self-tuning regulator: estimate, control, actuator limits.
 
-:func:`str_update` is what the controller node runs at each tick with fresh inputs when its
-``law`` is ``direct_str``, and what the offline loop runs for the same law: the self-tuner's
-step of :mod:`.direct_str` (estimate, then ``v`` from the RST law), the actuator's limits of
+:func:`str_tick` is what the controller node runs at each tick with a good sample when its
+``law`` is ``direct_str``, and what the offline loop runs for the same law (:func:`str_lost`
+at a tick whose sample was lost): the self-tuner's step of :mod:`.direct_str` (estimate,
+then ``v`` from the RST law, :func:`str_update`), the actuator's limits of
 :mod:`.control_limits`, and the applied (limited) control fed back into the self-tuner's
 state, the RST anti-windup form. An update that would make the estimate or the covariance
 non-finite is discarded (the state before it is restored), as the MRAC's is. A plain
@@ -177,7 +178,8 @@ def str_lost(settings: StrSettings, limits: ControlLimits, state: StrState,
     wrong in the filter ``1/(A_o* A_m*)``, whose memory keeps it: the estimation is off until
     it has left it (``StrSettings.refill`` ticks from this one, as after a restart). Before
     the law's first step (or the first good sample after a restart) there is no sample to
-    go on from: the control is held.
+    go on from, and while a re-fill from rest still holds its control (``HELD_LEFT``) the RST
+    law's history is not full: the control is held then.
 
     :param settings: the self-tuner's settings
     :param limits: the actuator limits
@@ -190,6 +192,9 @@ def str_lost(settings: StrSettings, limits: ControlLimits, state: StrState,
     if last[STEPPED] == 0.0:
         return StrTick(last[LAST_CONTROL], np.nan, 0, FROZEN)
     v, _ = str_step(settings, state, state.y[0], u_c, False)  # (y[0]: the last good y)
+    if last[HELD_LEFT] > 0.0:  # a re-fill from rest still holds: the RST law is not ready
+        last[HELD_LEFT] -= 1.0  # (the held sample filled a place of its history)
+        v = last[LAST_CONTROL]
     u, saturation = limit_control(limits, v, last[LAST_CONTROL], dt)
     str_applied(settings, state, u)
     last[LAST_CONTROL] = u
@@ -268,7 +273,7 @@ def str_refill(settings: StrSettings, limits: ControlLimits, state: StrState,
 
 class SelfTuningController:
     """
-    The self-tuner's state between ticks, around :func:`str_update`.
+    The self-tuner's state between ticks, around :func:`str_tick` and :func:`str_lost`.
 
     :param config: the self-tuner's configuration
     :param limits: the actuator limits
@@ -360,7 +365,7 @@ class SelfTuningController:
 
     def hold(self, u: float) -> None:
         """
-        Record a control published without the law: a lost sample, or safe control.
+        Record a control published without the law: safe control, or a failed tick's.
 
         :func:`str_hold`: the signals are restarted (if the law stepped on them) and re-filled
         with the estimation off from the next good sample on.
@@ -388,7 +393,7 @@ class SelfTuningController:
         :param u_c: the command
         :param dt: seconds since the previous tick
         :param adapt: False to keep the estimate
-        :return: see :func:`str_update`
+        :return: see :func:`str_tick`
         """
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
             return str_tick(self._settings, self._limits, self._state, self._last, y, u_c, dt,
@@ -520,15 +525,16 @@ class SelfTunerLaw:
     def tick(self, y: float, r: float, y_m: float, dt: float, fresh: bool,
              new_sample: bool) -> LawTick:
         """
-        Run one tick: a step of the self-tuner on a new plant sample, else the control held.
+        Run one tick: a step of the self-tuner on a new plant sample, else :func:`str_lost`.
 
         :param y: the measured plant output
         :param r: the command ``u_c``
         :param y_m: unused (the desired response is in the self-tuner's design)
         :param dt: seconds since the previous tick
         :param fresh: unused (``new_sample`` says whether the self-tuner steps)
-        :param new_sample: whether a good plant sample arrived for this tick (it steps once
-            per plant sample, never on a held one)
+        :param new_sample: whether a good plant sample arrived for this tick (it estimates on
+            each new plant sample, never on a held one: without one the law goes on from the
+            last good sample, the estimation paused)
         :return: the control, how it was limited, the adaptation and the prediction error
         """
         if not new_sample:  # lost or late: the law on the last good sample, no estimation
@@ -572,7 +578,12 @@ class SelfTunerLaw:
         return f'the estimate {[round(float(v), 6) for v in self.tuner.parameters]}'
 
     def key_values(self) -> list[tuple[str, str]]:
-        """Return the estimate, t0, the prediction error and the covariance's summary."""
+        """
+        Return the estimate, t0, the prediction error, the covariance's summary, the re-fill.
+
+        :return: the key-values (``refill_ticks_left``: the ticks before the estimation runs
+            again after a restart or a lost sample, 0 while it runs)
+        """
         tuner = self.tuner
         trace, smallest = tuner.covariance_summary()
         estimates = [(name, f'{value:.6g}') for name, value in zip(
@@ -580,7 +591,8 @@ class SelfTunerLaw:
         return [*estimates, ('t0', f'{tuner.config.t0:.6g}'),
                 ('prediction_error', f'{self.prediction_error:.6g}'),
                 ('covariance_trace', f'{trace:.6g}'),
-                ('covariance_min_eigenvalue', f'{smallest:.6g}')]
+                ('covariance_min_eigenvalue', f'{smallest:.6g}'),
+                ('refill_ticks_left', str(tuner.refilling))]
 
     def health(self, active: bool, running: bool, error: float,
                period: float) -> list[HealthCheck]:

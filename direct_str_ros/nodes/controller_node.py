@@ -471,8 +471,8 @@ class ControllerNode(SampledNode, LifecycleNode):
             sample_time = plant_output.last_good_time
             fresh = self.lockstep or sample_time != self._last_plant_sample
             self._last_plant_sample = sample_time
-            # the self-tuner steps only on a good sample of this tick (a NaN keeps its place
-            # in lockstep and the held value stands in: no step then)
+            # the self-tuner estimates only on a good sample of this tick (a NaN keeps its
+            # place in lockstep: its law goes on from the last good one, no estimation)
             new_sample = plant_output.took_good if self.lockstep else fresh
             dt = clamp_integration_step(period, self.period)
             control, saturation, adaptation, _ = law.tick(y, r, y_m, dt, fresh, new_sample)
@@ -511,10 +511,11 @@ class ControllerNode(SampledNode, LifecycleNode):
 
         :return: the outputs
         """
+        control = self._law.common.safe_control
+        self._hold(control)  # what the plant gets: the law's last control and history know it
         gain_y, gain_r = self.gains
         self._publish_estimate()
-        return (self._law.common.safe_control, math.nan, gain_y, gain_r,
-                self._law.excitation, 0.0)
+        return (control, math.nan, gain_y, gain_r, self._law.excitation, 0.0)
 
     def _log_transition(self, state: str) -> None:
         if state == self._state:

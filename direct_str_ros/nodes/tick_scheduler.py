@@ -51,9 +51,11 @@ def guard_clock_messages(node: Node, on_unreadable: Callable[[Any, Exception], N
     rclpy's ``TimeSource.clock_callback`` turns ``/clock`` into a ``Time``, which refuses a
     negative time with a ``ValueError``; raised in the executor, it ends the node's process
     (``ros2 topic pub /clock rosgraph_msgs/Clock "{clock: {sec: -5}}"`` did). The node's
-    time source reads each message through a guard that hands such a message and its error
-    to ``on_unreadable`` and changes no clock. The time source's subscription (made when
-    ``use_sim_time`` is true, at the node's start or later) is made again with the guard.
+    time source reads each message through a guard that hands a message with a negative
+    ``sec`` (the one value rclpy cannot read: ``nanosec`` is unsigned, ``sec`` a 32-bit
+    integer) and the error rclpy would raise to ``on_unreadable``, and changes no clock.
+    The time source's subscription (made when ``use_sim_time`` is true, at the node's start
+    or later) is made again with the guard.
 
     :param node: the node, its time source attached
     :param on_unreadable: called with the message and what rclpy raised
@@ -62,10 +64,10 @@ def guard_clock_messages(node: Node, on_unreadable: Callable[[Any, Exception], N
     read = source.clock_callback  # (rclpy's bound method)
 
     def guarded(message: Any) -> None:
-        try:
-            read(message)
-        except ValueError as error:  # (Time: "Seconds value must not be negative")
-            on_unreadable(message, error)
+        if message.clock.sec < 0:  # what rclpy's Time refuses (nanosec is unsigned)
+            on_unreadable(message, ValueError('Seconds value must not be negative'))
+            return
+        read(message)  # (whatever its jump callbacks raise is theirs: not caught here)
     source.clock_callback = guarded  # what the time source subscribes with from now on
     subscription = source._clock_sub
     if subscription is not None:  # subscribed with rclpy's own already: again, guarded

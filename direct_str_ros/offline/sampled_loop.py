@@ -38,8 +38,7 @@ from direct_str_ros.core.reference_model import (
     discrete_coefficients, initial_state as model_initial_state, model_step, model_steps,
     ReferenceModelConfig)
 from direct_str_ros.core.reference_signal import reference_value, ReferenceSignalConfig
-from direct_str_ros.core.sample_period import (
-    DEFAULT_INPUT_TIMEOUT, period_ns, require_input_timeout, seconds, tick_count)
+from direct_str_ros.core.sample_period import period_ns, seconds, tick_count
 from direct_str_ros.core.self_tuning_controller import str_last, str_lost, str_tick
 import numpy as np
 
@@ -70,8 +69,6 @@ class Scenario:
 
 #: Which part of a :class:`Scenario` each node's parameters configure (the configurations'
 #: field names are the parameter names), besides the controller's ``safe_control``.
-#: The nodes that subscribe to inputs: each has ``input_timeout``, which its rate bounds.
-NODES_WITH_INPUTS = ('reference_model', 'plant', 'controller')
 NODE_CONFIGS = {
     'reference_generator': {'reference': ReferenceSignalConfig},
     'reference_model': {'model': ReferenceModelConfig},
@@ -166,9 +163,6 @@ def scenario_from_parameters(table: Mapping[str, Mapping[str, Any]], duration: f
     ControllerConfig(scenario.law, scenario.limits, scenario.excitation, scenario.safe_control)
     require_stable_leakage(scenario.law, rate_hz)  # the node's rules, for sweep's runs too
     require_window_ticks(scenario.excitation, rate_hz)
-    for node in NODES_WITH_INPUTS:  # (a node-only parameter, but the nodes would refuse)
-        require_input_timeout(table.get(node, {}).get('input_timeout', DEFAULT_INPUT_TIMEOUT),
-                              rate_hz)
     # (a plant above first order takes matrix exponentials: checked once per plant and rate)
     checked = ('finite step', id(scenario.plant), rate_hz)
     if built is None or built.get(checked) is not scenario.plant:

@@ -923,17 +923,22 @@ def main(args: Optional[list[str]] = None,
     measured = results is None
     if measured:
         results = measure(options, reference, reference_command)
+    broken = (KeyError, TypeError, ValueError, AttributeError)
     try:
         report = markdown(results)
-        rows: list[dict[str, Any]] = []
-        if stored is not None:
+    except broken as error:
+        if measured:
+            raise  # our own result: a bug, not a bad file
+        parser.error(f'{options.load}: not a whole benchmark result '
+                     f'({type(error).__name__}: {error})')
+    rows: list[dict[str, Any]] = []
+    if stored is not None:
+        try:
             rows = compare(stored, results)
             report += '\n' + comparison_markdown(rows, stored, results, compare_with)
-    except (KeyError, TypeError, ValueError, AttributeError) as error:
-        if measured and stored is None:
-            raise  # our own result: a bug, not a bad file
-        files = ', '.join(str(p) for p in (options.load, compare_with) if p is not None)
-        parser.error(f'{files}: not a whole benchmark result ({type(error).__name__}: {error})')
+        except broken as error:  # (the stored one: the new one made a report above)
+            parser.error(f'{compare_with}: not a whole benchmark result '
+                         f'({type(error).__name__}: {error})')
     print(report)
     written, failed = [], []
     jobs = []

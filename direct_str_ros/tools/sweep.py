@@ -37,7 +37,8 @@ from typing import Any, Callable, Iterator, Optional, Sequence
 
 from direct_str_ros.core.control_law import ignored_by
 from direct_str_ros.core.sample_period import (
-    MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, tick_count)
+    DEFAULT_INPUT_TIMEOUT, MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, require_input_timeout,
+    tick_count)
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.offline import compiled_loop
 from direct_str_ros.offline.results_file import summarize_columns
@@ -56,6 +57,8 @@ RATE = 'rate_hz'
 DEFAULT_RMS_FROM = 25.0
 #: The most runs one sweep may ask for.
 MAX_RUNS = 1_000_000
+#: The nodes with inputs: each has ``input_timeout``, which the rate bounds.
+NODES_WITH_INPUTS = ('reference_model', 'plant', 'controller')
 
 
 class SweepError(ValueError):
@@ -480,6 +483,9 @@ def prepare(options: argparse.Namespace) -> tuple[list[Axis], list[tuple], list[
         try:
             scenario, unused = scenario_from_parameters(run_table, duration, run_rate, built)
             tick_count(duration, run_rate)  # the rate's and the duration's rules
+            for node in NODES_WITH_INPUTS:  # (node-only, unused offline: the nodes' rule)
+                require_input_timeout(run_table.get(node, {}).get(
+                    'input_timeout', DEFAULT_INPUT_TIMEOUT), run_rate)
         except ParameterError as error:
             where = ', '.join(f'{axis.label}={value!r}' for axis, value in zip(axes, values))
             raise SweepError(f'the run with {where}: {error}') from None
