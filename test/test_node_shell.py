@@ -576,3 +576,23 @@ def test_a_clock_message_rclpy_cannot_read_is_dropped_and_the_node_ticks_on(ros,
     for k in (1, 2):
         advance_clock(executor, driver, node, k * 10_000_000)  # ticks on, on the real clock
     assert node.ticks == 2 and node._unreadable_clock >= 1
+
+
+def test_the_jump_threshold_follows_a_change_of_rate(ros):
+    # it was made once at the start (max(1 s, 10 periods) of 100 Hz): after a change to
+    # 0.25 Hz the clock's ordinary steps of a few seconds counted as jumps
+    from helpers import sim_params
+    node = ros.node(CountingNode(context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0)))
+    clock = node.get_clock()
+
+    def at(seconds):
+        clock.set_ros_time_override(Time(nanoseconds=round(seconds * 1e9),
+                                         clock_type=ClockType.ROS_TIME))
+        return node._clock_jumps
+    assert at(0.5) == 0  # from 0: half a second, no jump
+    assert at(3.0) == 1  # 2.5 s: past the 1 s of 100 Hz
+    assert node.set_parameters_atomically([Parameter('rate_hz', value=0.25),
+                                           Parameter('input_timeout', value=9.0)]).successful
+    assert at(8.0) == 1  # 5 s: less than 10 periods (40 s) of 0.25 Hz
+    assert at(60.0) == 2  # 52 s: a jump

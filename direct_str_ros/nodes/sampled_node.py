@@ -293,16 +293,29 @@ class SampledNode(Node):
         if settings.timing_log:
             self._tick_log = TickLog(self._input_names, output=logged)
             self._tick_log.time_clock(self)  # rclpy's /clock callback: clock handling
-        # Backward jumps, a switch of use_sim_time, and forward jumps of more than a second
-        # (at least 10 periods): a simulator reset, a looping bag. (Made before the ticks: a
-        # lockstep tick runs from the clock's update too, and a jump is handled before it.)
-        self._jump_handle = self._clock.create_jump_callback(JumpThreshold(
-            min_forward=Duration(nanoseconds=max(10**9, 10 * settings.period_ns)),
-            min_backward=Duration(nanoseconds=-1), on_clock_change=True),
-            post_callback=self._on_clock_jump)
+        # (Made before the ticks: a lockstep tick runs from the clock's update too, and a
+        # jump is handled before it.)
+        self._jump_handle = None
+        self._watch_jumps(settings.period_ns)
         if ticking:
             self.resume_ticks()
         watch_parameters(self, self._check_parameters, self._apply_parameters)
+
+    def _watch_jumps(self, period_ns: int) -> None:
+        """
+        Watch the clock for jumps: back, a switch of use_sim_time, forward past 10 periods.
+
+        Forward by more than a second and at least 10 periods: a simulator reset, a looping
+        bag. Made again when the period changes (a slower node's normal steps are longer).
+
+        :param period_ns: the period in force
+        """
+        if self._jump_handle is not None:
+            self._jump_handle.unregister()
+        self._jump_handle = self._clock.create_jump_callback(JumpThreshold(
+            min_forward=Duration(nanoseconds=max(10**9, 10 * period_ns)),
+            min_backward=Duration(nanoseconds=-1), on_clock_change=True),
+            post_callback=self._on_clock_jump)
 
     def resume_ticks(self) -> None:
         """Start (or restart) the ticks on the grid (in lockstep: on the clock's advances)."""
@@ -647,6 +660,8 @@ class SampledNode(Node):
         self.apply_config(self.build_config(values))
         settings = sampling_settings(values, {})
         restart = settings.period_ns != self._settings.period_ns and self._scheduler.started
+        if settings.period_ns != self._settings.period_ns:  # (never in lockstep: refused)
+            self._watch_jumps(settings.period_ns)
         self._settings = settings
         if restart:
             self.resume_ticks()
