@@ -55,7 +55,7 @@ def guard_clock_messages(node: Node, on_unreadable: Callable[[Any, Exception], N
     ``sec`` (the one value rclpy cannot read: ``nanosec`` is unsigned, ``sec`` a 32-bit
     integer) and the error rclpy would raise to ``on_unreadable``, and changes no clock.
     The time source's subscription (made when ``use_sim_time`` is true, at the node's start
-    or later) is made again with the guard.
+    or later) calls the guard: the one made already is given it as its callback.
 
     :param node: the node, its time source attached
     :param on_unreadable: called with the message and what rclpy raised
@@ -69,11 +69,8 @@ def guard_clock_messages(node: Node, on_unreadable: Callable[[Any, Exception], N
             return
         read(message)  # (whatever its jump callbacks raise is theirs: not caught here)
     source.clock_callback = guarded  # what the time source subscribes with from now on
-    subscription = source._clock_sub
-    if subscription is not None:  # subscribed with rclpy's own already: again, guarded
-        source._clock_sub = None
-        node.destroy_subscription(subscription)
-        source._subscribe_to_clock_topic()
+    if source._clock_sub is not None:  # subscribed with rclpy's own already: it calls this
+        source._clock_sub.callback = guarded  # (every executor reads it at each message)
 
 
 def grid_wait_ns(now_ns: int, offset_ns: int, period_ns: int) -> int:
