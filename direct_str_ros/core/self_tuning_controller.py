@@ -159,11 +159,16 @@ def str_tick(settings: StrSettings, limits: ControlLimits, state: StrState,
     last[STEPPED] = 1.0
     if last[REFILL_LEFT] > 0.0:
         last[REFILL_LEFT] -= 1.0
-        hold = last[HELD_LEFT] > 0.0
-        if hold:
-            last[HELD_LEFT] -= 1.0
-        return str_refill(settings, limits, state, last, y, u_c, dt, hold)
+        return str_refill(settings, limits, state, last, y, u_c, dt, _held_tick(last))
     return str_update(settings, limits, state, last, y, u_c, dt, adapt)
+
+
+def _held_tick(last: np.ndarray) -> bool:
+    """Tell whether a re-fill from rest still holds its control at this tick; count it."""
+    if last[HELD_LEFT] > 0.0:
+        last[HELD_LEFT] -= 1.0
+        return True
+    return False
 
 
 def str_lost(settings: StrSettings, limits: ControlLimits, state: StrState,
@@ -191,15 +196,11 @@ def str_lost(settings: StrSettings, limits: ControlLimits, state: StrState,
     """
     if last[STEPPED] == 0.0:
         return StrTick(last[LAST_CONTROL], np.nan, 0, FROZEN)
-    v, _ = str_step(settings, state, state.y[0], u_c, False)  # (y[0]: the last good y)
-    if last[HELD_LEFT] > 0.0:  # a re-fill from rest still holds: the RST law is not ready
-        last[HELD_LEFT] -= 1.0  # (the held sample filled a place of its history)
-        v = last[LAST_CONTROL]
-    u, saturation = limit_control(limits, v, last[LAST_CONTROL], dt)
-    str_applied(settings, state, u)
-    last[LAST_CONTROL] = u
+    # a re-fill's tick on the last good y (state.y[0]); the held sample fills a place of the
+    # history, so it counts towards a re-fill from rest that still holds the control
+    tick = str_refill(settings, limits, state, last, state.y[0], u_c, dt, _held_tick(last))
     last[REFILL_LEFT] = float(settings.refill)
-    return StrTick(u, np.nan, saturation, FROZEN)
+    return tick
 
 
 def _all_finite(values: np.ndarray) -> bool:

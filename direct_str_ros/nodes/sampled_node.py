@@ -659,9 +659,10 @@ class SampledNode(Node):
         values = parameter_values(self)
         self.apply_config(self.build_config(values))
         settings = sampling_settings(values, {})
-        restart = settings.period_ns != self._settings.period_ns and self._scheduler.started
-        if settings.period_ns != self._settings.period_ns:  # (never in lockstep: refused)
+        new_period = settings.period_ns != self._settings.period_ns
+        if new_period:  # (never in lockstep: refused)
             self._watch_jumps(settings.period_ns)
+        restart = new_period and self._scheduler.started
         self._settings = settings
         if restart:
             self.resume_ticks()

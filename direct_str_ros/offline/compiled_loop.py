@@ -48,6 +48,7 @@ _INLINED = (
     reference_model.model_step, reference_model.discrete_model_step,
     measurement_channel.channel_step,
     self_tuning_controller.str_tick, self_tuning_controller.str_lost,
+    self_tuning_controller._held_tick,
     self_tuning_controller.str_refill, self_tuning_controller.str_update, direct_str.str_step,
     direct_str.str_applied, direct_str.rls_update, direct_str.rst_control,
     direct_str.regressor, direct_str._shift_in, direct_str._filtered,
