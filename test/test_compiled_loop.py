@@ -4,6 +4,7 @@ from dataclasses import replace
 
 from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.control_limits import ControlLimitsConfig
+from direct_str_ros.core.controller import ExcitationConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.reference_model import ReferenceModelConfig
 from direct_str_ros.core.reference_signal import ReferenceSignalConfig, WAVEFORMS
@@ -37,6 +38,11 @@ SCENARIOS = {
                               normalization=0.5, gain_y_min=-2.0, gain_y_max=0.5),
         limits=ControlLimitsConfig(control_min=-1.0, control_max=1.5,
                                    control_rate_limit=50.0)),
+    'freeze on low excitation, step': Scenario(
+        duration=8.0, reference=ReferenceSignalConfig(waveform='step'),
+        law=AdaptiveLawConfig(initial_gain_r=1.0),
+        excitation=ExcitationConfig(excitation_window=0.5, excitation_threshold=1e-3,
+                                    freeze_on_low_excitation=True)),
     'step at 333 Hz': Scenario(
         rate_hz=333.0, duration=4.0,
         reference=ReferenceSignalConfig(waveform='step', step_time=0.5)),

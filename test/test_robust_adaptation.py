@@ -7,7 +7,8 @@ from direct_str_ros.core.adaptive_law import (
 from direct_str_ros.core.control_limits import (
     ControlLimitsConfig, limit_control, SATURATED_HIGH, SATURATED_LOW, UNSATURATED)
 from direct_str_ros.core.controller import (
-    ADAPTED, AdaptiveController, ControllerConfig, DISCARDED, ExcitationConfig, FROZEN)
+    ADAPTED, AdaptiveController, controller_tick, ControllerConfig, DISCARDED, ExcitationConfig,
+    FROZEN)
 from direct_str_ros.core.discretization import zoh_step
 from direct_str_ros.core.excitation import excitation_buffers, excitation_update
 from direct_str_ros.core.validation import ParameterError
@@ -286,3 +287,33 @@ def test_adapt_false_keeps_the_gains_at_every_tick():
         assert adaptation == FROZEN
         assert u == 0.4 * y + 0.9 * 1.0  # fixed-gain control, u = k_y*y + k_r*r
     assert fixed.gains == (0.4, 0.9)
+
+
+@pytest.mark.parametrize('freeze', [False, True], ids=['no freeze', 'freeze'])
+def test_a_window_nobody_reads_is_not_measured_and_changes_no_control(freeze):
+    # The offline loop reports no excitation (ExcitationConfig.settings(monitor=False)): the
+    # window is measured only for the freeze, and every control and gain stays the same.
+    config = ExcitationConfig(excitation_window=0.05, excitation_threshold=0.2,
+                              freeze_on_low_excitation=freeze)
+    law, limits = AdaptiveLawConfig().settings(), ControlLimitsConfig().limits()
+    # a constant regressor (excitation 0), then one that alternates (excitation about 1)
+    regressors = [(0.8, 1.0)] * 20 + [((-1.0) ** k, 1.0) for k in range(20)]
+    runs = {}
+    for monitor in (True, False):
+        state = np.array([0.5, 0.5, 0.0])
+        ring, window = config.buffers(0.01, monitor)
+        ticks = [controller_tick(law, limits, config.settings(monitor), state, ring, window,
+                                 phi, 0.1, 0.01, True) for phi in regressors]
+        runs[monitor] = ticks, state, ring
+    (on, state_on, _), (off, state_off, ring_off) = runs[True], runs[False]
+    assert [tick[:3] for tick in off] == [tick[:3] for tick in on]  # u, saturation, gains
+    assert np.array_equal(state_off, state_on)
+    adaptations = [tick[2] for tick in on]
+    if freeze:
+        assert [tick[3] for tick in off] == [tick[3] for tick in on]
+        assert adaptations[:20] == [FROZEN] * 20 and ADAPTED in adaptations[20:]
+    else:
+        assert all(math.isnan(tick[3]) for tick in off)
+        assert not any(math.isnan(tick[3]) for tick in on)
+        assert adaptations == [ADAPTED] * 40
+        assert ring_off.shape[0] == 1 and not ring_off.any()  # one row, never written

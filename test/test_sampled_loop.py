@@ -3,6 +3,10 @@
 import math
 import re
 
+from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
+from direct_str_ros.core.controller import (
+    ADAPTED, AdaptiveController, ControllerConfig, ExcitationConfig, FROZEN)
+from direct_str_ros.core.reference_signal import ReferenceSignalConfig
 from direct_str_ros.core.tracking_metrics import rms_after
 from direct_str_ros.offline.continuous_study import simulate_continuous
 from direct_str_ros.offline.sampled_loop import Scenario, simulate
@@ -93,3 +97,30 @@ def test_the_offline_scenario_refuses_the_sigma_leakage_the_node_refuses():
         scenario_from_parameters(table, 1.0, 500.0)
     scenario_from_parameters({'controller': {'leakage': 'sigma', 'leakage_gain': 999.0}},
                              1.0, 500.0)
+
+
+@pytest.mark.parametrize('freeze', [False, True], ids=['no freeze', 'freeze'])
+def test_the_offline_controller_is_the_nodes_controller_tick_for_tick(freeze):
+    # The node's controller (AdaptiveController, which measures the excitation every tick)
+    # replayed on the offline run's samples: at tick k it gets those of tick k - 1. A step
+    # command makes the regressor rank one once y settles: with the freeze the gains stop.
+    # (Started at k_r = 1, so that y moves at all: from k = 0 the freeze would hold them.)
+    scenario = Scenario(duration=8.0, reference=ReferenceSignalConfig(waveform='step'),
+                        law=AdaptiveLawConfig(initial_gain_r=1.0),
+                        excitation=ExcitationConfig(excitation_window=0.5,
+                                                    excitation_threshold=1e-3,
+                                                    freeze_on_low_excitation=freeze))
+    run = simulate(scenario)
+    period = 1.0 / scenario.rate_hz
+    controller = AdaptiveController(ControllerConfig(
+        scenario.law, scenario.limits, scenario.excitation, scenario.safe_control), period)
+    assert run['control'][0] == scenario.safe_control
+    adaptations = []
+    for k in range(1, run['time'].size):
+        u, _, _, adaptation = controller.update(
+            run['plant_output'][k - 1], run['reference'][k - 1], run['model_output'][k - 1],
+            period)
+        adaptations.append(adaptation)
+        assert (u, *controller.gains) == (
+            run['control'][k], run['gain_y'][k], run['gain_r'][k]), k
+    assert (FROZEN in adaptations) == freeze and ADAPTED in adaptations

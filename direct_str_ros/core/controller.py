@@ -47,6 +47,9 @@ class ExcitationSettings(NamedTuple):
     threshold: float
     #: 1.0 to freeze adaptation while the excitation is below the threshold, else 0.0
     freeze_below: float
+    #: 1.0 to measure the window's excitation at every tick (the node reports it); 0.0 to
+    #: measure it only where ``freeze_below`` needs it (the offline loop reports none)
+    monitor: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -77,14 +80,29 @@ class ExcitationConfig:
         """
         return max(1, round(self.excitation_window / period))
 
-    def settings(self) -> ExcitationSettings:
+    def settings(self, monitor: bool = True) -> ExcitationSettings:
         """
         Return the settings as plain numbers.
 
+        :param monitor: measure the excitation at every tick; False: only where the freeze
+            needs it (a tick then returns NaN as its excitation)
         :return: the settings
         """
         return ExcitationSettings(self.excitation_threshold,
-                                  1.0 if self.freeze_on_low_excitation else 0.0)
+                                  1.0 if self.freeze_on_low_excitation else 0.0,
+                                  1.0 if monitor else 0.0)
+
+    def buffers(self, period: float, monitor: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the excitation window's ring buffer and running state for ``period``.
+
+        :param period: the sample period, seconds
+        :param monitor: as for :meth:`settings`: False and no freeze leave the window unused,
+            so its ring has one row, whatever the window's length
+        :return: ``excitation_buffers`` of the window's ticks
+        """
+        used = monitor or self.freeze_on_low_excitation
+        return excitation_buffers(self.window_ticks(period) if used else 1)
 
 
 def controller_tick(law: LawSettings, limits: ControlLimits, excitation: ExcitationSettings,
@@ -106,13 +124,16 @@ def controller_tick(law: LawSettings, limits: ControlLimits, excitation: Excitat
     :param adapt: False to keep the gains (adaptation frozen)
     :return: ``(u, saturation, adaptation, excitation)``: the limited control, how it was
         limited, :data:`ADAPTED`, :data:`FROZEN` or :data:`DISCARDED`, and the excitation of
-        the window
+        the window (NaN where the settings measure it only for the freeze, and no freeze)
     """
     theta = state[:state.shape[0] - 1]
     u, saturation = limit_control(limits, control(theta, phi), float(state[LAST_CONTROL]), dt)
-    level = excitation_update(ring, window, phi, dt)
+    freeze = excitation.freeze_below > 0.0
+    # (a fifth of the offline loop's tick when nobody reads it: docs/performance.md)
+    level = excitation_update(ring, window, phi, dt) \
+        if freeze or excitation.monitor > 0.0 else math.nan
     adaptation = FROZEN
-    if adapt and not (excitation.freeze_below > 0.0 and level < excitation.threshold):
+    if adapt and not (freeze and level < excitation.threshold):
         finite = integrate_gains(law, theta, phi, e, dt, saturation)
         adaptation = ADAPTED if finite else DISCARDED
     state[LAST_CONTROL] = u

@@ -29,7 +29,6 @@ from direct_str_ros.core.controller import (
     require_window_ticks)
 from direct_str_ros.core.direct_str import DirectStrConfig, str_state, StrSettings, StrState
 from direct_str_ros.core.exact_steps import empty_table
-from direct_str_ros.core.excitation import excitation_buffers
 from direct_str_ros.core.measurement_channel import channel_step
 from direct_str_ros.core.plant import (
     dropout_draw, initial_state, measure, measurement_noise, plant_memo, plant_schedule,
@@ -441,7 +440,8 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks,
         times, a, b = (np.array(values, dtype=float) for values in (times, a, b))
     scenario.limits.bounds(scenario.safe_control)
     limits = scenario.limits.limits()
-    ring, window = excitation_buffers(scenario.excitation.window_ticks(seconds(step_ns)))
+    # (the offline loop reports no excitation: the window is kept only for a freeze)
+    ring, window = scenario.excitation.buffers(seconds(step_ns), monitor=False)
     ticks = out.shape[0]
     noise = np.zeros(ticks)
     if plant.output_noise_stddev > 0.0:
@@ -477,7 +477,7 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks,
         np.zeros(plant.measurement_delay + 1), plant_memo(), steps)
     model_run = ModelRun(model_a, model_b, model_initial_state(model), model_table,
                          discrete_coefficients(model))
-    mrac = MracRun(law.settings(), limits, scenario.excitation.settings(),
+    mrac = MracRun(law.settings(), limits, scenario.excitation.settings(monitor=False),
                    np.append(law.initial_theta(), float(scenario.safe_control)), ring, window)
     tuner = StrRun(scenario.tuner.settings(), limits, str_state(scenario.tuner),
                    str_last(scenario.safe_control), mrac.settings.adapt)
