@@ -252,8 +252,8 @@ def dropout_draw(seed: int, tick: int) -> float:
     return (_splitmix64(((seed << 33) ^ tick) + 0x5DEECE66D) >> 11) * 2.0 ** -53
 
 
-def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float], y: float,
-                   u: float, t_start: float, t_end: float) -> float:
+def advance_output(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
+                   b: Sequence[float], y: float, u: float, t_start: float, t_end: float) -> float:
     """
     Return the plant output at ``t_end`` from ``y`` at ``t_start`` with ``u`` held between.
 
@@ -261,6 +261,8 @@ def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float
     with the exact discretization, so the result is exact even when ``a`` and ``b`` change
     between two samples. A plain function (the offline loop compiles it with numba).
 
+    :param memo: the plant's memo of steps (:func:`plant_memo`): each piece's
+        ``(phi, gamma)``, the very numbers :func:`zoh_coefficients` returns
     :param times: the schedule's interval start times
     :param a: the plant coefficient of each interval
     :param b: the plant input gain of each interval
@@ -275,8 +277,12 @@ def advance_output(times: Sequence[float], a: Sequence[float], b: Sequence[float
     while True:
         boundary = times[index + 1] if index + 1 < len(times) else t_end
         segment_end = min(boundary, t_end)
-        phi, gamma = zoh_coefficients(a[index], b[index], segment_end - t)
-        y = phi * y + gamma * u
+        h = segment_end - t
+        row, found = memo_row(memo, a[index], b[index], h)
+        if not found:
+            memo[row, 1], memo[row, 2] = zoh_coefficients(a[index], b[index], h)
+            memo_keep(memo, row, h)
+        y = memo[row, 1] * y + memo[row, 2] * u
         if segment_end >= t_end:
             return y
         t = segment_end
@@ -714,14 +720,16 @@ def plant_schedule(config: PlantConfig) -> tuple[tuple[float, ...], tuple[float,
 
 def plant_memo() -> np.ndarray:
     """
-    Return an empty memo of the plant's exact steps with the actuator, for :func:`plant_step`.
+    Return an empty memo of the first-order plant's exact steps, for :func:`plant_step`.
 
-    The actuator's step (a 4x4 matrix exponential) costs far more than applying it; the
-    scalar step without the actuator (two ``exp``) costs about what a lookup does, so only
-    the actuator's steps are kept. The memo is keyed by ``(a, b)`` and holds the steps of one
-    actuator (``wn``, damping): a plant whose actuator changes takes a new memo.
+    With the actuator a step is a 4x4 matrix exponential; without it two scalar
+    exponentials, a third of the compiled study's tick (docs/performance.md): both are
+    looked up in one comparison (:mod:`~direct_str_ros.core.step_memo`). The memo is keyed by
+    ``(a, b)`` and holds the steps of one plant (with or without its actuator, ``wn``,
+    damping): a plant whose configuration changes takes a new memo.
 
-    :return: the memo (steps of 12 values: the actuator's ``[Phi | Gamma]``)
+    :return: the memo (steps of 12 values: the actuator's ``[Phi | Gamma]``, or ``(phi,
+        gamma)`` in the first two without it)
     """
     return step_memo(12)
 
@@ -733,7 +741,7 @@ def plant_step(memo: np.ndarray, steps: np.ndarray, times: Sequence[float],
     """
     Advance the plant's state over one interval, whatever its order, with or without actuator.
 
-    :param memo: the first-order plant's memo of the actuator's steps (:func:`plant_memo`)
+    :param memo: the first-order plant's memo of its steps (:func:`plant_memo`)
     :param steps: the exact steps of a plant above first order (:func:`plant_steps`, every
         step of the interval in it); an empty table for a first-order plant
     :param times: the schedule's interval start times
@@ -756,7 +764,7 @@ def plant_step(memo: np.ndarray, steps: np.ndarray, times: Sequence[float],
     if natural_frequency > 0.0:
         return advance_with_actuator(memo, times, a, b, natural_frequency, damping, state, u,
                                      t_start, t_end)
-    return advance_output(times, a, b, state[0], u, t_start, t_end)
+    return advance_output(memo, times, a, b, state[0], u, t_start, t_end)
 
 
 def measure(y: float, amplitude: float, frequency: float, noise: float, t: float) -> float:

@@ -10,16 +10,29 @@ the very one the plain function returns (the loop's results do not change by a b
 tested). Plain functions over a NumPy array, so the nodes and the offline loop (compiled or
 not) share them.
 
-Layout of a memo: row 0 holds the key ``(key_a, key_b)`` and the number of rows in use;
-each row after it holds ``h`` and then the step's values.
+A memo is direct-mapped: a step of length ``h`` has one row, chosen from ``h``'s distance to
+the first length its key saw (:func:`memo_slot`), so a lookup is one comparison whose outcome
+the processor predicts: a scan of the kept lengths, whose exit moved from tick to tick, cost
+what the scalar exponentials it saved did (docs/performance.md). Two lengths that share a
+row replace each other there.
+
+Layout of a memo: row 0 holds the key ``(key_a, key_b)``, the origin ``h_0`` (the first
+length with that key), ``1/ulp(h_0)`` and the largest distance to ``h_0`` that is spread
+over the rows; each row after it holds ``h`` (NaN while it holds none) and then the step's
+values.
 """
 
 import math
 
 import numpy as np
 
-#: The step lengths a memo keeps; more distinct lengths are computed without being kept.
-MEMO_ROWS = 32
+#: The rows a memo has for steps: a prime, as a length's row is its distance to ``h_0`` in
+#: units of ``ulp(h_0)`` modulo it (the lengths of a tick loop differ by multiples of a
+#: power of two of those units). At every rate from 50 Hz to 1 kHz, over 400 s of ticks,
+#: each length is computed once (tested).
+MEMO_ROWS = 61
+#: Distances of this many units or more (and NaN) all take row 1: ``int`` would overflow.
+_LARGEST_UNITS = 62
 
 
 def step_memo(width: int, rows: int = MEMO_ROWS) -> np.ndarray:
@@ -27,21 +40,42 @@ def step_memo(width: int, rows: int = MEMO_ROWS) -> np.ndarray:
     Return an empty memo for steps of ``width`` values.
 
     :param width: the number of values in one step, >= 2
-    :param rows: the number of step lengths it keeps
-    :return: the memo: a header row, ``rows`` rows to keep steps in and a last row for a step
-        that finds the memo full (its key is NaN: the first lookup starts it)
+    :param rows: the number of rows for steps (best a prime: :func:`memo_slot`)
+    :return: the memo: a header row (its key NaN: the first lookup sets it) and ``rows``
+        empty rows, of at least five columns
     """
-    memo = np.zeros((rows + 2, 1 + width))
-    memo[0, 0] = memo[0, 1] = math.nan
+    memo = np.zeros((rows + 1, max(1 + width, 5)))
+    memo[:, 0] = math.nan
+    memo[0, 1] = math.nan
     return memo
+
+
+def memo_slot(memo: np.ndarray, h: float) -> int:
+    """
+    Return the row of ``memo`` a step of length ``h`` has.
+
+    ``(h - h_0) / ulp(h_0)`` is an integer, and exact, for every ``h`` within a factor of two
+    of ``h_0`` with no more bits than ``h_0`` (a difference of two such floats is exact, and
+    ``1/ulp(h_0)`` a power of two): the row is it modulo the rows, plus one. Any other
+    length has a row as well, just not one spread as evenly.
+
+    :param memo: a memo whose key is set (:func:`memo_row`)
+    :param h: the step length, seconds
+    :return: a row in ``1 .. rows``
+    """
+    distance = h - memo[0, 2]
+    if not abs(distance) < memo[0, 4]:
+        return 1
+    return 1 + int(distance * memo[0, 3]) % (memo.shape[0] - 1)
 
 
 def memo_row(memo: np.ndarray, key_a: float, key_b: float, h: float) -> tuple[int, bool]:
     """
     Return the row for the step of length ``h`` with the key, and whether it holds it.
 
-    A different key than the memo's clears the memo and makes it the key's. A row that
-    does not hold the step is the one to compute it into, then to pass to :func:`memo_keep`.
+    A different key than the memo's empties the memo and makes it the key's, with ``h`` the
+    origin of its rows. A row that does not hold the step is the one to compute it into,
+    then to pass to :func:`memo_keep`.
 
     :param memo: the memo of :func:`step_memo`
     :param key_a: the first coefficient the steps depend on
@@ -50,12 +84,18 @@ def memo_row(memo: np.ndarray, key_a: float, key_b: float, h: float) -> tuple[in
     :return: ``(row, found)``; ``memo[row, 1:]`` holds the step when ``found``
     """
     if memo[0, 0] != key_a or memo[0, 1] != key_b:
-        memo[0, 0], memo[0, 1], memo[0, 2] = key_a, key_b, 0.0
-    used = int(memo[0, 2])
-    for row in range(1, used + 1):
-        if memo[row, 0] == h:
-            return row, True
-    return min(used + 1, memo.shape[0] - 1), False
+        memo[0, 0], memo[0, 1] = key_a, key_b
+        # the origin, 1/ulp(h) = 2**(53 - exponent) and 2**62 units; for a length that is
+        # not finite, is 0 or so small that 2**62 units would overflow, no distance is spread
+        memo[0, 2], memo[0, 3], memo[0, 4] = 0.0, 0.0, 0.0
+        _, exponent = math.frexp(h) if math.isfinite(h) else (0.0, 0)
+        if math.isfinite(h) and h != 0.0 and exponent > -900:
+            memo[0, 2], memo[0, 3] = h, math.ldexp(1.0, 53 - exponent)
+            memo[0, 4] = math.ldexp(1.0, _LARGEST_UNITS - 53 + exponent)
+        for row in range(1, memo.shape[0]):
+            memo[row, 0] = math.nan
+    row = memo_slot(memo, h)
+    return row, memo[row, 0] == h
 
 
 def memo_keep(memo: np.ndarray, row: int, h: float) -> None:
@@ -67,5 +107,3 @@ def memo_keep(memo: np.ndarray, row: int, h: float) -> None:
     :param h: the step length
     """
     memo[row, 0] = h
-    if row < memo.shape[0] - 1:  # the last row is not kept: the memo is full
-        memo[0, 2] = float(row)
