@@ -106,3 +106,29 @@ def test_actuator_steps_from_the_memo_equal_steps_computed_anew_bit_for_bit():
         advance_with_actuator(memo, *schedule, 15.0, 0.9, kept, u, t0, t0 + h)
         advance_with_actuator(plant_memo(), *schedule, 15.0, 0.9, fresh, u, t0, t0 + h)
         assert np.array_equal(kept, fresh), k
+
+
+@pytest.mark.parametrize('first', ['the period', 'a rest of a tick'])
+def test_a_tick_split_at_a_breakpoint_leaves_the_later_lengths_their_rows(first):
+    # 600 Hz, a breakpoint 1e-6 s before a tick: the split tick's second piece, far shorter
+    # than the period, is the first length of the new key; the ticks after it are looked
+    # up as before (each length computed once), not all in one row
+    step = period_ns(600.0)
+    split_at = seconds(3000 * step) - 1e-6
+    lengths = tick_lengths(600.0, 18000)
+    memo = step_memo(2)
+    if first == 'a rest of a tick':  # the very first length is tiny: the origin moves up
+        remember(memo, (-1.0, 2.0), 1e-6)
+    misses = {(-1.0, 2.0): set(), (-2.0, 1.0): set()}
+    computed = 0
+    for k, h in enumerate(lengths, start=1):
+        t0, t1 = seconds((k - 1) * step), seconds(k * step)
+        pieces = [((-1.0, 2.0), h)] if t1 <= split_at else [((-2.0, 1.0), h)]
+        if t0 < split_at < t1:
+            pieces = [((-1.0, 2.0), split_at - t0), ((-2.0, 1.0), t1 - split_at)]
+        for key, length in pieces:
+            if not remember(memo, key, length)[1]:
+                computed += 1
+                misses[key].add(length)
+    assert computed == sum(len(lengths) for lengths in misses.values())  # each once
+    assert computed <= 2 * len(set(lengths)) + 2

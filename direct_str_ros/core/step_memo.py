@@ -17,9 +17,9 @@ what the scalar exponentials it saved did (docs/performance.md). Two lengths tha
 row replace each other there.
 
 Layout of a memo: row 0 holds the key ``(key_a, key_b)``, the origin ``h_0`` (the first
-length with that key), ``1/ulp(h_0)`` and the largest distance to ``h_0`` that is spread
-over the rows; each row after it holds ``h`` (NaN while it holds none) and then the step's
-values.
+length, or the first beyond the spread above it: :func:`memo_row`), ``1/ulp(h_0)`` and the
+largest distance to ``h_0`` that is spread over the rows; each row after it holds ``h``
+(NaN while it holds none) and then the step's values.
 """
 
 import math
@@ -28,10 +28,10 @@ import numpy as np
 
 #: The rows a memo has for steps: a prime, as a length's row is its distance to ``h_0`` in
 #: units of ``ulp(h_0)`` modulo it (the lengths of a tick loop differ by multiples of a
-#: power of two of those units). At every rate from 50 Hz to 1 kHz, over 400 s of ticks,
+#: power of two of those units). At 50, 100, 333, 500 and 1000 Hz, over 400 s of ticks,
 #: each length is computed once (tested).
 MEMO_ROWS = 61
-#: Distances of this many units or more (and NaN) all take row 1: ``int`` would overflow.
+#: Distances of 2 ** this many units or more (and NaN) all take row 1: ``int`` would overflow.
 _LARGEST_UNITS = 62
 
 
@@ -73,9 +73,13 @@ def memo_row(memo: np.ndarray, key_a: float, key_b: float, h: float) -> tuple[in
     """
     Return the row for the step of length ``h`` with the key, and whether it holds it.
 
-    A different key than the memo's empties the memo and makes it the key's, with ``h`` the
-    origin of its rows. A row that does not hold the step is the one to compute it into,
-    then to pass to :func:`memo_keep`.
+    A different key than the memo's empties the memo and makes it the key's; the origin
+    stays (the next interval of a schedule takes the lengths of the last). A length above
+    the origin and beyond the spread of its rows becomes the origin, the memo emptied: the
+    first length of all, or the rest of a tick split at a breakpoint, can be far shorter
+    than the period; each move at least doubles the origin, so there are few. A row that
+    does not hold the step is the one to compute it into, then to pass to
+    :func:`memo_keep`.
 
     :param memo: the memo of :func:`step_memo`
     :param key_a: the first coefficient the steps depend on
@@ -83,15 +87,17 @@ def memo_row(memo: np.ndarray, key_a: float, key_b: float, h: float) -> tuple[in
     :param h: the step length, seconds
     :return: ``(row, found)``; ``memo[row, 1:]`` holds the step when ``found``
     """
-    if memo[0, 0] != key_a or memo[0, 1] != key_b:
-        memo[0, 0], memo[0, 1] = key_a, key_b
-        # the origin, 1/ulp(h) = 2**(53 - exponent) and 2**62 units; for a length that is
-        # not finite, is 0 or so small that 2**62 units would overflow, no distance is spread
+    moved = h > memo[0, 2] and not h - memo[0, 2] < memo[0, 4]
+    if moved:
+        # the origin, 1/ulp(h) = 2**(53 - exponent) and 2**62 units; a length that is not
+        # finite, or so small or large that these would overflow, spreads no distance
         memo[0, 2], memo[0, 3], memo[0, 4] = 0.0, 0.0, 0.0
         _, exponent = math.frexp(h) if math.isfinite(h) else (0.0, 0)
-        if math.isfinite(h) and h != 0.0 and exponent > -900:
+        if math.isfinite(h) and -900 < exponent < 900:
             memo[0, 2], memo[0, 3] = h, math.ldexp(1.0, 53 - exponent)
             memo[0, 4] = math.ldexp(1.0, _LARGEST_UNITS - 53 + exponent)
+    if moved or memo[0, 0] != key_a or memo[0, 1] != key_b:
+        memo[0, 0], memo[0, 1] = key_a, key_b
         for row in range(1, memo.shape[0]):
             memo[row, 0] = math.nan
     row = memo_slot(memo, h)

@@ -28,7 +28,7 @@ from typing import Any, Callable, Optional
 
 from direct_str_ros.core import adaptive_law, control_limits, controller, direct_str
 from direct_str_ros.core import exact_steps, excitation, measurement_channel, plant
-from direct_str_ros.core import reference_model, self_tuning_controller
+from direct_str_ros.core import reference_model, self_tuning_controller, step_memo
 from direct_str_ros.offline.sampled_loop import run_ticks, Scenario, simulate, TickLoop
 import numpy as np
 
@@ -46,8 +46,8 @@ CORE_PACKAGE = 'direct_str_ros.core'
 _INLINED = (
     plant.plant_step, plant.advance_output, exact_steps.advance_state, exact_steps.step_state,
     reference_model.model_step, reference_model.discrete_model_step,
-    measurement_channel.channel_step,
-    self_tuning_controller.str_tick, self_tuning_controller.str_lost,
+    measurement_channel.channel_step, step_memo.memo_row, step_memo.memo_slot,
+    step_memo.memo_keep, self_tuning_controller.str_tick, self_tuning_controller.str_lost,
     self_tuning_controller._held_tick,
     self_tuning_controller.str_refill, self_tuning_controller.str_update, direct_str.str_step,
     direct_str.str_applied, direct_str.rls_update, direct_str.rst_control,

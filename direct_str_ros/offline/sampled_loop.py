@@ -214,7 +214,7 @@ class PlantRun(NamedTuple):
     #: the channel's history, ``measurement_delay + 1`` slots (updated in place; see
     #: :func:`~direct_str_ros.core.measurement_channel.channel_step`)
     delayed: np.ndarray
-    #: the first-order plant's memo of the actuator's steps (``plant_memo()``)
+    #: the first-order plant's memo of its exact steps (``plant_memo()``)
     memo: np.ndarray
     #: the exact steps of a plant above first order, every step of the run in it
     #: (``ExactSteps.prefill``); an empty table for a first-order plant
