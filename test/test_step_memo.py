@@ -72,9 +72,11 @@ def test_a_new_key_forgets_the_old_steps():
     assert memo_row(memo, -1.0, 2.0, 0.01) == (row, False)  # asked again: computed again
 
 
-def test_first_order_steps_from_the_memo_equal_the_exponentials_bit_for_bit():
-    # the plant's own step against zoh_coefficients computed at every piece, by hand
-    memo = plant_memo()
+@pytest.mark.parametrize('scalar_steps', [True, False], ids=['kept', 'computed'])
+def test_first_order_steps_from_the_memo_equal_the_exponentials_bit_for_bit(scalar_steps):
+    # the plant's own step against zoh_coefficients computed at every piece, by hand; the
+    # compiled loop's memo keeps the scalar steps, the nodes' (CPython) computes them
+    memo = plant_memo(scalar_steps)
     times, a, b = (0.0, 1.5005), (-1.0, -2.0), (2.0, 1.0)  # changes inside a tick
     y = expected = 0.3
     for k, h in enumerate(tick_lengths(1000.0, 3000), start=1):
@@ -90,6 +92,8 @@ def test_first_order_steps_from_the_memo_equal_the_exponentials_bit_for_bit():
                 break
             t, interval = end, 1
         assert y == expected, k
+    kept = np.count_nonzero(~np.isnan(memo[1:, 0]))
+    assert (kept > 0) == scalar_steps  # (the lengths of the last key: since the breakpoint)
     state = np.array([0.3, 0.0, 0.0])
     assert plant_step(plant_memo(), empty_table(), times, a, b, 0.0, 0.0, 0.0, state, 1.0,
                       0.0, 0.002) == zoh_coefficients(-1.0, 2.0, 0.002)[0] * 0.3 + \

@@ -262,7 +262,8 @@ def advance_output(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
     between two samples. A plain function (the offline loop compiles it with numba).
 
     :param memo: the plant's memo of steps (:func:`plant_memo`): each piece's
-        ``(phi, gamma)``, the very numbers :func:`zoh_coefficients` returns
+        ``(phi, gamma)`` is looked up there if it keeps scalar steps (the very numbers
+        :func:`zoh_coefficients` returns), else computed
     :param times: the schedule's interval start times
     :param a: the plant coefficient of each interval
     :param b: the plant input gain of each interval
@@ -274,15 +275,20 @@ def advance_output(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
     """
     t = t_start
     index = schedule_index(times, t)
+    kept = memo[SCALAR_STEPS] > 0.0
     while True:
         boundary = times[index + 1] if index + 1 < len(times) else t_end
         segment_end = min(boundary, t_end)
         h = segment_end - t
-        row, found = memo_row(memo, a[index], b[index], h)
-        if not found:
-            memo[row, 1], memo[row, 2] = zoh_coefficients(a[index], b[index], h)
-            memo_keep(memo, row, h)
-        y = memo[row, 1] * y + memo[row, 2] * u
+        if kept:
+            row, found = memo_row(memo, a[index], b[index], h)
+            if not found:
+                memo[row, 1], memo[row, 2] = zoh_coefficients(a[index], b[index], h)
+                memo_keep(memo, row, h)
+            y = memo[row, 1] * y + memo[row, 2] * u
+        else:
+            phi, gamma = zoh_coefficients(a[index], b[index], h)
+            y = phi * y + gamma * u
         if segment_end >= t_end:
             return y
         t = segment_end
@@ -718,20 +724,31 @@ def plant_schedule(config: PlantConfig) -> tuple[tuple[float, ...], tuple[float,
     return times, zeros, zeros
 
 
-def plant_memo() -> np.ndarray:
+#: Where a plant's memo says whether it keeps the scalar steps too (header row, a column the
+#: memo's own header does not use): 1.0 for yes.
+SCALAR_STEPS = (0, 5)
+
+
+def plant_memo(scalar_steps: bool = False) -> np.ndarray:
     """
     Return an empty memo of the first-order plant's exact steps, for :func:`plant_step`.
 
-    With the actuator a step is a 4x4 matrix exponential; without it two scalar
-    exponentials, a third of the compiled study's tick (docs/performance.md): both are
-    looked up in one comparison (:mod:`~direct_str_ros.core.step_memo`). The memo is keyed by
-    ``(a, b)`` and holds the steps of one plant (with or without its actuator, ``wn``,
-    damping): a plant whose configuration changes takes a new memo.
+    With the actuator a step is a 4x4 matrix exponential, which the memo always keeps.
+    Without it a step is two scalar exponentials: a third of the compiled study's tick,
+    which a lookup in the memo takes off (one predicted comparison:
+    :mod:`~direct_str_ros.core.step_memo`), while in CPython the lookup's indexing costs
+    about 3 us against 0.5 us for the exponentials; so only compiled code asks for it (the
+    compiled offline loop). Either way the step is the same numbers. The memo is keyed by
+    ``(a, b)`` and holds the steps of one plant (``wn``, damping): a plant whose
+    configuration changes takes a new memo.
 
+    :param scalar_steps: keep the steps of a plant without actuator too
     :return: the memo (steps of 12 values: the actuator's ``[Phi | Gamma]``, or ``(phi,
         gamma)`` in the first two without it)
     """
-    return step_memo(12)
+    memo = step_memo(12)
+    memo[SCALAR_STEPS] = 1.0 if scalar_steps else 0.0
+    return memo
 
 
 def plant_step(memo: np.ndarray, steps: np.ndarray, times: Sequence[float],

@@ -214,7 +214,8 @@ class PlantRun(NamedTuple):
     #: the channel's history, ``measurement_delay + 1`` slots (updated in place; see
     #: :func:`~direct_str_ros.core.measurement_channel.channel_step`)
     delayed: np.ndarray
-    #: the first-order plant's memo of its exact steps (``plant_memo()``)
+    #: the first-order plant's memo of its exact steps (``plant_memo``; the compiled loop's
+    #: keeps the scalar steps too)
     memo: np.ndarray
     #: the exact steps of a plant above first order, every step of the run in it
     #: (``ExactSteps.prefill``); an empty table for a first-order plant
@@ -474,7 +475,8 @@ def simulate(scenario: Scenario, loop: TickLoop = run_ticks,
         times, a, b, initial_state(plant), plant.actuator_natural_frequency,
         plant.actuator_damping_ratio, plant.input_disturbance,
         plant.output_disturbance_amplitude, plant.output_disturbance_frequency, noise, dropped,
-        np.zeros(plant.measurement_delay + 1), plant_memo(), steps)
+        np.zeros(plant.measurement_delay + 1), plant_memo(scalar_steps=loop is not run_ticks),
+        steps)
     model_run = ModelRun(model_a, model_b, model_initial_state(model), model_table,
                          discrete_coefficients(model))
     mrac = MracRun(law.settings(), limits, scenario.excitation.settings(monitor=False),
