@@ -129,7 +129,7 @@ def controller_tick(law: LawSettings, limits: ControlLimits, excitation: Excitat
     theta = state[:state.shape[0] - 1]
     u, saturation = limit_control(limits, control(theta, phi), float(state[LAST_CONTROL]), dt)
     freeze = excitation.freeze_below > 0.0
-    # (a fifth of the offline loop's tick when nobody reads it: docs/performance.md)
+    # (13% of the compiled offline loop's tick, where nobody reads it: docs/performance.md)
     level = excitation_update(ring, window, phi, dt) \
         if freeze or excitation.monitor > 0.0 else math.nan
     adaptation = FROZEN

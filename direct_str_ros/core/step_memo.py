@@ -11,7 +11,7 @@ tested). Plain functions over a NumPy array, so the nodes and the offline loop (
 not) share them.
 
 A memo is direct-mapped: a step of length ``h`` has one row, chosen from ``h``'s distance to
-the first length its key saw (:func:`memo_slot`), so a lookup is one comparison whose outcome
+the memo's origin, a length it saw (:func:`memo_slot`), so a lookup is one comparison whose outcome
 the processor predicts: a scan of the kept lengths, whose exit moved from tick to tick, cost
 what the scalar exponentials it saved did (docs/performance.md). Two lengths that share a
 row replace each other there.
