@@ -283,7 +283,7 @@ class AdaptiveController:
         self._set_theta(self._state[:LAST_CONTROL])
         ticks = config.excitation.window_ticks(period)
         if getattr(self, '_ring', None) is None or self._ring.shape[0] != ticks:
-            self._ring, self._window = excitation_buffers(ticks)
+            self._ring, self._window = config.excitation.buffers(period)
 
     def reset(self) -> str:
         """

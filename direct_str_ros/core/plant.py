@@ -285,10 +285,10 @@ def advance_output(memo: np.ndarray, times: Sequence[float], a: Sequence[float],
             if not found:
                 memo[row, 1], memo[row, 2] = zoh_coefficients(a[index], b[index], h)
                 memo_keep(memo, row, h)
-            y = memo[row, 1] * y + memo[row, 2] * u
+            phi, gamma = memo[row, 1], memo[row, 2]
         else:
             phi, gamma = zoh_coefficients(a[index], b[index], h)
-            y = phi * y + gamma * u
+        y = phi * y + gamma * u
         if segment_end >= t_end:
             return y
         t = segment_end
