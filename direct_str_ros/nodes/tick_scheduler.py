@@ -27,7 +27,7 @@ import math
 from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import seconds
-from rclpy.clock import Clock, ClockChange, JumpThreshold
+from rclpy.clock import Clock, ClockChange, JumpHandle, JumpThreshold
 from rclpy.constants import S_TO_NS
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -42,6 +42,8 @@ MAX_ALIGN_ATTEMPTS = 10
 #: forward or back, and ROS time switched on or off.
 ADVANCES = JumpThreshold(min_forward=Duration(nanoseconds=1),
                          min_backward=Duration(nanoseconds=-1), on_clock_change=True)
+#: What a jump that is an advance of ROS time (not ROS time switched on or off) says.
+NO_CHANGE = ClockChange.ROS_TIME_NO_CHANGE
 
 
 def guard_clock_messages(node: Node, on_unreadable: Callable[[Any, Exception], None]) -> None:
@@ -150,6 +152,10 @@ class TickScheduler:
         self._on_foreign = on_foreign
         self._timer = None
         self._advances: Any = None  # the jump callback of follow()
+        #: while following: the clock's time (kept from each jump's change, which rcl computes
+        #: as the new time less the old) and whether ROS time is on (kept from the switches)
+        self._clock_ns = 0
+        self._ros_time = False
         self._period_ns = 0  # follow()'s
         self._due_ns = self._last_ns = 0
 
@@ -171,7 +177,7 @@ class TickScheduler:
 
         :return: the time
         """
-        if self._advances is not None and self._clock.ros_time_is_active:
+        if self._advances is not None and self._ros_time:
             return self._last_ns
         return self._clock.now().nanoseconds
 
@@ -230,12 +236,17 @@ class TickScheduler:
         """
         self._cancel()
         self._period_ns = period_ns
-        now_ns = self._read()
+        now_ns = self._clock_ns = self._read()
+        self._ros_time = self._clock.ros_time_is_active
         self._begin_period(now_ns if last_ns is None else last_ns)
-        # (a jump callback sees every change of a ROS clock's time: ADVANCES' thresholds)
-        self._advances = self._clock.create_jump_callback(ADVANCES,
-                                                          post_callback=self._on_advance)
-        if now_ns == self._due_ns and self._clock.ros_time_is_active:
+        # A jump callback sees every change of a ROS clock's time (ADVANCES' thresholds) with
+        # rcl's own record of it: the change of time, and ROS time switched on or off. Made
+        # as rclpy's create_jump_callback makes it, less the shim that turns that record into
+        # a TimeJump and a Duration, and the clock read the time would then need, at every
+        # tick of every node.
+        self._advances = JumpHandle(clock=self._clock, threshold=ADVANCES, pre_callback=None,
+                                    post_callback=self._on_advance)
+        if now_ns == self._due_ns and self._ros_time:
             # the clock already carries the next tick's time (a lockstep clock waiting for
             # this node's sample publishes it again, which changes no time): due now
             self._tick_at(now_ns)
@@ -244,11 +255,13 @@ class TickScheduler:
         """Stop the ticks (:meth:`start` or :meth:`follow` starts them again)."""
         self._cancel()
 
-    def _on_advance(self, jump: Any) -> None:
-        now_ns = self._read()
-        if jump.clock_change != ClockChange.ROS_TIME_NO_CHANGE:  # switched on or off
+    def _on_advance(self, jump: dict[str, Any]) -> None:
+        if jump['clock_change'] != NO_CHANGE:  # switched on or off: read what the clock says
+            now_ns = self._clock_ns = self._read()
+            self._ros_time = self._clock.ros_time_is_active
             self._begin_period(now_ns)
             return
+        now_ns = self._clock_ns = self._clock_ns + jump['delta']
         if now_ns == self._due_ns:
             self._tick_at(now_ns)
         elif now_ns != self._last_ns and self._on_foreign is not None:
