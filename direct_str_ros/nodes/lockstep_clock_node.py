@@ -224,6 +224,8 @@ class LockstepClock(Node):
                 self._start_rows(self._results.columns)
             topics += [topic for topic in row if topic not in topics]
         self._counts = dict.fromkeys(topics, 0)
+        #: sync topics that have not delivered the current tick's sample (none at tick 0)
+        self._behind = 0
         if timing_log:
             self._tick_log = TickLog((), output='/clock')
 
@@ -375,6 +377,8 @@ class LockstepClock(Node):
                 log.deliveries += 1
             index = self._counts[topic]
             self._counts[topic] = index + 1
+            if index + 1 == self._tick:  # it had not delivered this tick's sample: now it has
+                self._behind -= 1
             data = message.data if isinstance(message, Float64) else tuple(message.data)
             if log is not None:
                 recording = monotonic_ns()
@@ -389,7 +393,8 @@ class LockstepClock(Node):
                     return
             if log is not None:
                 log.add(UPDATE, monotonic_ns() - recording)
-            self._advance()
+            if not self._behind:  # (else no tick can complete: nothing to decide)
+                self._advance()
             if log is not None:
                 log.close(RECEIVE, started, accounted)
         return receive
@@ -473,8 +478,8 @@ class LockstepClock(Node):
         log = self._tick_log
         if log is not None:
             started, accounted = monotonic_ns(), log.accounted_ns
-        while not self.done and self._intrusion is None and self._second_source is None and \
-                all(c >= self._tick for c in self._counts.values()):
+        while not self._behind and not self.done and self._intrusion is None and \
+                self._second_source is None:
             if self._tick == 1:
                 self.first_tick_done = time.monotonic()
                 if log is not None:  # the budget's steady ticks begin after the first
@@ -490,6 +495,8 @@ class LockstepClock(Node):
                 self.finish_results()
                 return
             self._tick += 1
+            tick = self._tick
+            self._behind = sum(count < tick for count in self._counts.values())
             self._progressed = True
             if log is not None:
                 publishing = monotonic_ns()

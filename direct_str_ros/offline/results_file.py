@@ -139,6 +139,7 @@ class RowAssembler:
         self._columns = tuple(columns)
         self._law = law_columns(columns)
         self._pending: dict[str, deque[Any]] = {topic: deque() for topic in row_topics(columns)}
+        self._empty = len(self._pending)  # topics with no sample waiting: no row until 0
         self._next = 0
 
     def offer(self, topic: str, index: int, value: Any) -> None:
@@ -149,13 +150,18 @@ class RowAssembler:
         :param index: the sample's index on its topic
         :param value: the sample (a sequence on :data:`PARAMETERS_TOPIC`)
         """
-        if topic not in self._pending:
+        queue = self._pending.get(topic)
+        if queue is None:
             return
-        self._pending[topic].append(value)
-        while all(self._pending.values()):
+        if not queue:
+            self._empty -= 1
+        queue.append(value)
+        while not self._empty:
             values = {}
             for name, queue in self._pending.items():
                 sample = queue.popleft()
+                if not queue:
+                    self._empty += 1
                 if name == PARAMETERS_TOPIC:
                     values.update(zip(self._law, sample))
                 else:

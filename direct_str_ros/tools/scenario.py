@@ -280,14 +280,24 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
 
     bag_failures: list[BagWriteError] = []
 
+    # each sync topic's rows: (a loop's assembler's offer, the topic in the loop), found once
+    routes: dict[str, list[tuple[Callable[[str, int, Any], None], str]]] = {}
+
+    def route(topic: str) -> list[tuple[Callable[[str, int, Any], None], str]]:
+        found = routes[topic] = [
+            (assemblers[namespace].offer, topic[len(prefix):])
+            for namespace, prefix in prefixes.items()
+            if topic.startswith(prefix) and topic[len(prefix):] in row_topics_of[namespace]]
+        return found
+
     def on_sample(topic: str, index: int, value: float) -> None:
-        for namespace, prefix in prefixes.items():
-            if topic.startswith(prefix) and topic[len(prefix):] in row_topics_of[namespace]:
-                try:
-                    assemblers[namespace].offer(topic[len(prefix):], index, value)
-                except OSError as error:  # the sink cannot write its rows (a full disk)
-                    clock.abort(f'cannot write the results: {error}')
-                    return
+        targets = routes.get(topic)
+        for offer, name in route(topic) if targets is None else targets:
+            try:
+                offer(name, index, value)
+            except OSError as error:  # the sink cannot write its rows (a full disk)
+                clock.abort(f'cannot write the results: {error}')
+                return
         if recorder is not None and not bag_failures:
             stamp_ns = (index + 1) * step_ns  # sample i is published at tick i + 1
             try:
