@@ -8,15 +8,19 @@ from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.tracking_metrics import rms_after
-from direct_str_ros.nodes.lockstep_clock_node import LockstepClock
+from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
 from direct_str_ros.offline.sampled_loop import Scenario, simulate
+from direct_str_ros.tools import scenario as scenario_tool
 from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.results import write_csv
-from direct_str_ros.tools.scenario import NODES, run_nodes, ScenarioError
+from direct_str_ros.tools.scenario import NODES, run_nodes, ScenarioError, ScenarioStalled
 from helpers import Driver, spin_until
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from std_msgs.msg import Float64
+from test_str_loops import example_3_7
+from test_str_node import example_table
 
 LESSON_RMS = 1.81e-2
 LESSON_GAINS = (-0.0404, 1.2213)
@@ -34,6 +38,71 @@ def test_lessons_study_on_the_nodes_matches_the_lesson_and_the_offline_loop():
     offline = simulate(Scenario())
     for name, values in columns.items():
         assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
+
+
+@pytest.mark.parametrize('law', ['mrac', 'direct_str'])
+def test_run_scenario_counts_its_nodes_samples_as_published_not_delivered(monkeypatch, law):
+    # run_scenario's clock subscribes to no data topic: each node hands it its samples as it
+    # publishes them (a delivery per sample fewer), and the run is still the offline loop's,
+    # bit for bit; the lesson's law on its gains, the self-tuner on its estimate's array
+    clocks = []
+
+    def recorded_clock(*args, **kwargs):
+        clocks.append(LockstepClock(*args, **kwargs))
+        return clocks[-1]
+    monkeypatch.setattr(scenario_tool, 'LockstepClock', recorded_clock)
+    subscribed = []
+
+    def progress(simulated, duration, wall):  # (called while the clock runs)
+        subscribed.append(sorted(sub.topic_name for sub in clocks[0].subscriptions))
+    if law == 'mrac':
+        table, scenario, rate = {}, Scenario(duration=2.0), 500.0
+        gains = ['controller/gain_r', 'controller/gain_y']
+    else:
+        table, scenario, rate = example_table(), example_3_7(duration=20.0), 2.0
+        gains = ['controller/parameters']
+    run = run_nodes(table, duration=scenario.duration, rate_hz=rate, progress=progress)
+    assert sorted(clocks[0].fed_topics) == sorted([*DEFAULT_SYNC_TOPICS, *gains])
+    assert subscribed and all(topics == ['/clock'] for topics in subscribed)
+    offline = simulate(scenario)
+    for name, values in run.columns.items():
+        assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
+
+
+def test_a_clock_is_fed_its_local_topics_and_subscribes_to_the_others(ros):
+    clock = ros.node(LockstepClock(
+        context=ros.context, local_topics={'/reference', '/control', '/elsewhere'},
+        parameter_overrides=[Parameter('rate_hz', value=100.0),
+                             Parameter('duration', value=1.0)]))
+    assert clock.fed_topics == ['reference', 'control']
+    assert sorted(sub.topic_name for sub in clock.subscriptions) == [
+        '/clock', '/model_output', '/plant_output']
+    with pytest.raises(KeyError, match="'plant_output': not a fed sync topic of the lockstep "
+                       r"clock \(fed: \['reference', 'control'\]"):
+        clock.feed('plant_output')
+    driver = ros.node(Driver(ros.context, publish_to=('model_output', 'plant_output')))
+    executor = ros.executor(clock, driver)
+    spin_until(executor, lambda: clock.tick == 1, what='the first tick')
+    for topic in ('reference', 'control'):
+        clock.feed(topic)(Float64(data=1.0))
+    assert clock.tick == 1 and clock.waiting_for() == ['model_output', 'plant_output']
+    driver.publish('model_output', 1.0)
+    spin_until(executor, lambda: clock.waiting_for() == ['plant_output'],
+               what='the delivered sample')
+    assert clock.tick == 1
+    driver.publish('plant_output', 1.0)
+    spin_until(executor, lambda: clock.tick == 2, what='the tick the last sample completes')
+    assert clock.waiting_for() == list(DEFAULT_SYNC_TOPICS)
+
+
+def test_a_second_publisher_on_a_fed_topic_stops_run_scenario_with_both_names(ros):
+    # a fed topic has no subscription of the clock's: the graph still shows its publishers
+    intruder = ros.node(Driver(ros.context, publish_to=('plant_output',)))
+    with pytest.raises(ScenarioStalled) as stopped:
+        run_nodes({}, duration=1000.0, rate_hz=100.0)
+    message = str(stopped.value)
+    assert "2 publishers on sync topic 'plant_output'" in message
+    assert '/plant' in message and f'/{intruder.get_name()}' in message
 
 
 def test_runs_are_byte_identical_whatever_the_node_order_and_executor(tmp_path):

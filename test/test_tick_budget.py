@@ -142,7 +142,10 @@ def test_a_short_run_has_every_part_of_every_node_and_the_topology_counts(tmp_pa
         # what each node's callbacks do shows in their parts
         parts = {part: value['median'] for part, value in node['parts_us'].items()}
         assert parts['publish'] > 0 and parts['gate'] > 0
-        assert (parts['receive'] > 0) == (data_inputs > 0), name
+        if name == 'lockstep_clock':  # its sync topics' samples, fed by the nodes (no
+            assert parts['receive'] > 0 and data_inputs == 0  # subscription's delivery)
+        else:
+            assert (parts['receive'] > 0) == (data_inputs > 0), name
         if name != 'lockstep_clock':
             assert parts['update'] > 0 and parts['clock'] > 0 and parts['shell'] > 0
         assert node['total_us']['runs'] == pytest.approx(

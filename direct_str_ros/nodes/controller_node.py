@@ -130,6 +130,8 @@ class ControllerNode(SampledNode, LifecycleNode):
         #: the law's controller (core/law_interface.py), built through CONTROL_LAWS
         self._law: Optional[LawController] = None
         self._parameters_output = self._prediction_output = None
+        #: feed_output's callables of the estimate's two topics, by publisher (None: no one)
+        self._estimate_feeds: dict[Any, Callable[[Any], None]] = {}
         # reused every tick, as the shell's Float64 outputs are (publish serializes at once)
         self._estimate_message: Optional[Float64MultiArray] = None
         self._prediction_message = Float64()
@@ -501,9 +503,43 @@ class ControllerNode(SampledNode, LifecycleNode):
         if message is None:  # the layout is fixed at start (the law is read-only)
             message = self._estimate_message = estimate_message(law.estimate_names)
         message.data = law.estimate_values()
+        feeds = self._estimate_feeds
         publish(self._parameters_output, message, self.context)
+        if feeds:
+            self._feed(self._parameters_output, message)
         self._prediction_message.data = law.prediction_error
         publish(self._prediction_output, self._prediction_message, self.context)
+        if feeds:
+            self._feed(self._prediction_output, self._prediction_message)
+
+    def _feed(self, publisher: Any, message: Any) -> None:
+        feed = self._estimate_feeds.get(publisher)
+        if feed is not None:
+            feed(message)
+
+    def published_topics(self) -> list[str]:
+        """
+        Return the topics the node publishes its samples on: the estimate's too, if any.
+
+        :return: fully qualified topic names
+        """
+        estimate = [publisher.topic_name for publisher in
+                    (self._parameters_output, self._prediction_output) if publisher is not None]
+        return super().published_topics() + estimate
+
+    def feed_output(self, topic: str, feed: Callable[[Any], None]) -> None:
+        """
+        Also hand every sample published on ``topic`` to ``feed``: the estimate's topics too.
+
+        :param topic: one of :meth:`published_topics`
+        :param feed: called with each sample's message right after it is published
+        :raises KeyError: if the node publishes no samples on ``topic``
+        """
+        for publisher in (self._parameters_output, self._prediction_output):
+            if publisher is not None and publisher.topic_name == topic:
+                self._estimate_feeds[publisher] = self.foreign(feed)
+                return
+        super().feed_output(topic, feed)
 
     def safe_outputs(self) -> tuple:
         """

@@ -29,7 +29,7 @@ from pathlib import Path
 import sys
 import time
 from time import monotonic_ns
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Collection, Optional, Sequence
 
 from direct_str_ros.core.control_law import LAWS
 from direct_str_ros.core.sample_period import (
@@ -121,12 +121,23 @@ class LockstepClock(Node):
     """
     Publishes simulated time one tick at a time, gated on the nodes' outputs.
 
+    A program that runs the clock and the nodes in one process (``run_scenario``) names the
+    topics its nodes publish in ``local_topics``: the clock counts those sync topics' samples
+    from :meth:`feed`, which the program has each node call as it publishes one
+    (:meth:`SampledNode.feed_output`), instead of subscribing to them; the nodes' own gates
+    still wait for their inputs' deliveries, so a run is the same, sample for sample, with
+    a delivery per sample fewer. A second publisher on a fed topic is found in the graph,
+    as on any sync topic.
+
     :param on_sample: called with every sample received on a sync topic, in arrival order
+    :param local_topics: fully qualified topics published in this process whose samples
+        come from :meth:`feed` (a sync topic not among them is subscribed to)
     :param kwargs: passed on to :class:`rclpy.node.Node`
     """
 
     @destroyed_on_failure
-    def __init__(self, on_sample: Optional[SampleCallback] = None, **kwargs: Any) -> None:
+    def __init__(self, on_sample: Optional[SampleCallback] = None,
+                 local_topics: Collection[str] = (), **kwargs: Any) -> None:
         super().__init__('lockstep_clock', **kwargs)
         SCHEMA.declare(self)
         self._tick_log: Optional[TickLog] = None
@@ -156,7 +167,13 @@ class LockstepClock(Node):
         self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
         if self._tick_log is not None:
             self._tick_log.time_clock(self)  # the /clock watch: clock handling
+        #: the sync topics fed in this process (:meth:`feed`), each with its callable
+        self._feeds: dict[str, Callable[[Any], None]] = {}
+        local = frozenset(local_topics)
         for topic in self._counts:
+            if self.resolve_topic_name(topic) in local:
+                self._feeds[topic] = self._receiver(topic, delivered=False)
+                continue
             # a self-tuner's estimate comes as one array per tick on its parameters topic
             kind = Float64MultiArray if topic.rsplit('/', 1)[-1] == 'parameters' else Float64
             self.create_subscription(kind, topic, self._receiver(topic), LOCKSTEP_QOS,
@@ -274,6 +291,25 @@ class LockstepClock(Node):
         """
         return self.checkpoint(self._tick + max(1, round(0.5e9 / self._period_ns)))
 
+    @property
+    def fed_topics(self) -> list[str]:
+        """Return the sync topics whose samples come from :meth:`feed`, not a subscription."""
+        return list(self._feeds)
+
+    def feed(self, topic: str) -> Callable[[Any], None]:
+        """
+        Return what takes the samples of a fed sync topic: call it with each sample's message.
+
+        :param topic: one of :attr:`fed_topics`, as the clock names it (relative)
+        :return: the callable, as a subscription's callback would be
+        :raises KeyError: if the topic is not fed
+        """
+        try:
+            return self._feeds[topic]
+        except KeyError:
+            raise KeyError(f'{topic!r}: not a fed sync topic of the lockstep clock (fed: '
+                           f'{self.fed_topics}; the others are subscribed to)') from None
+
     def waiting_for(self) -> list[str]:
         """
         Return the sync topics that have not delivered the current tick yet.
@@ -369,12 +405,12 @@ class LockstepClock(Node):
         finally:  # whatever failed above, the node (and so its participant) goes
             super().destroy_node()
 
-    def _receiver(self, topic: str) -> Callable[[Any], None]:
+    def _receiver(self, topic: str, delivered: bool = True) -> Callable[[Any], None]:
         def receive(message: Any) -> None:
             log = self._tick_log
             if log is not None:
                 started, accounted = monotonic_ns(), log.accounted_ns
-                log.deliveries += 1
+                log.deliveries += delivered  # (a fed sample is no delivery)
             index = self._counts[topic]
             self._counts[topic] = index + 1
             if index + 1 == self._tick:  # it had not delivered this tick's sample: now it has

@@ -76,6 +76,10 @@ class Float64Output:
     that matches late still gets it from the history, and the protocol counts each one; or a
     wall-clock one made transient local by a QoS override).
 
+    A ``feed`` (:meth:`SampledNode.feed_output`) is called with the message of every sample
+    published, right after it is: a lockstep clock in the same process that counts the topic
+    without a subscription of its own.
+
     :param publisher: the rclpy publisher
     :param context: the publisher's context
     """
@@ -86,6 +90,8 @@ class Float64Output:
         self._message = Float64()
         # (what the publisher was given, QoS overrides included, decides)
         self._always = publisher.qos_profile.durability != DurabilityPolicy.VOLATILE
+        #: called with the message of each sample published (see above), None for no one
+        self.feed: Optional[Callable[[Float64], None]] = None
 
     def publish(self, value: float) -> bool:
         """
@@ -98,6 +104,8 @@ class Float64Output:
             return False
         self._message.data = value
         publish(self.publisher, self._message, self._context)
+        if self.feed is not None:
+            self.feed(self._message)
         return True
 
 
@@ -364,6 +372,43 @@ class SampledNode(Node):
         """
         return _named(self._outputs_by_name, name, 'output', self._output_names)
 
+    def published_topics(self) -> list[str]:
+        """
+        Return the topics the node publishes its samples on, fully qualified.
+
+        :return: the topics of its outputs (a controller's estimate's too)
+        """
+        return [output.publisher.topic_name for output in self._outputs]
+
+    def feed_output(self, topic: str, feed: Callable[[Any], None]) -> None:
+        """
+        Also hand every sample the node publishes on ``topic`` to ``feed``, at once.
+
+        For a lockstep clock in the same process (``run_scenario``), which then counts the
+        samples as they are published instead of subscribing to them (its ``local_topics``):
+        a subscription's delivery per sample fewer. With a timing log, ``feed``'s time is
+        the clock's, in none of this node's parts.
+
+        :param topic: one of :meth:`published_topics`
+        :param feed: called with each sample's message right after it is published
+        :raises KeyError: if the node publishes no samples on ``topic``
+        """
+        for output in self._outputs:
+            if output.publisher.topic_name == topic:
+                output.feed = self.foreign(feed)
+                return
+        raise KeyError(f'{topic!r}: not one of the topics {self.get_name()} publishes samples '
+                       f'on {self.published_topics()}')
+
+    def foreign(self, function: Callable[[Any], None]) -> Callable[[Any], None]:
+        """
+        Return ``function``, another node's code the ticks call, timed apart with a timing log.
+
+        :param function: the callable, of one argument
+        :return: ``function``, or with a timing log the same timed as foreign
+        """
+        return function if self._tick_log is None else self._tick_log.foreign(function)
+
     def since_report(self, name: str) -> int:
         """
         Return how much a counter of :meth:`counters` grew since the last ``/diagnostics`` report.
@@ -580,7 +625,7 @@ class SampledNode(Node):
     def _run_tick(self, now_ns: int, consume: bool) -> None:
         log = self._tick_log
         if log is not None:
-            started = monotonic_ns()
+            started, foreign = monotonic_ns(), log.foreign_ns
         if self.lockstep:
             now_ns = self._grid_ns(self._tick + 1)
         previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
@@ -601,7 +646,7 @@ class SampledNode(Node):
             # later tick on the samples of the tick before (the clock counts samples).
             outputs = self._tick_failed(error)
         if log is not None:
-            updated = monotonic_ns()
+            updated, foreign_updating = monotonic_ns(), log.foreign_ns
         sent = 0
         for output, value in zip(self._outputs, outputs or ()):
             sent += output.publish(value)
@@ -615,7 +660,8 @@ class SampledNode(Node):
         if log is not None:
             log.record(started, published, 0.0 if self._logged is None or outputs is None
                        else outputs[self._logged], values)
-            log.tick_parts(started, taken, updated, published, sent)
+            log.tick_parts(started, taken, updated, published, sent,
+                           (foreign_updating - foreign, log.foreign_ns - foreign_updating))
             if self._tick == 1:  # the budget's steady ticks begin after the first
                 log.mark_window()
 

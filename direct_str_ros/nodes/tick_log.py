@@ -72,8 +72,13 @@ class TickLog:
         self.callback_cpu_ns = 0
         #: wall nanoseconds of each part of :data:`PARTS`, cumulative
         self.part_ns = [0] * len(PARTS)
-        #: the sum of :attr:`part_ns` (what an enclosing region takes out of itself)
+        #: the sum of :attr:`part_ns` and :attr:`foreign_ns` (what an enclosing region takes
+        #: out of itself)
         self.accounted_ns = 0
+        #: wall nanoseconds the node's ticks spent in another node's code run inside them (a
+        #: lockstep clock fed from the node's publications, :meth:`foreign`), cumulative: the
+        #: other node's time, in none of this node's parts
+        self.foreign_ns = 0
         #: messages published by the ticks (data samples; the clock's ``/clock``)
         self.publications = 0
         #: messages received by the node's subscriptions: new samples
@@ -140,7 +145,8 @@ class TickLog:
         return ended
 
     def tick_parts(self, started_ns: int, taken_ns: int, updated_ns: int,
-                   published_ns: int, publications: int) -> int:
+                   published_ns: int, publications: int,
+                   foreign_ns: tuple[int, int] = (0, 0)) -> int:
         """
         Add one tick's shell, update and publish times; return when the tick ended.
 
@@ -149,11 +155,13 @@ class TickLog:
         :param updated_ns: when the node's core call returned
         :param published_ns: when its publications were done
         :param publications: the messages it published
+        :param foreign_ns: the time of another node's code run during the update and during
+            the publications (:meth:`foreign`), left out of them
         :return: the monotonic time at which it ended (its bookkeeping included)
         """
         ended = monotonic_ns()
-        self.add(UPDATE, updated_ns - taken_ns)
-        self.add(PUBLISH, published_ns - updated_ns)
+        self.add(UPDATE, updated_ns - taken_ns - foreign_ns[0])
+        self.add(PUBLISH, published_ns - updated_ns - foreign_ns[1])
         self.add(SHELL, taken_ns - started_ns + ended - published_ns)
         self.publications += publications
         self.last_ns = ended
@@ -178,6 +186,24 @@ class TickLog:
             return endpoint.topic_name, f"{kind.__module__.split('.')[0]}/{kind.__name__}"
         self.publishers = [named(publisher) for publisher in node.publishers]
         self.subscriptions = [named(subscription) for subscription in node.subscriptions]
+
+    def foreign(self, function: Callable[[Any], None]) -> Callable[[Any], None]:
+        """
+        Return ``function`` (another node's code this node's ticks call) timed as foreign.
+
+        Its time goes to :attr:`foreign_ns`, not to a part: it is the other node's, which
+        times it in its own log.
+
+        :param function: the callable, of one argument
+        :return: the timed callable
+        """
+        def timed(argument: Any) -> None:
+            started = monotonic_ns()
+            function(argument)
+            took = monotonic_ns() - started
+            self.foreign_ns += took
+            self.accounted_ns += took
+        return timed
 
     def timed(self, function: Callable[[], None], part: int) -> Callable[[], None]:
         """

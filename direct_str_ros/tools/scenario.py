@@ -353,8 +353,15 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
             if name in given:
                 raise ScenarioError(f"node '{CLOCK}': parameter '{name}' is set by "
                                     'run_scenario (it records every topic it needs)')
-        clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=on_sample),
+        # the clock counts the samples of the nodes here as they publish them, not through
+        # a subscription of its own to each (the nodes' gates still wait for deliveries)
+        publishers = {topic: node for node in nodes for topic in node.published_topics()}
+        clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=on_sample,
+                                                 local_topics=publishers),
                         context, given, clock_forced, shared)
+        for topic in clock.fed_topics:
+            name = clock.resolve_topic_name(topic)
+            publishers[name].feed_output(name, clock.feed(topic))
         nodes.append(clock)
         if recorder is not None:
             # /diagnostics (wall-clock timed) stamped with the simulated time of its arrival
