@@ -17,7 +17,9 @@ from direct_str_ros.tools.scenario import NODES, run_nodes, ScenarioError, Scena
 from helpers import Driver, spin_until
 import numpy as np
 import pytest
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 from test_str_loops import example_3_7
 from test_str_node import example_table
@@ -67,6 +69,37 @@ def test_run_scenario_counts_its_nodes_samples_as_published_not_delivered(monkey
     offline = simulate(scenario)
     for name, values in run.columns.items():
         assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
+
+
+def test_run_scenario_serializes_a_readout_only_for_an_observer_from_when_it_subscribes(
+        monkeypatch, ros):
+    # nothing in run_scenario reads the gains or the readouts (its clock is fed), so they go
+    # out only while someone subscribes: an observer with a transient-local reader, which
+    # would get up to 10 samples of history, gets the gains from its match on, each one
+    clocks, subscribed_at = [], []
+
+    def recorded_clock(*args, **kwargs):
+        clocks.append(LockstepClock(*args, **kwargs))
+        return clocks[-1]
+    monkeypatch.setattr(scenario_tool, 'LockstepClock', recorded_clock)
+    received = []
+    observer = ros.node(Node('observer', context=ros.context))
+    executor = ros.executor(observer)
+
+    def progress(simulated, duration, wall):
+        if not subscribed_at and clocks[0].tick > 50:
+            subscribed_at.append(clocks[0].tick)
+            observer.create_subscription(
+                Float64, '/controller/gain_y', lambda message: received.append(message.data),
+                QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        executor.spin_once(timeout_sec=0.0)
+    run = run_nodes({}, duration=10.0, rate_hz=500.0, progress=progress)
+    gains = list(run.columns['gain_y'])
+    spin_until(executor, lambda: received[-1:] == gains[-1:], what="the run's last gain")
+    first = gains.index(received[0])
+    assert first >= subscribed_at[0] - 1  # nothing from before it subscribed
+    assert received == gains[first:]  # and from then on every sample, in order
 
 
 def test_a_clock_is_fed_its_local_topics_and_subscribes_to_the_others(ros):

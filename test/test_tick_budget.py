@@ -111,7 +111,10 @@ def expected_counts(topology):
         for topic, kind in node['publishes']:
             if kind in PER_TICK_TYPES:
                 per_tick[topic] = per_tick.get(topic, 0) + 1
-    return {name: (sum(kind in PER_TICK_TYPES for _, kind in node['publishes']),
+    # run_scenario serializes a sample only if something in it subscribes (its clock is fed)
+    read = {topic for node in topology.values() for topic, _ in node['subscribes']}
+    return {name: (sum(kind in PER_TICK_TYPES and topic in read
+                       for topic, kind in node['publishes']),
                    sum(per_tick.get(topic, 0) for topic, _ in node['subscribes']),
                    sum(topic in per_tick and topic != '/clock'
                        for topic, _ in node['subscribes']))

@@ -130,8 +130,10 @@ class ControllerNode(SampledNode, LifecycleNode):
         #: the law's controller (core/law_interface.py), built through CONTROL_LAWS
         self._law: Optional[LawController] = None
         self._parameters_output = self._prediction_output = None
-        #: feed_output's callables of the estimate's two topics, by publisher (None: no one)
+        #: feed_output's callables of the estimate's two topics, by publisher
         self._estimate_feeds: dict[Any, Callable[[Any], None]] = {}
+        #: the estimate's publishers that publish only while a subscription matches
+        self._estimate_when_read: set[Any] = set()
         # reused every tick, as the shell's Float64 outputs are (publish serializes at once)
         self._estimate_message: Optional[Float64MultiArray] = None
         self._prediction_message = Float64()
@@ -503,16 +505,14 @@ class ControllerNode(SampledNode, LifecycleNode):
         if message is None:  # the layout is fixed at start (the law is read-only)
             message = self._estimate_message = estimate_message(law.estimate_names)
         message.data = law.estimate_values()
-        feeds = self._estimate_feeds
-        publish(self._parameters_output, message, self.context)
-        if feeds:
-            self._feed(self._parameters_output, message)
+        self._send(self._parameters_output, message)
         self._prediction_message.data = law.prediction_error
-        publish(self._prediction_output, self._prediction_message, self.context)
-        if feeds:
-            self._feed(self._prediction_output, self._prediction_message)
+        self._send(self._prediction_output, self._prediction_message)
 
-    def _feed(self, publisher: Any, message: Any) -> None:
+    def _send(self, publisher: Any, message: Any) -> None:
+        """Publish a sample of the estimate (unless unread, see publish_when_read); feed it."""
+        if publisher not in self._estimate_when_read or publisher.get_subscription_count():
+            publish(publisher, message, self.context)
         feed = self._estimate_feeds.get(publisher)
         if feed is not None:
             feed(message)
@@ -535,11 +535,30 @@ class ControllerNode(SampledNode, LifecycleNode):
         :param feed: called with each sample's message right after it is published
         :raises KeyError: if the node publishes no samples on ``topic``
         """
-        for publisher in (self._parameters_output, self._prediction_output):
-            if publisher is not None and publisher.topic_name == topic:
-                self._estimate_feeds[publisher] = self.foreign(feed)
-                return
-        super().feed_output(topic, feed)
+        publisher = self._estimate_publisher(topic)
+        if publisher is None:
+            super().feed_output(topic, feed)
+        else:
+            self._estimate_feeds[publisher] = self.foreign(feed)
+
+    def publish_when_read(self, topic: str) -> None:
+        """
+        Serialize the samples of ``topic`` only while a subscription matches: the estimate's too.
+
+        :param topic: one of :meth:`published_topics`
+        :raises KeyError: if the node publishes no samples on ``topic``
+        """
+        publisher = self._estimate_publisher(topic)
+        if publisher is None:
+            super().publish_when_read(topic)
+        else:
+            self._estimate_when_read.add(publisher)
+
+    def _estimate_publisher(self, topic: str) -> Any:
+        """Return the estimate's publisher on ``topic``, None if it is not one of them."""
+        return next((publisher for publisher in (self._parameters_output,
+                                                 self._prediction_output)
+                     if publisher is not None and publisher.topic_name == topic), None)
 
     def safe_outputs(self) -> tuple:
         """

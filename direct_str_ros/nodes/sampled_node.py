@@ -78,7 +78,7 @@ class Float64Output:
 
     A ``feed`` (:meth:`SampledNode.feed_output`) is called with the message of every sample
     published, right after it is: a lockstep clock in the same process that counts the topic
-    without a subscription of its own.
+    without a subscription of its own. It gets every sample, serialized or not.
 
     :param publisher: the rclpy publisher
     :param context: the publisher's context
@@ -93,20 +93,31 @@ class Float64Output:
         #: called with the message of each sample published (see above), None for no one
         self.feed: Optional[Callable[[Float64], None]] = None
 
+    def publish_when_read(self) -> None:
+        """
+        From now on publish a sample only while a subscription matches, as on wall-clock time.
+
+        For a lockstep topic nothing in its run counts (no node's input, and a clock fed in
+        its process, :meth:`SampledNode.publish_when_read`): an observer that subscribes gets
+        the samples from then on, not the history a late reader would otherwise get.
+        """
+        self._always = False
+
     def publish(self, value: float) -> bool:
         """
-        Publish one sample, or skip it if nobody subscribes (wall-clock time only).
+        Publish one sample, or skip it if nobody subscribes (see above); feed it either way.
 
         :param value: the sample
         :return: True if it was published
         """
-        if not self._always and not self.publisher.get_subscription_count():
-            return False
-        self._message.data = value
-        publish(self.publisher, self._message, self._context)
+        message = self._message
+        message.data = value
+        sent = self._always or self.publisher.get_subscription_count() > 0
+        if sent:
+            publish(self.publisher, message, self._context)
         if self.feed is not None:
-            self.feed(self._message)
-        return True
+            self.feed(message)
+        return sent
 
 
 class SampledNode(Node):
@@ -393,10 +404,25 @@ class SampledNode(Node):
         :param feed: called with each sample's message right after it is published
         :raises KeyError: if the node publishes no samples on ``topic``
         """
+        self._output_on(topic).feed = self.foreign(feed)
+
+    def publish_when_read(self, topic: str) -> None:
+        """
+        Serialize the samples of ``topic`` only while a subscription matches it.
+
+        For ``run_scenario``, whose clock is fed in its process: a readout that no node there
+        reads then costs no publication a tick while no observer subscribes (an observer
+        gets the samples from when it matches; the feed gets all of them).
+
+        :param topic: one of :meth:`published_topics`
+        :raises KeyError: if the node publishes no samples on ``topic``
+        """
+        self._output_on(topic).publish_when_read()
+
+    def _output_on(self, topic: str) -> Float64Output:
         for output in self._outputs:
             if output.publisher.topic_name == topic:
-                output.feed = self.foreign(feed)
-                return
+                return output
         raise KeyError(f'{topic!r}: not one of the topics {self.get_name()} publishes samples '
                        f'on {self.published_topics()}')
 

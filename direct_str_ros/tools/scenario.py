@@ -362,6 +362,12 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
         for topic in clock.fed_topics:
             name = clock.resolve_topic_name(topic)
             publishers[name].feed_output(name, clock.feed(topic))
+        # and a sample nothing here reads (a readout, the gains: no node's input, the clock
+        # fed) is serialized only while an observer subscribes
+        read = {sub.topic_name for node in (*nodes, clock) for sub in node.subscriptions}
+        for name, node in publishers.items():
+            if name not in read:
+                node.publish_when_read(name)
         nodes.append(clock)
         if recorder is not None:
             # /diagnostics (wall-clock timed) stamped with the simulated time of its arrival
