@@ -128,6 +128,21 @@ def test_a_clock_is_fed_its_local_topics_and_subscribes_to_the_others(ros):
     assert clock.waiting_for() == list(DEFAULT_SYNC_TOPICS)
 
 
+def test_what_fails_in_a_fed_sample_stops_the_run_not_the_publishing_node(ros):
+    # a feed runs inside the publishing node's tick: what it raises must not count as that
+    # node's failed tick (whose safe outputs would be one sample too many); the run stops
+    def broken(topic, index, value):
+        raise RuntimeError(f'cannot take {topic} #{index}')
+    clock = ros.node(LockstepClock(
+        on_sample=broken, context=ros.context, local_topics={'/reference'},
+        parameter_overrides=[Parameter('rate_hz', value=100.0),
+                             Parameter('duration', value=1.0)]))
+    clock.feed('reference')(Float64(data=1.0))  # raises nothing
+    assert clock.done and not clock.finished
+    assert clock.failure == ("lockstep run stopped at t = 0 s: the sample of 'reference' could "
+                             'not be taken: RuntimeError: cannot take reference #0')
+
+
 def test_a_second_publisher_on_a_fed_topic_stops_run_scenario_with_both_names(ros):
     # a fed topic has no subscription of the clock's: the graph still shows its publishers
     intruder = ros.node(Driver(ros.context, publish_to=('plant_output',)))

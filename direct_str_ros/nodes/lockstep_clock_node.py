@@ -172,7 +172,7 @@ class LockstepClock(Node):
         local = frozenset(local_topics)
         for topic in self._counts:
             if self.resolve_topic_name(topic) in local:
-                self._feeds[topic] = self._receiver(topic, delivered=False)
+                self._feeds[topic] = self._fed(topic)
                 continue
             # a self-tuner's estimate comes as one array per tick on its parameters topic
             kind = Float64MultiArray if topic.rsplit('/', 1)[-1] == 'parameters' else Float64
@@ -434,6 +434,20 @@ class LockstepClock(Node):
             if log is not None:
                 log.close(RECEIVE, started, accounted)
         return receive
+
+    def _fed(self, topic: str) -> Callable[[Any], None]:
+        """Return the feed of a sync topic: what fails in it stops the run, not the node."""
+        receive = self._receiver(topic, delivered=False)
+
+        def feed(message: Any) -> None:
+            try:
+                receive(message)
+            except Exception as error:  # noqa: B902 (raised into the publishing node's tick,
+                # it would count as that node's failed tick, and the run would stall)
+                if not self.done:
+                    self._fail(f'lockstep run stopped at t = {self.time:g} s: the sample of '
+                               f"'{topic}' could not be taken: {type(error).__name__}: {error}")
+        return feed
 
     def _start_rows(self, columns: Sequence[str]) -> None:
         from direct_str_ros.offline.results_file import RowAssembler
