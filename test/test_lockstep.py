@@ -13,8 +13,9 @@ from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from direct_str_ros.tools import scenario as scenario_tool
 from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.results import write_csv
-from direct_str_ros.tools.scenario import NODES, run_nodes, ScenarioError, ScenarioStalled
-from helpers import Driver, spin_until
+from direct_str_ros.tools.scenario import (
+    feed_clock, local_publishers, NODES, run_nodes, ScenarioError, ScenarioStalled)
+from helpers import Driver, sim_params, spin_until
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -97,9 +98,38 @@ def test_run_scenario_serializes_a_readout_only_for_an_observer_from_when_it_sub
     run = run_nodes({}, duration=10.0, rate_hz=500.0, progress=progress)
     gains = list(run.columns['gain_y'])
     spin_until(executor, lambda: received[-1:] == gains[-1:], what="the run's last gain")
-    first = gains.index(received[0])
-    assert first >= subscribed_at[0] - 1  # nothing from before it subscribed
-    assert received == gains[first:]  # and from then on every sample, in order
+    first = len(gains) - len(received)
+    assert received == gains[first:]  # every sample from its first on, in order, to the end
+    assert first >= subscribed_at[0] - 1  # and nothing from before it subscribed
+
+
+def test_a_controller_configured_after_the_start_joins_a_fed_clock(ros):
+    # run_scenario's wiring with a controller not configured yet (autostart false, a
+    # lifecycle manager configures it after t_1): the topics it will read stay serialized
+    # for every sample, so it joins at tick 1 as on separate processes
+    later = {'controller': {'autostart': False}}
+    nodes = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
+        rate_hz=100.0, lockstep=True, **later.get(name, {})))) for name in NODES]
+    publishers = local_publishers(nodes)
+    samples = {}
+    clock = ros.node(LockstepClock(
+        on_sample=lambda topic, index, value: samples.setdefault(topic, []).append(value),
+        context=ros.context, local_topics=publishers,
+        parameter_overrides=[Parameter('rate_hz', value=100.0),
+                             Parameter('duration', value=1.0)]))
+    feed_clock(clock, nodes, publishers)
+    assert sorted(clock.fed_topics) == ['model_output', 'plant_output', 'reference']
+    executor = ros.executor(*nodes, clock)
+    spin_until(executor, lambda: clock.tick == 1 and clock.waiting_for() == ['control'],
+               what='tick 1, waiting for the controller')
+    controller = nodes[list(NODES).index('controller')]
+    controller.trigger_configure()
+    controller.trigger_activate()
+    spin_until(executor, lambda: clock.finished, what='the run to finish')
+    # the run it would have been with the controller there from the start, sample for sample
+    offline = simulate(Scenario(rate_hz=100.0, duration=1.0))
+    for topic in DEFAULT_SYNC_TOPICS:
+        assert np.array_equal(samples[topic], offline[topic]), topic
 
 
 def test_a_clock_is_fed_its_local_topics_and_subscribes_to_the_others(ros):

@@ -47,6 +47,32 @@ def test_tick_parts_split_the_tick_at_its_instants():
     assert log.part_ns[SHELL] == 30 + log.last_ns - 260
 
 
+def test_another_nodes_code_in_a_tick_is_in_none_of_its_parts_and_counted_once():
+    # a lockstep clock fed from a node's publication runs inside that node's tick, inside
+    # the region (its clock callback) the tick runs in: the node's parts leave it out
+    log, fed = TickLog(()), []
+    feed = log.foreign(fed.append)
+    started, accounted = monotonic_ns(), log.accounted_ns
+    tick_started = monotonic_ns()
+    taken = monotonic_ns()
+    before = log.foreign_ns
+    feed('estimate')  # during the update
+    updated = monotonic_ns()
+    during_update = log.foreign_ns - before
+    feed('control')  # during the publications
+    published = monotonic_ns()
+    during_publish = log.foreign_ns - before - during_update
+    log.tick_parts(tick_started, taken, updated, published, 1, (during_update, during_publish))
+    ended = log.close(CLOCK, started, accounted)
+    assert fed == ['estimate', 'control']
+    assert during_update > 0 and during_publish > 0
+    assert log.part_ns[UPDATE] == updated - taken - during_update
+    assert log.part_ns[PUBLISH] == published - updated - during_publish
+    # the region and its parts, with the foreign time, make the region's time exactly once
+    assert sum(log.part_ns) + log.foreign_ns == log.accounted_ns == ended - started
+    assert log.foreign_ns == during_update + during_publish
+
+
 def test_a_repeated_clock_time_is_a_repeated_delivery():
     log, received = TickLog(()), []
     timed = log.timed_callback(received.append, CLOCK, lambda message: message)

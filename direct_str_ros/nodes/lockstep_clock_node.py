@@ -29,6 +29,7 @@ from pathlib import Path
 import sys
 import time
 from time import monotonic_ns
+import traceback
 from typing import Any, Callable, Collection, Optional, Sequence
 
 from direct_str_ros.core.control_law import LAWS
@@ -447,6 +448,7 @@ class LockstepClock(Node):
                 if not self.done:
                     self._fail(f'lockstep run stopped at t = {self.time:g} s: the sample of '
                                f"'{topic}' could not be taken: {type(error).__name__}: {error}")
+                    self.get_logger().error(''.join(traceback.format_exception(error)))
         return feed
 
     def _start_rows(self, columns: Sequence[str]) -> None:

@@ -103,6 +103,11 @@ class Float64Output:
         """
         self._always = False
 
+    @property
+    def every_sample(self) -> bool:
+        """Return True if every sample is serialized, False if only while someone reads."""
+        return self._always
+
     def publish(self, value: float) -> bool:
         """
         Publish one sample, or skip it if nobody subscribes (see above); feed it either way.
@@ -382,6 +387,16 @@ class SampledNode(Node):
         :raises KeyError: if the node has no such output (or has not started)
         """
         return _named(self._outputs_by_name, name, 'output', self._output_names)
+
+    def read_topics(self) -> list[str]:
+        """
+        Return the topics the node reads samples from, fully qualified (and remapped).
+
+        Its inputs, subscribed to already or once it starts (a controller not configured yet).
+
+        :return: the topics
+        """
+        return [self.resolve_topic_name(name) for name in self._input_names]
 
     def published_topics(self) -> list[str]:
         """

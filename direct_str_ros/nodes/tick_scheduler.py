@@ -262,6 +262,8 @@ class TickScheduler:
             self._begin_period(now_ns)
             return
         now_ns = self._clock_ns = self._clock_ns + jump['delta']
+        if now_ns != self._due_ns and now_ns != self._last_ns:  # (rare: read what it says,
+            now_ns = self._clock_ns = self._read()  # in case a jump was never reported)
         if now_ns == self._due_ns:
             self._tick_at(now_ns)
         elif now_ns != self._last_ns and self._on_foreign is not None:

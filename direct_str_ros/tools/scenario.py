@@ -353,21 +353,11 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
             if name in given:
                 raise ScenarioError(f"node '{CLOCK}': parameter '{name}' is set by "
                                     'run_scenario (it records every topic it needs)')
-        # the clock counts the samples of the nodes here as they publish them, not through
-        # a subscription of its own to each (the nodes' gates still wait for deliveries)
-        publishers = {topic: node for node in nodes for topic in node.published_topics()}
+        publishers = local_publishers(nodes)
         clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=on_sample,
                                                  local_topics=publishers),
                         context, given, clock_forced, shared)
-        for topic in clock.fed_topics:
-            name = clock.resolve_topic_name(topic)
-            publishers[name].feed_output(name, clock.feed(topic))
-        # and a sample nothing here reads (a readout, the gains: no node's input, the clock
-        # fed) is serialized only while an observer subscribes
-        read = {sub.topic_name for node in (*nodes, clock) for sub in node.subscriptions}
-        for name, node in publishers.items():
-            if name not in read:
-                node.publish_when_read(name)
+        feed_clock(clock, nodes, publishers)
         nodes.append(clock)
         if recorder is not None:
             # /diagnostics (wall-clock timed) stamped with the simulated time of its arrival
@@ -411,6 +401,39 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
             columns = {name: data[:, index] for index, name in enumerate(names)}
         runs[namespace] = ScenarioRun(columns, parameters[namespace], wall)
     return runs
+
+
+def local_publishers(nodes: Sequence[Any]) -> dict[str, Any]:
+    """
+    Return the node that publishes each topic of samples of ``nodes``, by topic.
+
+    :param nodes: sampled-data nodes (:class:`~direct_str_ros.nodes.sampled_node.SampledNode`)
+    :return: the node by fully qualified topic, for a lockstep clock's ``local_topics``
+    """
+    return {topic: node for node in nodes for topic in node.published_topics()}
+
+
+def feed_clock(clock: LockstepClock, nodes: Sequence[Any], publishers: dict[str, Any]) -> None:
+    """
+    Have the nodes feed the clock, made with ``local_topics=publishers``, its fed topics.
+
+    The clock then counts their samples as they are published, without a subscription of its
+    own (the nodes' gates still wait for their deliveries). A topic that then nothing in the
+    process reads, now or once its node starts (a controller configured later), is
+    serialized only while an observer subscribes: the gains and the controller's readouts.
+
+    :param clock: the lockstep clock
+    :param nodes: the nodes, the publishers of ``publishers`` among them
+    :param publishers: :func:`local_publishers` of the nodes
+    """
+    for topic in clock.fed_topics:
+        name = clock.resolve_topic_name(topic)
+        publishers[name].feed_output(name, clock.feed(topic))
+    read = {topic for node in nodes for topic in node.read_topics()}
+    read.update(subscription.topic_name for subscription in clock.subscriptions)
+    for name, node in publishers.items():
+        if name not in read:
+            node.publish_when_read(name)
 
 
 def table_columns(table: dict[str, dict[str, Any]], duration: float,
