@@ -21,7 +21,7 @@ import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 from test_str_loops import example_3_7
 from test_str_node import example_table
 
@@ -72,34 +72,45 @@ def test_run_scenario_counts_its_nodes_samples_as_published_not_delivered(monkey
         assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
 
 
+@pytest.mark.parametrize('law', ['mrac', 'direct_str'])
 def test_run_scenario_serializes_a_readout_only_for_an_observer_from_when_it_subscribes(
-        monkeypatch, ros):
-    # nothing in run_scenario reads the gains or the readouts (its clock is fed), so they go
-    # out only while someone subscribes: an observer with a transient-local reader, which
-    # would get up to 10 samples of history, gets the gains from its match on, each one
+        monkeypatch, ros, law):
+    # nothing in run_scenario reads the gains, the estimate or the readouts (its clock is
+    # fed), so they go out only while someone subscribes: an observer with a transient-local
+    # reader, which would get up to 10 samples of history, gets them from its match on, each
     clocks, subscribed_at = [], []
 
     def recorded_clock(*args, **kwargs):
         clocks.append(LockstepClock(*args, **kwargs))
         return clocks[-1]
     monkeypatch.setattr(scenario_tool, 'LockstepClock', recorded_clock)
+    if law == 'mrac':
+        table, duration, rate, after = {}, 10.0, 500.0, 50
+        topic, kind, value = '/controller/gain_y', Float64, lambda message: message.data
+    else:
+        table, duration, rate, after = example_table(), 100.0, 2.0, 20
+        topic, kind = '/controller/parameters', Float64MultiArray
+        value = lambda message: tuple(message.data)  # noqa: E731
     received = []
     observer = ros.node(Node('observer', context=ros.context))
     executor = ros.executor(observer)
 
     def progress(simulated, duration, wall):
-        if not subscribed_at and clocks[0].tick > 50:
+        if not subscribed_at and clocks[0].tick > after:
             subscribed_at.append(clocks[0].tick)
             observer.create_subscription(
-                Float64, '/controller/gain_y', lambda message: received.append(message.data),
+                kind, topic, lambda message: received.append(value(message)),
                 QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL))
         executor.spin_once(timeout_sec=0.0)
-    run = run_nodes({}, duration=10.0, rate_hz=500.0, progress=progress)
-    gains = list(run.columns['gain_y'])
-    spin_until(executor, lambda: received[-1:] == gains[-1:], what="the run's last gain")
-    first = len(gains) - len(received)
-    assert received == gains[first:]  # every sample from its first on, in order, to the end
+    columns = run_nodes(table, duration=duration, rate_hz=rate, progress=progress).columns
+    if law == 'mrac':
+        published = list(columns['gain_y'])
+    else:  # the estimate's values are the run's columns after the six of every law
+        published = list(zip(*(columns[name] for name in tuple(columns)[6:])))
+    spin_until(executor, lambda: received[-1:] == published[-1:], what="the run's last sample")
+    first = len(published) - len(received)
+    assert received == published[first:]  # every sample from its first on, in order
     assert first >= subscribed_at[0] - 1  # and nothing from before it subscribed
 
 
