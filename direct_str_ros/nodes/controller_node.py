@@ -66,12 +66,12 @@ from direct_str_ros.nodes.controller_store import (
     check_store_parameters, ControllerStore, MIN_STORE_PERIOD)
 from direct_str_ros.nodes.diagnostics import DiagnosticsPublisher, ERROR, OK, Report, WARN
 from direct_str_ros.nodes.estimate_message import estimate_message
-from direct_str_ros.nodes.executors import publish, run_node
+from direct_str_ros.nodes.executors import run_node
 from direct_str_ros.nodes.gain_store import MAX_STORE_BYTES, StoreSettings
 from direct_str_ros.nodes.parameter_schema import config_from, load_schema
 from direct_str_ros.nodes.parameters import parameter_values
 from direct_str_ros.nodes.qos import data_qos, OVERRIDES
-from direct_str_ros.nodes.sampled_node import SampledNode
+from direct_str_ros.nodes.sampled_node import Float64Output, SampledNode, SampleOutput
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -129,14 +129,9 @@ class ControllerNode(SampledNode, LifecycleNode):
         SCHEMA.declare(self)
         #: the law's controller (core/law_interface.py), built through CONTROL_LAWS
         self._law: Optional[LawController] = None
-        self._parameters_output = self._prediction_output = None
-        #: feed_output's callables of the estimate's two topics, by publisher
-        self._estimate_feeds: dict[Any, Callable[[Any], None]] = {}
-        #: the estimate's publishers that publish only while a subscription matches
-        self._estimate_when_read: set[Any] = set()
-        # reused every tick, as the shell's Float64 outputs are (publish serializes at once)
-        self._estimate_message: Optional[Float64MultiArray] = None
-        self._prediction_message = Float64()
+        #: a law's estimate and prediction error, published as the shell's outputs are
+        self._parameters_output: Optional[SampleOutput] = None
+        self._prediction_output: Optional[Float64Output] = None
         self._state = 'waiting'
         self._stale_events = 0
         # cumulative counts (counters()); the report period's share comes from since_report
@@ -194,10 +189,12 @@ class ControllerNode(SampledNode, LifecycleNode):
             if law is not None and law.publishes_estimate and self._parameters_output is None:
                 # before start(), whose parameter callbacks would log each QoS override
                 qos = data_qos(self.get_parameter('lockstep').value, publisher=True)
-                self._parameters_output = self.create_publisher(
-                    Float64MultiArray, '~/parameters', qos, qos_overriding_options=OVERRIDES)
-                self._prediction_output = self.create_publisher(
-                    Float64, '~/prediction_error', qos, qos_overriding_options=OVERRIDES)
+                self._parameters_output = SampleOutput(self.create_publisher(
+                    Float64MultiArray, '~/parameters', qos, qos_overriding_options=OVERRIDES),
+                    self.context)
+                self._prediction_output = Float64Output(self.create_publisher(
+                    Float64, '~/prediction_error', qos, qos_overriding_options=OVERRIDES),
+                    self.context)
             self.start(ticking=False)
             self._stop_unstarted_reports()  # the shell's status reporter takes over
             self._configured = True
@@ -499,66 +496,25 @@ class ControllerNode(SampledNode, LifecycleNode):
 
     def _publish_estimate(self) -> None:
         """Publish the law's estimate and its prediction error (a law that has one)."""
-        if self._parameters_output is None:
+        output = self._parameters_output
+        if output is None:
             return
-        law, message = self._law, self._estimate_message
-        if message is None:  # the layout is fixed at start (the law is read-only)
-            message = self._estimate_message = estimate_message(law.estimate_names)
-        message.data = law.estimate_values()
-        self._send(self._parameters_output, message)
-        self._prediction_message.data = law.prediction_error
-        self._send(self._prediction_output, self._prediction_message)
+        law = self._law
+        if output.message is None:  # the layout is fixed at start (the law is read-only)
+            output.message = estimate_message(law.estimate_names)
+        output.message.data = law.estimate_values()
+        output.send()
+        self._prediction_output.publish(law.prediction_error)
 
-    def _send(self, publisher: Any, message: Any) -> None:
-        """Publish a sample of the estimate (unless unread, see publish_when_read); feed it."""
-        if publisher not in self._estimate_when_read or publisher.get_subscription_count():
-            publish(publisher, message, self.context)
-        feed = self._estimate_feeds.get(publisher)
-        if feed is not None:
-            feed(message)
-
-    def published_topics(self) -> list[str]:
+    def sample_outputs(self) -> list[SampleOutput]:
         """
-        Return the topics the node publishes its samples on: the estimate's too, if any.
+        Return every output that publishes one sample a tick: the estimate's too, if any.
 
-        :return: fully qualified topic names
+        :return: the outputs
         """
-        estimate = [publisher.topic_name for publisher in
-                    (self._parameters_output, self._prediction_output) if publisher is not None]
-        return super().published_topics() + estimate
-
-    def feed_output(self, topic: str, feed: Callable[[Any], None]) -> None:
-        """
-        Also hand every sample published on ``topic`` to ``feed``: the estimate's topics too.
-
-        :param topic: one of :meth:`published_topics`
-        :param feed: called with each sample's message right after it is published
-        :raises KeyError: if the node publishes no samples on ``topic``
-        """
-        publisher = self._estimate_publisher(topic)
-        if publisher is None:
-            super().feed_output(topic, feed)
-        else:
-            self._estimate_feeds[publisher] = self.foreign(feed)
-
-    def publish_when_read(self, topic: str) -> None:
-        """
-        Serialize the samples of ``topic`` only while a subscription matches: the estimate's too.
-
-        :param topic: one of :meth:`published_topics`
-        :raises KeyError: if the node publishes no samples on ``topic``
-        """
-        publisher = self._estimate_publisher(topic)
-        if publisher is None:
-            super().publish_when_read(topic)
-        else:
-            self._estimate_when_read.add(publisher)
-
-    def _estimate_publisher(self, topic: str) -> Any:
-        """Return the estimate's publisher on ``topic``, None if it is not one of them."""
-        return next((publisher for publisher in (self._parameters_output,
-                                                 self._prediction_output)
-                     if publisher is not None and publisher.topic_name == topic), None)
+        estimate = [output for output in (self._parameters_output, self._prediction_output)
+                    if output is not None]
+        return super().sample_outputs() + estimate
 
     def safe_outputs(self) -> tuple:
         """

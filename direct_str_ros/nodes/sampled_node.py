@@ -65,9 +65,9 @@ from std_msgs.msg import Float64
 TRIGGER_OVERDUE_PERIODS = 1.5
 
 
-class Float64Output:
+class SampleOutput:
     """
-    A Float64 publisher that reuses one message for every sample.
+    A publisher of one sample a tick that reuses one message for every sample.
 
     ``publish`` serializes the message at once, so reusing it is safe, and it saves building
     a message object per topic per tick on the hot path. A volatile publisher (wall-clock
@@ -82,16 +82,18 @@ class Float64Output:
 
     :param publisher: the rclpy publisher
     :param context: the publisher's context
+    :param message: the message every sample is written into (None: set before the first)
     """
 
-    def __init__(self, publisher: Publisher, context: Context) -> None:
+    def __init__(self, publisher: Publisher, context: Context, message: Any = None) -> None:
         self.publisher = publisher
         self._context = context
-        self._message = Float64()
+        #: the message :meth:`send` publishes, each sample written into it
+        self.message = message
         # (what the publisher was given, QoS overrides included, decides)
         self._always = publisher.qos_profile.durability != DurabilityPolicy.VOLATILE
         #: called with the message of each sample published (see above), None for no one
-        self.feed: Optional[Callable[[Float64], None]] = None
+        self.feed: Optional[Callable[[Any], None]] = None
 
     def publish_when_read(self) -> None:
         """
@@ -103,10 +105,31 @@ class Float64Output:
         """
         self._always = False
 
-    @property
-    def every_sample(self) -> bool:
-        """Return True if every sample is serialized, False if only while someone reads."""
-        return self._always
+    def send(self) -> bool:
+        """
+        Publish :attr:`message`, or skip it if nobody subscribes (see above); feed it either way.
+
+        :return: True if it was published
+        """
+        message = self.message
+        sent = self._always or self.publisher.get_subscription_count() > 0
+        if sent:
+            publish(self.publisher, message, self._context)
+        if self.feed is not None:
+            self.feed(message)
+        return sent
+
+
+class Float64Output(SampleOutput):
+    """
+    A Float64 :class:`SampleOutput`.
+
+    :param publisher: the rclpy publisher
+    :param context: the publisher's context
+    """
+
+    def __init__(self, publisher: Publisher, context: Context) -> None:
+        super().__init__(publisher, context, Float64())
 
     def publish(self, value: float) -> bool:
         """
@@ -115,14 +138,8 @@ class Float64Output:
         :param value: the sample
         :return: True if it was published
         """
-        message = self._message
-        message.data = value
-        sent = self._always or self.publisher.get_subscription_count() > 0
-        if sent:
-            publish(self.publisher, message, self._context)
-        if self.feed is not None:
-            self.feed(message)
-        return sent
+        self.message.data = value
+        return self.send()
 
 
 class SampledNode(Node):
@@ -404,7 +421,15 @@ class SampledNode(Node):
 
         :return: the topics of its outputs (a controller's estimate's too)
         """
-        return [output.publisher.topic_name for output in self._outputs]
+        return [output.publisher.topic_name for output in self.sample_outputs()]
+
+    def sample_outputs(self) -> list[SampleOutput]:
+        """
+        Return every output of the node that publishes one sample a tick.
+
+        :return: the Float64 outputs (a subclass adds others, as the controller its estimate)
+        """
+        return list(self._outputs)
 
     def feed_output(self, topic: str, feed: Callable[[Any], None]) -> None:
         """
@@ -434,8 +459,8 @@ class SampledNode(Node):
         """
         self._output_on(topic).publish_when_read()
 
-    def _output_on(self, topic: str) -> Float64Output:
-        for output in self._outputs:
+    def _output_on(self, topic: str) -> SampleOutput:
+        for output in self.sample_outputs():
             if output.publisher.topic_name == topic:
                 return output
         raise KeyError(f'{topic!r}: not one of the topics {self.get_name()} publishes samples '
