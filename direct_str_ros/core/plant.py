@@ -737,7 +737,7 @@ def plant_memo(scalar_steps: bool = False) -> np.ndarray:
     Without it a step is two scalar exponentials: a third of the compiled study's tick,
     which a lookup in the memo takes off (one predicted comparison:
     :mod:`~direct_str_ros.core.step_memo`), while in CPython the lookup's indexing costs
-    about 3 us against 0.5 us for the exponentials; so only compiled code asks for it (the
+    3.8 against 1.2 us a piece for the exponentials; so only compiled code asks for it (the
     compiled offline loop). Either way the step is the same numbers. The memo is keyed by
     ``(a, b)`` and holds the steps of one plant (``wn``, damping): a plant whose
     configuration changes takes a new memo.
