@@ -14,13 +14,15 @@ from direct_str_ros.tools import scenario as scenario_tool
 from direct_str_ros.tools.processes import read_until, start_node, stop
 from direct_str_ros.tools.results import write_csv
 from direct_str_ros.tools.scenario import (
-    feed_clock, local_publishers, NODES, run_nodes, ScenarioError, ScenarioStalled)
+    deliver_locally, feed_clock, local_publishers, NODES, run_nodes, ScenarioError,
+    ScenarioStalled)
 from helpers import Driver, sim_params, spin_until
 import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 from test_str_loops import example_3_7
 from test_str_node import example_table
@@ -44,20 +46,32 @@ def test_lessons_study_on_the_nodes_matches_the_lesson_and_the_offline_loop():
 
 
 @pytest.mark.parametrize('law', ['mrac', 'direct_str'])
-def test_run_scenario_counts_its_nodes_samples_as_published_not_delivered(monkeypatch, law):
-    # run_scenario's clock subscribes to no data topic: each node hands it its samples as it
-    # publishes them (a delivery per sample fewer), and the run is still the offline loop's,
-    # bit for bit; the lesson's law on its gains, the self-tuner on its estimate's array
-    clocks = []
+def test_run_scenario_hands_its_samples_and_times_over_by_calls_not_messages(monkeypatch, law):
+    # in run_scenario's one process each node hands its samples to the nodes that read them
+    # and to the clock as it publishes them, and the clock gives each node its time: no node
+    # subscribes to anything (the clock only watches /clock for intruders), nothing is
+    # serialized, and the run is still the offline loop's, bit for bit; the lesson's law on
+    # its gains, the self-tuner on its estimate's array
+    clocks, wired, names = [], [], []
 
     def recorded_clock(*args, **kwargs):
         clocks.append(LockstepClock(*args, **kwargs))
         return clocks[-1]
     monkeypatch.setattr(scenario_tool, 'LockstepClock', recorded_clock)
-    subscribed = []
+    deliver = scenario_tool.deliver_locally
+
+    def recorded_delivery(clock, nodes, publishers):
+        wired.extend(nodes)
+        names.extend(node.get_name() for node in nodes)
+        deliver(clock, nodes, publishers)
+    monkeypatch.setattr(scenario_tool, 'deliver_locally', recorded_delivery)
+    subscribed, sent = [], []
 
     def progress(simulated, duration, wall):  # (called while the clock runs)
-        subscribed.append(sorted(sub.topic_name for sub in clocks[0].subscriptions))
+        subscribed.append({node.get_name(): sorted(sub.topic_name for sub in node.subscriptions)
+                           for node in [*wired, clocks[0]]})
+        sent.append(sum(output.publisher.get_subscription_count()
+                        for node in wired for output in node.sample_outputs()))
     if law == 'mrac':
         table, scenario, rate = {}, Scenario(duration=2.0), 500.0
         gains = ['controller/gain_r', 'controller/gain_y']
@@ -66,7 +80,10 @@ def test_run_scenario_counts_its_nodes_samples_as_published_not_delivered(monkey
         gains = ['controller/parameters']
     run = run_nodes(table, duration=scenario.duration, rate_hz=rate, progress=progress)
     assert sorted(clocks[0].fed_topics) == sorted([*DEFAULT_SYNC_TOPICS, *gains])
-    assert subscribed and all(topics == ['/clock'] for topics in subscribed)
+    assert sorted(names) == sorted(NODES)
+    assert subscribed and all(topics == {**{name: [] for name in NODES},
+                                         'lockstep_clock': ['/clock']} for topics in subscribed)
+    assert set(sent) == {0}  # no subscription matched a publisher of the nodes
     offline = simulate(scenario)
     for name, values in run.columns.items():
         assert np.array_equal(values, offline[name]), f'{name} differs from the offline loop'
@@ -116,8 +133,9 @@ def test_run_scenario_serializes_a_readout_only_for_an_observer_from_when_it_sub
 
 def test_a_controller_configured_after_the_start_joins_a_fed_clock(ros):
     # run_scenario's wiring with a controller not configured yet (autostart false, a
-    # lifecycle manager configures it after t_1): the topics it will read stay serialized
-    # for every sample, so it joins at tick 1 as on separate processes
+    # lifecycle manager configures it after t_1): it subscribes once it starts, so the
+    # topics it will read stay serialized for every sample, and the plant's control and the
+    # time come to it over DDS, so it joins at tick 1 as on separate processes
     later = {'controller': {'autostart': False}}
     nodes = [ros.node(NODES[name](context=ros.context, parameter_overrides=sim_params(
         rate_hz=100.0, lockstep=True, **later.get(name, {})))) for name in NODES]
@@ -128,8 +146,15 @@ def test_a_controller_configured_after_the_start_joins_a_fed_clock(ros):
         context=ros.context, local_topics=publishers,
         parameter_overrides=[Parameter('rate_hz', value=100.0),
                              Parameter('duration', value=1.0)]))
+    deliver_locally(clock, nodes, publishers)
     feed_clock(clock, nodes, publishers)
     assert sorted(clock.fed_topics) == ['model_output', 'plant_output', 'reference']
+    subscribed = {node.get_name(): sorted(sub.topic_name for sub in node.subscriptions)
+                  for node in nodes}
+    # the model's reference comes by call; the plant's control, from the controller not
+    # started, by its subscription, and so does the controller's time
+    assert subscribed == {'reference_generator': [], 'reference_model': [],
+                          'plant': ['/control'], 'controller': ['/clock']}
     executor = ros.executor(*nodes, clock)
     spin_until(executor, lambda: clock.tick == 1 and clock.waiting_for() == ['control'],
                what='tick 1, waiting for the controller')
@@ -182,6 +207,55 @@ def test_what_fails_in_a_fed_sample_stops_the_run_not_the_publishing_node(ros):
     assert clock.done and not clock.finished
     assert clock.failure == ("lockstep run stopped at t = 0 s: the sample of 'reference' could "
                              'not be taken: RuntimeError: cannot take reference #0')
+
+
+def test_run_scenario_publishes_the_time_and_a_signal_for_an_observer_from_its_match(
+        monkeypatch, ros):
+    # with every reader in its process fed by calls, run_scenario serializes /clock and the
+    # signals only while someone else subscribes: an observer (default QoS, as `ros2 topic
+    # echo`) gets every time and every sample from its first on, none lost, none twice
+    clocks, subscribed_at = [], []
+
+    def recorded_clock(*args, **kwargs):
+        clocks.append(LockstepClock(*args, **kwargs))
+        return clocks[-1]
+    monkeypatch.setattr(scenario_tool, 'LockstepClock', recorded_clock)
+    times, outputs = [], []
+    observer = ros.node(Node('observer', context=ros.context))
+    executor = ros.executor(observer)
+
+    def progress(simulated, duration, wall):
+        if not subscribed_at and clocks[0].tick > 50:
+            subscribed_at.append(clocks[0].tick)
+            observer.create_subscription(
+                Clock, '/clock', lambda message: times.append(
+                    message.clock.sec * 10**9 + message.clock.nanosec), 10000)
+            observer.create_subscription(
+                Float64, '/plant_output', lambda message: outputs.append(message.data), 10000)
+        executor.spin_once(timeout_sec=0.0)
+    columns = run_nodes({}, duration=10.0, rate_hz=500.0, progress=progress).columns
+    published = list(columns['plant_output'])
+    spin_until(executor, lambda: outputs[-1:] == published[-1:] and times[-1:] == [10**10],
+               what="the run's last sample and time")
+    first = len(published) - len(outputs)
+    assert outputs == published[first:] and first >= subscribed_at[0] - 1
+    # the times from its first on, one per tick (t_k = k * 2 ms), up to the run's last
+    assert times == list(range(times[0], 10**10 + 1, 2_000_000))
+    assert times[0] >= subscribed_at[0] * 2_000_000
+
+
+def test_what_fails_as_a_node_is_given_its_time_stops_the_run_naming_it(ros):
+    def broken(message):
+        raise RuntimeError(f'cannot take t = {message.clock.nanosec} ns')
+    clock = ros.node(LockstepClock(
+        context=ros.context, parameter_overrides=[Parameter('rate_hz', value=100.0),
+                                                  Parameter('duration', value=1.0)]))
+    clock.deliver_time('/broken', broken)
+    executor = ros.executor(clock)
+    spin_until(executor, lambda: clock.done, what='the run to stop')
+    assert not clock.finished and clock.tick == 1
+    assert clock.failure == ('lockstep run stopped at t = 0.01 s: t = 0.01 s could not be '
+                             "given to '/broken': RuntimeError: cannot take t = 10000000 ns")
 
 
 def test_a_second_publisher_on_a_fed_topic_stops_run_scenario_with_both_names(ros):

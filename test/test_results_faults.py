@@ -60,14 +60,14 @@ class Outsider:
         writer has matched the run's readers, but a reader may not have matched this writer
         yet (discovery is asynchronous), and a volatile sample sent before that is lost.
 
-        :param subscribers: the /clock subscriptions of the run (its nodes and its clock)
+        :param subscribers: the /clock subscriptions of the run (its nodes and its clock; in
+            run_scenario's one process, its clock's alone)
         :param run: the process that must stop
         """
         spin_until(self.executor, lambda: len(self.references) >= 30, timeout=90.0,
                    what='the run to be under way')
         spin_until(self.executor, lambda: self.clock.get_subscription_count() >= subscribers,
-                   timeout=30.0, what=f'{subscribers} subscriptions on /clock (the nodes and '
-                   'the lockstep clock)')
+                   timeout=30.0, what=f'{subscribers} subscriptions on /clock')
         deadline = time.monotonic() + 60.0
         while run.poll() is None and time.monotonic() < deadline:
             for seconds in INTRUDER_TIMES:
@@ -129,7 +129,8 @@ def test_an_outsiders_clock_in_its_domain_stops_run_scenario_at_once_and_keeps_i
          '20', '--domain-id', os.environ['ROS_DOMAIN_ID']],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     processes.append(run)
-    Outsider(ros).intrude(subscribers=5, run=run)
+    # (only the clock listens on /clock: run_scenario gives its nodes their time by calls)
+    Outsider(ros).intrude(subscribers=1, run=run)
     code, output = wait_for(run, timeout=60.0)
     assert code == 1, output
     error = [line for line in output.splitlines() if line.startswith('run_scenario: error:')]

@@ -137,12 +137,15 @@ def expected_counts(topology):
         for topic, kind in node['publishes']:
             if kind in PER_TICK_TYPES:
                 per_tick[topic] = per_tick.get(topic, 0) + 1
-    # run_scenario serializes a sample only if something in it subscribes (its clock is fed)
-    read = {topic for node in topology.values() for topic, _ in node['subscribes']}
+    # run_scenario serializes a sample only while a subscription of another node reads it
+    # (the nodes feed one another in its process; the clock's watch of /clock is its own)
+    read = {topic for name, node in topology.items() for topic, _ in node['subscribes']
+            if topic not in {published for published, _ in node['publishes']}}
     return {name: (sum(kind in PER_TICK_TYPES and topic in read
                        for topic, kind in node['publishes']),
-                   sum(per_tick.get(topic, 0) for topic, _ in node['subscribes']),
-                   sum(topic in per_tick and topic != '/clock'
+                   sum(per_tick.get(topic, 0) for topic, _ in node['subscribes']
+                       if topic in read),
+                   sum(topic in per_tick and topic in read and topic != '/clock'
                        for topic, _ in node['subscribes']))
             for name, node in topology.items()}
 
@@ -157,8 +160,11 @@ def test_a_short_run_has_every_part_of_every_node_and_the_topology_counts(tmp_pa
     ticks = budget['ticks']
     assert ticks == 2 * 50 - 1  # the steady ticks: all but the first
     expected = expected_counts(budget['topology'])
-    # the data flow of docs/interface.md is what the nodes report
-    assert expected['controller'][0] >= 1 and expected['plant'][1] == 2  # control, /clock
+    # in run_scenario's one process the nodes hand one another their samples and the clock
+    # its time by calls: nothing subscribes but the clock's watch of /clock (for intruders)
+    assert {name: node['subscribes'] for name, node in budget['topology'].items()} == {
+        **{name: [] for name in NODES[:-1]}, 'lockstep_clock': [['/clock', 'rosgraph_msgs/Clock']]}
+    assert set(expected.values()) == {(0, 0, 0)}  # so no sample is serialized or delivered
     for name, node in budget['nodes'].items():
         assert list(node['parts_us']) == list(PARTS)
         publications, deliveries, data_inputs = expected[name]
@@ -170,11 +176,9 @@ def test_a_short_run_has_every_part_of_every_node_and_the_topology_counts(tmp_pa
             assert node['repeated_deliveries']['runs'][run] >= 0
         # what each node's callbacks do shows in their parts
         parts = {part: value['median'] for part, value in node['parts_us'].items()}
-        assert parts['publish'] > 0 and parts['gate'] > 0
-        if name == 'lockstep_clock':  # its sync topics' samples, fed by the nodes (no
-            assert parts['receive'] > 0 and data_inputs == 0  # subscription's delivery)
-        else:
-            assert (parts['receive'] > 0) == (data_inputs > 0), name
+        assert parts['publish'] > 0 and parts['gate'] > 0  # (the clock: giving its time)
+        # the samples fed by their publishers: the clock's sync topics, the nodes' inputs
+        assert (parts['receive'] > 0) == (name != 'reference_generator'), name
         if name != 'lockstep_clock':
             assert parts['update'] > 0 and parts['clock'] > 0 and parts['shell'] > 0
         assert node['total_us']['runs'] == pytest.approx(
@@ -203,6 +207,28 @@ def test_a_timing_log_keeps_the_nodes_endpoints(tmp_path):
     run_nodes({'plant': {'timing_log': str(path)}}, 0.1, 50.0)
     log = load(path)
     assert ['/plant_output', 'std_msgs/Float64'] in log['publishers'].tolist()
-    assert ['/control', 'std_msgs/Float64'] in log['subscriptions'].tolist()
-    assert ['/clock', 'rosgraph_msgs/Clock'] in log['subscriptions'].tolist()
+    # in run_scenario's process its control and its time come by calls, not subscriptions
+    assert log['subscriptions'].tolist() == []
     assert dict(zip(COUNTS, log['counts'].tolist()))['ticks'] == 5
+
+
+def test_a_timing_log_describes_a_nodes_subscriptions():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = Node('described', context=context)
+        try:
+            node.create_subscription(Float64, 'control', lambda message: None, 10)
+            node.create_publisher(Float64, 'plant_output', 10)
+            log = TickLog(())
+            log.describe_node(node)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    assert log.subscriptions == [('/control', 'std_msgs/Float64')]
+    assert ('/plant_output', 'std_msgs/Float64') in log.publishers

@@ -137,6 +137,26 @@ def publish(publisher: Publisher, message: Any, context: Context) -> None:
             raise
 
 
+def subscribed(publisher: Publisher, context: Context, own: int = 0) -> bool:
+    """
+    Return True if a subscription matches ``publisher``; False once the context is shut down.
+
+    As for :func:`publish`: the count fails under a callback the moment Ctrl-C shuts the
+    context down, and a sample then has no reader anyway.
+
+    :param publisher: the publisher
+    :param context: the publisher's context
+    :param own: how many of the matching subscriptions not to count (the caller's own)
+    :return: whether a subscription (other than those) matches
+    """
+    try:
+        return publisher.get_subscription_count() > own
+    except RCLError:
+        if context.ok():
+            raise
+        return False
+
+
 def quiet_interrupts() -> None:
     """
     Let Ctrl-C only shut rclpy down, without also raising KeyboardInterrupt in a callback.

@@ -39,7 +39,7 @@ from direct_str_ros.core.validation import ParameterError, require_finite, requi
 from direct_str_ros.nodes.diagnostics import (
     DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from direct_str_ros.nodes.estimate_message import estimate_names
-from direct_str_ros.nodes.executors import publish, run_node
+from direct_str_ros.nodes.executors import publish, run_node, subscribed
 from direct_str_ros.nodes.failed_construction import destroyed_on_failure
 from direct_str_ros.nodes.parameter_schema import load_schema
 from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
@@ -165,6 +165,10 @@ class LockstepClock(Node):
         self.finished_at: Optional[float] = None
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._message = Clock()
+        #: (node name, callable) of each node in the process given its time by
+        #: :meth:`deliver_time`
+        self._local_clocks: list[tuple[str, Callable[[Any], None]]] = []
+        self._delivered = Clock()  # the message of the time being delivered
         self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
         if self._tick_log is not None:
             self._tick_log.time_clock(self)  # the /clock watch: clock handling
@@ -311,6 +315,27 @@ class LockstepClock(Node):
             raise KeyError(f'{topic!r}: not a fed sync topic of the lockstep clock (fed: '
                            f'{self.fed_topics}; the others are subscribed to)') from None
 
+    def deliver_time(self, node: str, receive: Callable[[Any], None]) -> None:
+        """
+        Give each time to a node in this process by a call instead of a ``/clock`` message.
+
+        ``receive`` is what the node's ``/clock`` subscription called
+        (:meth:`SampledNode.clock_locally`). It is called with every time the clock
+        publishes, from a task of the clock's executor (``create_task``), never from inside
+        the node's tick that completed the last one: the nodes' ticks and the executor's
+        other work (services, timers, an observer's messages) take turns, tick by tick.
+        Once a node is given its time so, ``/clock`` is published only while a subscription
+        other than the clock's own watch (for intruders) matches it: an observer, a bag, a
+        node in another process. An error raised in ``receive`` stops the run
+        (logged with its traceback), naming the node.
+
+        :param node: the node's name, for errors
+        :param receive: called with each ``/clock`` message
+        """
+        if self._tick_log is not None:  # the node's ticks, run inside: in its own log
+            receive = self._tick_log.foreign(receive)
+        self._local_clocks.append((node, receive))
+
     def waiting_for(self) -> list[str]:
         """
         Return the sync topics that have not delivered the current tick yet.
@@ -445,7 +470,7 @@ class LockstepClock(Node):
                 receive(message)
             except Exception as error:  # noqa: B902 (raised into the publishing node's tick,
                 # it would count as that node's failed tick, and the run would stall)
-                if not self.done:
+                if not self.done and self.context.ok():  # (not shut down under it: Ctrl-C)
                     self._fail(f'lockstep run stopped at t = {self.time:g} s: the sample of '
                                f"'{topic}' could not be taken: {type(error).__name__}: {error}")
                     self.get_logger().error(''.join(traceback.format_exception(error)))
@@ -552,11 +577,11 @@ class LockstepClock(Node):
             self._progressed = True
             if log is not None:
                 publishing = monotonic_ns()
-            self._publish_time()
+            sent = self._publish_time()
             if log is not None:
                 published = monotonic_ns()
                 log.add(PUBLISH, published - publishing)
-                log.publications += 1
+                log.publications += sent
                 log.record(publishing, published, self.time, ())
             if self._checkpoint is not None and self._tick >= self._checkpoint[0]:
                 self._reach_checkpoint()
@@ -568,12 +593,51 @@ class LockstepClock(Node):
             self._checkpoint[1].set_result(self._tick)
             self._checkpoint = None
 
-    def _publish_time(self) -> None:
+    def _publish_time(self) -> bool:
+        """Publish the tick's time, and have it delivered in the process; True if published."""
         stamp = self._message.clock
         now_ns = self._tick * self._period_ns
         stamp.sec, stamp.nanosec = divmod(now_ns, 10**9)
-        self._sent.append(now_ns)
-        publish(self._clock_pub, self._message, self.context)
+        local = bool(self._local_clocks)
+        # (with nodes given their time in the process, one match is the clock's own watch)
+        sent = not local or subscribed(self._clock_pub, self.context, own=1)
+        if sent:
+            self._sent.append(now_ns)
+            publish(self._clock_pub, self._message, self.context)
+        if local:
+            executor = self.executor
+            if executor is None:  # (not spinning: nothing else to take turns with)
+                self._deliver_time()
+            else:
+                executor.create_task(self._deliver_time)  # (see deliver_time)
+        return sent
+
+    def _deliver_time(self) -> None:
+        """Give the time last published to the nodes of :meth:`deliver_time`."""
+        context = self.context
+        if not context.ok():  # shut down (Ctrl-C) after the task was made: nothing runs
+            return
+        log = self._tick_log
+        if log is not None:
+            started, accounted = monotonic_ns(), log.accounted_ns
+        message, stamp = self._delivered, self._message.clock
+        # (a copy: a tick completed in a call below publishes the next time into _message)
+        message.clock.sec, message.clock.nanosec = stamp.sec, stamp.nanosec
+        for node, receive in self._local_clocks:
+            if self.done:
+                break
+            try:
+                receive(message)
+            except Exception as error:  # noqa: B902 (raised in the executor, it would end
+                # the process with the run half done and no word of which node)
+                if not context.ok():  # shut down meanwhile (Ctrl-C): what failed is that
+                    return
+                time_s = message.clock.sec + message.clock.nanosec * 1e-9
+                self._fail(f'lockstep run stopped at t = {self.time:g} s: t = {time_s:g} s '
+                           f"could not be given to '{node}': {type(error).__name__}: {error}")
+                self.get_logger().error(''.join(traceback.format_exception(error)))
+        if log is not None:
+            log.close(PUBLISH, started, accounted)
 
     def _fail(self, message: str, log: bool = True) -> None:
         self.failure = message

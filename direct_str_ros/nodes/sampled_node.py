@@ -37,7 +37,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 from direct_str_ros.core.sample_period import seconds
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.diagnostics import DiagnosticsPublisher
-from direct_str_ros.nodes.executors import publish
+from direct_str_ros.nodes.executors import publish, subscribed
 from direct_str_ros.nodes.failed_construction import destroyed_on_failure
 from direct_str_ros.nodes.lockstep_gate import LockstepGate
 from direct_str_ros.nodes.parameters import (
@@ -58,6 +58,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy
+from rclpy.subscription import Subscription
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
@@ -76,9 +77,10 @@ class SampleOutput:
     that matches late still gets it from the history, and the protocol counts each one; or a
     wall-clock one made transient local by a QoS override).
 
-    A ``feed`` (:meth:`SampledNode.feed_output`) is called with the message of every sample
-    published, right after it is: a lockstep clock in the same process that counts the topic
-    without a subscription of its own. It gets every sample, serialized or not.
+    Its feeds (:meth:`SampledNode.feed_output`) are called with the message of every sample
+    published, right after it is, in the order they were added: what reads the topic in the
+    same process without a subscription of its own (a lockstep clock that counts the topic,
+    a node's input delivered in its process). They get every sample, serialized or not.
 
     :param publisher: the rclpy publisher
     :param context: the publisher's context
@@ -92,8 +94,8 @@ class SampleOutput:
         self.message = message
         # (what the publisher was given, QoS overrides included, decides)
         self._always = publisher.qos_profile.durability != DurabilityPolicy.VOLATILE
-        #: called with the message of each sample published (see above), None for no one
-        self.feed: Optional[Callable[[Any], None]] = None
+        #: called with the message of each sample published (see above)
+        self.feeds: tuple[Callable[[Any], None], ...] = ()
 
     def publish_when_read(self) -> None:
         """
@@ -112,11 +114,11 @@ class SampleOutput:
         :return: True if it was published
         """
         message = self.message
-        sent = self._always or self.publisher.get_subscription_count() > 0
+        sent = self._always or subscribed(self.publisher, self._context)
         if sent:
             publish(self.publisher, message, self._context)
-        if self.feed is not None:
-            self.feed(message)
+        for feed in self.feeds:
+            feed(message)
         return sent
 
 
@@ -201,6 +203,8 @@ class SampledNode(Node):
         self._inputs: list[SampledInput] = []
         self._outputs: list[Float64Output] = []
         self._inputs_by_name: dict[str, SampledInput] = {}
+        #: each input's subscription, by input name (None: delivered in the process instead)
+        self._subscriptions_of: dict[str, Optional[Subscription]] = {}
         self._outputs_by_name: dict[str, Float64Output] = {}
         self._logged: Optional[int] = None
         self._status: Optional[StatusReporter] = None
@@ -309,10 +313,10 @@ class SampledNode(Node):
         self._trigger = None if self.lockstep or self.trigger_input is None else \
             self.input_topic(self.trigger_input)
         self._gate = LockstepGate(self._inputs)
-        for sampled_input in self._inputs:
-            self.create_subscription(
-                Float64, sampled_input.name, self._receiver(sampled_input),
-                data_qos(self.lockstep, publisher=False), qos_overriding_options=OVERRIDES)
+        self._subscriptions_of = {sampled_input.name: self.create_subscription(
+            Float64, sampled_input.name, self._receiver(sampled_input),
+            data_qos(self.lockstep, publisher=False), qos_overriding_options=OVERRIDES)
+            for sampled_input in self._inputs}
         self._outputs = [Float64Output(self.create_publisher(
             Float64, name, data_qos(self.lockstep, publisher=True),
             qos_overriding_options=OVERRIDES), self.context) for name in self._output_names]
@@ -407,13 +411,63 @@ class SampledNode(Node):
 
     def read_topics(self) -> list[str]:
         """
-        Return the topics the node reads samples from, fully qualified (and remapped).
+        Return the topics the node subscribes to for samples, fully qualified (and remapped).
 
-        Its inputs, subscribed to already or once it starts (a controller not configured yet).
+        Its inputs, subscribed to already or once it starts (a controller not configured
+        yet), less those delivered in its process (:meth:`deliver_locally`).
 
         :return: the topics
         """
-        return [self.resolve_topic_name(name) for name in self._input_names]
+        return [self.resolve_topic_name(name) for name in self._input_names
+                if self._subscriptions_of.get(name, True) is not None]
+
+    def deliver_locally(self, topic: str) -> Callable[[Any], None]:
+        """
+        Take an input's samples from a publisher in the same process instead of a subscription.
+
+        The input's subscription is destroyed; the returned callable is what it called, and
+        the publishing node calls it with every sample it publishes
+        (:meth:`feed_output`), as ``rclcpp``'s intra-process delivery does: no serialization,
+        no DDS, no executor. The gate, the hold and the faults are those of a subscription's
+        samples. For ``run_scenario``, whose nodes all run in one process, and only while it
+        runs: samples from another process no longer reach the input (a second publisher on
+        it is still in the graph, which the lockstep clock stops the run for).
+
+        :param topic: one of :meth:`read_topics` (a started node's)
+        :return: what takes each sample's message
+        :raises KeyError: if ``topic`` is not a subscribed input of the started node
+        """
+        for name, subscription in self._subscriptions_of.items():
+            if subscription is not None and self.resolve_topic_name(name) == topic:
+                self.destroy_subscription(subscription)
+                self._subscriptions_of[name] = None
+                return self._receiver(self._inputs_by_name[name], delivered=False)
+        raise KeyError(f'{topic!r}: not an input {self.get_name()} subscribes to '
+                       f'{self.read_topics()}')
+
+    def clock_locally(self) -> Callable[[Any], None]:
+        """
+        Take ``/clock`` from a lockstep clock in the same process instead of a subscription.
+
+        The time source's ``/clock`` subscription is destroyed; the returned callable is what
+        it called (rclpy's time source, the guard of :func:`guard_clock_messages`, the timing
+        log's): the clock calls it with each time it publishes
+        (:meth:`LockstepClock.deliver_time`). ``use_sim_time`` cannot change in lockstep,
+        so the time source does not subscribe again.
+
+        :return: what takes each ``/clock`` message
+        :raises ValueError: if the node is not a lockstep node subscribed to ``/clock``
+        """
+        source = self._time_source
+        subscription = source._clock_sub
+        if not self.lockstep or subscription is None:
+            raise ValueError(f'{self.get_name()}: not a lockstep node subscribed to /clock')
+        callback = subscription.callback
+        self.destroy_subscription(subscription)
+        source._clock_sub = None
+        if self._tick_log is not None:  # (its times, still timed as clock handling, are
+            self._tick_log.called = True  # no deliveries)
+        return callback
 
     def published_topics(self) -> list[str]:
         """
@@ -435,16 +489,19 @@ class SampledNode(Node):
         """
         Also hand every sample the node publishes on ``topic`` to ``feed``, at once.
 
-        For a lockstep clock in the same process (``run_scenario``), which then counts the
-        samples as they are published instead of subscribing to them (its ``local_topics``):
-        a subscription's delivery per sample fewer. With a timing log, ``feed``'s time is
-        the clock's, in none of this node's parts.
+        For what reads the topic in the same process (``run_scenario``): a lockstep clock,
+        which then counts the samples as they are published instead of subscribing to them
+        (its ``local_topics``), or another node's input (:meth:`deliver_locally`); a
+        subscription's delivery per sample fewer. Feeds are called in the order they were
+        added. With a timing log, ``feed``'s time is the reader's, in none of this node's
+        parts.
 
         :param topic: one of :meth:`published_topics`
         :param feed: called with each sample's message right after it is published
         :raises KeyError: if the node publishes no samples on ``topic``
         """
-        self._output_on(topic).feed = self.foreign(feed)
+        output = self._output_on(topic)
+        output.feeds = (*output.feeds, self.foreign(feed))
 
     def publish_when_read(self, topic: str) -> None:
         """
@@ -495,6 +552,11 @@ class SampledNode(Node):
     def period(self) -> float:
         """Return the nominal sample period, seconds."""
         return self._settings.period
+
+    @property
+    def started(self) -> bool:
+        """Return True once :meth:`start` has run (a managed controller: once configured)."""
+        return self._settings is not None
 
     @property
     def ticks(self) -> int:
@@ -691,7 +753,7 @@ class SampledNode(Node):
     def _run_tick(self, now_ns: int, consume: bool) -> None:
         log = self._tick_log
         if log is not None:
-            started, foreign = monotonic_ns(), log.foreign_ns
+            started, foreign = monotonic_ns(), log.accounted_ns
         if self.lockstep:
             now_ns = self._grid_ns(self._tick + 1)
         previous_ns = self._start_ns if self._last_tick_ns is None else self._last_tick_ns
@@ -712,7 +774,7 @@ class SampledNode(Node):
             # later tick on the samples of the tick before (the clock counts samples).
             outputs = self._tick_failed(error)
         if log is not None:
-            updated, foreign_updating = monotonic_ns(), log.foreign_ns
+            updated, foreign_updating = monotonic_ns(), log.accounted_ns
         sent = 0
         for output, value in zip(self._outputs, outputs or ()):
             sent += output.publish(value)
@@ -727,16 +789,17 @@ class SampledNode(Node):
             log.record(started, published, 0.0 if self._logged is None or outputs is None
                        else outputs[self._logged], values)
             log.tick_parts(started, taken, updated, published, sent,
-                           (foreign_updating - foreign, log.foreign_ns - foreign_updating))
+                           (foreign_updating - foreign, log.accounted_ns - foreign_updating))
             if self._tick == 1:  # the budget's steady ticks begin after the first
                 log.mark_window()
 
-    def _receiver(self, sampled_input: SampledInput) -> Callable[[Float64], None]:
+    def _receiver(self, sampled_input: SampledInput,
+                  delivered: bool = True) -> Callable[[Float64], None]:
         def receive(message: Float64) -> None:
             log = self._tick_log
             if log is not None:
                 cpu, started, accounted = thread_time_ns(), monotonic_ns(), log.accounted_ns
-                log.deliveries += 1
+                log.deliveries += delivered  # (a sample delivered in the process is none)
             now = seconds(self._scheduler.now_ns())
             if not sampled_input.offer(message.data, now):
                 self.get_logger().warning(

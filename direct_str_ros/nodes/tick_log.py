@@ -85,6 +85,9 @@ class TickLog:
         self.deliveries = 0
         #: messages received that repeat a time already received (a re-published ``/clock``)
         self.repeated_deliveries = 0
+        #: True once the ``/clock`` messages of :meth:`timed_callback` come by a call in the
+        #: process (:meth:`SampledNode.clock_locally`), not a subscription: no deliveries
+        self.called = False
         #: the monotonic time at which the latest region ended
         self.last_ns = 0
         #: ``(monotonic ns, part_ns, counts)`` when the steady window began, None before
@@ -155,8 +158,9 @@ class TickLog:
         :param updated_ns: when the node's core call returned
         :param published_ns: when its publications were done
         :param publications: the messages it published
-        :param foreign_ns: the time of another node's code run during the update and during
-            the publications (:meth:`foreign`), left out of them
+        :param foreign_ns: the time accounted elsewhere during the update and during the
+            publications (another node's code, :meth:`foreign`, and this node's own regions
+            nested in it: the growth of :attr:`accounted_ns`), left out of them
         :return: the monotonic time at which it ended (its bookkeeping included)
         """
         ended = monotonic_ns()
@@ -192,15 +196,18 @@ class TickLog:
         Return ``function`` (another node's code this node's ticks call) timed as foreign.
 
         Its time goes to :attr:`foreign_ns`, not to a part: it is the other node's, which
-        times it in its own log.
+        times it in its own log (but for this node's own regions nested in it, which go to
+        their parts as anywhere).
 
         :param function: the callable, of one argument
         :return: the timed callable
         """
         def timed(argument: Any) -> None:
-            started = monotonic_ns()
+            started, accounted = monotonic_ns(), self.accounted_ns
             function(argument)
-            took = monotonic_ns() - started
+            # less this node's own regions run inside it (a plant's sample delivered to the
+            # controller, whose control, delivered back, the plant receives), in their parts
+            took = monotonic_ns() - started - (self.accounted_ns - accounted)
             self.foreign_ns += took
             self.accounted_ns += took
         return timed
@@ -225,7 +232,7 @@ class TickLog:
         Return ``callback`` timed as ``part``, its messages counted as deliveries.
 
         A message whose ``time_of`` equals the previous one's is a repeated delivery (a
-        re-published ``/clock`` time).
+        re-published ``/clock`` time). Once :attr:`called` is set, none is counted.
 
         :param callback: a subscription's callback
         :param part: an index into :data:`PARTS`
@@ -234,12 +241,13 @@ class TickLog:
         """
         def timed(message: Any) -> None:
             started, accounted = monotonic_ns(), self.accounted_ns
-            stamp = time_of(message)
-            if stamp == self._last_clock:
-                self.repeated_deliveries += 1
-            else:
-                self._last_clock = stamp
-                self.deliveries += 1
+            if not self.called:
+                stamp = time_of(message)
+                if stamp == self._last_clock:
+                    self.repeated_deliveries += 1
+                else:
+                    self._last_clock = stamp
+                    self.deliveries += 1
             callback(message)
             self.close(part, started, accounted)
         return timed

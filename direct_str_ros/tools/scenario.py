@@ -357,6 +357,7 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
         clock = _create(CLOCK, functools.partial(LockstepClock, on_sample=on_sample,
                                                  local_topics=publishers),
                         context, given, clock_forced, shared)
+        deliver_locally(clock, nodes, publishers)
         feed_clock(clock, nodes, publishers)
         nodes.append(clock)
         if recorder is not None:
@@ -411,6 +412,36 @@ def local_publishers(nodes: Sequence[Any]) -> dict[str, Any]:
     :return: the node by fully qualified topic, for a lockstep clock's ``local_topics``
     """
     return {topic: node for node in nodes for topic in node.published_topics()}
+
+
+def deliver_locally(clock: LockstepClock, nodes: Sequence[Any],
+                    publishers: dict[str, Any]) -> None:
+    """
+    Have the nodes in one process exchange their samples and the time by calls, not DDS.
+
+    Each input of a started node whose topic a started node of ``nodes`` publishes is fed
+    by that publisher (:meth:`~direct_str_ros.nodes.sampled_node.SampledNode.deliver_locally`)
+    and each started node is given the clock's time by the clock
+    (:meth:`~direct_str_ros.nodes.lockstep_clock_node.LockstepClock.deliver_time`); their
+    subscriptions are destroyed. What is left on DDS is what another process (or a node not
+    started yet, a controller configured later) reads: a topic that then nothing reads is
+    serialized only while an observer subscribes (:func:`feed_clock`), ``/clock`` too. The
+    gates, holds and faults are those of a subscription's samples, so a run is the same
+    sample for sample (tested against the offline loop).
+
+    :param clock: the lockstep clock
+    :param nodes: the nodes, the publishers of ``publishers`` among them
+    :param publishers: :func:`local_publishers` of the nodes (started ones publish)
+    """
+    for node in nodes:
+        if not node.started:  # (it subscribes once it starts: DDS, as from another process)
+            continue
+        for topic in node.read_topics():
+            if topic in publishers:
+                publishers[topic].feed_output(topic, node.deliver_locally(topic))
+    for node in nodes:
+        if node.started:
+            clock.deliver_time(node.get_fully_qualified_name(), node.clock_locally())
 
 
 def feed_clock(clock: LockstepClock, nodes: Sequence[Any], publishers: dict[str, Any]) -> None:
