@@ -1,5 +1,6 @@
 """Lockstep runs of the real nodes on simulated time: the study, determinism, processes."""
 
+import inspect
 import os
 import subprocess
 import sys
@@ -8,7 +9,8 @@ from direct_str_ros.core.adaptive_law import AdaptiveLawConfig
 from direct_str_ros.core.control_limits import ControlLimitsConfig
 from direct_str_ros.core.plant import PlantConfig
 from direct_str_ros.core.tracking_metrics import rms_after
-from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, LockstepClock
+from direct_str_ros.nodes.lockstep_clock_node import (
+    DEFAULT_SYNC_TOPICS, LockstepClock, TICKS_PER_TASK)
 from direct_str_ros.offline.sampled_loop import Scenario, simulate
 from direct_str_ros.tools import scenario as scenario_tool
 from direct_str_ros.tools.processes import read_until, start_node, stop
@@ -244,9 +246,38 @@ def test_run_scenario_publishes_the_time_and_a_signal_for_an_observer_from_its_m
     assert times[0] >= subscribed_at[0] * 2_000_000
 
 
+def test_times_are_given_in_turn_a_bounded_number_per_executor_task(ros):
+    # a node given its time completes the tick inside the call (its sample fed at once):
+    # the next time is given after that call has returned, not inside it (the stack stays
+    # flat over the whole run), and every TICKS_PER_TASK ticks a new task takes over, so
+    # the executor's other work gets its turn
+    clock = ros.node(LockstepClock(
+        context=ros.context, local_topics={'/reference'},
+        parameter_overrides=[Parameter('rate_hz', value=100.0), Parameter('duration', value=1.0),
+                             Parameter('sync_topics', value=['reference'])]))
+    depths, given, tasks = [], [], []
+
+    def node(time):
+        depths.append(len(inspect.stack(0)))
+        given.append(time.nanoseconds)
+        clock.feed('reference')(Float64(data=0.0))  # the node's tick, its sample published
+    clock.deliver_time('/node', node)
+    deliver = clock._deliver_time
+
+    def task():
+        tasks.append(clock.tick)
+        deliver()
+    clock._deliver_time = task  # (what the clock hands its executor)
+    executor = ros.executor(clock)
+    spin_until(executor, lambda: clock.finished, what='the run to finish')
+    assert given == [tick * 10_000_000 for tick in range(1, 101)]
+    assert len(set(depths)) == 1
+    assert tasks == list(range(1, 100, TICKS_PER_TASK))
+
+
 def test_what_fails_as_a_node_is_given_its_time_stops_the_run_naming_it(ros):
-    def broken(message):
-        raise RuntimeError(f'cannot take t = {message.clock.nanosec} ns')
+    def broken(time):
+        raise RuntimeError(f'cannot take t = {time.nanoseconds} ns')
     clock = ros.node(LockstepClock(
         context=ros.context, parameter_overrides=[Parameter('rate_hz', value=100.0),
                                                   Parameter('duration', value=1.0)]))

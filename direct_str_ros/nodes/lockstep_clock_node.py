@@ -45,10 +45,12 @@ from direct_str_ros.nodes.parameter_schema import load_schema
 from direct_str_ros.nodes.qos import LOCKSTEP_QOS, OVERRIDES
 from direct_str_ros.nodes.tick_log import DIAGNOSTICS, GATE, PUBLISH, RECEIVE, TickLog, UPDATE
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -70,6 +72,9 @@ WATCH_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
 #: The longest ``stall_timeout`` accepted, wall seconds.
 MAX_STALL_TIMEOUT = 3600.0
+#: The most ticks whose times one task gives the nodes of the process (each completed by
+#: the ticks of the time before, inside the task) before the executor's other work runs.
+TICKS_PER_TASK = 10
 #: The shortest ``retry_period`` accepted, wall seconds.
 MIN_RETRY_PERIOD = 0.001
 #: The clock's parameters (``nodes/schema/lockstep_clock.yaml``).
@@ -168,7 +173,7 @@ class LockstepClock(Node):
         #: (node name, callable) of each node in the process given its time by
         #: :meth:`deliver_time`
         self._local_clocks: list[tuple[str, Callable[[Any], None]]] = []
-        self._delivered = Clock()  # the message of the time being delivered
+        self._delivering = self._deliver_again = False  # (in _deliver_time; a time came)
         self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
         if self._tick_log is not None:
             self._tick_log.time_clock(self)  # the /clock watch: clock handling
@@ -315,22 +320,25 @@ class LockstepClock(Node):
             raise KeyError(f'{topic!r}: not a fed sync topic of the lockstep clock (fed: '
                            f'{self.fed_topics}; the others are subscribed to)') from None
 
-    def deliver_time(self, node: str, receive: Callable[[Any], None]) -> None:
+    def deliver_time(self, node: str, receive: Callable[[Time], None]) -> None:
         """
         Give each time to a node in this process by a call instead of a ``/clock`` message.
 
-        ``receive`` is what the node's ``/clock`` subscription called
+        ``receive`` sets the node's clocks as its ``/clock`` subscription did
         (:meth:`SampledNode.clock_locally`). It is called with every time the clock
-        publishes, from a task of the clock's executor (``create_task``), never from inside
-        the node's tick that completed the last one: the nodes' ticks and the executor's
-        other work (services, timers, an observer's messages) take turns, tick by tick.
+        publishes (one ``Time`` of ROS time, made once for all the nodes), from a task of the
+        clock's executor (``create_task``), never from inside the node's tick that completed
+        the last one: a time whose tick completes during the
+        task is given once the delivery of the time before has returned, so the stack stays
+        flat, and after :data:`TICKS_PER_TASK` times the next is left to a new task, so that
+        the executor's other work (services, timers, an observer's messages) takes its turn.
         Once a node is given its time so, ``/clock`` is published only while a subscription
         other than the clock's own watch (for intruders) matches it: an observer, a bag, a
         node in another process. An error raised in ``receive`` stops the run
         (logged with its traceback), naming the node.
 
         :param node: the node's name, for errors
-        :param receive: called with each ``/clock`` message
+        :param receive: called with each time
         """
         if self._tick_log is not None:  # the node's ticks, run inside: in its own log
             receive = self._tick_log.foreign(receive)
@@ -606,7 +614,9 @@ class LockstepClock(Node):
             publish(self._clock_pub, self._message, self.context)
         if local:
             executor = self.executor
-            if executor is None:  # (not spinning: nothing else to take turns with)
+            if self._delivering:  # the tick just completed inside a delivery: it goes on
+                self._deliver_again = True
+            elif executor is None:  # (not spinning: nothing else to take turns with)
                 self._deliver_time()
             else:
                 executor.create_task(self._deliver_time)  # (see deliver_time)
@@ -620,24 +630,39 @@ class LockstepClock(Node):
         log = self._tick_log
         if log is not None:
             started, accounted = monotonic_ns(), log.accounted_ns
-        message, stamp = self._delivered, self._message.clock
-        # (a copy: a tick completed in a call below publishes the next time into _message)
-        message.clock.sec, message.clock.nanosec = stamp.sec, stamp.nanosec
-        for node, receive in self._local_clocks:
-            if self.done:
-                break
-            try:
-                receive(message)
-            except Exception as error:  # noqa: B902 (raised in the executor, it would end
-                # the process with the run half done and no word of which node)
-                if not context.ok():  # shut down meanwhile (Ctrl-C): what failed is that
-                    return
-                time_s = message.clock.sec + message.clock.nanosec * 1e-9
-                self._fail(f'lockstep run stopped at t = {self.time:g} s: t = {time_s:g} s '
-                           f"could not be given to '{node}': {type(error).__name__}: {error}")
-                self.get_logger().error(''.join(traceback.format_exception(error)))
-        if log is not None:
-            log.close(PUBLISH, started, accounted)
+        stamp = self._message.clock
+        self._delivering = True
+        executor, rounds = self.executor, 0
+        try:
+            while True:
+                rounds += 1
+                self._deliver_again = False
+                # (made now: a tick completed in a call below publishes the next time)
+                time = Time(seconds=stamp.sec, nanoseconds=stamp.nanosec,
+                            clock_type=ClockType.ROS_TIME)
+                for node, receive in self._local_clocks:
+                    if self.done:
+                        break
+                    try:
+                        receive(time)
+                    except Exception as error:  # noqa: B902 (raised in the executor, it
+                        # would end the process with the run half done, no word of which node)
+                        if not context.ok():  # shut down meanwhile (Ctrl-C): that failed
+                            return
+                        self._fail(f'lockstep run stopped at t = {self.time:g} s: t = '
+                                   f'{seconds(time.nanoseconds):g} s could not be given to '
+                                   f"'{node}': {type(error).__name__}: {error}")
+                        self.get_logger().error(''.join(traceback.format_exception(error)))
+                if not self._deliver_again:
+                    break
+                if executor is not None and rounds == TICKS_PER_TASK:
+                    # the executor's other work's turn; the next time in a task of its own
+                    executor.create_task(self._deliver_time)
+                    break
+        finally:
+            self._delivering = False
+            if log is not None:
+                log.close(PUBLISH, started, accounted)
 
     def _fail(self, message: str, log: bool = True) -> None:
         self.failure = message

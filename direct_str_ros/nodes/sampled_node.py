@@ -60,6 +60,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy
 from rclpy.subscription import Subscription
 from rclpy.task import Future
+from rclpy.time import Time
 from std_msgs.msg import Float64
 
 #: With a trigger input, a timer tick runs once its sample is this many periods old.
@@ -445,29 +446,40 @@ class SampledNode(Node):
         raise KeyError(f'{topic!r}: not an input {self.get_name()} subscribes to '
                        f'{self.read_topics()}')
 
-    def clock_locally(self) -> Callable[[Any], None]:
+    def clock_locally(self) -> Callable[[Time], None]:
         """
         Take ``/clock`` from a lockstep clock in the same process instead of a subscription.
 
-        The time source's ``/clock`` subscription is destroyed; the returned callable is what
-        it called (rclpy's time source, the guard of :func:`guard_clock_messages`, the timing
-        log's): the clock calls it with each time it publishes
-        (:meth:`LockstepClock.deliver_time`). ``use_sim_time`` cannot change in lockstep,
-        so the time source does not subscribe again.
+        The time source's ``/clock`` subscription is destroyed; the returned callable does
+        what rclpy's time source does with a ``/clock`` message, given the time itself: it
+        sets the node's ROS clocks to it (their jump callbacks run the node's tick), and
+        keeps it for a clock attached later. The clock calls it with each time it publishes
+        (:meth:`LockstepClock.deliver_time`), one ``Time`` for all its nodes, which it never
+        makes of a time rclpy could not read (no guard, :func:`guard_clock_messages`). With
+        a timing log it is timed as clock handling, as the subscription was, and its times
+        are no deliveries. ``use_sim_time`` cannot change in lockstep, so the time source
+        does not subscribe again.
 
-        :return: what takes each ``/clock`` message
+        :return: what takes each time (a ROS-time ``Time``)
         :raises ValueError: if the node is not a lockstep node subscribed to ``/clock``
         """
         source = self._time_source
         subscription = source._clock_sub
         if not self.lockstep or subscription is None:
             raise ValueError(f'{self.get_name()}: not a lockstep node subscribed to /clock')
-        callback = subscription.callback
         self.destroy_subscription(subscription)
         source._clock_sub = None
-        if self._tick_log is not None:  # (its times, still timed as clock handling, are
-            self._tick_log.called = True  # no deliveries)
-        return callback
+        clocks = source._associated_clocks
+
+        def receive(time: Time) -> None:
+            source._last_time_set = time  # (as rclpy's TimeSource.clock_callback)
+            for clock in clocks:
+                clock.set_ros_time_override(time)
+        log = self._tick_log
+        if log is None:
+            return receive
+        log.called = True
+        return log.timed_callback(receive, CLOCK, nanoseconds_of)
 
     def published_topics(self) -> list[str]:
         """
@@ -866,6 +878,11 @@ class SampledNode(Node):
     def _publisher_count_of(self, name: str) -> int:
         # (rclpy's count does not remap: the name the input subscribes to, resolved)
         return self.count_publishers(self.resolve_topic_name(name))
+
+
+def nanoseconds_of(time: Time) -> int:
+    """Return a ``Time``'s nanoseconds (what identifies a time given by a call)."""
+    return time.nanoseconds
 
 
 def _named(items: dict[str, Any], name: str, kind: str, names: Sequence[str]) -> Any:
