@@ -137,20 +137,23 @@ def publish(publisher: Publisher, message: Any, context: Context) -> None:
             raise
 
 
-def subscribed(publisher: Publisher, context: Context, own: int = 0) -> bool:
+def subscribed(count: Callable[[], int], context: Context, own: int = 0) -> bool:
     """
-    Return True if a subscription matches ``publisher``; False once the context is shut down.
+    Return True if a subscription matches a publisher; False once the context is shut down.
 
     As for :func:`publish`: the count fails under a callback the moment Ctrl-C shuts the
     context down, and a sample then has no reader anyway.
 
-    :param publisher: the publisher
+    :param count: the publisher's count of matching subscriptions: its handle's
+        (``publisher.handle.get_subscription_count``, rclpy's method less the handle's use
+        count around it: 0.3 us a call instead of 1.4 us, measured; a destroyed publisher's
+        raises RCLError)
     :param context: the publisher's context
     :param own: how many of the matching subscriptions not to count (the caller's own)
     :return: whether a subscription (other than those) matches
     """
     try:
-        return publisher.get_subscription_count() > own
+        return count() > own
     except RCLError:
         if context.ok():
             raise

@@ -169,6 +169,7 @@ class LockstepClock(Node):
         self.first_tick_done: Optional[float] = None
         self.finished_at: Optional[float] = None
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self._clock_count = self._clock_pub.handle.get_subscription_count  # (see subscribed)
         self._message = Clock()
         #: (node name, callable) of each node in the process given its time by
         #: :meth:`deliver_time`
@@ -608,7 +609,7 @@ class LockstepClock(Node):
         stamp.sec, stamp.nanosec = divmod(now_ns, 10**9)
         local = bool(self._local_clocks)
         # (with nodes given their time in the process, one match is the clock's own watch)
-        sent = not local or subscribed(self._clock_pub, self.context, own=1)
+        sent = not local or subscribed(self._clock_count, self.context, own=1)
         if sent:
             self._sent.append(now_ns)
             publish(self._clock_pub, self._message, self.context)

@@ -91,6 +91,7 @@ class SampleOutput:
     def __init__(self, publisher: Publisher, context: Context, message: Any = None) -> None:
         self.publisher = publisher
         self._context = context
+        self._count = publisher.handle.get_subscription_count  # (see subscribed)
         #: the message :meth:`send` publishes, each sample written into it
         self.message = message
         # (what the publisher was given, QoS overrides included, decides)
@@ -115,7 +116,7 @@ class SampleOutput:
         :return: True if it was published
         """
         message = self.message
-        sent = self._always or subscribed(self.publisher, self._context)
+        sent = self._always or subscribed(self._count, self._context)
         if sent:
             publish(self.publisher, message, self._context)
         for feed in self.feeds:
