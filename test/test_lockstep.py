@@ -215,7 +215,7 @@ def test_run_scenario_publishes_the_time_and_a_signal_for_an_observer_from_its_m
         monkeypatch, ros):
     # with every reader in its process fed by calls, run_scenario serializes /clock and the
     # signals only while someone else subscribes: an observer (default QoS, as `ros2 topic
-    # echo`) gets every time and every sample from its first on, none lost, none twice
+    # echo`) gets every time and every sample from its first on, none lost
     clocks, subscribed_at = [], []
 
     def recorded_clock(*args, **kwargs):
@@ -241,8 +241,10 @@ def test_run_scenario_publishes_the_time_and_a_signal_for_an_observer_from_its_m
                what="the run's last sample and time")
     first = len(published) - len(outputs)
     assert outputs == published[first:] and first >= subscribed_at[0] - 1
-    # the times from its first on, one per tick (t_k = k * 2 ms), up to the run's last
-    assert times == list(range(times[0], 10**10 + 1, 2_000_000))
+    # the times from its first on, one per tick (t_k = k * 2 ms), up to the run's last (a
+    # time the clock published again while the run waited is that time again)
+    distinct = [time for index, time in enumerate(times) if not index or time != times[index - 1]]
+    assert distinct == list(range(times[0], 10**10 + 1, 2_000_000))
     assert times[0] >= subscribed_at[0] * 2_000_000
 
 
@@ -287,6 +289,25 @@ def test_what_fails_as_a_node_is_given_its_time_stops_the_run_naming_it(ros):
     assert not clock.finished and clock.tick == 1
     assert clock.failure == ('lockstep run stopped at t = 0.01 s: t = 0.01 s could not be '
                              "given to '/broken': RuntimeError: cannot take t = 10000000 ns")
+
+
+def test_what_a_node_raises_taking_a_sample_by_call_stops_the_run_naming_it(monkeypatch):
+    # the plant takes the controller's control inside the controller's publish: what the
+    # plant raises there must not count as the controller's failed tick (its safe control
+    # one sample too many, the run out of step); the run stops, naming the plant
+    from direct_str_ros.nodes.sampled_input import SampledInput
+    offer = SampledInput.offer
+
+    def failing(self, value, now):
+        if self.name == 'control' and self.received == 5:
+            raise RuntimeError('the plant cannot take this sample')
+        return offer(self, value, now)
+    monkeypatch.setattr(SampledInput, 'offer', failing)
+    with pytest.raises(ScenarioStalled) as stopped:
+        run_nodes({}, duration=1.0, rate_hz=100.0)
+    assert str(stopped.value).startswith('lockstep run stopped at t = 0.06 s: ')
+    assert ("the sample of '/control' could not be given to '/plant': RuntimeError: the plant "
+            'cannot take this sample') in str(stopped.value)
 
 
 def test_a_second_publisher_on_a_fed_topic_stops_run_scenario_with_both_names(ros):

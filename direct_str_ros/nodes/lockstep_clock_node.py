@@ -472,18 +472,37 @@ class LockstepClock(Node):
 
     def _fed(self, topic: str) -> Callable[[Any], None]:
         """Return the feed of a sync topic: what fails in it stops the run, not the node."""
-        receive = self._receiver(topic, delivered=False)
+        return self.stopping_on_error(self._receiver(topic, delivered=False),
+                                      f"the sample of '{topic}' could not be taken")
 
-        def feed(message: Any) -> None:
+    def stopping_on_error(self, function: Callable[[Any], None],
+                          what: str) -> Callable[[Any], None]:
+        """
+        Return ``function``, which another node calls, guarded: what it raises stops the run.
+
+        What a feed or a sample handed to a node raises would otherwise land in the tick of
+        the node that published it, count as that node's failed tick (its safe outputs one
+        sample too many) and leave the run out of step: the run stops instead, the error
+        and its traceback logged. Nothing is stopped for an error under a shut-down context
+        (Ctrl-C: the publisher's calls fail then).
+
+        :param function: the callable, of one argument
+        :param what: what failed, for the failure (``the sample of 'y' could not be taken``)
+        :return: the guarded callable
+        """
+        def guarded(argument: Any) -> None:
             try:
-                receive(message)
-            except Exception as error:  # noqa: B902 (raised into the publishing node's tick,
-                # it would count as that node's failed tick, and the run would stall)
-                if not self.done and self.context.ok():  # (not shut down under it: Ctrl-C)
-                    self._fail(f'lockstep run stopped at t = {self.time:g} s: the sample of '
-                               f"'{topic}' could not be taken: {type(error).__name__}: {error}")
-                    self.get_logger().error(''.join(traceback.format_exception(error)))
-        return feed
+                function(argument)
+            except Exception as error:  # noqa: B902 (see above)
+                self._stop_for(what, error)
+        return guarded
+
+    def _stop_for(self, what: str, error: Exception) -> None:
+        """Stop the run for ``error`` in ``what`` (logged with its traceback), unless shut down."""
+        if not self.done and self.context.ok():
+            self._fail(f'lockstep run stopped at t = {self.time:g} s: {what}: '
+                       f'{type(error).__name__}: {error}')
+            self.get_logger().error(''.join(traceback.format_exception(error)))
 
     def _start_rows(self, columns: Sequence[str]) -> None:
         from direct_str_ros.offline.results_file import RowAssembler
@@ -617,9 +636,7 @@ class LockstepClock(Node):
             executor = self.executor
             if self._delivering:  # the tick just completed inside a delivery: it goes on
                 self._deliver_again = True
-            elif executor is None:  # (not spinning: nothing else to take turns with)
-                self._deliver_time()
-            else:
+            elif executor is not None:  # (in no executor, the retry gives it once spun)
                 executor.create_task(self._deliver_time)  # (see deliver_time)
         return sent
 
@@ -639,21 +656,17 @@ class LockstepClock(Node):
                 rounds += 1
                 self._deliver_again = False
                 # (made now: a tick completed in a call below publishes the next time)
-                time = Time(seconds=stamp.sec, nanoseconds=stamp.nanosec,
-                            clock_type=ClockType.ROS_TIME)
+                now = Time(seconds=stamp.sec, nanoseconds=stamp.nanosec,
+                           clock_type=ClockType.ROS_TIME)
                 for node, receive in self._local_clocks:
-                    if self.done:
-                        break
+                    if self.done or not context.ok():  # (Ctrl-C: nothing more runs)
+                        return
                     try:
-                        receive(time)
+                        receive(now)
                     except Exception as error:  # noqa: B902 (raised in the executor, it
                         # would end the process with the run half done, no word of which node)
-                        if not context.ok():  # shut down meanwhile (Ctrl-C): that failed
-                            return
-                        self._fail(f'lockstep run stopped at t = {self.time:g} s: t = '
-                                   f'{seconds(time.nanoseconds):g} s could not be given to '
-                                   f"'{node}': {type(error).__name__}: {error}")
-                        self.get_logger().error(''.join(traceback.format_exception(error)))
+                        self._stop_for(f't = {seconds(now.nanoseconds):g} s could not be '
+                                       f"given to '{node}'", error)
                 if not self._deliver_again:
                     break
                 if executor is not None and rounds == TICKS_PER_TASK:

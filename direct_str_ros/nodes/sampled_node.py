@@ -213,6 +213,7 @@ class SampledNode(Node):
         self._tick_log: Optional[TickLog] = None
         self._checkpoint: Optional[tuple[int, Future]] = None
         self._settings: Optional[SamplingSettings] = None
+        self._started = False  # (start() ran to its end)
         self._scheduler: Optional[TickScheduler] = None
         self._tick = 0
         self._last_tick_ns: Optional[int] = None
@@ -347,6 +348,7 @@ class SampledNode(Node):
         if ticking:
             self.resume_ticks()
         watch_parameters(self, self._check_parameters, self._apply_parameters)
+        self._started = True
 
     def _watch_jumps(self, period_ns: int) -> None:
         """
@@ -429,8 +431,9 @@ class SampledNode(Node):
 
         The input's subscription is destroyed; the returned callable is what it called, and
         the publishing node calls it with every sample it publishes
-        (:meth:`feed_output`), as ``rclcpp``'s intra-process delivery does: no serialization,
-        no DDS, no executor. The gate, the hold and the faults are those of a subscription's
+        (:meth:`feed_output`): no serialization, no DDS, no executor (unlike rclcpp's
+        intra-process delivery, which queues the message for the executor, the callable runs
+        inside the publish). The gate, the hold and the faults are those of a subscription's
         samples. For ``run_scenario``, whose nodes all run in one process, and only while it
         runs: samples from another process no longer reach the input (a second publisher on
         it is still in the graph, which the lockstep clock stops the run for).
@@ -568,8 +571,8 @@ class SampledNode(Node):
 
     @property
     def started(self) -> bool:
-        """Return True once :meth:`start` has run (a managed controller: once configured)."""
-        return self._settings is not None
+        """Return True once :meth:`start` has run to its end (a managed controller: configured)."""
+        return self._started
 
     @property
     def ticks(self) -> int:

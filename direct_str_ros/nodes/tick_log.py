@@ -68,7 +68,9 @@ class TickLog:
             column.fill(0)  # map every page now, not at the tick that first writes to it
         self.count = 0
         self.dropped = 0
-        #: CPU time spent in the node's callbacks (thread time), nanoseconds
+        #: CPU time spent in the node's callbacks (thread time), nanoseconds (on wall-clock
+        #: time, where the benchmark reads it; in run_scenario's one process a callback's
+        #: includes the ticks of the nodes it hands its samples to)
         self.callback_cpu_ns = 0
         #: wall nanoseconds of each part of :data:`PARTS`, cumulative
         self.part_ns = [0] * len(PARTS)

@@ -437,8 +437,10 @@ def deliver_locally(clock: LockstepClock, nodes: Sequence[Any],
         if not node.started:  # (it subscribes once it starts: DDS, as from another process)
             continue
         for topic in node.read_topics():
-            if topic in publishers:
-                publishers[topic].feed_output(topic, node.deliver_locally(topic))
+            if topic in publishers:  # (what the reader raises stops the run, naming it)
+                publishers[topic].feed_output(topic, clock.stopping_on_error(
+                    node.deliver_locally(topic), f"the sample of '{topic}' could not be given "
+                    f'to {node.get_fully_qualified_name()!r}'))
     for node in nodes:
         if node.started:
             clock.deliver_time(node.get_fully_qualified_name(), node.clock_locally())
