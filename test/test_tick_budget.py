@@ -73,6 +73,30 @@ def test_another_nodes_code_in_a_tick_is_in_none_of_its_parts_and_counted_once()
     assert log.foreign_ns == during_update + during_publish
 
 
+def test_a_nodes_own_region_inside_another_nodes_code_is_counted_once():
+    # run_scenario: the plant hands y to the controller inside its publish (foreign), and
+    # the controller's control, handed back, is the plant's own receive nested in that
+    log = TickLog(())
+
+    def controller(sample):
+        started, accounted = monotonic_ns(), log.accounted_ns
+        while monotonic_ns() - started < 200_000:  # the plant taking the control, 0.2 ms
+            pass
+        log.close(RECEIVE, started, accounted)
+    feed = log.foreign(controller)
+    started, accounted = monotonic_ns(), log.accounted_ns
+    taken = monotonic_ns()
+    updated, before = monotonic_ns(), log.accounted_ns
+    feed('y')
+    published = monotonic_ns()
+    log.tick_parts(started, taken, updated, published, 1, (0, log.accounted_ns - before))
+    ended = log.close(CLOCK, started, accounted)
+    assert log.part_ns[RECEIVE] >= 200_000
+    # the nested receive is in its part only: not in the foreign time, not in the publish
+    assert log.foreign_ns < published - updated - log.part_ns[RECEIVE] + 1
+    assert sum(log.part_ns) + log.foreign_ns == log.accounted_ns == ended - started
+
+
 def test_a_repeated_clock_time_is_a_repeated_delivery():
     log, received = TickLog(()), []
     timed = log.timed_callback(received.append, CLOCK, lambda message: message)

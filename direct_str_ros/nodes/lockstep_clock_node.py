@@ -173,7 +173,7 @@ class LockstepClock(Node):
         self._message = Clock()
         #: (node name, callable) of each node in the process given its time by
         #: :meth:`deliver_time`
-        self._local_clocks: list[tuple[str, Callable[[Any], None]]] = []
+        self._local_clocks: list[tuple[str, Callable[[Time], None]]] = []
         self._delivering = self._deliver_again = False  # (in _deliver_time; a time came)
         self.create_subscription(Clock, '/clock', self._watch_clock, WATCH_QOS)
         if self._tick_log is not None:
@@ -329,14 +329,15 @@ class LockstepClock(Node):
         (:meth:`SampledNode.clock_locally`). It is called with every time the clock
         publishes (one ``Time`` of ROS time, made once for all the nodes), from a task of the
         clock's executor (``create_task``), never from inside the node's tick that completed
-        the last one: a time whose tick completes during the
-        task is given once the delivery of the time before has returned, so the stack stays
-        flat, and after :data:`TICKS_PER_TASK` times the next is left to a new task, so that
-        the executor's other work (services, timers, an observer's messages) takes its turn.
+        the last one: a time whose tick completes during the task is given once every node
+        has been given the time before, so the stack stays flat, and after
+        :data:`TICKS_PER_TASK` times the next is left to a new task, so that the executor's
+        other work (services, timers, an observer's messages) takes its turn. A time
+        published while the clock is in no executor is given by the retry once it spins.
         Once a node is given its time so, ``/clock`` is published only while a subscription
         other than the clock's own watch (for intruders) matches it: an observer, a bag, a
-        node in another process. An error raised in ``receive`` stops the run
-        (logged with its traceback), naming the node.
+        node in another process. An error raised in ``receive`` stops the run (logged with
+        its traceback), naming the node.
 
         :param node: the node's name, for errors
         :param receive: called with each time
