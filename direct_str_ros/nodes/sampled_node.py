@@ -480,10 +480,7 @@ class SampledNode(Node):
             for clock in clocks:
                 clock.set_ros_time_override(time)
         log = self._tick_log
-        if log is None:
-            return receive
-        log.called = True
-        return log.timed_callback(receive, CLOCK, nanoseconds_of)
+        return receive if log is None else log.timed_callback(receive, CLOCK, None)
 
     def published_topics(self) -> list[str]:
         """
@@ -882,11 +879,6 @@ class SampledNode(Node):
     def _publisher_count_of(self, name: str) -> int:
         # (rclpy's count does not remap: the name the input subscribes to, resolved)
         return self.count_publishers(self.resolve_topic_name(name))
-
-
-def nanoseconds_of(time: Time) -> int:
-    """Return a ``Time``'s nanoseconds (what identifies a time given by a call)."""
-    return time.nanoseconds
 
 
 def _named(items: dict[str, Any], name: str, kind: str, names: Sequence[str]) -> Any:

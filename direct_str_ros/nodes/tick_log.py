@@ -87,9 +87,6 @@ class TickLog:
         self.deliveries = 0
         #: messages received that repeat a time already received (a re-published ``/clock``)
         self.repeated_deliveries = 0
-        #: True once the ``/clock`` messages of :meth:`timed_callback` come by a call in the
-        #: process (:meth:`SampledNode.clock_locally`), not a subscription: no deliveries
-        self.called = False
         #: the monotonic time at which the latest region ended
         self.last_ns = 0
         #: ``(monotonic ns, part_ns, counts)`` when the steady window began, None before
@@ -229,21 +226,23 @@ class TickLog:
         return timed
 
     def timed_callback(self, callback: Callable[[Any], None], part: int,
-                       time_of: Callable[[Any], Any]) -> Callable[[Any], None]:
+                       time_of: Optional[Callable[[Any], Any]]) -> Callable[[Any], None]:
         """
         Return ``callback`` timed as ``part``, its messages counted as deliveries.
 
         A message whose ``time_of`` equals the previous one's is a repeated delivery (a
-        re-published ``/clock`` time). Once :attr:`called` is set, none is counted.
+        re-published ``/clock`` time).
 
         :param callback: a subscription's callback
         :param part: an index into :data:`PARTS`
-        :param time_of: what identifies a message's sample (its time)
+        :param time_of: what identifies a message's sample (its time); None for a callable
+            another node calls in the process (:meth:`SampledNode.clock_locally`), whose
+            arguments are no deliveries
         :return: the timed callback
         """
         def timed(message: Any) -> None:
             started, accounted = monotonic_ns(), self.accounted_ns
-            if not self.called:
+            if time_of is not None:
                 stamp = time_of(message)
                 if stamp == self._last_clock:
                     self.repeated_deliveries += 1

@@ -436,14 +436,13 @@ def deliver_locally(clock: LockstepClock, nodes: Sequence[Any],
     for node in nodes:
         if not node.started:  # (it subscribes once it starts: DDS, as from another process)
             continue
+        name = node.get_fully_qualified_name()
         for topic in node.read_topics():
             if topic in publishers:  # (what the reader raises stops the run, naming it)
                 publishers[topic].feed_output(topic, clock.stopping_on_error(
-                    node.deliver_locally(topic), f"the sample of '{topic}' could not be given "
-                    f'to {node.get_fully_qualified_name()!r}'))
-    for node in nodes:
-        if node.started:
-            clock.deliver_time(node.get_fully_qualified_name(), node.clock_locally())
+                    node.deliver_locally(topic),
+                    f"the sample of '{topic}' could not be given to '{name}'"))
+        clock.deliver_time(name, node.clock_locally())
 
 
 def feed_clock(clock: LockstepClock, nodes: Sequence[Any], publishers: dict[str, Any]) -> None:
