@@ -450,6 +450,29 @@ class SampledNode(Node):
         raise KeyError(f'{topic!r}: not an input {self.get_name()} subscribes to '
                        f'{self.read_topics()}')
 
+    @property
+    def wall_clock_trigger_topic(self) -> Optional[str]:
+        """
+        Return the topic of the input that triggers the ticks on wall-clock time, if any.
+
+        Fully qualified; None in lockstep, without ``trigger: input``, or before the start.
+        """
+        trigger = getattr(self, '_trigger', None)
+        return None if trigger is None else self.resolve_topic_name(trigger.name)
+
+    def fail_delivery(self, what: str, error: Exception) -> None:
+        """
+        Report a sample handed to this node by call that it could not take as a failed tick.
+
+        The node reports ERROR with the error (until a report has said so) and publishes its
+        safe outputs, as for a tick that failed; the publisher that made the call is not
+        blamed (:func:`~direct_str_ros.nodes.in_process.guard_in_reader`).
+
+        :param what: the sample, e.g. ``the sample of '/y' could not be given to '/c'``
+        :param error: what taking it raised
+        """
+        self._fail_tick(RuntimeError(f'{what}: {type(error).__name__}: {error}'))
+
     def clock_locally(self) -> Callable[[Time], None]:
         """
         Take ``/clock`` from a lockstep clock in the same process instead of a subscription.

@@ -40,6 +40,7 @@ from direct_str_ros.nodes.estimate_message import estimate_message
 from direct_str_ros.nodes.executors import (
     close_all, create_executor, DEFAULT_EXECUTOR, EXECUTORS, handle_interrupts, quiet_interrupts,
     spin)
+from direct_str_ros.nodes.in_process import deliver_in_process, local_publishers
 from direct_str_ros.nodes.lockstep_clock_node import DEFAULT_SYNC_TOPICS, last_tick, LockstepClock
 from direct_str_ros.nodes.parameters import ros_arguments
 from direct_str_ros.nodes.plant_node import PlantNode
@@ -404,24 +405,15 @@ def run_loops(loops: dict[str, dict[str, dict[str, Any]]], duration: float, rate
     return runs
 
 
-def local_publishers(nodes: Sequence[Any]) -> dict[str, Any]:
-    """
-    Return the node that publishes each topic of samples of ``nodes``, by topic.
-
-    :param nodes: sampled-data nodes (:class:`~direct_str_ros.nodes.sampled_node.SampledNode`)
-    :return: the node by fully qualified topic, for a lockstep clock's ``local_topics``
-    """
-    return {topic: node for node in nodes for topic in node.published_topics()}
-
-
 def deliver_locally(clock: LockstepClock, nodes: Sequence[Any],
                     publishers: dict[str, Any]) -> None:
     """
     Have the nodes in one process exchange their samples and the time by calls, not DDS.
 
     Each input of a started node whose topic a started node of ``nodes`` publishes is fed
-    by that publisher (:meth:`~direct_str_ros.nodes.sampled_node.SampledNode.deliver_locally`)
-    and each started node is given the clock's time by the clock
+    by that publisher (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; what
+    the reader raises stops the run, naming it) and each started node is given the clock's
+    time by the clock
     (:meth:`~direct_str_ros.nodes.lockstep_clock_node.LockstepClock.deliver_time`); their
     subscriptions are destroyed. What is left on DDS is what another process (or a node not
     started yet, a controller configured later) reads: a topic that then nothing reads is
@@ -431,18 +423,14 @@ def deliver_locally(clock: LockstepClock, nodes: Sequence[Any],
 
     :param clock: the lockstep clock
     :param nodes: the nodes, the publishers of ``publishers`` among them
-    :param publishers: :func:`local_publishers` of the nodes (started ones publish)
+    :param publishers: :func:`~direct_str_ros.nodes.in_process.local_publishers` of the
+        nodes (started ones publish)
     """
+    deliver_in_process(nodes, publishers,
+                       lambda receive, what, reader: clock.stopping_on_error(receive, what))
     for node in nodes:
-        if not node.started:  # (it subscribes once it starts: DDS, as from another process)
-            continue
-        name = node.get_fully_qualified_name()
-        for topic in node.read_topics():
-            if topic in publishers:  # (what the reader raises stops the run, naming it)
-                publishers[topic].feed_output(topic, clock.stopping_on_error(
-                    node.deliver_locally(topic),
-                    f"the sample of '{topic}' could not be given to '{name}'"))
-        clock.deliver_time(name, node.clock_locally())
+        if node.started:
+            clock.deliver_time(node.get_fully_qualified_name(), node.clock_locally())
 
 
 def feed_clock(clock: LockstepClock, nodes: Sequence[Any], publishers: dict[str, Any]) -> None:
@@ -456,7 +444,8 @@ def feed_clock(clock: LockstepClock, nodes: Sequence[Any], publishers: dict[str,
 
     :param clock: the lockstep clock
     :param nodes: the nodes, the publishers of ``publishers`` among them
-    :param publishers: :func:`local_publishers` of the nodes
+    :param publishers: :func:`~direct_str_ros.nodes.in_process.local_publishers` of the
+        nodes
     """
     for topic in clock.fed_topics:
         name = clock.resolve_topic_name(topic)

@@ -1,0 +1,176 @@
+"""
+A loop's nodes in one process on wall-clock time, handing one another their samples by calls.
+
+Nothing here is timed: each test waits (bounded) for what the nodes report on
+``/diagnostics`` and publish to an observer, with no subscription left between them.
+"""
+
+import gc
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from direct_str_ros.nodes.executors import freeze_startup_objects
+from direct_str_ros.nodes.in_process import deliver_in_process, guard_in_reader
+from direct_str_ros.tools.scenario import NODES
+from helpers import Driver, spin_until
+from rclpy.parameter import Parameter
+
+#: Every input of a loop by call: (topic, reader), as the loop's wiring reads them.
+LOOP_INPUTS = [('reference', 'reference_model'), ('control', 'plant'),
+               ('reference', 'controller'), ('plant_output', 'controller'),
+               ('model_output', 'controller')]
+
+
+def loop(ros, namespace, **controller):
+    """Make a loop's four nodes on wall-clock time at 100 Hz in ``namespace``."""
+    overrides = {'controller': [Parameter(name, value=value)
+                                for name, value in controller.items()]}
+    return {name: ros.node(node_class(context=ros.context, namespace=namespace,
+                                      parameter_overrides=[Parameter('rate_hz', value=100.0),
+                                                           *overrides.get(name, [])]))
+            for name, node_class in NODES.items()}
+
+
+def reports_of(driver, namespace):
+    """Keep every status of the loop's nodes published on /diagnostics, by node and task."""
+    reports: dict[tuple[str, str], list[DiagnosticStatus]] = {}
+
+    def keep(message: DiagnosticArray) -> None:
+        for status in message.status:
+            node, _, task = status.name.partition(': ')
+            if node.startswith(namespace.strip('/') + '/'):
+                reports.setdefault((node.rpartition('/')[2], task), []).append(status)
+    driver.create_subscription(DiagnosticArray, '/diagnostics', keep, 100)
+    return reports
+
+
+def test_a_loop_in_one_process_adapts_with_every_sample_given_by_call(ros):
+    nodes = loop(ros, '/by_call')
+    delivered = deliver_in_process(list(nodes.values()))
+    assert delivered == [(f'/by_call/{topic}', f'/by_call/{reader}')
+                         for topic, reader in LOOP_INPUTS]
+    assert all(node.read_topics() == [] for node in nodes.values())  # no subscription left
+    driver = ros.node(Driver(ros.context, listen_to=('/by_call/control',
+                                                     '/by_call/controller/gain_r')))
+    reports = reports_of(driver, '/by_call')
+    executor = ros.executor(*nodes.values(), driver, kind='events')
+    # OK while adapting needs every input fresh: the samples arrive, by call only
+    spin_until(executor, lambda: any(
+        status.level == DiagnosticStatus.OK and status.message == 'adapting'
+        for status in reports.get(('controller', 'adaptive control'), [])[1:]),
+        timeout=60.0, what='the controller to report OK while adapting')
+    count = len(driver.received['/by_call/control'])
+    spin_until(executor, lambda: len(driver.received['/by_call/control']) >= count + 50,
+               timeout=60.0, what='50 more control samples')
+    # an observer outside still gets what it subscribes to, over DDS
+    assert all(math.isfinite(u) for u in driver.received['/by_call/control'])
+    assert driver.received['/by_call/controller/gain_r'][-1] > 0.0  # k_r adapts towards b_m/b
+    # and nobody reads the readouts: they are not serialized
+    excitation = nodes['controller'].output_topic('~/excitation')
+    assert excitation.publisher.handle.get_subscription_count() == 0
+    assert excitation.publish(0.0) is False
+
+
+def test_a_wall_clock_trigger_input_keeps_its_subscription(ros):
+    nodes = loop(ros, '/triggered', trigger='input')
+    delivered = deliver_in_process(list(nodes.values()))
+    assert ('/triggered/plant_output', '/triggered/controller') not in delivered
+    assert len(delivered) == len(LOOP_INPUTS) - 1
+    assert nodes['controller'].read_topics() == ['/triggered/plant_output']
+    assert nodes['controller'].wall_clock_trigger_topic == '/triggered/plant_output'
+    assert nodes['plant'].wall_clock_trigger_topic is None
+
+
+def test_what_a_reader_raises_is_its_failed_tick_not_the_publishers(ros, monkeypatch):
+    nodes = loop(ros, '/failing')
+    deliver_in_process(list(nodes.values()))
+    sample = nodes['controller'].input_topic('plant_output')
+
+    def refuse(value, now):
+        raise RuntimeError(f'refused {value!r}')
+    monkeypatch.setattr(sample, 'offer', refuse)
+    driver = ros.node(Driver(ros.context, listen_to=('/failing/control',)))
+    reports = reports_of(driver, '/failing')
+    executor = ros.executor(*nodes.values(), driver, kind='events')
+    reason = "the sample of '/failing/plant_output' could not be given to '/failing/controller'"
+    spin_until(executor, lambda: any(
+        status.level == DiagnosticStatus.ERROR and reason in status.message
+        and 'RuntimeError: refused' in status.message
+        for status in reports.get(('controller', 'adaptive control'), [])),
+        timeout=60.0, what='the controller to report the sample it could not take')
+    ticks = nodes['plant'].ticks
+    spin_until(executor, lambda: nodes['plant'].ticks >= ticks + 20, timeout=60.0,
+               what='20 more plant ticks')
+    # the plant that published the sample did not fail: its reports carry no failure
+    plant = reports[('plant', 'plant simulation')]
+    assert plant and all(status.level != DiagnosticStatus.ERROR for status in plant)
+    assert not any('could not be given' in status.message for status in plant)
+
+
+def test_a_guarded_delivery_hands_the_error_to_its_reader():
+    class Reader:
+        failed: list = []
+
+        def fail_delivery(self, what, error):
+            self.failed.append((what, error))
+
+    def receive(message):
+        raise ValueError(message)
+    reader = Reader()
+    guard_in_reader(receive, 'the sample of /y', reader)(1.5)
+    ((what, error),) = reader.failed
+    assert what == 'the sample of /y' and isinstance(error, ValueError)
+    taken = []
+    guard_in_reader(taken.append, 'the sample of /y', reader)(2.5)
+    assert taken == [2.5] and len(reader.failed) == 1
+
+
+def test_start_up_objects_are_frozen_out_of_the_collector():
+    objects = [[index] for index in range(1000)]  # (tracked, alive: they get frozen)
+    try:
+        freeze_startup_objects()
+        assert gc.get_freeze_count() >= len(objects)
+    finally:
+        gc.unfreeze()
+
+
+def test_the_benchmarks_loops_in_one_process_take_their_samples_by_call(tmp_path,
+                                                                        monkeypatch):
+    import direct_str_ros.nodes.in_process as in_process
+    from direct_str_ros.tools.benchmark_wall import run_loops_one_process
+    calls = []
+    deliver = in_process.deliver_in_process
+
+    def recorded(nodes, *args, **kwargs):
+        calls.append(deliver(nodes, *args, **kwargs))
+        return calls[-1]
+    monkeypatch.setattr(in_process, 'deliver_in_process', recorded)
+    run = run_loops_one_process(50.0, 1.0, 'events', tmp_path, ('/a', '/b'))
+    assert calls == [[(f'{namespace}/{topic}', f'{namespace}/{reader}')
+                      for namespace in ('/a', '/b') for topic, reader in LOOP_INPUTS]]
+    for namespace in ('/a', '/b'):  # and the loops ran: every node ticked in the window
+        for name, log in run['logs'][namespace].items():
+            started = log['started_ns']
+            assert ((started >= run['window'][0]) & (started <= run['window'][1])).sum() > 10
+
+
+def test_a_benchmark_loop_of_its_own_process_has_no_subscription_between_its_nodes(
+        ros, tmp_path):
+    from direct_str_ros.tools.benchmark_fleet import start_loop
+    from direct_str_ros.tools.processes import stop
+    process = start_loop('/own', 50.0, 'events', tmp_path)
+    try:
+        watch = ros.node(Driver(ros.context))
+        reports = reports_of(watch, '/own')
+        executor = ros.executor(watch)
+        spin_until(executor, lambda: {node for node, _ in reports} == set(NODES),
+                   timeout=60.0, what="every node of the loop's process to report")
+        topics = [f'/own/{topic}' for topic in ('reference', 'model_output', 'plant_output',
+                                                'control')]
+        assert [watch.count_publishers(topic) for topic in topics] == [1, 1, 1, 1]
+        # over DDS the model, the plant and the controller would read five of them
+        spin_until(executor, lambda: sum(watch.count_subscribers(topic) for topic in topics)
+                   == 0, timeout=30.0, what='no subscription on the data topics')
+        assert process.poll() is None
+    finally:
+        assert stop([process]) == [0], process.stdout.read()
