@@ -661,9 +661,10 @@ def markdown(results: dict[str, Any]) -> str:
                   "controller's own log; latency from the plant having published y to the "
                   'controller having published the control computed from it; with trigger '
                   'timer the controller ticks `tick_offset` after the plant, with trigger '
-                  'input on each plant sample. CPU: seconds per second of each node '
-                  "process, or, in one process, of the whole process and of each node's own "
-                  'callbacks.', '',
+                  'input on each plant sample. In one process the nodes hand one another '
+                  "their samples by calls (a trigger input's stay on DDS). CPU: seconds per "
+                  'second of each node process, or, in one process, of the whole process and '
+                  "of each node's own callbacks.", '',
                   '| nodes | executor | trigger | rate Hz | achieved Hz | period error p50 / '
                   'p99 / max (% of period) | missed % (worst node) | latency p50 / p99 us | '
                   'offset us | CPU s/s |',

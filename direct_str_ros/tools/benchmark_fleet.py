@@ -155,6 +155,10 @@ def serve_loop(namespace: str, rate: str, executor: str, directory: str,
     """
     Run one loop's four nodes in this process until Ctrl-C (SIGINT), as ``run_node`` runs one.
 
+    The four hand one another their samples by calls
+    (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`), as in
+    :func:`~direct_str_ros.tools.benchmark_wall.run_loops_one_process`.
+
     The program of a process of :func:`bench_fleet_processes` (:data:`LOOP_PROGRAM`); the
     timing logs are written when the nodes are destroyed.
 
@@ -169,6 +173,7 @@ def serve_loop(namespace: str, rate: str, executor: str, directory: str,
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from direct_str_ros.nodes.executors import quiet_interrupts, serve_nodes
+    from direct_str_ros.nodes.in_process import deliver_in_process
     quiet_interrupts()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
@@ -176,6 +181,7 @@ def serve_loop(namespace: str, rate: str, executor: str, directory: str,
     def build(nodes: dict) -> Any:
         create_loop(context, namespace, float(rate), Path(directory), trigger, int(realtime),
                     nodes)
+        deliver_in_process(list(nodes.values()))
         return nodes['controller']
     return serve_nodes(context, executor, build)
 
@@ -415,7 +421,8 @@ def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
     lines = [f'## Fleets: N loops at {rate:g} Hz on wall-clock time', '',
              'Each loop its four nodes in its namespace (`/loop_1`, ...), the controller '
              '`tick_offset` after the plant; all loops in one process and one executor, or '
-             f"one process per loop; {fleet['duration_s']:g} s measured per run. Missed "
+             'one process per loop, the nodes of a process handing one another their '
+             f"samples by calls; {fleet['duration_s']:g} s measured per run. Missed "
              "ticks: all loops' controllers together, median (min-max) of "
              f"{fleet['repeat']} runs, and the worst loop's; period error p99: the worst "
              "loop's (% of the period); latency (plant published y to controller published "

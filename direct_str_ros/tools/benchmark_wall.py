@@ -23,18 +23,27 @@ DEFAULT_RATES = (100.0, 250.0, 500.0, 1000.0)
 #: plant's sample has arrived despite timer jitter (measured: p99 of several percent of the
 #: period, hundreds of microseconds), so it is used in the same period.
 CONTROLLER_LAG = 0.25
+#: ... and at least this many seconds after it: in one process the three nodes due with the
+#: plant run first, one after the other, 0.1 to 0.3 ms together here (p50 to p99); a
+#: controller due a quarter period after them at 1 kHz (0.25 ms) is often still waiting for
+#: them, late by their overrun (p99 period error 11 to 22% in three runs, by call; 6 to 11%
+#: at 0.5 ms). From 500 Hz a quarter period is at least this.
+CONTROLLER_LAG_MIN = 0.5e-3
 
 
 def offsets(rate: float, trigger: str = 'timer') -> dict[str, float]:
     """
-    Return the tick phase of each node: the controller just after the plant.
+    Return the tick phase of each node: the controller after the plant.
+
+    A quarter period (:data:`CONTROLLER_LAG`) after it, or :data:`CONTROLLER_LAG_MIN` if
+    that is later.
 
     :param rate: sample rate, Hz
     :param trigger: the controller's ``trigger``; with ``input`` it ticks on the plant's
         samples and needs no phase
     :return: ``tick_offset`` by node name
     """
-    lag = CONTROLLER_LAG / rate if trigger == 'timer' else 0.0
+    lag = max(CONTROLLER_LAG / rate, CONTROLLER_LAG_MIN) if trigger == 'timer' else 0.0
     return {'reference_generator': 0.0, 'reference_model': 0.0, 'plant': 0.0,
             'controller': lag}
 
@@ -252,6 +261,12 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     """
     Run complete loops, one per namespace, in this process's one executor on wall-clock time.
 
+    The nodes hand one another their samples by calls
+    (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; a ``trigger: input``
+    controller's plant samples stay on DDS), and what start-up made is frozen
+    (:func:`~direct_str_ros.nodes.executors.freeze_startup_objects`), as a process of
+    :func:`~direct_str_ros.tools.benchmark_fleet.serve_loop` does.
+
     :param rate: sample rate, Hz
     :param duration: measured seconds (after one second of warm-up)
     :param executor: the executor name
@@ -264,7 +279,9 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     """
     import rclpy
     from rclpy.context import Context
-    from direct_str_ros.nodes.executors import close_all, create_executor, spin
+    from direct_str_ros.nodes.executors import (
+        close_all, create_executor, freeze_startup_objects, spin)
+    from direct_str_ros.nodes.in_process import deliver_in_process
     from direct_str_ros.nodes.realtime import normal_scheduling
     from direct_str_ros.nodes.tick_log import load
 
@@ -277,10 +294,12 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
             loops[namespace] = {}
             create_loop(context, namespace, rate, directory, trigger, realtime,
                         loops[namespace])
+        every = [node for nodes in loops.values() for node in nodes.values()]
+        deliver_in_process(every)  # (samples by call: the way to compose loops in a process)
         executor_ = create_executor(executor, context)
-        for nodes in loops.values():
-            for node in nodes.values():
-                executor_.add_node(node)
+        for node in every:
+            executor_.add_node(node)
+        freeze_startup_objects()
         progress = loops[namespaces[0]]['controller'].progress_future
 
         def spin_for(duration: float) -> None:
