@@ -131,6 +131,51 @@ def test_missed_ticks_are_the_periods_of_the_grid_without_a_tick(times_ms, windo
     assert skipped_ticks(ticks_at(sorted(times_ms)), MS, window) == missed
 
 
+@pytest.mark.parametrize('skipped', [(), (100, 101, 500), tuple(range(1000, 1100, 7))])
+def test_a_loaded_timers_late_ticks_are_counted_in_their_own_periods(skipped):
+    # 500 Hz, 2000 ticks due at k * 2 ms, each late by 0 to 0.6 of a period with the most
+    # at 0.2 (a loaded process: its ticks wait behind other nodes' callbacks), those in
+    # `skipped` not run: the missed ticks are exactly those, however late the rest are
+    period = 2 * MS
+    rng = np.random.default_rng(7)
+    late = np.clip(rng.gamma(3.0, 0.1, 2000), 0.0, 0.6)
+    assert np.median(late) > 0.2  # (most ticks well after the grid, some right on it)
+    started = np.array([round((k + late[k]) * period) for k in range(2000)
+                        if k not in skipped], dtype=np.int64)
+    assert skipped_ticks(started, period) == len(skipped)
+    window = (0, 2000 * period)
+    assert skipped_ticks(started, period, window) == len(skipped)
+
+
+def fewest_missed(started, period, window=None):
+    """The oracle: every tick's phase tried as the grid's, one at a time, the fewest kept."""
+    fewest = None
+    for instant_ns in started:
+        periods = [math.floor((t - instant_ns) / period + 1e-6) for t in started]
+        missed = periods[-1] - periods[0] + 1 - len(set(periods))
+        if window is not None:
+            first = instant_ns + periods[0] * period
+            last = instant_ns + periods[-1] * period
+            missed += max(math.floor((first - window[0]) / period), 0)
+            missed += max(math.floor((window[1] - last) / period - 0.5), 0)
+        fewest = missed if fewest is None else min(fewest, missed)
+    return fewest
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_the_grid_phase_is_the_one_with_the_fewest_missed_ticks(seed):
+    # 1 kHz, ticks late by up to 0.95 of a period, some skipped, some doubled (an input
+    # trigger), in a window that starts early and ends late: the count is the oracle's
+    rng = np.random.default_rng(seed)
+    due = [k for k in range(300) if rng.random() > 0.05]
+    started = sorted({round((k + rng.uniform(0.0, 0.95)) * MS) for k in due}
+                     | {round((k + rng.uniform(0.0, 0.95)) * MS) for k in due[::40]})
+    window = (-3 * MS, 305 * MS)
+    ticks = np.array(started, dtype=np.int64)
+    assert skipped_ticks(ticks, MS) == fewest_missed(started, MS)
+    assert skipped_ticks(ticks, MS, window) == fewest_missed(started, MS, window)
+
+
 def test_a_node_that_ticked_once_in_the_window_missed_the_rest():
     every = log_of([k * MS for k in range(10)], [k * MS + 10_000 for k in range(10)],
                    [float(k) for k in range(10)])

@@ -175,6 +175,10 @@ def test_missed_ticks_counted_another_way_are_not_compared():
     assert name not in rows  # counted per gap (no key): another figure
     assert 'wall, one process, events, timer, 500 Hz: achieved_rate_hz' in rows
     assert name + ' (missed ticks counted per gap)' in figures(with_missed([0.1], False))
+    bulk = with_missed([0.1, 0.2, 0.3], counted=True)
+    bulk['missed_ticks_count'] = 'periods without a tick'  # (until 2026-12-18)
+    assert name + " (missed ticks on the bulk's grid)" in figures(bulk)
+    assert name not in {row['figure'] for row in compare(bulk, now)}
 
 
 def test_the_default_is_docs_benchmark_json_when_it_exists(tmp_path, monkeypatch, capsys):

@@ -25,10 +25,17 @@ FLEET_FIGURES = {'missed_ticks_pct': 'lower', 'period_error_p99_pct': 'lower',
 #: Per-tick counts are compared at this resolution (their last digits are the run's edges).
 COUNT_DIGITS = 2
 #: How a result counted missed ticks (its ``missed_ticks_count``): the periods of the grid
-#: without a tick (``benchmark_wall.skipped_ticks``). A result without the key counted each
-#: gap of k periods as k - 1 misses; its missed-tick figures are named apart, so that they
-#: are not compared with this count.
-MISSED_TICKS_COUNT = 'periods without a tick'
+#: without a tick, the grid's phase the one with the fewest (``benchmark_wall.
+#: skipped_ticks``). A result counted another way has its missed-tick figures named apart
+#: (:data:`EARLIER_COUNTS`), so that they are not compared with this count.
+MISSED_TICKS_COUNT = 'periods without a tick, the fewest over the grid phase'
+#: The earlier counts, by ``missed_ticks_count`` (None: a result without the key), and the
+#: suffix that names their missed-tick figures apart.
+EARLIER_COUNTS = {
+    # until 2026-12-18: the grid a little before where most ticks start
+    'periods without a tick': " (missed ticks on the bulk's grid)",
+    None: ' (missed ticks counted per gap)',  # until 2026-12-16: each gap of k periods k - 1
+}
 
 
 def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -44,8 +51,9 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         ``'higher'``), ``summary_only``
     """
     found: dict[str, dict[str, Any]] = {}
-    counted = '' if results.get('missed_ticks_count') == MISSED_TICKS_COUNT else \
-        ' (missed ticks counted per gap)'
+    count = results.get('missed_ticks_count')
+    counted = '' if count == MISSED_TICKS_COUNT else \
+        EARLIER_COUNTS.get(count, f' (missed ticks counted as {count!r})')
 
     def add(name: str, values: Any, better: str = 'lower', summary_only: bool = False,
             digits: Optional[int] = None) -> None:

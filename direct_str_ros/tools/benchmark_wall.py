@@ -59,16 +59,9 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-#: Bins of the period in which :func:`skipped_ticks` finds where most ticks start.
-PHASE_BINS = 64
-#: The share of a node's ticks below which :func:`skipped_ticks` puts the grid's instants
-#: (the bulk's earliest starts; a tick is never early, a few are late).
-GRID_QUANTILE = 0.005
-#: How much of a period before those instants a period of the grid begins (start jitter).
-GRID_MARGIN = 0.02
-#: How far before the bulk's phase a tick's start counts as early, in periods: a tick later
-#: than the rest of the period (0.9 of a period) is taken for an early one of the next.
-EARLIEST = 0.1
+#: A tick this close before a grid instant (in periods) starts in that instant's period:
+#: the rounding of the times, not a tick early.
+GRID_TOLERANCE = 1e-6
 
 
 def skipped_ticks(started_ns: np.ndarray, period_ns: float,
@@ -82,12 +75,15 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
     started in, and the missed ticks are the periods without one: a tick late by half a
     period is late (the period error says how late), not missed, and two ticks in one
     period (a ``trigger: input`` controller catching up on queued samples) do not make up
-    for a period without any. The grid is not logged; its instants are taken at the bulk's
-    earliest starts: the phase where most ticks start (the mode of :data:`PHASE_BINS` bins),
-    less the spread of the earliest :data:`GRID_QUANTILE` of the ticks around it (counted
-    from :data:`EARLIEST` of a period before it, so that a tick late by up to 0.9 of a
-    period is not taken for an early one), and a period begins :data:`GRID_MARGIN` of a
-    period before its instant.
+    for a period without any. The grid is not logged (its instants are on the node's ROS
+    clock, the starts on the monotonic one), so its phase is the one that explains the
+    ticks with the fewest periods without a tick: a grid instant at the start of some tick
+    (every tick's phase is tried, all at once). The true grid has no period with two timer
+    ticks, so any other phase finds at least as many missed (less one at the ends of the
+    run): the count is the true one, whatever the spread of the ticks' lateness. Until 2026-12-18 the instants were taken a little before the
+    phase where most ticks start, which counted late ticks of a loaded process, whose
+    lateness peaks well after the grid, as early ones of the next period and their periods
+    as missed (``missed_ticks_count`` in the results says which way a result counted).
 
     :param started_ns: the monotonic times at which the node's ticks started, ascending
     :param period_ns: the nominal period, nanoseconds
@@ -101,19 +97,35 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
         return 0 if window is None else max(int((window[1] - window[0]) // period_ns), 0)
     first = int(started_ns[0])
     times = (started_ns.astype(np.int64) - first).astype(float) / period_ns  # in periods
-    phases = np.mod(times, 1.0)
-    counts, _ = np.histogram(phases, bins=PHASE_BINS, range=(0.0, 1.0))
-    bulk = (int(np.argmax(counts)) + 0.5) / PHASE_BINS
-    around = np.mod(phases - bulk + EARLIEST, 1.0) - EARLIEST  # a start from the bulk's
-    instant = bulk + float(np.quantile(around, GRID_QUANTILE))  # the grid's, from the first
-    periods = np.floor(times - instant + GRID_MARGIN).astype(np.int64)
-    missed = int(periods[-1] - periods[0] + 1) - int(np.unique(periods).size)
+    whole = np.floor(times)
+    phases = times - whole  # (the first tick's is 0)
+    # A grid instant at phase c puts tick i in period whole_i - (phase_i < c): two ticks
+    # in a row share a period (one period fewer with a tick) for every c except, if they
+    # are in the same whole period, c in (phase_i, phase_i+1], and share it, if they are in
+    # successive ones, for c in (phase_i+1, phase_i]. Counted for every candidate at once.
+    candidates = np.unique(phases)
+    instants = candidates - GRID_TOLERANCE  # (a tick at an instant is in its period)
+    step = np.diff(whole)
+    same, next_ = step == 0, step == 1
+    before, after = phases[:-1], phases[1:]
+
+    def containing(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        # how many of the intervals (low, high] hold each instant
+        return (np.searchsorted(np.sort(low), instants, side='left')
+                - np.searchsorted(np.sort(high), instants, side='left'))
+    shared = (int(same.sum()) - containing(before[same], after[same])
+              + containing(after[next_][after[next_] < before[next_]],
+                           before[next_][after[next_] < before[next_]]))
+    first_period = -(instants > 0).astype(np.int64)  # (the first tick's phase is 0)
+    last_period = int(whole[-1]) - (phases[-1] < instants).astype(np.int64)
+    missed = last_period - first_period + 1 - (times.size - shared)
     if window is not None:
-        first_instant = first + (instant + int(periods[0])) * period_ns
-        last_instant = first + (instant + int(periods[-1])) * period_ns
-        missed += max(math.floor((first_instant - window[0]) / period_ns), 0)
-        missed += max(math.floor((window[1] - last_instant) / period_ns - 0.5), 0)
-    return missed
+        first_instant = first + (candidates + first_period) * period_ns
+        last_instant = first + (candidates + last_period) * period_ns
+        missed = missed + np.maximum(np.floor((first_instant - window[0]) / period_ns), 0)
+        missed = missed + np.maximum(
+            np.floor((window[1] - last_instant) / period_ns - 0.5), 0)
+    return int(missed.min())
 
 
 def tick_figures(started_ns: np.ndarray, window: tuple[int, int],
