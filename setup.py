@@ -77,6 +77,7 @@ setup(
             'reference_model = direct_str_ros.nodes.reference_model_node:main',
             'controller = direct_str_ros.nodes.controller_node:main',
             'lockstep_clock = direct_str_ros.nodes.lockstep_clock_node:main',
+            'loop = direct_str_ros.tools.loop:main',
             'run_scenario = direct_str_ros.tools.scenario:main',
             'record = direct_str_ros.tools.record:main',
             'sweep = direct_str_ros.tools.sweep:command',

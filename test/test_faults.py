@@ -192,6 +192,32 @@ def test_3_readme_recipe_in_any_order_is_bit_identical_to_run_scenario(
     assert (tmp_path / 'lockstep_results.csv').read_bytes() == expected.read_bytes()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize('clock_first', [False, True])
+def test_3_the_loop_process_in_lockstep_is_bit_identical_to_run_scenario(
+        tmp_path, processes, clock_first):
+    text = (REPO / 'README.md').read_text()
+    section = text[text.index('### Four processes in lockstep on simulated time'):]
+    block = re.findall(r'```bash\n(.*?)```', section, re.S)[1]
+    first, *lines = [line for line in block.splitlines() if line.strip()]
+    assert first == 'P=config/lesson_study.yaml' and len(lines) == 2
+    started = {}
+    for line in reversed(lines) if clock_first else lines:
+        words = shlex.split(line.replace('$P', str(REPO / 'config' / 'lesson_study.yaml')))
+        assert words[:3] == ['ros2', 'run', 'direct_str_ros'], line
+        started[words[3]] = subprocess.Popen(
+            [str(Path(sys.executable).parent / words[3]), *words[4:]], cwd=tmp_path,
+            text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        processes.append(started[words[3]])
+        time.sleep(0.5)  # a pause between terminals; the protocol must not depend on it
+    assert sorted(started) == ['lockstep_clock', 'loop']
+    clock = started['lockstep_clock']
+    assert clock.wait(timeout=240) == 0, clock.stdout.read()
+    expected = tmp_path / 'expected.csv'
+    write_csv(expected, simulate(Scenario()))
+    assert (tmp_path / 'lockstep_results.csv').read_bytes() == expected.read_bytes()
+
+
 # -- 4. A second publisher stops a lockstep run ---------------------------------------------
 
 def test_4_a_second_publisher_on_a_sync_topic_stops_the_run(ros):

@@ -13,6 +13,7 @@ from direct_str_ros.nodes.executors import freeze_startup_objects
 from direct_str_ros.nodes.in_process import deliver_in_process, guard_in_reader
 from direct_str_ros.tools.scenario import NODES
 from helpers import Driver, spin_until
+import pytest
 from rclpy.parameter import Parameter
 
 #: Every input of a loop by call: (topic, reader), as the loop's wiring reads them.
@@ -174,3 +175,19 @@ def test_a_benchmark_loop_of_its_own_process_has_no_subscription_between_its_nod
         assert process.poll() is None
     finally:
         assert stop([process]) == [0], process.stdout.read()
+
+
+@pytest.mark.parametrize('arguments, problem', [
+    (['--ros-args', '-r', '__node:=one'], "a loop's four nodes need their own names"),
+    (['--ros-args', '-p', 'rate_hz:=-5.0'], 'rate_hz'),
+    (['--colour', 'red'], 'unrecognized arguments: --colour red'),
+    (['--ros-args', '--params-file', 'no/such/file.yaml'], 'no/such/file.yaml'),
+])
+def test_the_loop_executable_refuses_bad_input_naming_it(arguments, problem):
+    import subprocess
+    import sys
+    from pathlib import Path
+    done = subprocess.run([str(Path(sys.executable).parent / 'loop'), *arguments],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done
+    assert problem in done.stderr, done.stderr

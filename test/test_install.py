@@ -18,7 +18,7 @@ import pytest
 PACKAGE = 'direct_str_ros'
 SOURCE = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('plant', 'reference_generator', 'reference_model', 'controller',
-               'lockstep_clock', 'run_scenario', 'record')
+               'lockstep_clock', 'loop', 'run_scenario', 'record')
 pytestmark = pytest.mark.slow  # a colcon build
 COLCON = shutil.which('colcon', path=os.path.dirname(sys.executable)) or shutil.which('colcon')
 

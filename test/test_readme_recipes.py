@@ -109,7 +109,7 @@ def test_a_namespaced_loop_runs_as_separate_processes_from_the_shared_file(
     heading = '### Several loops side by side'
     (loops,) = readme_blocks(heading, 'yaml')
     (tmp_path / 'loops.yaml').write_text(loops)
-    (block,) = readme_blocks(heading, 'bash')[1:]
+    block = readme_blocks(heading, 'bash')[1]
     commands = [line for line in block.splitlines() if line.strip()]
     assert len(commands) == 4 and all('__ns:=/loop_2' in line for line in commands)
     driver = ros.node(Driver(ros.context, listen_to=('/loop_2/controller/gain_r',)))
@@ -124,3 +124,35 @@ def test_a_namespaced_loop_runs_as_separate_processes_from_the_shared_file(
                what='k_r of loop 2 to adapt below -0.05')
     assert stop(processes) == [0, 0, 0, 0], [p.stdout.read() for p in processes]
     assert all(gain <= 0.0 for gain in gains)
+
+
+def test_each_loop_runs_in_a_process_of_its_own_with_its_samples_by_call(
+        ros, terminal, processes, tmp_path):
+    heading = '### Several loops side by side'
+    (loops,) = readme_blocks(heading, 'yaml')
+    (tmp_path / 'loops.yaml').write_text(loops)
+    block = readme_blocks(heading, 'bash')[2]
+    commands = [line for line in block.splitlines() if line.strip()]
+    assert [line.split()[3] for line in commands] == ['loop', 'loop']
+    driver = ros.node(Driver(ros.context, listen_to=('/loop_1/controller/gain_r',
+                                                     '/loop_2/controller/gain_r')))
+    executor = ros.executor(driver)
+    for command in commands:
+        terminal(command)
+        time.sleep(0.5)
+    # each loop's own plant: k_r towards b_m/b = 0.75 in loop 1, -1.5 in loop 2
+    gains = driver.received
+    spin_until(executor, lambda: gains['/loop_1/controller/gain_r']
+               and gains['/loop_1/controller/gain_r'][-1] > 0.05
+               and gains['/loop_2/controller/gain_r']
+               and gains['/loop_2/controller/gain_r'][-1] < -0.05, timeout=90.0,
+               what='k_r of loop 1 to adapt above 0.05 and of loop 2 below -0.05')
+    # the four nodes of each process: their names, and no subscription between them
+    names = {f'/{loop}/{node}' for loop in ('loop_1', 'loop_2') for node in NODES}
+    spin_until(executor, lambda: names <= set(driver.get_fully_qualified_node_names()),
+               timeout=30.0, what=f'the nodes {sorted(names)} in the graph')
+    data = [f'/{loop}/{topic}' for loop in ('loop_1', 'loop_2')
+            for topic in ('reference', 'model_output', 'plant_output', 'control')]
+    spin_until(executor, lambda: sum(driver.count_subscribers(topic) for topic in data) == 0,
+               timeout=30.0, what="no subscription on the loops' data topics")
+    assert stop(processes) == [0, 0], [p.stdout.read() for p in processes]

@@ -351,9 +351,35 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
     :param outcome: the exit code for the node once it stopped (None: 0)
     :return: the process exit code: 0 (or ``outcome``), 2 for an invalid parameter or option
     """
+    def build(context: Context, nodes: dict) -> Node:
+        node = nodes['node'] = node_class(context=context)
+        return node
+    return run_process(build, 'Run the node; ROS arguments follow --ros-args.', args, until,
+                       outcome)
+
+
+def run_process(build: Callable[[Context, dict], Node], description: str,
+                args: Optional[list[str]] = None,
+                until: Optional[Callable[[Any], bool]] = None,
+                outcome: Optional[Callable[[Any], int]] = None) -> int:
+    """
+    Run the nodes of one process the Jazzy way: init, spin, stop on Ctrl-C, clean up.
+
+    The one ``main()`` of every executable (:func:`run_node` for one node). Besides
+    ``--ros-args ...`` the command line takes ``--executor {events,single}``; a ``-p`` of
+    the command line that a later ``--params-file`` overrides is warned about, for each node.
+
+    :param build: makes the nodes on the initialized context, putting each in the dict it
+        is given as soon as it exists, and returns the one whose ``progress_future`` paces
+        the spin (:func:`serve_nodes`)
+    :param description: what the executable does, for ``--help``
+    :param args: command-line arguments (``sys.argv`` when None), ``--ros-args`` included
+    :param until: stop spinning once this returns True for the pacing node (None: forever)
+    :param outcome: the exit code for that node once it stopped (None: 0)
+    :return: the process exit code: 0 (or ``outcome``), 2 for an invalid parameter or option
+    """
     argv = sys.argv if args is None else ['node', *args]
-    parser = argparse.ArgumentParser(
-        prog=Path(argv[0]).name, description='Run the node; ROS arguments follow --ros-args.')
+    parser = argparse.ArgumentParser(prog=Path(argv[0]).name, description=description)
     parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
                         help=f'rclpy executor (default: {DEFAULT_EXECUTOR})')
     try:  # rcl parses the ROS arguments (and reads --params-file) in both
@@ -366,13 +392,14 @@ def run_node(node_class: Callable[..., Node], args: Optional[list[str]] = None,
         return 2
     context = rclpy.get_default_context()
 
-    def build(nodes: dict) -> Node:
-        node = nodes['node'] = node_class(context=context)
-        warn_overridden(node, command_line_parameters(argv[1:], node.get_name()))
+    def build_and_warn(nodes: dict) -> Node:
+        node = build(context, nodes)
+        for each in nodes.values():
+            warn_overridden(each, command_line_parameters(argv[1:], each.get_name()))
         return node
     refused = (ParameterError, ParameterException)
     try:
-        return serve_nodes(context, options.executor, build, until, outcome, refused)
+        return serve_nodes(context, options.executor, build_and_warn, until, outcome, refused)
     except refused as error:
         print(f'error: {error}', file=sys.stderr)
         return 2

@@ -20,6 +20,7 @@ NODE_MODULES = {
     'plant': 'direct_str_ros.nodes.plant_node',
     'controller': 'direct_str_ros.nodes.controller_node',
     'lockstep_clock': 'direct_str_ros.nodes.lockstep_clock_node',
+    'loop': 'direct_str_ros.tools.loop',
 }
 
 
