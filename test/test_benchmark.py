@@ -148,7 +148,7 @@ def test_a_loaded_timers_late_ticks_are_counted_in_their_own_periods(skipped):
 
 
 def fewest_missed(started, period, window=None):
-    """The oracle: every tick's phase tried as the grid's, one at a time, the fewest kept."""
+    """Count as the oracle: every tick's phase tried as the grid's, one at a time."""
     fewest = None
     for instant_ns in started:
         periods = [math.floor((t - instant_ns) / period + 1e-6) for t in started]

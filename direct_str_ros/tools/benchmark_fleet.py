@@ -1,8 +1,8 @@
 """
 The benchmark's ``fleet`` section: N complete loops, each in its namespace, on wall-clock time.
 
-All in one process (each executor) or one process per loop (:data:`LOOP_PROGRAM`, which runs
-:func:`serve_loop`), for each N of ``--fleet-sizes``: missed ticks, p99 period error and
+All in one process (each executor) or one process per loop (the ``loop`` executable,
+:func:`start_loop`), for each N of ``--fleet-sizes``: missed ticks, p99 period error and
 sensor-to-actuation latency, each loop from its own timing logs (:func:`fleet_metrics`), and
 the largest N under :data:`FLEET_MISSED_LIMIT_PCT` % missed ticks (:func:`largest_fleet`).
 Beside them, the control (:func:`bench_bare_timers`): as many empty rclpy timers as the
@@ -13,16 +13,16 @@ import math
 from pathlib import Path
 import statistics
 import subprocess
-import sys
 import time
 from typing import Any, Optional
 
 from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
-from direct_str_ros.tools.benchmark_wall import (create_loop, loop_metrics, loop_tick_figures,
+from direct_str_ros.tools.benchmark_wall import (loop_metrics, loop_tick_figures,
                                                  measure_processes, offsets,
                                                  run_loops_one_process, timing_path)
-from direct_str_ros.tools.processes import stop
+from direct_str_ros.tools.processes import start_node, stop
 import numpy as np
+import yaml
 
 
 #: The loop counts the fleet section measures unless ``--fleet-sizes`` names others.
@@ -32,9 +32,6 @@ FLEET_MAX_LOOPS = 64
 #: A fleet holds its rate while fewer than this percentage of its controllers' ticks are
 #: missed (issue 16's figure).
 FLEET_MISSED_LIMIT_PCT = 0.1
-#: The program a process of one loop runs: :func:`serve_loop` with its arguments.
-LOOP_PROGRAM = ('import sys; from direct_str_ros.tools.benchmark_fleet import serve_loop; '
-                'sys.exit(serve_loop(*sys.argv[1:]))')
 
 
 def fleet_namespaces(loops: int) -> tuple[str, ...]:
@@ -150,59 +147,56 @@ def bench_fleet_one_process(loops: int, rate: float, duration: float, executor: 
     return result
 
 
-def serve_loop(namespace: str, rate: str, executor: str, directory: str,
-               trigger: str = 'timer', realtime: str = '0') -> int:
+def loop_parameters(namespace: str, rate: float, directory: Path, trigger: str = 'timer',
+                    realtime: int = 0) -> dict[str, Any]:
     """
-    Run one loop's four nodes in this process until Ctrl-C (SIGINT), as ``run_node`` runs one.
-
-    The four hand one another their samples by calls
-    (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`), as in
-    :func:`~direct_str_ros.tools.benchmark_wall.run_loops_one_process`.
-
-    The program of a process of :func:`bench_fleet_processes` (:data:`LOOP_PROGRAM`); the
-    timing logs are written when the nodes are destroyed.
+    Return the parameter file of one loop's ``loop`` process, as :func:`create_loop` sets them.
 
     :param namespace: the loop's namespace
-    :param rate: sample rate, Hz (as text)
-    :param executor: the executor name
-    :param directory: where the timing logs go
+    :param rate: sample rate, Hz
+    :param directory: where the timing logs go (see :func:`timing_path`)
     :param trigger: the controller's ``trigger``
-    :param realtime: the nodes' ``realtime_priority`` (as text); 0: none
-    :return: the exit code, 0
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: a section per node (``/loop_1/plant: {ros__parameters: ...}``)
     """
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    from direct_str_ros.nodes.executors import quiet_interrupts, serve_nodes
-    from direct_str_ros.nodes.in_process import deliver_in_process
-    quiet_interrupts()
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-
-    def build(nodes: dict) -> Any:
-        create_loop(context, namespace, float(rate), Path(directory), trigger, int(realtime),
-                    nodes)
-        deliver_in_process(list(nodes.values()))
-        return nodes['controller']
-    return serve_nodes(context, executor, build)
+    from direct_str_ros.tools.scenario import NODES
+    phase = offsets(rate, trigger)
+    sections = {}
+    for name in NODES:
+        values: dict[str, Any] = {
+            'rate_hz': float(rate), 'tick_offset': phase[name],
+            'timing_log': str(timing_path(directory, namespace, name))}
+        if name == 'controller':
+            values['trigger'] = trigger
+        if realtime:
+            values.update(realtime_priority=realtime, lock_memory=True)
+        sections[f"{namespace.rstrip('/')}/{name}"] = {'ros__parameters': values}
+    return sections
 
 
 def start_loop(namespace: str, rate: float, executor: str, directory: Path,
                trigger: str = 'timer', realtime: int = 0) -> subprocess.Popen:
     """
-    Start one loop's four nodes in a process of their own (:func:`serve_loop`).
+    Start one loop's four nodes in a process of their own, the ``loop`` executable.
+
+    Its nodes hand one another their samples by calls, as in
+    :func:`~direct_str_ros.tools.benchmark_wall.run_loops_one_process`; their parameters
+    come from a file next to the timing logs (:func:`loop_parameters`).
 
     :param namespace: the loop's namespace
     :param rate: sample rate, Hz
     :param executor: the executor the process spins with
-    :param directory: where the timing logs go
+    :param directory: where the timing logs and the parameter file go
     :param trigger: the controller's ``trigger``
     :param realtime: the nodes' ``realtime_priority``; 0: none
     :return: the process, its stdout and stderr together as text
     """
-    return subprocess.Popen(
-        [sys.executable, '-c', LOOP_PROGRAM, namespace, repr(float(rate)), executor,
-         str(directory), trigger, str(realtime)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    prefix = namespace.strip('/').replace('/', '.') or 'root'
+    params = directory / f'{prefix}.params.yaml'
+    params.write_text(yaml.safe_dump(loop_parameters(namespace, rate, directory, trigger,
+                                                     realtime)))
+    return start_node('loop', '-r', f'__ns:={namespace}', '--params-file', str(params),
+                      executor=executor)
 
 
 def bench_fleet_processes(loops: int, rate: float, duration: float, executor: str,

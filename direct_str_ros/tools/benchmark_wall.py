@@ -70,20 +70,20 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
     Count the ticks of a node's timer grid that did not run.
 
     A tick is due once a period, and rcl runs each at most once and never early: a callback
-    late by more than a period skips the ticks it was late for, one late by less still runs
-    and the next falls on the grid again. So each tick is put in the period of the grid it
-    started in, and the missed ticks are the periods without one: a tick late by half a
-    period is late (the period error says how late), not missed, and two ticks in one
-    period (a ``trigger: input`` controller catching up on queued samples) do not make up
-    for a period without any. The grid is not logged (its instants are on the node's ROS
-    clock, the starts on the monotonic one), so its phase is the one that explains the
-    ticks with the fewest periods without a tick: a grid instant at the start of some tick
-    (every tick's phase is tried, all at once). The true grid has no period with two timer
-    ticks, so any other phase finds at least as many missed (less one at the ends of the
-    run): the count is the true one, whatever the spread of the ticks' lateness. Until 2026-12-18 the instants were taken a little before the
-    phase where most ticks start, which counted late ticks of a loaded process, whose
-    lateness peaks well after the grid, as early ones of the next period and their periods
-    as missed (``missed_ticks_count`` in the results says which way a result counted).
+    late by more than a period skips the ticks it was late for, one late by less still runs and
+    the next falls on the grid again. So each tick is put in the period of the grid it started
+    in, and the missed ticks are the periods without one: a tick late by half a period is late
+    (the period error says how late), not missed, and two ticks in one period (a ``trigger:
+    input`` controller catching up on queued samples) do not make up for a period without any.
+    The grid is not logged (its instants are on the node's ROS clock, the starts on the
+    monotonic one), so its phase is the one that explains the ticks with the fewest periods
+    without a tick: a grid instant at the start of some tick (every tick's phase is tried, all
+    at once). The true grid has no period with two timer ticks, so any other phase finds at
+    least as many missed (less one at the ends of the run): the count is the true one, whatever
+    the spread of the ticks' lateness. Until 2026-12-18 the instants were taken a little before
+    the phase where most ticks start, which counted late ticks of a loaded process, whose
+    lateness peaks well after the grid, as early ones of the next period and their periods as
+    missed (``missed_ticks_count`` in the results says which way a result counted).
 
     :param started_ns: the monotonic times at which the node's ticks started, ascending
     :param period_ns: the nominal period, nanoseconds
@@ -276,8 +276,8 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     The nodes hand one another their samples by calls
     (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; a ``trigger: input``
     controller's plant samples stay on DDS), and what start-up made is frozen
-    (:func:`~direct_str_ros.nodes.executors.freeze_startup_objects`), as a process of
-    :func:`~direct_str_ros.tools.benchmark_fleet.serve_loop` does.
+    (:func:`~direct_str_ros.nodes.executors.freeze_startup_objects`), as the ``loop``
+    executable does (:mod:`~direct_str_ros.tools.loop`).
 
     :param rate: sample rate, Hz
     :param duration: measured seconds (after one second of warm-up)
