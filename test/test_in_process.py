@@ -9,7 +9,7 @@ import gc
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from direct_str_ros.nodes.executors import freeze_startup_objects
+from direct_str_ros.nodes.executors import frozen_startup
 from direct_str_ros.nodes.in_process import deliver_in_process, guard_in_reader
 from direct_str_ros.tools.scenario import NODES
 from helpers import Driver, spin_until
@@ -39,7 +39,8 @@ def reports_of(driver, namespace):
     def keep(message: DiagnosticArray) -> None:
         for status in message.status:
             node, _, task = status.name.partition(': ')
-            if node.startswith(namespace.strip('/') + '/'):
+            prefix = namespace.strip('/')
+            if node.startswith(prefix + '/') or not prefix and '/' not in node:
                 reports.setdefault((node.rpartition('/')[2], task), []).append(status)
     driver.create_subscription(DiagnosticArray, '/diagnostics', keep, 100)
     return reports
@@ -126,13 +127,12 @@ def test_a_guarded_delivery_hands_the_error_to_its_reader():
     assert taken == [2.5] and len(reader.failed) == 1
 
 
-def test_start_up_objects_are_frozen_out_of_the_collector():
+def test_start_up_objects_are_frozen_out_of_the_collector_while_the_nodes_spin():
+    before = gc.get_freeze_count()
     objects = [[index] for index in range(1000)]  # (tracked, alive: they get frozen)
-    try:
-        freeze_startup_objects()
-        assert gc.get_freeze_count() >= len(objects)
-    finally:
-        gc.unfreeze()
+    with frozen_startup():
+        assert gc.get_freeze_count() >= before + len(objects)
+    assert gc.get_freeze_count() == before  # (then collectable again: no leak in a caller)
 
 
 def test_the_benchmarks_loops_in_one_process_take_their_samples_by_call(tmp_path,
@@ -159,7 +159,9 @@ def test_a_benchmark_loop_of_its_own_process_has_no_subscription_between_its_nod
         ros, tmp_path):
     from direct_str_ros.tools.benchmark_fleet import start_loop
     from direct_str_ros.tools.processes import stop
-    process = start_loop('/own', 50.0, 'events', tmp_path)
+    # a trigger input keeps its subscription: the control that discovery has seen the
+    # process's subscriptions when the others are counted
+    process = start_loop('/own', 50.0, 'events', tmp_path, trigger='input')
     try:
         watch = ros.node(Driver(ros.context))
         reports = reports_of(watch, '/own')
@@ -168,13 +170,16 @@ def test_a_benchmark_loop_of_its_own_process_has_no_subscription_between_its_nod
                    timeout=60.0, what="every node of the loop's process to report")
         topics = [f'/own/{topic}' for topic in ('reference', 'model_output', 'plant_output',
                                                 'control')]
-        assert [watch.count_publishers(topic) for topic in topics] == [1, 1, 1, 1]
+        spin_until(executor, lambda: [watch.count_publishers(topic) for topic in topics]
+                   == [1, 1, 1, 1], timeout=30.0, what='a publisher on each data topic')
         # over DDS the model, the plant and the controller would read five of them
-        spin_until(executor, lambda: sum(watch.count_subscribers(topic) for topic in topics)
-                   == 0, timeout=30.0, what='no subscription on the data topics')
-        assert process.poll() is None
+        spin_until(executor, lambda: [watch.count_subscribers(topic) for topic in topics]
+                   == [0, 0, 1, 0], timeout=30.0,
+                   what="the controller's trigger input the only subscription")
+        running = process.poll() is None
     finally:
-        assert stop([process]) == [0], process.stdout.read()
+        codes = stop([process])
+    assert running and codes == [0], process.stdout.read()
 
 
 @pytest.mark.parametrize('arguments, problem', [
@@ -191,3 +196,30 @@ def test_the_loop_executable_refuses_bad_input_naming_it(arguments, problem):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done
     assert problem in done.stderr, done.stderr
+
+
+@pytest.mark.parametrize('lockstep', [False, True])
+def test_a_sample_a_node_could_not_take_publishes_safe_outputs_only_on_wall_clock_time(
+        ros, lockstep):
+    from direct_str_ros.nodes.controller_node import ControllerNode
+    from helpers import sim_params
+    overrides = sim_params(rate_hz=100.0, lockstep=True) if lockstep else \
+        [Parameter('rate_hz', value=100.0)]
+    controller = ros.node(ControllerNode(context=ros.context, parameter_overrides=overrides))
+    published = []
+    for output in controller.sample_outputs():  # (what the failure publishes, if anything)
+        output.publish = lambda value, topic=output.publisher.topic_name: \
+            published.append((topic, value)) or True
+    controller.fail_delivery("the sample of '/plant_output' could not be given to "
+                             "'/controller'", ValueError('refused'))
+    # on wall-clock time the safe control; in lockstep a sample outside a tick would be one
+    # too many for the clock's count
+    assert [topic for topic, _ in published][:1] == ([] if lockstep else ['/control'])
+    driver = ros.node(Driver(ros.context))
+    reports = reports_of(driver, '/')
+    executor = ros.executor(controller, driver, kind='events')
+    spin_until(executor, lambda: any(
+        status.level == DiagnosticStatus.ERROR and 'ticks failed' in status.message
+        and "could not be given to '/controller': ValueError: refused" in status.message
+        for status in reports.get(('controller', 'adaptive control'), [])),
+        timeout=30.0, what='the controller to report the sample it could not take')

@@ -88,19 +88,26 @@ def create_executor(name: str, context: Context) -> Executor:
     raise ValueError(f'unknown executor {name!r}: must be one of {list(EXECUTORS)}')
 
 
-def freeze_startup_objects() -> None:
+@contextlib.contextmanager
+def frozen_startup():
     """
-    Move every object made so far out of the garbage collector's reach, before the spin.
+    Keep every object made so far out of the garbage collector's reach while the nodes spin.
 
     A full collection walks every object the interpreter tracks, and after rclpy, numpy and
     scipy are imported and the nodes made that is hundreds of thousands: 13 to 17 ms here
     once every few seconds on wall-clock time, a dozen ticks missed at 1 kHz. The modules,
     nodes and their buffers live until the process ends anyway; frozen (``gc.freeze``),
-    collections walk only what the ticks made since, a fraction of a millisecond. Cycles of
-    frozen objects dropped later are not freed (the few objects of a reconfiguration).
+    collections walk only what the ticks made since, a fraction of a millisecond. On leaving
+    the block they are unfrozen (what the frozen ones were freed while the nodes spun was not
+    collected: a caller that makes nodes again and again, the benchmark's loops or tests in
+    one process, would keep every cycle of them).
     """
     gc.collect()  # (what start-up left over is freed, not frozen)
     gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def spin(executor: Executor, context: Context, progress: Callable[[], Future],
@@ -278,7 +285,7 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
     The one way an executable spins its nodes (:func:`run_node` one node, the benchmark's
     fleet a loop of four). ``rclpy.init`` has run with ``SignalHandlerOptions.NO`` after
     :func:`quiet_interrupts` (see :func:`handle_interrupts`). What start-up made is frozen
-    before the spin (:func:`freeze_startup_objects`). The clean-up is bounded
+    while it spins (:func:`frozen_startup`). The clean-up is bounded
     (:func:`teardown_watchdog`): a Ctrl-C never leaves the process hanging.
 
     :param context: the initialized context
@@ -302,10 +309,10 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
         executor = create_executor(executor_name, context)
         for each in nodes.values():
             executor.add_node(each)
-        freeze_startup_objects()
         handle_interrupts(executor, context)
-        spin(executor, context, node.progress_future,
-             None if until is None else lambda: until(node))
+        with frozen_startup():
+            spin(executor, context, node.progress_future,
+                 None if until is None else lambda: until(node))
         code = 0 if outcome is None else outcome(node)
     except errors:
         raise

@@ -96,15 +96,17 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
     if started_ns.size == 0:
         return 0 if window is None else max(int((window[1] - window[0]) // period_ns), 0)
     first = int(started_ns[0])
-    times = (started_ns.astype(np.int64) - first).astype(float) / period_ns  # in periods
+    # in periods from the first tick, a hair later: a tick that close before an instant
+    # (rounding, not a tick early) is in that instant's period, across a period's end too
+    times = (started_ns.astype(np.int64) - first).astype(float) / period_ns + GRID_TOLERANCE
     whole = np.floor(times)
-    phases = times - whole  # (the first tick's is 0)
+    phases = times - whole
     # A grid instant at phase c puts tick i in period whole_i - (phase_i < c): two ticks
     # in a row share a period (one period fewer with a tick) for every c except, if they
     # are in the same whole period, c in (phase_i, phase_i+1], and share it, if they are in
     # successive ones, for c in (phase_i+1, phase_i]. Counted for every candidate at once.
-    candidates = np.unique(phases)
-    instants = candidates - GRID_TOLERANCE  # (a tick at an instant is in its period)
+    # each instant a tick's own start, which its shifted phase is then not before
+    instants = np.unique(phases) - GRID_TOLERANCE
     step = np.diff(whole)
     same, next_ = step == 0, step == 1
     before, after = phases[:-1], phases[1:]
@@ -113,15 +115,16 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
         # how many of the intervals (low, high] hold each instant
         return (np.searchsorted(np.sort(low), instants, side='left')
                 - np.searchsorted(np.sort(high), instants, side='left'))
+    wrapped = after[next_] < before[next_]
     shared = (int(same.sum()) - containing(before[same], after[same])
-              + containing(after[next_][after[next_] < before[next_]],
-                           before[next_][after[next_] < before[next_]]))
-    first_period = -(instants > 0).astype(np.int64)  # (the first tick's phase is 0)
+              + containing(after[next_][wrapped], before[next_][wrapped]))
+    first_period = int(whole[0]) - (phases[0] < instants).astype(np.int64)
     last_period = int(whole[-1]) - (phases[-1] < instants).astype(np.int64)
     missed = last_period - first_period + 1 - (times.size - shared)
     if window is not None:
-        first_instant = first + (candidates + first_period) * period_ns
-        last_instant = first + (candidates + last_period) * period_ns
+        start = first + instants * period_ns  # (the ticks' own starts, in nanoseconds)
+        first_instant = start + first_period * period_ns
+        last_instant = start + last_period * period_ns
         missed = missed + np.maximum(np.floor((first_instant - window[0]) / period_ns), 0)
         missed = missed + np.maximum(
             np.floor((window[1] - last_instant) / period_ns - 0.5), 0)
@@ -234,11 +237,38 @@ def timing_path(directory: Path, namespace: str, name: str) -> Path:
     return directory / (f'{prefix}.{name}.npz' if prefix else f'{name}.npz')
 
 
+def loop_parameters(namespace: str, rate: float, directory: Path, trigger: str = 'timer',
+                    realtime: int = 0) -> dict[str, dict[str, Any]]:
+    """
+    Return the parameters of one loop's four nodes: phased, each keeping a timing log.
+
+    :param namespace: the loop's namespace (``'/'`` for the root)
+    :param rate: sample rate, Hz
+    :param directory: where the timing logs go (see :func:`timing_path`)
+    :param trigger: the controller's ``trigger`` (timer or input)
+    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
+    :return: by node name, the values by parameter name
+    """
+    from direct_str_ros.tools.scenario import NODES
+    phase = offsets(rate, trigger)
+    parameters = {}
+    for name in NODES:
+        values: dict[str, Any] = {
+            'rate_hz': float(rate), 'tick_offset': phase[name],
+            'timing_log': str(timing_path(directory, namespace, name))}
+        if name == 'controller':
+            values['trigger'] = trigger
+        if realtime:
+            values.update(realtime_priority=realtime, lock_memory=True)
+        parameters[name] = values
+    return parameters
+
+
 def create_loop(context: Any, namespace: str, rate: float, directory: Path,
                 trigger: str = 'timer', realtime: int = 0,
                 nodes: Optional[dict[str, Any]] = None) -> dict[str, Any]:
     """
-    Create one loop's four nodes in a namespace, phased, each keeping a timing log.
+    Create one loop's four nodes in a namespace with :func:`loop_parameters`.
 
     :param context: the rclpy context the nodes run in
     :param namespace: the loop's namespace (``'/'`` for the root)
@@ -253,17 +283,11 @@ def create_loop(context: Any, namespace: str, rate: float, directory: Path,
     from rclpy.parameter import Parameter
     from direct_str_ros.tools.scenario import NODES
 
-    phase = offsets(rate, trigger)
     nodes = {} if nodes is None else nodes
+    parameters = loop_parameters(namespace, rate, directory, trigger, realtime)
     for name, node_class in NODES.items():
-        extra = [Parameter('trigger', value=trigger)] if name == 'controller' else []
-        if realtime:
-            extra += [Parameter('realtime_priority', value=realtime),
-                      Parameter('lock_memory', value=True)]
         nodes[name] = node_class(context=context, namespace=namespace, parameter_overrides=[
-            Parameter('rate_hz', value=rate), Parameter('tick_offset', value=phase[name]),
-            Parameter('timing_log', value=str(timing_path(directory, namespace, name))),
-            *extra])
+            Parameter(key, value=value) for key, value in parameters[name].items()])
     return nodes
 
 
@@ -276,7 +300,7 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     The nodes hand one another their samples by calls
     (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; a ``trigger: input``
     controller's plant samples stay on DDS), and what start-up made is frozen
-    (:func:`~direct_str_ros.nodes.executors.freeze_startup_objects`), as the ``loop``
+    while they spin (:func:`~direct_str_ros.nodes.executors.frozen_startup`), as the ``loop``
     executable does (:mod:`~direct_str_ros.tools.loop`).
 
     :param rate: sample rate, Hz
@@ -292,7 +316,7 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     import rclpy
     from rclpy.context import Context
     from direct_str_ros.nodes.executors import (
-        close_all, create_executor, freeze_startup_objects, spin)
+        close_all, create_executor, frozen_startup, spin)
     from direct_str_ros.nodes.in_process import deliver_in_process
     from direct_str_ros.nodes.realtime import normal_scheduling
     from direct_str_ros.nodes.tick_log import load
@@ -311,7 +335,6 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
         executor_ = create_executor(executor, context)
         for node in every:
             executor_.add_node(node)
-        freeze_startup_objects()
         progress = loops[namespaces[0]]['controller'].progress_future
 
         def spin_for(duration: float) -> None:
@@ -325,10 +348,13 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
                                 for name, node in nodes.items()}
                     for namespace, nodes in loops.items()}
 
-        spin_for(1.0)
-        cpu0, callbacks0, window0 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
-        spin_for(duration)
-        cpu1, callbacks1, window1 = time.process_time(), callbacks_cpu(), time.monotonic_ns()
+        with frozen_startup():  # (unfrozen after: the benchmark makes many loops in turn)
+            spin_for(1.0)
+            cpu0, callbacks0 = time.process_time(), callbacks_cpu()
+            window0 = time.monotonic_ns()
+            spin_for(duration)
+            cpu1, callbacks1 = time.process_time(), callbacks_cpu()
+            window1 = time.monotonic_ns()
     finally:
         close_all(context, executor_, [node for nodes in loops.values()
                                        for node in nodes.values()])
