@@ -3,8 +3,9 @@ Nodes of one process that hand one another their samples by calls, not over DDS.
 
 The nodes of a loop that run in one process know every reader of their topics there: each
 input of a started node whose topic another of them publishes can then be given its samples
-by a call from the publisher (:meth:`~direct_str_ros.nodes.sampled_node.SampledNode.
-deliver_locally`, :meth:`~direct_str_ros.nodes.sampled_node.SampledNode.feed_output`): no
+by a call from the publisher
+(:meth:`~direct_str_ros.nodes.sampled_node.SampledNode.deliver_locally`,
+:meth:`~direct_str_ros.nodes.sampled_node.SampledNode.feed_output`): no
 serialization, no DDS, no executor between them, and a topic that then nothing reads over
 DDS is serialized only while a subscription from outside matches (``ros2 topic echo``).
 ``run_scenario`` does it on simulated time, its lockstep clock giving the time by calls too;

@@ -434,9 +434,10 @@ class SampledNode(Node):
         (:meth:`feed_output`): no serialization, no DDS, no executor (unlike rclcpp's
         intra-process delivery, which queues the message for the executor, the callable runs
         inside the publish). The gate, the hold and the faults are those of a subscription's
-        samples. For ``run_scenario``, whose nodes all run in one process, and only while it
-        runs: samples from another process no longer reach the input (a second publisher on
-        it is still in the graph, which the lockstep clock stops the run for).
+        samples. For nodes of one process (``run_scenario``, ``loop``:
+        :func:`~direct_str_ros.nodes.in_process.deliver_in_process`): samples from another
+        process no longer reach the input (a second publisher on it is still in the graph,
+        which a lockstep clock stops the run for).
 
         :param topic: one of :meth:`read_topics` (a started node's)
         :return: what takes each sample's message
@@ -464,14 +465,20 @@ class SampledNode(Node):
         """
         Report a sample handed to this node by call that it could not take as a failed tick.
 
-        The node reports ERROR with the error (until a report has said so) and publishes its
-        safe outputs, as for a tick that failed; the publisher that made the call is not
-        blamed (:func:`~direct_str_ros.nodes.in_process.guard_in_reader`).
+        The node reports ERROR with the error (until a report has said so), as for a tick
+        that failed, and on wall-clock time publishes its safe outputs (in lockstep a sample
+        outside a tick would be one too many for the clock's count: the tick that waits for
+        the sample waits, and the clock reports what it waits for); the publisher that made
+        the call is not blamed (:func:`~direct_str_ros.nodes.in_process.guard_in_reader`).
 
         :param what: the sample, e.g. ``the sample of '/y' could not be given to '/c'``
         :param error: what taking it raised
         """
-        self._fail_tick(RuntimeError(f'{what}: {type(error).__name__}: {error}'))
+        failure = RuntimeError(f'{what}: {type(error).__name__}: {error}')
+        if self.lockstep:
+            self._tick_failed(failure)
+        else:
+            self._fail_tick(failure)
 
     def clock_locally(self) -> Callable[[Time], None]:
         """
@@ -525,7 +532,8 @@ class SampledNode(Node):
         """
         Also hand every sample the node publishes on ``topic`` to ``feed``, at once.
 
-        For what reads the topic in the same process (``run_scenario``): a lockstep clock,
+        For what reads the topic in the same process (``run_scenario``, ``loop``): a lockstep
+        clock,
         which then counts the samples as they are published instead of subscribing to them
         (its ``local_topics``), or another node's input (:meth:`deliver_locally`); a
         subscription's delivery per sample fewer. Feeds are called in the order they were

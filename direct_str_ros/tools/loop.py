@@ -9,7 +9,7 @@ parameter), topics, services and ``/diagnostics``. Each input whose publisher is
 loop is given its samples by a call from it
 (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`): no serialization, no DDS and
 no executor between the nodes, so the loop takes a fraction of the CPU of four processes
-and the controller gets the plant's sample within its tick. The topics stay visible: a
+and the controller gets the plant's sample within the plant's tick. The topics stay visible: a
 subscription from outside (``ros2 topic echo``, a bag, a lockstep clock) gets every sample
 from when it matches. A ``trigger: input`` controller takes its plant samples over DDS (its
 tick then runs in the executor, not inside the plant's), and a managed controller
@@ -40,8 +40,9 @@ def build_loop(context: Context, nodes: dict) -> Any:
     for name, node_class in NODES.items():
         nodes[name] = node_class(context=context)
     names = [node.get_fully_qualified_name() for node in nodes.values()]
-    if len(set(names)) < len(names):
-        raise ParameterError('__node', names[0], "a loop's four nodes need their own names; "
+    shared = sorted({name for name in names if names.count(name) > 1})
+    if shared:
+        raise ParameterError('__node', shared[0], "a loop's four nodes need their own names; "
                              'remap one node with <node>:__node:=<name>, not all of them')
     deliver_in_process(list(nodes.values()))
     return nodes['controller']
