@@ -35,7 +35,8 @@ def result(offline_runs, rate_runs, budget_tick_runs):
         'core': {**core, 'offline_run_s': statistics.median(offline_runs),
                  'run_values': {'offline_run_s': offline_runs}},
         'wall': [{**wall, 'mode': 'one process', 'executor': 'events', 'trigger': 'timer',
-                  'rate_hz': 500.0, 'achieved_rate_hz': statistics.median(rate_runs),
+                  'rate_hz': 500.0, 'controller_offset_us': 500.0,
+                  'achieved_rate_hz': statistics.median(rate_runs),
                   'run_values': {'achieved_rate_hz': rate_runs}}],
         'budget': {'ticks': 99, 'runs': len(budget_tick_runs), 'duration_s': 2.0,
                    'rate_hz': 50.0, 'executor': 'events',
@@ -179,6 +180,19 @@ def test_missed_ticks_counted_another_way_are_not_compared():
     bulk['missed_ticks_count'] = 'periods without a tick'  # (until 2026-12-18)
     assert name + " (missed ticks on the bulk's grid)" in figures(bulk)
     assert name not in {row['figure'] for row in compare(bulk, now)}
+
+
+def test_a_wall_row_at_another_controller_phase_is_another_figure():
+    later = copy.deepcopy(OLD)
+    later['wall'][0]['controller_offset_us'] = 1000.0  # half a period at 500 Hz
+    name = 'wall, one process, events, timer, 500 Hz: latency_p50_us'
+    assert name in figures(OLD)
+    assert 'wall, one process, events, timer, 500 Hz, controller +1000 us: latency_p50_us' \
+        in figures(later)
+    assert name not in {row['figure'] for row in compare(OLD, later)}
+    triggered = copy.deepcopy(later)
+    triggered['wall'][0]['trigger'] = 'input'  # (no phase: it ticks on the plant's samples)
+    assert 'wall, one process, events, input, 500 Hz: latency_p50_us' in figures(triggered)
 
 
 def test_the_default_is_docs_benchmark_json_when_it_exists(tmp_path, monkeypatch, capsys):

@@ -38,6 +38,25 @@ EARLIER_COUNTS = {
 }
 
 
+def phased(row: dict[str, Any]) -> str:
+    """
+    Return what names a wall row apart whose controller is not a quarter period after the plant.
+
+    The benchmark's phase (``benchmark_wall.offsets``) was a quarter period until
+    2026-12-18, and is at least 0.5 ms since (1 kHz: half a period): the latency of such a
+    row measures another phase, and is not compared with a quarter period's.
+
+    :param row: a ``wall`` row (its ``rate_hz``, ``trigger``, ``controller_offset_us``)
+    :return: ``''``, or ``', controller +500 us'``
+    """
+    offset = row.get('controller_offset_us')
+    quarter = 0.25e6 / row['rate_hz']
+    if row.get('trigger', 'timer') != 'timer' or offset is None or \
+            math.isclose(offset, quarter, rel_tol=1e-6):
+        return ''
+    return f', controller +{offset:g} us'
+
+
 def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """
     Return every figure of a benchmark result that a comparison judges, with its runs.
@@ -91,7 +110,7 @@ def figures(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         section_figure(commands, key, f'commands: {label}')
     for row in results.get('wall') or []:
         where = (f"wall, {row['mode']}, {row['executor']}, {row.get('trigger', 'timer')}, "
-                 f"{row['rate_hz']:g} Hz")
+                 f"{row['rate_hz']:g} Hz{phased(row)}")
         for key, better in WALL_FIGURES.items():
             section_figure(row, key, f'{where}: {key}' + (counted if 'missed' in key else ''),
                            better)
