@@ -176,6 +176,33 @@ def test_the_grid_phase_is_the_one_with_the_fewest_missed_ticks(seed):
     assert skipped_ticks(ticks, MS, window) == fewest_missed(started, MS, window)
 
 
+@pytest.mark.parametrize('seed', range(4))
+def test_ticks_within_the_rounding_of_their_instants_are_counted_as_the_oracle_counts(seed):
+    # 100 Hz, ticks within 5 ns either side of their instants (the tolerance is 10 ns), a
+    # few late, some skipped, in a window
+    period = 10 * MS
+    rng = np.random.default_rng(100 + seed)
+    due = [k for k in range(200) if rng.random() > 0.03]
+    started = sorted({k * period + int(rng.integers(-5, 6))
+                      + (int(rng.uniform(0, 0.9) * period) if rng.random() < 0.1 else 0)
+                      for k in due})
+    ticks = np.array(started, dtype=np.int64)
+    window = (-period // 3, 200 * period + period // 3)
+    assert skipped_ticks(ticks, period) == fewest_missed(started, period)
+    assert skipped_ticks(ticks, period, window) == fewest_missed(started, period, window)
+
+
+@pytest.mark.parametrize('started', [
+    [0, 19_999_995],  # 5 ns before the instant two periods on: in its period, one missed
+    [0, 10_000_000, 29_999_999, 40_000_000],
+    [3, 10_000_002, 20_000_001, 29_999_996],
+])
+def test_a_tick_a_hair_before_an_instant_across_the_period_s_wrap_is_in_its_period(started):
+    period = 10 * MS
+    assert skipped_ticks(np.array(started, dtype=np.int64), period) == \
+        fewest_missed(started, period)
+
+
 def test_a_node_that_ticked_once_in_the_window_missed_the_rest():
     every = log_of([k * MS for k in range(10)], [k * MS + 10_000 for k in range(10)],
                    [float(k) for k in range(10)])

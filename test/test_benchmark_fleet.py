@@ -10,7 +10,7 @@ from direct_str_ros.tools.benchmark_fleet import (bench_fleet_one_process, bench
 from direct_str_ros.tools.benchmark_wall import offsets
 import numpy as np
 import pytest
-from test_benchmark import log_of
+from test_benchmark import fewest_missed, log_of
 
 MS = 1_000_000
 NODE_NAMES = ('reference_generator', 'reference_model', 'plant', 'controller')
@@ -23,50 +23,7 @@ def missed_and_ticks(started, window, period_ns):
     ticks = [int(t) for t in started if window[0] <= t <= window[1]]
     if not ticks:
         return int((window[1] - window[0]) // period_ns), 0
-    # the grid: the median phase of the ticks (the ticks are never early, rarely late)
-    centred = sorted((t - ticks[0] + period_ns / 2) % period_ns - period_ns / 2 for t in ticks)
-    grid = ticks[0] + centred[len(centred) // 2]
-    grid -= period_ns * math.ceil((grid - window[0]) / period_ns)  # back before the window
-    missed = 0
-    while grid <= window[1] - period_ns / 2:  # each instant due in the window
-        if grid >= window[0] and not any(
-                grid - period_ns / 20 <= t < grid + 19 * period_ns / 20 for t in ticks):
-            missed += 1  # no tick in its period
-        grid += period_ns
-    return missed, len(ticks)
-
-
-def borderline_ticks(started, window, period_ns):
-    """
-    Count the ticks, and the window's edges, that the two rules may count differently.
-
-    Where the two rules part: this oracle puts its grid at the ticks' median phase and counts
-    a tick up to 0.95 of a period late in its period; the benchmark's (documented) rule puts
-    its grid at the earliest starts of the bulk, ``spread`` before the median (estimated
-    here as the distance from the earliest 0.5% of the phases to the median, as the
-    benchmark's quantile is taken), and counts a tick up to 0.98 of a period late from there.
-    A tick whose lateness falls between the two limits (0.05 of a period of tolerance each
-    side) may count in either period; an edge of the window (its start, and its end less
-    half a period) that falls between an instant of the benchmark's grid and the same
-    instant of the median grid (0.05 of a period of tolerance each side) may have that
-    instant due in the window for one rule only.
-    """
-    ticks = [int(t) for t in started if window[0] <= t <= window[1]]
-    if not ticks:
-        return 0
-    centred = sorted((t - ticks[0] + period_ns / 2) % period_ns - period_ns / 2 for t in ticks)
-    median = centred[len(centred) // 2]
-    spread = median - centred[len(centred) // 200]
-    grid = ticks[0] + median
-    late = sum(0.9 * period_ns - spread <= (t - grid) % period_ns <= 0.97 * period_ns
-               for t in ticks)
-
-    def between_the_grids(edge):
-        offset = (edge - grid) % period_ns  # from the median grid's last instant before it
-        return offset >= period_ns - spread - 0.05 * period_ns or offset <= 0.05 * period_ns
-
-    return late + sum(between_the_grids(edge)
-                      for edge in (window[0], window[1] - period_ns / 2))
+    return fewest_missed(ticks, period_ns, window), len(ticks)
 
 
 def latencies_us(plant, controller, window):
@@ -183,11 +140,7 @@ def test_every_loop_is_measured_from_its_own_timing_logs(bench, executor, tmp_pa
         assert own_ticks > 0  # the loop's controller ticked
         loop = result['per_loop'][namespace]
         assert loop['ticks'] == own_ticks
-        # the same count, but for a tick late by about 0.9 of a period (a stall of the
-        # machine), which the two rules may put in different periods
-        assert abs(loop['missed_ticks'] - own_missed) <= borderline_ticks(
-            started, window, 1e9 / rate)
-        own_missed = loop['missed_ticks']
+        assert loop['missed_ticks'] == own_missed
         lat = latencies_us(logs['plant'], logs['controller'], window)
         assert loop['latency_samples'] == len(lat) > 0
         assert loop['latency_p50_us'] == pytest.approx(np.percentile(lat, 50))
@@ -224,8 +177,7 @@ def test_the_bare_timers_are_measured_as_a_fleet_is(monkeypatch):
         own_missed, own_ticks = missed_and_ticks(controller, window, 1e9 / rate)
         loop = result['per_loop'][namespace]
         assert loop['ticks'] == own_ticks > 0
-        assert abs(loop['missed_ticks'] - own_missed) <= borderline_ticks(
-            controller, window, 1e9 / rate)
+        assert loop['missed_ticks'] == own_missed
         # the controller's timer is phased as a loop's controller is, after the plant's: the
         # grid of each is where its earliest ticks start (a tick is never early, often late)
         plant = [t for t in timers['plant'] if window[0] <= t <= window[1]]

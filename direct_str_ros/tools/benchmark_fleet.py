@@ -17,7 +17,7 @@ import time
 from typing import Any, Optional
 
 from direct_str_ros.tools.benchmark_runs import log, median_of, spread, spread_cell, values_of
-from direct_str_ros.tools.benchmark_wall import (loop_metrics, loop_tick_figures,
+from direct_str_ros.tools.benchmark_wall import (loop_metrics, loop_parameters, loop_tick_figures,
                                                  measure_processes, offsets,
                                                  run_loops_one_process, timing_path)
 from direct_str_ros.tools.processes import start_node, stop
@@ -147,33 +147,6 @@ def bench_fleet_one_process(loops: int, rate: float, duration: float, executor: 
     return result
 
 
-def loop_parameters(namespace: str, rate: float, directory: Path, trigger: str = 'timer',
-                    realtime: int = 0) -> dict[str, Any]:
-    """
-    Return the parameter file of one loop's ``loop`` process, as :func:`create_loop` sets them.
-
-    :param namespace: the loop's namespace
-    :param rate: sample rate, Hz
-    :param directory: where the timing logs go (see :func:`timing_path`)
-    :param trigger: the controller's ``trigger``
-    :param realtime: the nodes' ``realtime_priority`` (with ``lock_memory``); 0: none
-    :return: a section per node (``/loop_1/plant: {ros__parameters: ...}``)
-    """
-    from direct_str_ros.tools.scenario import NODES
-    phase = offsets(rate, trigger)
-    sections = {}
-    for name in NODES:
-        values: dict[str, Any] = {
-            'rate_hz': float(rate), 'tick_offset': phase[name],
-            'timing_log': str(timing_path(directory, namespace, name))}
-        if name == 'controller':
-            values['trigger'] = trigger
-        if realtime:
-            values.update(realtime_priority=realtime, lock_memory=True)
-        sections[f"{namespace.rstrip('/')}/{name}"] = {'ros__parameters': values}
-    return sections
-
-
 def start_loop(namespace: str, rate: float, executor: str, directory: Path,
                trigger: str = 'timer', realtime: int = 0) -> subprocess.Popen:
     """
@@ -181,7 +154,8 @@ def start_loop(namespace: str, rate: float, executor: str, directory: Path,
 
     Its nodes hand one another their samples by calls, as in
     :func:`~direct_str_ros.tools.benchmark_wall.run_loops_one_process`; their parameters
-    come from a file next to the timing logs (:func:`loop_parameters`).
+    come from a file next to the timing logs
+    (:func:`~direct_str_ros.tools.benchmark_wall.loop_parameters`).
 
     :param namespace: the loop's namespace
     :param rate: sample rate, Hz
@@ -193,8 +167,9 @@ def start_loop(namespace: str, rate: float, executor: str, directory: Path,
     """
     prefix = namespace.strip('/').replace('/', '.') or 'root'
     params = directory / f'{prefix}.params.yaml'
-    params.write_text(yaml.safe_dump(loop_parameters(namespace, rate, directory, trigger,
-                                                     realtime)))
+    params.write_text(yaml.safe_dump({
+        f"{namespace.rstrip('/')}/{name}": {'ros__parameters': values} for name, values in
+        loop_parameters(namespace, rate, directory, trigger, realtime).items()}))
     return start_node('loop', '-r', f'__ns:={namespace}', '--params-file', str(params),
                       executor=executor)
 
