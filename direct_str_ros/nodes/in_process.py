@@ -9,8 +9,8 @@ by a call from the publisher
 serialization, no DDS, no executor between them, and a topic that then nothing reads over
 DDS is serialized only while a subscription from outside matches (``ros2 topic echo``).
 ``run_scenario`` does it on simulated time, its lockstep clock giving the time by calls too;
-:func:`deliver_in_process` does it for nodes on wall-clock time (a fleet of loops in one
-process, the benchmark's one-process loops).
+:func:`deliver_in_process` does it for nodes on wall-clock time too (``loop``, the
+benchmark's one-process loops).
 
 On wall-clock time an input that triggers its node's ticks (``trigger: input``) keeps its
 subscription: its tick then runs in the executor when the sample arrives, not inside the
