@@ -104,13 +104,18 @@ def test_nodes_started_apart_wait_for_one_start_time_and_count_from_it(ros, term
     assert 0.0 <= since_start <= received - start, (since_start, received - start)
 
 
-def test_a_namespaced_loop_runs_as_separate_processes_from_the_shared_file(
-        ros, terminal, processes, tmp_path):
+def loops_recipe(directory, block):
+    """Write README's loops file into ``directory``; return one of its bash blocks' lines."""
     heading = '### Several loops side by side'
     (loops,) = readme_blocks(heading, 'yaml')
-    (tmp_path / 'loops.yaml').write_text(loops)
-    block = readme_blocks(heading, 'bash')[1]
-    commands = [line for line in block.splitlines() if line.strip()]
+    (directory / 'loops.yaml').write_text(loops)
+    text = readme_blocks(heading, 'bash')[block]
+    return [line for line in text.splitlines() if line.strip()]
+
+
+def test_a_namespaced_loop_runs_as_separate_processes_from_the_shared_file(
+        ros, terminal, processes, tmp_path):
+    commands = loops_recipe(tmp_path, 1)
     assert len(commands) == 4 and all('__ns:=/loop_2' in line for line in commands)
     driver = ros.node(Driver(ros.context, listen_to=('/loop_2/controller/gain_r',)))
     executor = ros.executor(driver)
@@ -128,11 +133,7 @@ def test_a_namespaced_loop_runs_as_separate_processes_from_the_shared_file(
 
 def test_each_loop_runs_in_a_process_of_its_own_with_its_samples_by_call(
         ros, terminal, processes, tmp_path):
-    heading = '### Several loops side by side'
-    (loops,) = readme_blocks(heading, 'yaml')
-    (tmp_path / 'loops.yaml').write_text(loops)
-    block = readme_blocks(heading, 'bash')[2]
-    commands = [line for line in block.splitlines() if line.strip()]
+    commands = loops_recipe(tmp_path, 2)
     assert [line.split()[3] for line in commands] == ['loop', 'loop']
     driver = ros.node(Driver(ros.context, listen_to=('/loop_1/controller/gain_r',
                                                      '/loop_2/controller/gain_r')))
