@@ -67,6 +67,15 @@ def test_a_loop_in_one_process_adapts_with_every_sample_given_by_call(ros):
     # an observer outside still gets what it subscribes to, over DDS
     assert all(math.isfinite(u) for u in driver.received['/by_call/control'])
     assert driver.received['/by_call/controller/gain_r'][-1] > 0.0  # k_r adapts towards b_m/b
+    # a publisher from outside on an input given by call is named, and said not to be read
+    intruder = ros.node(Driver(ros.context, publish_to=('/by_call/plant_output',)))
+    executor.add_node(intruder)
+    reason = ("2 publishers on 'plant_output' (/by_call/plant, /test_driver): only "
+              "/by_call/plant's samples are read, by call in this process; the others' are not")
+    spin_until(executor, lambda: intruder.publish('/by_call/plant_output', 5.0) or any(
+        status.level == DiagnosticStatus.WARN and reason in status.message
+        for status in reports.get(('controller', 'adaptive control'), [])),
+        timeout=60.0, what='the controller to name the publisher it does not read')
     # and nobody reads the readouts: they are not serialized
     excitation = nodes['controller'].output_topic('~/excitation')
     assert excitation.publisher.handle.get_subscription_count() == 0

@@ -134,6 +134,11 @@ def test_a_second_publisher_on_an_input(lockstep, level):
         'sources are mixed')
     assert dict(task.values)['plant_output.publishers'] == '2'
     assert dict(task.values)['lockstep'] == str(lockstep).lower()
+    fixture.inputs[0].given_by = '/plant'  # (plant_output given by call in the process)
+    task, _ = fixture.report(2 * SECOND, 200)
+    assert (task.level, task.message) == (
+        level, "2 publishers on 'plant_output' (/intruder, /plant): only /plant's samples are "
+        "read, by call in this process; the others' are not")
 
 
 @pytest.mark.parametrize('counted, listed, reported', [

@@ -81,8 +81,9 @@ def deliver_in_process(nodes: Sequence[Any], publishers: Optional[dict[str, Any]
         name = node.get_fully_qualified_name()
         for topic in node.read_topics():
             if topic in publishers and topic != node.wall_clock_trigger_topic:
+                source = publishers[topic].get_fully_qualified_name()
                 publishers[topic].feed_output(topic, guard(
-                    node.deliver_locally(topic),
+                    node.deliver_locally(topic, source),
                     f"the sample of '{topic}' could not be given to '{name}'", node))
                 delivered.append((topic, name))
     return delivered

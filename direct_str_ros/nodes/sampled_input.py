@@ -36,6 +36,9 @@ class SampledInput:
         self._queue: deque[Optional[float]] = deque()
         #: lockstep: whether the sample the last :meth:`take` consumed was good (not NaN)
         self.took_good = False
+        #: the node that gives the samples by call in this process (fully qualified), None
+        #: while a subscription takes them (``SampledNode.deliver_locally``)
+        self.given_by: Optional[str] = None
 
     @property
     def value(self) -> Optional[float]:

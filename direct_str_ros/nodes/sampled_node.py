@@ -425,7 +425,8 @@ class SampledNode(Node):
         return [self.resolve_topic_name(name) for name in self._input_names
                 if self._subscriptions_of.get(name, True) is not None]
 
-    def deliver_locally(self, topic: str) -> Callable[[Any], None]:
+    def deliver_locally(self, topic: str,
+                        source: Optional[str] = None) -> Callable[[Any], None]:
         """
         Take an input's samples from a publisher in the same process instead of a subscription.
 
@@ -440,6 +441,8 @@ class SampledNode(Node):
         which a lockstep clock stops the run for).
 
         :param topic: one of :meth:`read_topics` (a started node's)
+        :param source: the publishing node's fully qualified name, for the report of a second
+            publisher on the topic (whose samples the input then does not read)
         :return: what takes each sample's message
         :raises KeyError: if ``topic`` is not a subscribed input of the started node
         """
@@ -447,6 +450,7 @@ class SampledNode(Node):
             if subscription is not None and self.resolve_topic_name(name) == topic:
                 self.destroy_subscription(subscription)
                 self._subscriptions_of[name] = None
+                self._inputs_by_name[name].given_by = source
                 return self._receiver(self._inputs_by_name[name], delivered=False)
         raise KeyError(f'{topic!r}: not an input {self.get_name()} subscribes to '
                        f'{self.read_topics()}')

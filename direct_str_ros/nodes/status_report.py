@@ -262,10 +262,13 @@ class StatusReporter:
                 if count > 1:
                     nodes = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}'
                                              for p in publishers))
+                    given_by = sampled_input.given_by
                     causes[f'publishers.{name}'] = (
                         ERROR if self._lockstep else WARN,
                         f"{count} publishers on '{name}' ({nodes}): samples of different "
-                        'sources are mixed')
+                        'sources are mixed' if given_by is None else
+                        f"{count} publishers on '{name}' ({nodes}): only {given_by}'s "
+                        "samples are read, by call in this process; the others' are not")
             if ticks > 0 and input_rate > rate_hz * (1.0 + RATE_TOLERANCE) and \
                     arrived > ticks + 1:
                 causes[f'rate.{name}'] = (
