@@ -98,9 +98,9 @@ def frozen_startup():
     once every few seconds on wall-clock time, a dozen ticks missed at 1 kHz. The modules,
     nodes and their buffers live until the process ends anyway; frozen (``gc.freeze``),
     collections walk only what the ticks made since, a fraction of a millisecond. On leaving
-    the block they are unfrozen (what the frozen ones were freed while the nodes spun was not
-    collected: a caller that makes nodes again and again, the benchmark's loops or tests in
-    one process, would keep every cycle of them).
+    the block they are unfrozen: a cycle of frozen objects is never collected, so a caller
+    that makes nodes again and again (the benchmark's loops, tests in one process) would
+    otherwise keep every node it dropped, its buffers and its DDS participant.
     """
     gc.collect()  # (what start-up left over is freed, not frozen)
     gc.freeze()
@@ -282,8 +282,8 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
     """
     Build nodes on ``context``, spin them until done, stop on Ctrl-C or shutdown, clean up.
 
-    The one way an executable spins its nodes (:func:`run_node` one node, the benchmark's
-    fleet a loop of four). ``rclpy.init`` has run with ``SignalHandlerOptions.NO`` after
+    The one way an executable spins its nodes (:func:`run_process`: :func:`run_node` one
+    node, ``loop`` a loop of four). ``rclpy.init`` has run with ``SignalHandlerOptions.NO`` after
     :func:`quiet_interrupts` (see :func:`handle_interrupts`). What start-up made is frozen
     while it spins (:func:`frozen_startup`). The clean-up is bounded
     (:func:`teardown_watchdog`): a Ctrl-C never leaves the process hanging.

@@ -537,9 +537,8 @@ class SampledNode(Node):
         Also hand every sample the node publishes on ``topic`` to ``feed``, at once.
 
         For what reads the topic in the same process (``run_scenario``, ``loop``): a lockstep
-        clock,
-        which then counts the samples as they are published instead of subscribing to them
-        (its ``local_topics``), or another node's input (:meth:`deliver_locally`); a
+        clock, which then counts the samples as they are published instead of subscribing to
+        them (its ``local_topics``), or another node's input (:meth:`deliver_locally`); a
         subscription's delivery per sample fewer. Feeds are called in the order they were
         added. With a timing log, ``feed``'s time is the reader's, in none of this node's
         parts.
