@@ -309,8 +309,8 @@ def serve_nodes(context: Context, executor_name: str, build: Callable[[dict], No
         executor = create_executor(executor_name, context)
         for each in nodes.values():
             executor.add_node(each)
-        handle_interrupts(executor, context)
-        with frozen_startup():
+        with frozen_startup():  # (before rclpy's handlers: a Ctrl-C in it is noted, as before)
+            handle_interrupts(executor, context)
             spin(executor, context, node.progress_future,
                  None if until is None else lambda: until(node))
         code = 0 if outcome is None else outcome(node)

@@ -63,8 +63,9 @@ FAILED = 1
 #: Exit code of the executable when ``results_file`` could not be written (a full disk).
 WRITE_FAILED = 3
 #: Wall seconds a foreign time on /clock may wait for its publisher to appear in the ROS
-#: graph (discovery is asynchronous) before the run stops without the name.
-NAMING_GRACE = 2.0
+#: graph (discovery is asynchronous) before the run stops without the name (a node's name
+#: took more than 2 s to follow its publisher on the CI machine under load).
+NAMING_GRACE = 5.0
 #: What rmw calls a node whose name discovery has not delivered yet.
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: How the clock listens on /clock: best effort matches every publisher.
