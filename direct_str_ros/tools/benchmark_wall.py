@@ -79,11 +79,12 @@ def skipped_ticks(started_ns: np.ndarray, period_ns: float,
     monotonic one), so its phase is the one that explains the ticks with the fewest periods
     without a tick: a grid instant at the start of some tick (every tick's phase is tried, all
     at once). The true grid has no period with two timer ticks, so any other phase finds at
-    least as many missed (less one at the ends of the run): the count is the true one, whatever
-    the spread of the ticks' lateness. Until 2026-12-18 the instants were taken a little before
-    the phase where most ticks start, which counted late ticks of a loaded process, whose
-    lateness peaks well after the grid, as early ones of the next period and their periods as
-    missed (``missed_ticks_count`` in the results says which way a result counted).
+    least as many missed (less one at the ends of the run): the count is the true one, or one
+    fewer at the run's ends, whatever the spread of the ticks' lateness. Until 2026-12-18 the
+    instants were taken a little before the phase where most ticks start, which counted late
+    ticks of a loaded process, whose lateness peaks well after the grid, as early ones of the
+    next period and their periods as missed (``missed_ticks_count`` in the results says which
+    way a result counted).
 
     :param started_ns: the monotonic times at which the node's ticks started, ascending
     :param period_ns: the nominal period, nanoseconds
