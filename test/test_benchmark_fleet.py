@@ -168,29 +168,31 @@ def test_the_bare_timers_are_measured_as_a_fleet_is(monkeypatch):
     result = fleet.bench_bare_timers(2, rate, 2.0, 'events', None)
     window = result['window_ns']
     assert result['loops'] == 2 and result['loops_ticked'] == 2
-    missed, ticks = 0, 0
+    # the ticks due at the same instants share one timer, as the loops' nodes do: one for
+    # the plant's phase (the first node's on it), one for the controllers'
+    assert {who for who, _ in started} == {
+        '/loop_1/bare_reference_generator', '/loop_1/bare_controller'}
+    timers = {name: [t for who, t in started if who == f'/loop_1/bare_{name}']
+              for name in ('reference_generator', 'controller')}
+    # (a timer's one-shot start on its grid point, noted too, is long before the window)
+    controller = [t for t in timers['controller'] if window[0] <= t <= window[1]]
+    own_missed, own_ticks = missed_and_ticks(controller, window, 1e9 / rate)
     for namespace in ('/loop_1', '/loop_2'):
-        timers = {name: [t for who, t in started if who == f'{namespace}/bare_{name}']
-                  for name in NODE_NAMES}
-        # (a timer's one-shot start on its grid point, noted too, is long before the window)
-        controller = [t for t in timers['controller'] if window[0] <= t <= window[1]]
-        own_missed, own_ticks = missed_and_ticks(controller, window, 1e9 / rate)
         loop = result['per_loop'][namespace]
         assert loop['ticks'] == own_ticks > 0
         assert loop['missed_ticks'] == own_missed
-        # the controller's timer is phased as a loop's controller is, after the plant's: the
-        # grid of each is where its earliest ticks start (a tick is never early, often late)
-        plant = [t for t in timers['plant'] if window[0] <= t <= window[1]]
-        period = 1e9 / rate
-
-        def grid_phase(ticks):
-            return np.quantile([((t - plant[0] + period / 2) % period - period / 2) / period
-                                for t in ticks], 0.1)
-        lag = grid_phase(controller) - grid_phase(plant)
-        assert lag == pytest.approx(offsets(rate)['controller'] * rate, abs=0.1)
         assert math.isnan(loop['latency_p50_us']) and loop['latency_samples'] == 0
-        missed, ticks = missed + loop['missed_ticks'], ticks + own_ticks
-    assert result['missed_ticks'] == missed and result['ticks'] == ticks
+    # the controllers' timer is phased as a loop's controller is, after the plant's: the
+    # grid of each is where its earliest ticks start (a tick is never early, often late)
+    plant = [t for t in timers['reference_generator'] if window[0] <= t <= window[1]]
+    period = 1e9 / rate
+
+    def grid_phase(ticks):
+        return np.quantile([((t - plant[0] + period / 2) % period - period / 2) / period
+                            for t in ticks], 0.1)
+    lag = grid_phase(controller) - grid_phase(plant)
+    assert lag == pytest.approx(offsets(rate)['controller'] * rate, abs=0.1)
+    assert result['missed_ticks'] == 2 * own_missed and result['ticks'] == 2 * own_ticks
     assert result['cpu_s_per_s'] > 0
 
 

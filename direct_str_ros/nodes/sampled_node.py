@@ -215,6 +215,7 @@ class SampledNode(Node):
         self._settings: Optional[SamplingSettings] = None
         self._started = False  # (start() ran to its end)
         self._scheduler: Optional[TickScheduler] = None
+        self._shared_timers: Any = None  # (share_timer)
         self._tick = 0
         self._last_tick_ns: Optional[int] = None
         self._last_armed_ns = -1
@@ -307,6 +308,7 @@ class SampledNode(Node):
         self._clock = self.get_clock()
         self._scheduler = TickScheduler(self, self._clock, self._on_timer,
                                         on_foreign=self._on_foreign_time)
+        self._scheduler.shared = self._shared_timers
         # a lockstep run's ticks are k * period from t = 0, whenever the node joins it (a
         # controller configured after the lockstep clock published t_1 waited for t_2)
         self._start_ns = 0 if self.lockstep else \
@@ -454,6 +456,31 @@ class SampledNode(Node):
                 return self._receiver(self._inputs_by_name[name], delivered=False)
         raise KeyError(f'{topic!r}: not an input {self.get_name()} subscribes to '
                        f'{self.read_topics()}')
+
+    def share_timer(self, shared: Any) -> None:
+        """
+        Tick from the timer of the node's grid shared with other nodes of the process.
+
+        On wall-clock time the ticks then come from the one timer of every node of ``shared``
+        with the same period and phase, in the order the nodes joined it, instead of a timer
+        of the node's own (:mod:`~direct_str_ros.nodes.shared_timers`); ticks under way move
+        to it at once, and a node not started yet joins when its ticks start. Lockstep ticks
+        come from the clock: nothing changes for them.
+
+        :param shared: the process's
+            :class:`~direct_str_ros.nodes.shared_timers.SharedTimers`
+        """
+        self._shared_timers = shared
+        scheduler = self._scheduler
+        if scheduler is not None:
+            scheduler.shared = shared
+            if scheduler.started and not self.lockstep:
+                self.resume_ticks()
+
+    @property
+    def shares_timer(self) -> bool:
+        """Return True while the node's ticks come from a timer shared with other nodes."""
+        return self._scheduler is not None and self._scheduler.shares_timer
 
     @property
     def wall_clock_trigger_topic(self) -> Optional[str]:
@@ -847,7 +874,8 @@ class SampledNode(Node):
             if log is not None:
                 cpu, started, accounted = thread_time_ns(), monotonic_ns(), log.accounted_ns
                 log.deliveries += delivered  # (a sample delivered in the process is none)
-            now = seconds(self._scheduler.now_ns())
+            now_ns = self._scheduler.now_ns()
+            now = seconds(now_ns)
             if not sampled_input.offer(message.data, now):
                 self.get_logger().warning(
                     f"discarded non-finite sample {message.data!r} on '{sampled_input.name}' "
@@ -860,8 +888,7 @@ class SampledNode(Node):
                     self._fail_tick(error)
             elif sampled_input is self._trigger and self._scheduler.started and \
                     sampled_input.last_good_time == now:
-                now_ns = self._clock.now().nanoseconds
-                if now_ns >= self._start_ns:
+                if now_ns >= self._start_ns:  # (the sample's time: one read for both)
                     try:  # a new sample of the trigger input: tick now
                         self._run_tick(now_ns, consume=False)
                     except Exception as error:  # noqa: B902 (must not end the node)

@@ -21,13 +21,17 @@ the next due instant, when the lockstep clock sends it, runs as if nothing had c
 A node resumed after a pause goes on from its own last tick (:meth:`TickScheduler.follow`).
 It follows ROS time only: while ROS time is off (``use_sim_time`` false, which lockstep
 refuses) no tick runs. The arithmetic is in plain functions, unit-tested without ROS.
+
+Nodes of one process on one grid can share one timer instead (:attr:`TickScheduler.shared`,
+:mod:`.shared_timers`): on wall-clock time their ticks are then called in turn from the
+grid's timer, with its time.
 """
 
 import math
 from typing import Any, Callable, Optional
 
 from direct_str_ros.core.sample_period import seconds
-from rclpy.clock import Clock, ClockChange, JumpHandle, JumpThreshold
+from rclpy.clock import Clock, ClockChange, ClockType, JumpHandle, JumpThreshold
 from rclpy.constants import S_TO_NS
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -158,11 +162,24 @@ class TickScheduler:
         self._ros_time = False
         self._period_ns = 0  # follow()'s
         self._due_ns = self._last_ns = 0
+        # the clock's own read, without the rclpy Time that Clock.now builds around it (1.3 us
+        # a read instead of 5.4 us, measured; several reads a tick); the clock keeps it alive
+        self._get_now = clock.handle.get_now
+        #: the timers this scheduler's ticks share with other nodes' on wall-clock time
+        #: (:class:`~direct_str_ros.nodes.shared_timers.SharedTimers`; None: a timer of its
+        #: own). Read by :meth:`start`: set it before, or start again.
+        self.shared: Any = None
+        self._joined = False  # ticking from a shared timer
 
     @property
     def started(self) -> bool:
         """Return True once :meth:`start` or :meth:`follow` has been called (until stopped)."""
-        return self._timer is not None or self._advances is not None
+        return self._timer is not None or self._advances is not None or self._joined
+
+    @property
+    def shares_timer(self) -> bool:
+        """Return True while the ticks come from a timer shared with other nodes."""
+        return self._joined
 
     def now_ns(self) -> int:
         """
@@ -173,13 +190,13 @@ class TickScheduler:
         it began following at) and reads nothing (a read builds an rclpy ``Time``: a few
         microseconds, several times a tick). A foreign time does not move it: a sample
         arriving then is stamped with the run's time, not the outsider's. Otherwise it reads
-        the clock.
+        the clock (its nanoseconds, no ``Time``).
 
         :return: the time
         """
         if self._advances is not None and self._ros_time:
             return self._last_ns
-        return self._clock.now().nanoseconds
+        return self._get_now().nanoseconds
 
     def start(self, period_ns: int, offset_ns: int) -> None:
         """
@@ -194,10 +211,17 @@ class TickScheduler:
         making the timer, is checked and the timer made again if a stall put it past
         :func:`align_tolerance_ns` (up to :data:`MAX_ALIGN_ATTEMPTS` times).
 
+        With :attr:`shared` set and the clock on the system's time (not ROS time), the ticks
+        join the shared timer of their grid instead, made so by the first node on it.
+
         :param period_ns: the period
         :param offset_ns: the phase of the grid
         """
         self._cancel()
+        if self.shared is not None and self._on_system_time():
+            self.shared.join(self, self._node, self._on_tick, period_ns, offset_ns)
+            self._joined = True
+            return
         for attempt in range(1, MAX_ALIGN_ATTEMPTS + 1):
             now_ns = self._read()
             due_ns = now_ns + (grid_wait_ns(now_ns, offset_ns, period_ns) or period_ns)
@@ -282,9 +306,18 @@ class TickScheduler:
         self._on_tick(self._read())
 
     def _read(self) -> int:
-        return self._clock.now().nanoseconds
+        return self._get_now().nanoseconds
+
+    def _on_system_time(self) -> bool:
+        """Tell whether the clock reads the system's time (a ROS clock while ROS time is off)."""
+        clock = self._clock
+        return clock.clock_type == ClockType.SYSTEM_TIME or (
+            clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active)
 
     def _cancel(self) -> None:
+        if self._joined:
+            self._joined = False
+            self.shared.leave(self)
         timer: Optional[object] = self._timer
         if timer is not None:
             self._node.destroy_timer(timer)

@@ -225,7 +225,8 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
     empty tick each at ``rate``, on a node's grid by a node's
     :class:`~direct_str_ros.nodes.tick_scheduler.TickScheduler` and phased as a loop's nodes
     are (:func:`offsets`: the fourth, the controller's, later), all in one process and one
-    executor, measured as a fleet is:
+    executor, the ticks due at the same instants from one timer as the loops' are
+    (:class:`~direct_str_ros.nodes.shared_timers.SharedTimers`), measured as a fleet is:
     one second of warm-up, then ``duration`` seconds; each loop's figures are its
     controller-phase timer's, its worst node the worst of its four (:func:`loop_tick_figures`).
     What the loops miss beyond this, their nodes' work costs; what this misses, rclpy's
@@ -246,6 +247,7 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
     from rclpy.node import Node
     from rclpy.task import Future
     from direct_str_ros.nodes.executors import close_all, create_executor, spin
+    from direct_str_ros.nodes.shared_timers import SharedTimers
     from direct_str_ros.nodes.tick_scheduler import TickScheduler
     from direct_str_ros.tools.scenario import NODES
 
@@ -254,6 +256,7 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
                          'scheduling (0 only)')
     phase, period_ns = offsets(rate, 'timer'), round(1e9 / rate)
     schedulers: list[TickScheduler] = []
+    shared = SharedTimers()
     context = Context()
     rclpy.init(context=context, args=[])
     nodes: list[Any] = []
@@ -271,6 +274,7 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
                 scheduler = TickScheduler(node, node.get_clock(),
                                           lambda now_ns, ticks=ticks: ticks.append(
                                               time.monotonic_ns()))
+                scheduler.shared = shared
                 scheduler.start(period_ns, round(phase[name] * 1e9))
                 schedulers.append(scheduler)
         executor_ = create_executor(executor, context)
@@ -289,6 +293,8 @@ def bench_bare_timers(loops: int, rate: float, duration: float, executor: str,
         spin_for(duration)
         cpu1, window1 = time.process_time(), time.monotonic_ns()
     finally:
+        for scheduler in schedulers:  # (off their shared timers before the nodes go)
+            scheduler.stop()
         close_all(context, executor_, nodes)
     window = (window0, window1)
     per_loop = {}

@@ -300,7 +300,9 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
 
     The nodes hand one another their samples by calls
     (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; a ``trigger: input``
-    controller's plant samples stay on DDS), and what start-up made is frozen
+    controller's plant samples stay on DDS), the nodes due at the same instants tick from
+    one timer (:func:`~direct_str_ros.nodes.shared_timers.share_timers`), and what start-up
+    made is frozen
     while they spin (:func:`~direct_str_ros.nodes.executors.frozen_startup`), as the ``loop``
     executable does (:mod:`~direct_str_ros.tools.loop`).
 
@@ -320,6 +322,7 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
         close_all, create_executor, frozen_startup, spin)
     from direct_str_ros.nodes.in_process import deliver_in_process
     from direct_str_ros.nodes.realtime import normal_scheduling
+    from direct_str_ros.nodes.shared_timers import share_timers
     from direct_str_ros.nodes.tick_log import load
 
     context = Context()
@@ -333,6 +336,7 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
                         loops[namespace])
         every = [node for nodes in loops.values() for node in nodes.values()]
         deliver_in_process(every)  # (samples by call: the way to compose loops in a process)
+        share_timers(every)  # (and one timer per grid, as in a loop process)
         executor_ = create_executor(executor, context)
         for node in every:
             executor_.add_node(node)

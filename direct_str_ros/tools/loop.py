@@ -9,7 +9,10 @@ parameter), topics, services and ``/diagnostics``. Each input whose publisher is
 loop is given its samples by a call from it
 (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`): no serialization, no DDS and
 no executor between the nodes, so the loop takes a fraction of the CPU of four processes
-and the controller gets the plant's sample within the plant's tick. The topics stay visible: a
+and the controller gets the plant's sample within the plant's tick; the nodes due at the same
+instants (on wall-clock time the generator, the model and the plant unless their
+``tick_offset`` differ) tick in turn from one timer
+(:func:`~direct_str_ros.nodes.shared_timers.share_timers`). The topics stay visible: a
 subscription from outside (``ros2 topic echo``, a bag, a lockstep clock) gets every sample
 from when it matches. A ``trigger: input`` controller takes its plant samples over DDS (its
 tick then runs in the executor, not inside the plant's), and a managed controller
@@ -23,13 +26,14 @@ from typing import Any, Optional
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.executors import run_process
 from direct_str_ros.nodes.in_process import deliver_in_process
+from direct_str_ros.nodes.shared_timers import share_timers
 from direct_str_ros.tools.scenario import NODES
 from rclpy.context import Context
 
 
 def build_loop(context: Context, nodes: dict) -> Any:
     """
-    Make the loop's four nodes on ``context`` and wire their samples by calls.
+    Make the loop's four nodes on ``context``, wire their samples by calls, share timers.
 
     :param context: the initialized context (its command line names the namespace and the
         parameters)
@@ -45,6 +49,7 @@ def build_loop(context: Context, nodes: dict) -> Any:
         raise ParameterError('__node', shared[0], "a loop's four nodes need their own names; "
                              'remap one node with <node>:__node:=<name>, not all of them')
     deliver_in_process(list(nodes.values()))
+    share_timers(list(nodes.values()))
     return nodes['controller']
 
 
