@@ -240,6 +240,43 @@ def test_lockstep_ticks_run_at_each_due_instant_and_no_foreign_time_moves_them(r
     scheduler.stop()
 
 
+def test_lockstep_ticks_given_by_call_run_as_the_clock_s_advances_did(ros):
+    # a clock only its caller sets (a lockstep clock in the process): no jump callback, the
+    # caller sets the clock and hands the scheduler the time
+    node = ros.node(Node('told', context=ros.context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)]))
+    clock = node.get_clock()
+    ticks, foreign = [], []
+    scheduler = TickScheduler(node, clock, ticks.append,
+                              on_foreign=lambda now_ns, due_ns: foreign.append(now_ns))
+
+    def set_clock(milliseconds: int) -> None:
+        clock.set_ros_time_override(Time(nanoseconds=milliseconds * 10**6,
+                                         clock_type=ClockType.ROS_TIME))
+    set_clock(100)
+    scheduler.follow(10 * 10**6)
+    given = scheduler.take_time_by_call()
+    set_clock(110)
+    assert ticks == []  # the clock's change alone runs nothing now
+    given(110 * 10**6)
+    assert ticks == [110 * 10**6] and scheduler.now_ns() == 110 * 10**6
+    given(110 * 10**6)  # the last tick's time again: nothing
+    given(125 * 10**6)  # off the grid: foreign, no tick
+    assert ticks == [110 * 10**6] and foreign == [125 * 10**6]
+    set_clock(120)
+    given(120 * 10**6)
+    assert ticks == [110 * 10**6, 120 * 10**6]
+    scheduler.stop()
+    given(130 * 10**6)  # stopped: nothing runs
+    assert len(ticks) == 2 and not scheduler.started
+    scheduler.follow(10 * 10**6, last_ns=120 * 10**6)  # resumed: still by call
+    set_clock(130)
+    assert len(ticks) == 2
+    given(130 * 10**6)
+    assert ticks[-1] == 130 * 10**6 and len(foreign) == 1
+    scheduler.stop()
+
+
 def test_align_tolerance_is_one_percent_of_the_period_at_least_50_us():
     assert align_tolerance_ns(1_000_000) == 50_000
     assert align_tolerance_ns(10_000_000) == 100_000

@@ -653,6 +653,9 @@ class LockstepClock(Node):
         stamp = self._message.clock
         self._delivering = True
         executor, rounds = self.executor, 0
+        # rclpy's Context.ok less its lock and use count: 0.3 us instead of 1.7 us, measured,
+        # once per node and time (the context outlives the run)
+        running = context.handle.ok
         try:
             while True:
                 rounds += 1
@@ -661,7 +664,7 @@ class LockstepClock(Node):
                 now = Time(seconds=stamp.sec, nanoseconds=stamp.nanosec,
                            clock_type=ClockType.ROS_TIME)
                 for node, receive in self._local_clocks:
-                    if self.done or not context.ok():  # (Ctrl-C: nothing more runs)
+                    if self.done or not running():  # (Ctrl-C: nothing more runs)
                         return
                     try:
                         receive(now)

@@ -517,12 +517,13 @@ class SampledNode(Node):
 
         The time source's ``/clock`` subscription is destroyed; the returned callable does
         what rclpy's time source does with a ``/clock`` message, given the time itself: it
-        sets the node's ROS clocks to it (their jump callbacks run the node's tick), and
-        keeps it for a clock attached later. The clock calls it with each time it publishes
-        (:meth:`LockstepClock.deliver_time`), one ``Time`` for all its nodes, which it never
-        makes of a time rclpy could not read (no guard, :func:`guard_clock_messages`). With
-        a timing log it is timed as clock handling, as the subscription was, and its times
-        are no deliveries. ``use_sim_time`` cannot change in lockstep, so the time source
+        sets the node's ROS clocks to it and keeps it for a clock attached later, then hands
+        it to the node's ticks (:meth:`.TickScheduler.take_time_by_call`: the tick runs if
+        it is due, without a jump callback on the clock). The clock calls it with each time it
+        publishes (:meth:`LockstepClock.deliver_time`), one ``Time`` for all its nodes, which
+        it never makes of a time rclpy could not read (no guard, :func:`guard_clock_messages`).
+        With a timing log it is timed as clock handling, as the subscription was, and its
+        times are no deliveries. ``use_sim_time`` cannot change in lockstep, so the time source
         does not subscribe again.
 
         :return: what takes each time (a ROS-time ``Time``)
@@ -535,11 +536,13 @@ class SampledNode(Node):
         self.destroy_subscription(subscription)
         source._clock_sub = None
         clocks = source._associated_clocks
+        advance = self._scheduler.take_time_by_call()  # (no jump callback into Python)
 
         def receive(time: Time) -> None:
             source._last_time_set = time  # (as rclpy's TimeSource.clock_callback)
             for clock in clocks:
                 clock.set_ros_time_override(time)
+            advance(time.nanoseconds)  # the tick, if it is due
         log = self._tick_log
         return receive if log is None else log.timed_callback(receive, CLOCK, None)
 

@@ -156,6 +156,8 @@ class TickScheduler:
         self._on_foreign = on_foreign
         self._timer = None
         self._advances: Any = None  # the jump callback of follow()
+        self._following = False  # follow() ticks on the clock's advances
+        self._by_call = False  # the advances come by call (take_time_by_call)
         #: while following: the clock's time (kept from each jump's change, which rcl computes
         #: as the new time less the old) and whether ROS time is on (kept from the switches)
         self._clock_ns = 0
@@ -174,7 +176,7 @@ class TickScheduler:
     @property
     def started(self) -> bool:
         """Return True once :meth:`start` or :meth:`follow` has been called (until stopped)."""
-        return self._timer is not None or self._advances is not None or self._joined
+        return self._timer is not None or self._following or self._joined
 
     @property
     def shares_timer(self) -> bool:
@@ -194,7 +196,7 @@ class TickScheduler:
 
         :return: the time
         """
-        if self._advances is not None and self._ros_time:
+        if self._following and self._ros_time:
             return self._last_ns
         return self._get_now().nanoseconds
 
@@ -267,17 +269,49 @@ class TickScheduler:
         # rcl's own record of it: the change of time, and ROS time switched on or off. Made
         # as rclpy's create_jump_callback makes it, less the shim that turns that record into
         # a TimeJump and a Duration, and the clock read the time would then need, at every
-        # tick of every node.
-        self._advances = JumpHandle(clock=self._clock, threshold=ADVANCES, pre_callback=None,
-                                    post_callback=self._on_advance)
+        # tick of every node. (None when the advances come by call.)
+        self._following = True
+        if not self._by_call:
+            self._advances = JumpHandle(clock=self._clock, threshold=ADVANCES,
+                                        pre_callback=None, post_callback=self._on_advance)
         if now_ns == self._due_ns and self._ros_time:
             # the clock already carries the next tick's time (a lockstep clock waiting for
             # this node's sample publishes it again, which changes no time): due now
             self._tick_at(now_ns)
 
+    def take_time_by_call(self) -> Callable[[int], None]:
+        """
+        From now on take the clock's advances from calls instead of a jump callback on it.
+
+        For a clock that only the caller sets (a lockstep clock giving a node of its process
+        the time, :meth:`SampledNode.clock_locally`): the caller sets the clock, then calls
+        the returned function with the time, which, while the scheduler follows the clock,
+        does what the jump callback did for an advance: the tick if it is the due instant,
+        nothing for the last tick's time, ``on_foreign`` for any other. That saves rcl's call
+        back into Python at every change of the clock (2 us a node and tick, measured). ROS
+        time is then taken to stay on (lockstep refuses a switch of ``use_sim_time``).
+
+        :return: what takes each new time, nanoseconds
+        """
+        self._by_call = True
+        if self._advances is not None:
+            self._advances.unregister()
+            self._advances = None
+        return self._given
+
     def stop(self) -> None:
         """Stop the ticks (:meth:`start` or :meth:`follow` starts them again)."""
         self._cancel()
+
+    def _given(self, now_ns: int) -> None:
+        """Take the clock's new time, given by call (:meth:`take_time_by_call`)."""
+        if not self._following:
+            return
+        self._clock_ns = now_ns
+        if now_ns == self._due_ns:
+            self._tick_at(now_ns)
+        elif now_ns != self._last_ns and self._on_foreign is not None:
+            self._on_foreign(now_ns, self._due_ns)
 
     def _on_advance(self, jump: dict[str, Any]) -> None:
         if jump['clock_change'] != NO_CHANGE:  # switched on or off: read what the clock says
@@ -325,3 +359,4 @@ class TickScheduler:
         if self._advances is not None:
             self._advances.unregister()
             self._advances = None
+        self._following = False
