@@ -262,6 +262,7 @@ def test_lockstep_ticks_given_by_call_run_as_the_clock_s_advances_did(ros):
     assert ticks == [110 * 10**6] and scheduler.now_ns() == 110 * 10**6
     given(110 * 10**6)  # the last tick's time again: nothing
     given(125 * 10**6)  # off the grid: foreign, no tick
+    given(125 * 10**6)  # the same time again: no change of the clock, nothing (as a jump)
     assert ticks == [110 * 10**6] and foreign == [125 * 10**6]
     set_clock(120)
     given(120 * 10**6)

@@ -90,6 +90,73 @@ def test_ticks_on_one_grid_run_in_turn_from_one_timer_with_one_time(ros, kind):
         shared.leave(a.scheduler)
 
 
+def test_the_order_of_the_ticks_is_the_nodes_places_however_often_they_join(ros):
+    # a node that stops and starts again (a lifecycle reactivation, a period changed and
+    # changed back) keeps its place: which samples a node takes at an instant depends on it
+    shared, log = SharedTimers(), []
+    members = [Member(ros, name, log, shared) for name in ('first', 'second', 'third')]
+    for member in members:
+        shared.place(member.node)
+    first, second, third = members
+    try:
+        third.scheduler.start(10 * MS, 0)  # the grid made by the last node placed
+        first.scheduler.start(10 * MS, 0)
+        second.scheduler.start(10 * MS, 0)
+        assert shared.grids[0].members == [m.scheduler for m in members]
+        assert shared.grids[0].owner is third.node
+        first.scheduler.stop()
+        first.scheduler.start(10 * MS, 0)
+        assert shared.grids[0].members == [m.scheduler for m in members]
+        executor = ros.executor(*(member.node for member in members))
+        spin_until(executor, lambda: len(first.ticks) >= 3, what='three ticks of the first')
+        names = [name for name, _ in log]
+        start = names.index('first')
+        assert names[start:start + 6] == ['first', 'second', 'third'] * 2
+    finally:
+        for member in members:
+            member.scheduler.stop()
+    # a node never placed goes after the placed ones, in the order it first joined
+    late = Member(ros, 'late', log, shared)
+    try:
+        late.scheduler.start(10 * MS, 0)
+        first.scheduler.start(10 * MS, 0)
+        assert shared.grids[0].members == [first.scheduler, late.scheduler]
+    finally:
+        late.scheduler.stop()
+        first.scheduler.stop()
+
+
+def test_ticks_leave_the_grid_they_joined_whatever_shared_says_now(ros):
+    shared, other, log = SharedTimers(), SharedTimers(), []
+    member = Member(ros, 'moved', log, shared)
+    member.scheduler.start(10 * MS, 0)
+    member.scheduler.shared = other  # read at the next start: it leaves `shared` then
+    member.scheduler.start(10 * MS, 0)
+    assert shared.grids == [] and [grid.members for grid in other.grids] == [
+        [member.scheduler]]
+    member.scheduler.shared = None
+    member.scheduler.stop()
+    assert other.grids == [] and not member.scheduler.started
+    assert tick_timers([member.node]) == {'moved': 0}
+
+
+def test_the_grid_timer_moves_when_its_node_is_destroyed_and_the_others_tick_on(ros):
+    shared, log = SharedTimers(), []
+    owner, other = Member(ros, 'owner', log, shared), Member(ros, 'other', log, shared)
+    executor = ros.executor(owner.node, other.node)
+    try:
+        owner.scheduler.start(10 * MS, 0)
+        other.scheduler.start(10 * MS, 0)
+        owner.scheduler.stop()  # as SampledNode.destroy_node does, then the node goes
+        executor.remove_node(owner.node)
+        owner.node.destroy_node()
+        assert shared.grids[0].owner is other.node
+        ticks = len(other.ticks)
+        spin_until(executor, lambda: len(other.ticks) >= ticks + 3, what="the other's ticks")
+    finally:
+        other.scheduler.stop()
+
+
 def test_a_node_on_ros_time_keeps_a_timer_of_its_own(ros):
     # its clock is not the system's (use_sim_time: the time of /clock), so no shared timer
     shared, log = SharedTimers(), []
@@ -144,6 +211,18 @@ def test_a_loop_process_ticks_from_two_timers_and_a_managed_controller_joins_whe
         assert [grid.offset_ns for grid in shared.grids] == [0, 2_500_000]
         assert shared.grids[1].owner is controller
         spin_until(executor, lambda: controller.ticks >= 10, what='ten controller ticks')
+
+        # use_sim_time switched on: the node's clock is no longer the system's, so the
+        # controller leaves the shared grid for a timer of its own; off again, it comes back
+        def tick_clocks():
+            return [timer.clock.clock_type for timer in controller.timers
+                    if timer.clock.clock_type != ClockType.STEADY_TIME]
+        controller.set_parameters([Parameter('use_sim_time', value=True)])
+        assert not controller.shares_timer and len(shared.grids) == 1
+        assert tick_clocks() == [ClockType.ROS_TIME]  # its own, on the node clock
+        controller.set_parameters([Parameter('use_sim_time', value=False)])
+        assert controller.shares_timer and shared.grids[1].owner is controller
+        assert tick_clocks() == [ClockType.SYSTEM_TIME]  # the grid's, none of its own
         controller.trigger_deactivate()
         assert not controller.shares_timer and len(shared.grids) == 1
         assert tick_timers([controller]) == {'controller': 0}

@@ -462,8 +462,8 @@ class SampledNode(Node):
         Tick from the timer of the node's grid shared with other nodes of the process.
 
         On wall-clock time the ticks then come from the one timer of every node of ``shared``
-        with the same period and phase, in the order the nodes joined it, instead of a timer
-        of the node's own (:mod:`~direct_str_ros.nodes.shared_timers`); ticks under way move
+        with the same period and phase, in the order of the nodes' places there, instead of a
+        timer of the node's own (:mod:`~direct_str_ros.nodes.shared_timers`); ticks under way move
         to it at once, and a node not started yet joins when its ticks start. Lockstep ticks
         come from the clock: nothing changes for them.
 

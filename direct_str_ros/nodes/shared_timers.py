@@ -8,8 +8,11 @@ period: about 35 us each on this project's VM, so 32 bare timers at 500 Hz (eigh
 nodes) took 0.56 CPU s/s of their process with no work at all (issue 16's fleet control).
 With :func:`share_timers` they tick from one timer per grid: at each of its instants the
 grid's timer calls the tick of every node on it in turn, in the order they joined, with the
-time read once (so a loop's reference generator, reference model and plant tick in that
-order at the same instant, and its controller from the timer of its own phase).
+time read once. The order is the nodes' order given to :func:`share_timers` (a loop's
+reference generator, reference model, plant, controller), whenever each joins or joins
+again: so on a grid they share, each node takes what the nodes before it published at
+that instant, by call, and a node's place does not depend on its history (a lifecycle
+reactivation, a period changed and changed back).
 
 A node joins when its ticks start on wall-clock time and leaves when they stop (a lifecycle
 deactivation, a new period, a jump of its clock, the node destroyed), and a node whose clock
@@ -18,10 +21,13 @@ from its clock, not from a timer). The grid's timer is made as a node's own is
 (:class:`~direct_str_ros.nodes.tick_scheduler.TickScheduler`: on the grid however late its
 callbacks run) on the system clock, which is what a ROS clock reads while ROS time is off,
 and it belongs to the node of the first tick on the grid (an rclpy timer is a node's); when
-that node leaves, the timer is made again on the next one's, on the same grid.
+that node leaves, the timer is made again on the next one's, on the same grid (as the
+nodes are destroyed one by one, until the context is shut down, each time: a few timers
+made at the end, which nothing spins).
 
 For nodes that one single-threaded executor spins (the package's two executors are): the
-shared ticks then run one at a time, as the nodes' own timer callbacks did.
+shared ticks then run one at a time, as the nodes' own timer callbacks did. A tick that
+raises ends that instant's calls (a sampled-data node's tick catches its own failures).
 """
 
 from typing import Any, Callable, Optional, Sequence
@@ -40,13 +46,16 @@ class SharedGrid:
 
     :param period_ns: the grid's period
     :param offset_ns: the grid's phase
+    :param rank: a node's place in the order of the ticks (lower first)
     """
 
-    def __init__(self, period_ns: int, offset_ns: int) -> None:
+    def __init__(self, period_ns: int, offset_ns: int,
+                 rank: Callable[[Node], int]) -> None:
         self.period_ns = period_ns
         self.offset_ns = offset_ns
+        self._rank = rank
         self._members: dict[Any, tuple[Node, Tick]] = {}
-        self._ticks: tuple[Tick, ...] = ()
+        self._ticks: tuple[tuple[Any, Tick], ...] = ()
         self._owner: Any = None
         self._timer: Any = None
         self._clock = Clock(clock_type=ClockType.SYSTEM_TIME)
@@ -63,14 +72,16 @@ class SharedGrid:
 
     def add(self, member: Any, node: Node, tick: Tick) -> None:
         """
-        Put a member's tick on the grid, after those already on it.
+        Put a member's tick on the grid, in its node's place (see :class:`SharedTimers`).
 
         :param member: what leaves it again (a node's scheduler)
         :param node: the member's node (the timer's, if it is the first)
         :param tick: called at each of the grid's instants with its time
         """
-        self._members[member] = (node, tick)
-        self._ticks = tuple(tick for _, tick in self._members.values())
+        members = self._members
+        members[member] = (node, tick)
+        self._members = dict(sorted(members.items(), key=lambda item: self._rank(item[1][0])))
+        self._ticks = tuple((each, tick) for each, (_, tick) in self._members.items())
         if self._timer is None:
             self._start(member)
 
@@ -84,7 +95,7 @@ class SharedGrid:
         :param member: as given to :meth:`add`
         """
         del self._members[member]
-        self._ticks = tuple(tick for _, tick in self._members.values())
+        self._ticks = tuple((each, tick) for each, (_, tick) in self._members.items())
         if member is self._owner:
             self._timer.stop()
             self._timer = self._owner = None
@@ -99,15 +110,33 @@ class SharedGrid:
         self._timer.start(self.period_ns, self.offset_ns)
 
     def _run(self, now_ns: int) -> None:
-        for tick in self._ticks:  # (the members' ticks catch their own failures)
-            tick(now_ns)
+        members = self._members
+        for member, tick in self._ticks:
+            if member in members:  # (not one that left during this instant's calls)
+                tick(now_ns)
 
 
 class SharedTimers:
-    """The shared grids of the nodes of one process, one per period and phase."""
+    """
+    The shared grids of the nodes of one process, one per period and phase.
+
+    The ticks of a grid run in the order of the nodes' places: the order they were given
+    to :meth:`place` (:func:`share_timers` gives every node its place first), then, for a
+    node never placed, the order it first joined.
+    """
 
     def __init__(self) -> None:
         self._grids: dict[tuple[int, int], SharedGrid] = {}
+        self._places: dict[Node, int] = {}
+
+    def place(self, node: Node) -> int:
+        """
+        Return a node's place in the order of the ticks, giving it the next if it has none.
+
+        :param node: the node
+        :return: its place (lower ticks first)
+        """
+        return self._places.setdefault(node, len(self._places))
 
     @property
     def grids(self) -> list[SharedGrid]:
@@ -128,7 +157,7 @@ class SharedTimers:
         key = (period_ns, offset_ns % period_ns)
         grid = self._grids.get(key)
         if grid is None:
-            grid = self._grids[key] = SharedGrid(period_ns, offset_ns % period_ns)
+            grid = self._grids[key] = SharedGrid(period_ns, offset_ns % period_ns, self.place)
         grid.add(member, node, tick)
 
     def leave(self, member: Any) -> None:
@@ -160,6 +189,8 @@ def share_timers(nodes: Sequence[Any]) -> SharedTimers:
     :return: the shared timers
     """
     shared = SharedTimers()
+    for node in nodes:  # (every place first: a node joins as share_timer starts its ticks)
+        shared.place(node)
     for node in nodes:
         node.share_timer(shared)
     return shared

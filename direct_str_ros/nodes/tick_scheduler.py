@@ -171,17 +171,17 @@ class TickScheduler:
         #: (:class:`~direct_str_ros.nodes.shared_timers.SharedTimers`; None: a timer of its
         #: own). Read by :meth:`start`: set it before, or start again.
         self.shared: Any = None
-        self._joined = False  # ticking from a shared timer
+        self._joined_to: Any = None  # the shared timers ticking it now (left from there)
 
     @property
     def started(self) -> bool:
         """Return True once :meth:`start` or :meth:`follow` has been called (until stopped)."""
-        return self._timer is not None or self._following or self._joined
+        return self._timer is not None or self._following or self._joined_to is not None
 
     @property
     def shares_timer(self) -> bool:
         """Return True while the ticks come from a timer shared with other nodes."""
-        return self._joined
+        return self._joined_to is not None
 
     def now_ns(self) -> int:
         """
@@ -222,7 +222,7 @@ class TickScheduler:
         self._cancel()
         if self.shared is not None and self._on_system_time():
             self.shared.join(self, self._node, self._on_tick, period_ns, offset_ns)
-            self._joined = True
+            self._joined_to = self.shared
             return
         for attempt in range(1, MAX_ALIGN_ATTEMPTS + 1):
             now_ns = self._read()
@@ -305,8 +305,8 @@ class TickScheduler:
 
     def _given(self, now_ns: int) -> None:
         """Take the clock's new time, given by call (:meth:`take_time_by_call`)."""
-        if not self._following:
-            return
+        if not self._following or now_ns == self._clock_ns:
+            return  # (the same time again: no change of the clock, as for a jump callback)
         self._clock_ns = now_ns
         if now_ns == self._due_ns:
             self._tick_at(now_ns)
@@ -349,9 +349,9 @@ class TickScheduler:
             clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active)
 
     def _cancel(self) -> None:
-        if self._joined:
-            self._joined = False
-            self.shared.leave(self)
+        joined, self._joined_to = self._joined_to, None
+        if joined is not None:  # (where it joined, whatever `shared` says now)
+            joined.leave(self)
         timer: Optional[object] = self._timer
         if timer is not None:
             self._node.destroy_timer(timer)

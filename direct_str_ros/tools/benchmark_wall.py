@@ -302,9 +302,8 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; a ``trigger: input``
     controller's plant samples stay on DDS), the nodes due at the same instants tick from
     one timer (:func:`~direct_str_ros.nodes.shared_timers.share_timers`), and what start-up
-    made is frozen
-    while they spin (:func:`~direct_str_ros.nodes.executors.frozen_startup`), as the ``loop``
-    executable does (:mod:`~direct_str_ros.tools.loop`).
+    made is frozen while they spin (:func:`~direct_str_ros.nodes.executors.frozen_startup`),
+    as the ``loop`` executable does (:mod:`~direct_str_ros.tools.loop`).
 
     :param rate: sample rate, Hz
     :param duration: measured seconds (after one second of warm-up)
