@@ -402,10 +402,12 @@ def fleet_markdown(fleet: dict[str, Any]) -> list[str]:
              f"{fleet['repeat']} runs, and the worst loop's; period error p99: the worst "
              "loop's (% of the period); latency (plant published y to controller published "
              "u): the median loop's p50 and the worst loop's p99; CPU: seconds per second of "
-             'the process, or of all loop processes together. The bare timers are the '
-             'control: for each loop four rclpy nodes with one empty timer each, phased as '
-             "the loop's, in one process and one EventsExecutor: what rclpy's timers and "
-             'this machine miss with no work at all.', '',
+             'the process, or of all loop processes together. The nodes of a process due '
+             'at the same instants tick from one timer (shared timers: two per process). '
+             'The bare timers are the control: for each loop four rclpy nodes with one '
+             "empty tick each, phased as the loop's and sharing timers as the loops' nodes "
+             "do, in one process and one EventsExecutor: what rclpy's timers and this "
+             'machine miss with no work at all.', '',
              '| nodes | executor | loops | missed % | worst loop missed % | period error p99 '
              '% | latency p50 / p99 us | CPU s/s |',
              '| --- | --- | --- | --- | --- | --- | --- | --- |']
