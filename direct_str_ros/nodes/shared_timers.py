@@ -7,9 +7,9 @@ of its own, and the executor wakes, takes and dispatches one timer event per nod
 period: about 35 us each on this project's VM, so 32 bare timers at 500 Hz (eight loops'
 nodes) took 0.56 CPU s/s of their process with no work at all (issue 16's fleet control).
 With :func:`share_timers` they tick from one timer per grid: at each of its instants the
-grid's timer calls the tick of every node on it in turn, in the order they joined, with the
-time read once. The order is the nodes' order given to :func:`share_timers` (a loop's
-reference generator, reference model, plant, controller), whenever each joins or joins
+grid's timer calls the tick of every node on it in turn, with the time read once, in the
+order of the nodes' places, which is the order given to :func:`share_timers` (a loop's
+reference generator, reference model, plant, controller) whenever each joins or joins
 again: so on a grid they share, each node takes what the nodes before it published at
 that instant, by call, and a node's place does not depend on its history (a lifecycle
 reactivation, a period changed and changed back).

@@ -10,8 +10,8 @@ loop is given its samples by a call from it
 (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`): no serialization, no DDS and
 no executor between the nodes, so the loop takes a fraction of the CPU of four processes
 and the controller gets the plant's sample within the plant's tick; the nodes due at the same
-instants (on wall-clock time the generator, the model and the plant unless their
-``tick_offset`` differ) tick in turn from one timer
+instants (on wall-clock time all four with the default ``tick_offset``, or the generator, the
+model and the plant with the controller phased after them) tick in turn from one timer
 (:func:`~direct_str_ros.nodes.shared_timers.share_timers`). The topics stay visible: a
 subscription from outside (``ros2 topic echo``, a bag, a lockstep clock) gets every sample
 from when it matches. A ``trigger: input`` controller takes its plant samples over DDS (its
