@@ -286,10 +286,11 @@ class TickScheduler:
         For a clock that only the caller sets (a lockstep clock giving a node of its process
         the time, :meth:`SampledNode.clock_locally`): the caller sets the clock, then calls
         the returned function with the time, which, while the scheduler follows the clock,
-        does what the jump callback did for an advance: the tick if it is the due instant,
-        nothing for the last tick's time, ``on_foreign`` for any other. That saves rcl's call
-        back into Python at every change of the clock (2 us a node and tick, measured). ROS
-        time is then taken to stay on (lockstep refuses a switch of ``use_sim_time``).
+        does what the jump callback does for an advance (:meth:`_arrive`): the tick if it is
+        the due instant, nothing for the last tick's time, ``on_foreign`` for any other.
+        That saves rcl's call back into Python at every change of the clock (2 us a node and
+        tick, measured). ROS time is then taken to stay on (lockstep refuses a switch of
+        ``use_sim_time``).
 
         :return: what takes each new time, nanoseconds
         """
@@ -308,10 +309,7 @@ class TickScheduler:
         if not self._following or now_ns == self._clock_ns:
             return  # (the same time again: no change of the clock, as for a jump callback)
         self._clock_ns = now_ns
-        if now_ns == self._due_ns:
-            self._tick_at(now_ns)
-        elif now_ns != self._last_ns and self._on_foreign is not None:
-            self._on_foreign(now_ns, self._due_ns)
+        self._arrive(now_ns)
 
     def _on_advance(self, jump: dict[str, Any]) -> None:
         if jump['clock_change'] != NO_CHANGE:  # switched on or off: read what the clock says
@@ -322,6 +320,10 @@ class TickScheduler:
         now_ns = self._clock_ns = self._clock_ns + jump['delta']
         if now_ns != self._due_ns and now_ns != self._last_ns:  # (rare: read what it says,
             now_ns = self._clock_ns = self._read()  # in case a jump was never reported)
+        self._arrive(now_ns)
+
+    def _arrive(self, now_ns: int) -> None:
+        """Act on the clock's new time: the tick if due, nothing if the last, else foreign."""
         if now_ns == self._due_ns:
             self._tick_at(now_ns)
         elif now_ns != self._last_ns and self._on_foreign is not None:
