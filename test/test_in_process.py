@@ -147,7 +147,7 @@ def test_start_up_objects_are_frozen_out_of_the_collector_while_the_nodes_spin()
 def test_the_benchmarks_loops_in_one_process_take_their_samples_by_call(tmp_path,
                                                                         monkeypatch):
     import direct_str_ros.nodes.in_process as in_process
-    from direct_str_ros.tools.benchmark_wall import run_loops_one_process
+    from direct_str_ros.tools.benchmark_wall import offsets, run_loops_one_process
     calls = []
     deliver = in_process.deliver_in_process
 
@@ -155,9 +155,23 @@ def test_the_benchmarks_loops_in_one_process_take_their_samples_by_call(tmp_path
         calls.append(deliver(nodes, *args, **kwargs))
         return calls[-1]
     monkeypatch.setattr(in_process, 'deliver_in_process', recorded)
+    grids = []  # and their timers shared as a loop process shares them: (phase, nodes on it)
+    share = in_process.share_timers
+
+    def shared(nodes):
+        timers = share(nodes)
+        grids.extend((grid.offset_ns, [node.get_fully_qualified_name() for node in nodes
+                                       if node.shares_timer and node._scheduler in grid.members])
+                     for grid in timers.grids)
+        return timers
+    monkeypatch.setattr(in_process, 'share_timers', shared)
     run = run_loops_one_process(50.0, 1.0, 'events', tmp_path, ('/a', '/b'))
     assert calls == [[(f'{namespace}/{topic}', f'{namespace}/{reader}')
                       for namespace in ('/a', '/b') for topic, reader in LOOP_INPUTS]]
+    assert grids == [
+        (0, [f'{namespace}/{name}' for namespace in ('/a', '/b')
+             for name in ('reference_generator', 'reference_model', 'plant')]),
+        (round(offsets(50.0)['controller'] * 1e9), ['/a/controller', '/b/controller'])]
     for namespace in ('/a', '/b'):  # and the loops ran: every node ticked in the window
         for name, log in run['logs'][namespace].items():
             started = log['started_ns']

@@ -9,8 +9,9 @@ by a call from the publisher
 serialization, no DDS, no executor between them, and a topic that then nothing reads over
 DDS is serialized only while a subscription from outside matches (``ros2 topic echo``).
 ``run_scenario`` does it on simulated time, its lockstep clock giving the time by calls too;
-:func:`deliver_in_process` does it for nodes on wall-clock time too (``loop``, the
-benchmark's one-process loops).
+:func:`deliver_in_process` does it for nodes on wall-clock time too, and
+:func:`compose_in_process` with their timers shared as well (``loop``, the benchmark's
+one-process loops, which so run what a ``loop`` process runs).
 
 On wall-clock time an input that triggers its node's ticks (``trigger: input``) keeps its
 subscription: its tick then runs in the executor when the sample arrives, not inside the
@@ -18,6 +19,8 @@ publisher's tick, whose timer and timing it would otherwise take.
 """
 
 from typing import Any, Callable, Optional, Sequence
+
+from direct_str_ros.nodes.shared_timers import share_timers
 
 #: What guards a sample handed to a reader: ``(receive, what, reader)`` -> the callable the
 #: publisher calls; ``what`` names the sample and the reader for an error.
@@ -86,4 +89,21 @@ def deliver_in_process(nodes: Sequence[Any], publishers: Optional[dict[str, Any]
                     node.deliver_locally(topic, source),
                     f"the sample of '{topic}' could not be given to '{name}'", node))
                 delivered.append((topic, name))
+    return delivered
+
+
+def compose_in_process(nodes: Sequence[Any]) -> list[tuple[str, str]]:
+    """
+    Wire wall-clock nodes of one process: samples by call, one timer per grid.
+
+    :func:`deliver_in_process`, then
+    :func:`~direct_str_ros.nodes.shared_timers.share_timers` in the nodes' order (the order
+    their ticks run at an instant they share). Call it once the nodes are made and before
+    they spin.
+
+    :param nodes: sampled-data nodes of this process, in the order their ticks are to run
+    :return: what :func:`deliver_in_process` returns
+    """
+    delivered = deliver_in_process(nodes)
+    share_timers(nodes)
     return delivered

@@ -298,10 +298,10 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     """
     Run complete loops, one per namespace, in this process's one executor on wall-clock time.
 
-    The nodes hand one another their samples by calls
-    (:func:`~direct_str_ros.nodes.in_process.deliver_in_process`; a ``trigger: input``
-    controller's plant samples stay on DDS), the nodes due at the same instants tick from
-    one timer (:func:`~direct_str_ros.nodes.shared_timers.share_timers`), and what start-up
+    The nodes are wired as the ``loop`` executable wires its four
+    (:func:`~direct_str_ros.nodes.in_process.compose_in_process`): they hand one another
+    their samples by calls (a ``trigger: input`` controller's plant samples stay on DDS)
+    and the nodes due at the same instants tick from one timer; and what start-up
     made is frozen while they spin (:func:`~direct_str_ros.nodes.executors.frozen_startup`),
     as the ``loop`` executable does (:mod:`~direct_str_ros.tools.loop`).
 
@@ -319,9 +319,8 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
     from rclpy.context import Context
     from direct_str_ros.nodes.executors import (
         close_all, create_executor, frozen_startup, spin)
-    from direct_str_ros.nodes.in_process import deliver_in_process
+    from direct_str_ros.nodes.in_process import compose_in_process
     from direct_str_ros.nodes.realtime import normal_scheduling
-    from direct_str_ros.nodes.shared_timers import share_timers
     from direct_str_ros.nodes.tick_log import load
 
     context = Context()
@@ -334,8 +333,7 @@ def run_loops_one_process(rate: float, duration: float, executor: str, directory
             create_loop(context, namespace, rate, directory, trigger, realtime,
                         loops[namespace])
         every = [node for nodes in loops.values() for node in nodes.values()]
-        deliver_in_process(every)  # (samples by call: the way to compose loops in a process)
-        share_timers(every)  # (and one timer per grid, as in a loop process)
+        compose_in_process(every)  # (samples by call, one timer per grid: as `loop` does)
         executor_ = create_executor(executor, context)
         for node in every:
             executor_.add_node(node)

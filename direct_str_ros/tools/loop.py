@@ -7,7 +7,7 @@ generator, the reference model, the plant and the controller, with their usual n
 for each node; a ``-p name:=value`` without a node's name goes to every node that has the
 parameter), topics, services and ``/diagnostics``. Each input whose publisher is in the
 loop is given its samples by a call from it
-(:func:`~direct_str_ros.nodes.in_process.deliver_in_process`): no serialization, no DDS and
+(:func:`~direct_str_ros.nodes.in_process.compose_in_process`): no serialization, no DDS and
 no executor between the nodes, so the loop takes a fraction of the CPU of four processes
 and the controller gets the plant's sample within the plant's tick; the nodes due at the same
 instants (on wall-clock time all four with the default ``tick_offset``, or the generator, the
@@ -25,8 +25,7 @@ from typing import Any, Optional
 
 from direct_str_ros.core.validation import ParameterError
 from direct_str_ros.nodes.executors import run_process
-from direct_str_ros.nodes.in_process import deliver_in_process
-from direct_str_ros.nodes.shared_timers import share_timers
+from direct_str_ros.nodes.in_process import compose_in_process
 from direct_str_ros.tools.scenario import NODES
 from rclpy.context import Context
 
@@ -48,8 +47,7 @@ def build_loop(context: Context, nodes: dict) -> Any:
     if shared:
         raise ParameterError('__node', shared[0], "a loop's four nodes need their own names; "
                              'remap one node with <node>:__node:=<name>, not all of them')
-    deliver_in_process(list(nodes.values()))
-    share_timers(list(nodes.values()))
+    compose_in_process(list(nodes.values()))
     return nodes['controller']
 
 
